@@ -1,0 +1,31 @@
+cmake_minimum_required(VERSION 3.18)
+project(vdb_compare VERSION 0.1.0 LANGUAGES CXX)
+
+if(CMAKE_SOURCE_DIR STREQUAL CMAKE_BINARY_DIR)
+  message(FATAL_ERROR "In-source builds are not supported: use cmake -S . -B build")
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(VDBC_BUILD_TOOLS "Build the vdb_compare command-line tools" ON)
+option(VDBC_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(VDBC_STRICT_WARNINGS "Treat warnings in project code as errors" OFF)
+option(VDBC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+include(cmake/VdbcCompilerCache.cmake)
+include(cmake/VdbcDependencies.cmake)
+include(cmake/VdbcWarnings.cmake)
+
+add_subdirectory(lib)
+if(VDBC_BUILD_TOOLS)
+  add_subdirectory(tools)
+endif()
+if(VDBC_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,14 @@
+# Warning and sanitizer flags for project targets only (pbrt_warnings pattern). OpenVDB and the
+# other dependencies are system includes, so their headers stay quiet.
+add_library(vdbc_warnings INTERFACE)
+target_compile_options(vdbc_warnings INTERFACE -Wall -Wextra -Wno-unused-parameter)
+if(VDBC_STRICT_WARNINGS)
+  target_compile_options(vdbc_warnings INTERFACE -Werror)
+endif()
+
+add_library(vdbc_sanitize INTERFACE)
+if(VDBC_SANITIZE)
+  target_compile_options(vdbc_sanitize INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                                 -fno-sanitize-recover=undefined)
+  target_link_options(vdbc_sanitize INTERFACE -fsanitize=address,undefined)
+endif()

@@ -1,0 +1,34 @@
+/// @file ExrIO.h
+/// @brief Multi-channel float EXR output (OpenEXR 3), and a reader for tests and tools.
+///
+/// Every channel of the Image becomes a FLOAT channel with its full name ("A.R", "diff.tau0.
+/// volDist", ...), so OpenImageIO and Nuke group them into one layer per prefix. ZIP
+/// compression, scanline, data window = display window = [0,w-1]x[0,h-1]. String attributes are
+/// written into the header (vdbc settings, resolved specs, thresholds).
+#pragma once
+
+#include "Image.h"
+
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace vdbc {
+
+using StringAttributes = std::vector<std::pair<std::string, std::string>>;
+
+/// Write atomically (TempFile). The same Image and attributes give byte-identical files (no
+/// time, host or thread-dependent content).
+/// @throw OutputError naming the file (also for an attribute name used twice or reserved by
+/// OpenEXR, such as "compression").
+/// @throw std::invalid_argument if the Image is empty, a channel has the wrong number of
+/// values or two channels share a name (a programming error; nothing is written).
+void writeExr(const std::string& path, const Image& image, const StringAttributes& attributes);
+
+/// Read every channel as float (channels sorted by name, as EXR stores them). Pixel (0,0) is
+/// the data window's minimum corner. @a attributes receives the string attributes in name
+/// order.
+/// @throw InputError naming the file.
+Image readExr(const std::string& path, StringAttributes* attributes = nullptr);
+
+} // namespace vdbc

@@ -1,0 +1,31 @@
+/// @file GridIO.h
+/// @brief Metric images and hit locations as OpenVDB grids (metrics.vdb).
+///
+/// A metric image becomes a 2D FloatGrid: pixel (x, y) is voxel (x, height-1-y, 0), so that
+/// +y is up as in any VDB viewer; only pixels whose mask is non-zero are active (a ray that met
+/// the volume). Grid transform: unit voxel size, identity. The grid's name is the channel name
+/// with '.' replaced by '_' ("A_tau0_volDist"); its class is GRID_UNKNOWN and its string
+/// metadata "vdbc_channel" holds the original channel name. Background 0: inactive voxels read 0.
+#pragma once
+
+#include "Image.h"
+
+#include <openvdb/openvdb.h>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace vdbc {
+
+/// @param mask width*height bytes, non-zero = active; may be empty (all active).
+/// @throw std::invalid_argument if channel or mask sizes do not match width*height.
+openvdb::FloatGrid::Ptr imageToGrid(const Channel& channel, int width, int height,
+                                    const std::vector<uint8_t>& mask);
+
+/// Write @a grids with @a fileMetadata atomically (TempFile). Not thread-safe (OpenVDB #218):
+/// call from one thread. @throw OutputError naming the file.
+void writeVdb(const std::string& path, const openvdb::GridPtrVec& grids,
+              const openvdb::MetaMap& fileMetadata);
+
+} // namespace vdbc

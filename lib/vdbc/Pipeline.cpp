@@ -1,0 +1,455 @@
+#include "Pipeline.h"
+
+#include "AtomicFile.h"
+#include "Exceptions.h"
+#include "ExrIO.h"
+#include "GridIO.h"
+#include "Metrics.h"
+#include "Preview.h"
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+
+namespace vdbc {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::ordered_json;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double secondsSince(Clock::time_point t)
+{
+    return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+/// World-space bounds of a volume's domain (the box of its voxel centres).
+void worldBounds(const Volume& v, Vec3d& lo, Vec3d& hi)
+{
+    const Vec3d a = v.isBBox.min().asVec3d(), b = v.isBBox.max().asVec3d();
+    for (int i = 0; i < 8; ++i) {
+        const Vec3d c((i & 1) ? b[0] : a[0], (i & 2) ? b[1] : a[1], (i & 4) ? b[2] : a[2]);
+        const Vec3d w = v.grid->transform().indexToWorld(c);
+        lo = minComponent(lo, w);
+        hi = maxComponent(hi, w);
+    }
+}
+
+/// JSON numbers cannot be NaN or infinite: those become null.
+Json num(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+Json statsJson(const std::vector<ChannelStats>& stats, size_t prefixLen)
+{
+    Json j = Json::object();
+    for (const ChannelStats& s : stats) {
+        j[s.name.substr(prefixLen)] = {
+            {"min", num(s.min)}, {"max", num(s.max)}, {"mean", num(s.mean)}, {"count", s.count}};
+    }
+    return j;
+}
+
+Json volumeJson(const Volume& v)
+{
+    const Vec3d vs = v.grid->voxelSize();
+    const auto& lo = v.isBBox.min();
+    const auto& hi = v.isBBox.max();
+    Vec3d wsLo(std::numeric_limits<double>::max()), wsHi(-std::numeric_limits<double>::max());
+    worldBounds(v, wsLo, wsHi);
+    return {{"path", v.path},
+            {"format", v.format},
+            {"grid", v.gridName},
+            {"sourceType", v.sourceType},
+            {"indexBBox", {{lo.x(), lo.y(), lo.z()}, {hi.x(), hi.y(), hi.z()}}},
+            {"worldBBox", {{wsLo[0], wsLo[1], wsLo[2]}, {wsHi[0], wsHi[1], wsHi[2]}}},
+            {"voxelSize", {vs[0], vs[1], vs[2]}},
+            {"activeVoxels", v.grid->activeVoxelCount()},
+            {"valueMin", v.minValue},
+            {"valueMax", v.maxValue},
+            {"background", v.grid->background()},
+            {"nonFiniteReplaced", v.nonFiniteCount},
+            {"convertedFromLevelSet", v.convertedFromLevelSet}};
+}
+
+std::string fmt(double v, int prec = 6)
+{
+    if (std::isnan(v)) return "-";
+    std::ostringstream s;
+    s << std::setprecision(prec) << v;
+    return s.str();
+}
+
+/// The stdout table: per metric, min/max/mean of each side and of B - A (paper's Table 6.1).
+std::string makeTable(const std::vector<std::string>& names, const std::vector<ChannelStats>& a,
+                      const std::vector<ChannelStats>* b, const std::vector<ChannelStats>* d)
+{
+    std::ostringstream s;
+    auto cell = [&](const ChannelStats& c) {
+        s << " " << std::setw(10) << fmt(c.min, 5) << " " << std::setw(10) << fmt(c.max, 5) << " "
+          << std::setw(10) << fmt(c.mean, 5);
+    };
+    s << std::left << std::setw(18) << "metric" << std::right;
+    for (const char* side : b ? std::vector<const char*>{"A", "B", "B-A"}
+                              : std::vector<const char*>{"A"}) {
+        s << " " << std::setw(10) << (std::string(side) + " min") << " " << std::setw(10)
+          << (std::string(side) + " max") << " " << std::setw(10) << (std::string(side) + " mean");
+    }
+    s << "\n";
+    for (size_t i = 0; i < names.size(); ++i) {
+        s << std::left << std::setw(18) << names[i] << std::right;
+        cell(a[i]);
+        if (b) {
+            cell((*b)[i]);
+            cell((*d)[i]);
+        }
+        s << "\n";
+    }
+    return s.str();
+}
+
+void writeText(const std::string& path, const std::string& text)
+{
+    TempFile tmp(path);
+    {
+        std::ofstream f(tmp.path(), std::ios::binary);
+        f << text;
+        f.flush();
+        if (!f) throw OutputError("cannot write '" + path + "'");
+    }
+    tmp.commit();
+}
+
+} // namespace
+
+Report runJob(const Job& job)
+{
+    const auto tStart = Clock::now();
+    Json timings = Json::object();
+    auto log = [&](const std::string& m) {
+        if (job.log) job.log(m);
+    };
+    const bool compare = job.mode == JobMode::Compare;
+
+    // Check the output folder before any work, so a bad path fails fast
+    if (job.outDir.empty()) throw UsageError("no output folder: give -o DIR");
+    {
+        std::error_code ec;
+        fs::create_directories(job.writePreviews ? fs::path(job.outDir) / "preview"
+                                                 : fs::path(job.outDir),
+                               ec);
+        if (ec || !fs::is_directory(job.outDir)) {
+            throw OutputError("cannot create output folder '" + job.outDir +
+                              "': " + (ec ? ec.message() : "not a folder"));
+        }
+        TempFile probe((fs::path(job.outDir) / ".vdbc_probe").string()); // checks writability
+    }
+
+    // Never write over an input: refuse when an input has the name of one of our outputs
+    for (const std::string& in : {job.pathA, job.pathB}) {
+        if (in.empty()) continue;
+        std::error_code ec;
+        const fs::path p = fs::weakly_canonical(in, ec);
+        const fs::path dir = fs::weakly_canonical(job.outDir, ec);
+        const std::string name = p.filename().string();
+        const bool ours = name == "compare.exr" || name == "render.exr" || name == "metrics.vdb" ||
+                          name == "summary.json" || name == "run.ini";
+        const bool preview = p.parent_path() == dir / "preview" && p.extension() == ".png";
+        if ((p.parent_path() == dir && ours) || preview) {
+            throw OutputError("output folder '" + job.outDir + "' would overwrite the input '" +
+                              in + "': choose another -o DIR");
+        }
+    }
+
+    // Stage 1: load (a second path equal to the first is loaded once)
+    auto t = Clock::now();
+    const Volume volA = loadVolume(job.pathA, job.load);
+    const bool sameVolume = job.pathB.empty() || job.pathB == job.pathA;
+    const Volume volB = (compare && !sameVolume) ? loadVolume(job.pathB, job.load) : volA;
+    timings["load"] = secondsSince(t);
+    for (const Volume* v : compare && !sameVolume ? std::vector<const Volume*>{&volA, &volB}
+                                                  : std::vector<const Volume*>{&volA}) {
+        log("loaded " + v->path + " (" + v->format + ", index bbox " +
+            std::to_string(v->isBBox.dim().x()) + "x" + std::to_string(v->isBBox.dim().y()) +
+            "x" + std::to_string(v->isBBox.dim().z()) + ", values " + fmt(v->minValue) + ".." +
+            fmt(v->maxValue) + ")");
+    }
+
+    // Scene: value range, opacity unit and camera, shared by both sides
+    RenderSettings settings = job.render;
+    if (job.range) {
+        settings.rangeLo = float(job.range->first);
+        settings.rangeHi = float(job.range->second);
+    } else {
+        double lo = std::min({double(volA.minValue), double(volA.grid->background())});
+        double hi = std::max({double(volA.maxValue), double(volA.grid->background())});
+        if (compare) {
+            lo = std::min({lo, double(volB.minValue), double(volB.grid->background())});
+            hi = std::max({hi, double(volB.maxValue), double(volB.grid->background())});
+        }
+        settings.rangeLo = float(lo);
+        settings.rangeHi = float(hi);
+        log("value range " + fmt(lo, 9) + ".." + fmt(hi, 9) + " (data min..max; --range sets it)");
+    }
+    if (job.opacityUnit) {
+        settings.integrator.opacityUnit = *job.opacityUnit;
+    } else {
+        const Vec3d vs = volA.grid->voxelSize();
+        settings.integrator.opacityUnit = std::min({vs[0], vs[1], vs[2]});
+    }
+    validateSettings(settings);
+    Vec3d wsLo(std::numeric_limits<double>::max()), wsHi(-std::numeric_limits<double>::max());
+    worldBounds(volA, wsLo, wsHi);
+    if (compare) worldBounds(volB, wsLo, wsHi);
+    const Camera camera = makeCamera(job.camera, wsLo, wsHi);
+
+    // Stages 2-4: render each side (A against A on the same volume renders once)
+    t = Clock::now();
+    SideResult sideA = renderSide(volA, job.specA, camera, job.tf, settings, "A");
+    timings["renderA"] = sideA.seconds;
+    log("rendered A with " + job.specA.canonical() + " in " + fmt(sideA.seconds, 3) + " s");
+    SideResult sideB;
+    if (compare) {
+        if (sameVolume && job.specA.canonical() == job.specB.canonical()) {
+            sideB = sideA;
+            for (Channel& c : sideB.image.channels) c.name[0] = 'B';
+            for (auto& g : sideB.hitGrids) {
+                g = g->deepCopy();
+                std::string n = g->getName();
+                n[0] = 'B';
+                g->setName(n);
+            }
+            log("B equals A (same volume, same spec): rendered once");
+        } else {
+            sideB = renderSide(volB, job.specB, camera, job.tf, settings, "B");
+            log("rendered B with " + job.specB.canonical() + " in " + fmt(sideB.seconds, 3) +
+                " s");
+        }
+        timings["renderB"] = sideB.seconds;
+    }
+    timings["render"] = secondsSince(t);
+
+    // Stage 5: metrics
+    t = Clock::now();
+    const int numTau = int(settings.integrator.thresholds.size());
+    const std::vector<std::string> names = sideChannelNames(numTau);
+    const std::vector<ChannelStats> statsA = channelStats(sideA.image);
+    std::vector<ChannelStats> statsB;
+    CompareResult cmp;
+    if (compare) {
+        statsB = channelStats(sideB.image);
+        cmp = compareSides(sideA.image, sideB.image, names, job.failAbove);
+    }
+    timings["metrics"] = secondsSince(t);
+
+    // Stage 6: write
+    t = Clock::now();
+    Report report;
+    const fs::path out(job.outDir);
+    auto record = [&](const fs::path& p) { report.files.push_back(p.lexically_relative(out).string()); };
+
+    // Settings echoed into every file's metadata
+    StringAttributes attrs = {{"vdbc.version", VDBC_VERSION},
+                              {"vdbc.command", compare ? "compare" : "render"},
+                              {"vdbc.A.volume", volA.path},
+                              {"vdbc.A.spec", job.specA.canonical()},
+                              {"vdbc.camera", camera.describe()},
+                              {"vdbc.transferFunction", job.tf.toText()},
+                              {"vdbc.range", fmt(settings.rangeLo, 9) + "," + fmt(settings.rangeHi, 9)},
+                              {"vdbc.opacityUnit", fmt(settings.integrator.opacityUnit, 17)},
+                              {"vdbc.stopOpacity", fmt(settings.integrator.stopOpacity, 17)},
+                              {"vdbc.direction", settings.integrator.direction ==
+                                                         Direction::FrontToBack
+                                                     ? "front-to-back"
+                                                     : "back-to-front"}};
+    if (compare) {
+        attrs.push_back({"vdbc.B.volume", volB.path});
+        attrs.push_back({"vdbc.B.spec", job.specB.canonical()});
+    }
+    for (int i = 0; i < numTau; ++i) {
+        attrs.push_back({"vdbc.tau" + std::to_string(i), fmt(settings.integrator.thresholds[size_t(i)], 17)});
+    }
+
+    // One image with every channel: A, then B, then B - A
+    Image all;
+    all.width = camera.width();
+    all.height = camera.height();
+    for (Image* img : {&sideA.image, &sideB.image, &cmp.diff}) {
+        for (Channel& c : img->channels) all.channels.push_back(std::move(c));
+        img->channels.clear();
+    }
+    const fs::path exrPath = out / (compare ? "compare.exr" : "render.exr");
+    writeExr(exrPath.string(), all, attrs);
+    record(exrPath);
+
+    // metrics.vdb: 2D metric grids (active where the ray met the volume) + 3D hit grids
+    {
+        std::vector<uint8_t> maskAny(sideA.hitMask);
+        if (compare) {
+            for (size_t p = 0; p < maskAny.size(); ++p) maskAny[p] |= sideB.hitMask[p];
+        }
+        openvdb::GridPtrVec grids;
+        for (const Channel& c : all.channels) {
+            const std::vector<uint8_t>& mask =
+                c.name[0] == 'A' ? sideA.hitMask : (c.name[0] == 'B' ? sideB.hitMask : maskAny);
+            grids.push_back(imageToGrid(c, all.width, all.height, mask));
+        }
+        for (auto& g : sideA.hitGrids) grids.push_back(g);
+        if (compare) {
+            for (auto& g : sideB.hitGrids) grids.push_back(g);
+        }
+        openvdb::MetaMap meta;
+        for (const auto& kv : attrs) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
+        const fs::path vdbPath = out / "metrics.vdb";
+        writeVdb(vdbPath.string(), grids, meta);
+        record(vdbPath);
+    }
+
+    // PNG previews
+    if (job.writePreviews) {
+        const int w = all.width, h = all.height;
+        auto plane = [&](const std::string& n) { return all.find(n)->data.data(); };
+        auto png = [&](const std::string& name, const Rgb8Image& img) {
+            const fs::path p = out / "preview" / (name + ".png");
+            writePng(p.string(), img);
+            record(p);
+        };
+        for (const char* side : compare ? std::vector<const char*>{"A", "B"}
+                                        : std::vector<const char*>{"A"}) {
+            const std::string s(side);
+            png(s, colorPreview(plane(s + ".R"), plane(s + ".G"), plane(s + ".B"), w, h));
+        }
+        if (compare) {
+            // Signed difference of luminance (Rec. 709 weights on premultiplied RGB)
+            std::vector<float> luma(all.pixelCount());
+            float m = 0.0f;
+            const float *dr = plane("diff.R"), *dg = plane("diff.G"), *db = plane("diff.B");
+            for (size_t p = 0; p < luma.size(); ++p) {
+                luma[p] = 0.2126f * dr[p] + 0.7152f * dg[p] + 0.0722f * db[p];
+                m = std::max(m, std::abs(luma[p]));
+            }
+            png("diff.luminance", scalarPreview(luma.data(), w, h, -m, m, ColorMap::Diverging));
+        }
+        for (size_t i = 0; i < names.size(); ++i) {
+            // Sequential maps share one range across the sides so that they compare by eye
+            const std::string& n = names[i];
+            double lo = statsA[i].min, hi = statsA[i].max;
+            if (compare) {
+                if (statsB[i].count) {
+                    lo = statsA[i].count ? std::min(lo, statsB[i].min) : statsB[i].min;
+                    hi = statsA[i].count ? std::max(hi, statsB[i].max) : statsB[i].max;
+                }
+            }
+            const bool colour = n == "R" || n == "G" || n == "B" || n == "A";
+            if (colour) lo = 0.0, hi = 1.0;
+            for (const char* side : compare ? std::vector<const char*>{"A", "B"}
+                                            : std::vector<const char*>{"A"}) {
+                if (colour && n != "A") continue; // the colour preview shows R, G, B
+                const std::string c = std::string(side) + "." + n;
+                png(c, scalarPreview(plane(c), w, h, float(lo), float(hi), ColorMap::Sequential));
+            }
+            if (compare) {
+                const ChannelStats& d = cmp.diffStats[i];
+                const double m = d.count ? std::max(std::abs(d.min), std::abs(d.max)) : 0.0;
+                png("diff." + n, scalarPreview(plane("diff." + n), w, h, float(-m), float(m),
+                                               ColorMap::Diverging));
+            }
+        }
+    }
+
+    // Exit status from the threshold policy
+    report.exitCode = compare && cmp.image.pixelsOverFail > 0 ? 1 : 0;
+
+    // Extra files (the tool's run.ini) and the summary
+    for (const auto& kv : job.extraFiles) {
+        const fs::path p = out / kv.first;
+        writeText(p.string(), kv.second);
+        record(p);
+    }
+    timings["write"] = secondsSince(t);
+
+    Json summary;
+    summary["tool"] = "vdb_compare";
+    summary["version"] = VDBC_VERSION;
+    summary["command"] = compare ? "compare" : "render";
+    Json settingsJson = Json::object();
+    for (const auto& kv : job.settingsEcho) settingsJson[kv.first] = kv.second;
+    summary["options"] = settingsJson;
+    Json tauJson = Json::array();
+    for (double x : settings.integrator.thresholds) tauJson.push_back(x);
+    summary["effective"] = {
+        {"camera", camera.describe()},
+        {"resolution", {camera.width(), camera.height()}},
+        {"range", {settings.rangeLo, settings.rangeHi}},
+        {"opacityUnit", settings.integrator.opacityUnit},
+        {"stopOpacity", settings.integrator.stopOpacity},
+        {"thresholds", tauJson},
+        {"direction", settings.integrator.direction == Direction::FrontToBack ? "front-to-back"
+                                                                              : "back-to-front"},
+        {"transferFunction", {{"name", job.tf.name()}, {"points", job.tf.toText()}}},
+        {"failAbove", num(job.failAbove)}};
+    Json sides;
+    sides["A"] = {{"volume", volumeJson(volA)}, {"spec", job.specA.canonical()},
+                  {"metrics", statsJson(statsA, 2)}};
+    if (compare) {
+        sides["B"] = {{"volume", volumeJson(volB)}, {"spec", job.specB.canonical()},
+                      {"metrics", statsJson(statsB, 2)}};
+        const ImageDiffStats& im = cmp.image;
+        summary["difference"] = {
+            {"metrics", statsJson(cmp.diffStats, 5)},
+            {"image",
+             {{"rms", im.rms},
+              {"meanAbs", im.meanAbs},
+              {"maxAbs", im.maxAbs},
+              {"maxPixel", {im.maxX, im.maxY}},
+              {"maxChannel", im.maxChannel},
+              {"psnr", num(im.psnr)},
+              {"failAbove", num(im.failAbove)},
+              {"pixelsOverFail", im.pixelsOverFail}}}};
+    }
+    summary["sides"] = sides;
+    summary["exitCode"] = report.exitCode;
+    report.files.push_back("summary.json");
+    summary["files"] = report.files;
+    if (job.timings) {
+        timings["total"] = secondsSince(tStart);
+        summary["timings"] = timings;
+    }
+    report.summaryJson = summary.dump(2) + "\n";
+    writeText((out / "summary.json").string(), report.summaryJson);
+
+    // The table for a person
+    std::ostringstream table;
+    table << "A: " << volA.path << "  " << job.specA.canonical() << "\n";
+    if (compare) table << "B: " << volB.path << "  " << job.specB.canonical() << "\n";
+    table << "\n"
+          << makeTable(names, statsA, compare ? &statsB : nullptr,
+                       compare ? &cmp.diffStats : nullptr);
+    if (compare) {
+        const ImageDiffStats& im = cmp.image;
+        table << "\nimage B-A over RGBA: RMS " << fmt(im.rms) << "  mean |d| " << fmt(im.meanAbs)
+              << "  max |d| " << fmt(im.maxAbs);
+        if (im.maxX >= 0) {
+            table << " at (" << im.maxX << "," << im.maxY << ") " << im.maxChannel;
+        }
+        table << "  PSNR " << (std::isfinite(im.psnr) ? fmt(im.psnr, 4) + " dB" : "inf")
+              << "\npixels over --fail-above " << fmt(im.failAbove) << ": " << im.pixelsOverFail
+              << "\n";
+    }
+    if (job.timings) {
+        table << "\ntimings (s):";
+        for (auto it = timings.begin(); it != timings.end(); ++it) {
+            table << " " << it.key() << " " << fmt(it.value().get<double>(), 4);
+        }
+        table << "\n";
+    }
+    table << "\nresults in " << job.outDir << "\n";
+    report.table = table.str();
+    return report;
+}
+
+} // namespace vdbc

@@ -1,0 +1,71 @@
+/// @file TransferFunction.h
+/// @brief Classification: normalised data value -> RGBA, piecewise linear between control points.
+///
+/// A data value d is first normalised to u = (d - lo) / (hi - lo) by the value range (the
+/// --range option, by default the data's min..max) and clamped to [0, 1]. The transfer function
+/// then interpolates its control points linearly in u; below the first point it holds the first
+/// point's value, above the last the last's. RGB is the emitted colour (not premultiplied);
+/// A is the opacity of a slab of thickness `opacity unit` (one voxel of volume A unless
+/// --opacity-unit says otherwise), corrected for the real segment length by the integrator.
+///
+/// Text format: one control point per line, "u r g b a", every number in [0, 1], u strictly
+/// increasing; '#' starts a comment; blank lines are ignored; at least one point.
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+namespace vdbc {
+
+struct Rgba
+{
+    float r = 0, g = 0, b = 0, a = 0;
+};
+
+struct ControlPoint
+{
+    float u = 0;
+    Rgba c;
+};
+
+class TransferFunction
+{
+public:
+    TransferFunction() = default;
+    /// @throw UsageError if the points are empty, not increasing or outside [0, 1].
+    explicit TransferFunction(std::vector<ControlPoint> points, std::string name = "custom");
+
+    /// RGBA at normalised value @a u (clamped to [0, 1]).
+    Rgba operator()(float u) const
+    {
+        if (!(u > mPoints.front().u)) return mPoints.front().c; // also catches NaN
+        if (u >= mPoints.back().u) return mPoints.back().c;
+        size_t i = 1;
+        while (mPoints[i].u < u) ++i;
+        const ControlPoint& p0 = mPoints[i - 1];
+        const ControlPoint& p1 = mPoints[i];
+        const float w = (u - p0.u) / (p1.u - p0.u);
+        return Rgba{p0.c.r + w * (p1.c.r - p0.c.r), p0.c.g + w * (p1.c.g - p0.c.g),
+                    p0.c.b + w * (p1.c.b - p0.c.b), p0.c.a + w * (p1.c.a - p0.c.a)};
+    }
+
+    const std::vector<ControlPoint>& points() const { return mPoints; }
+    const std::string& name() const { return mName; }
+    /// The points in the text format (round-trips through parse()).
+    std::string toText() const;
+
+    /// Parse the text format; @a source names the file in messages.
+    /// @throw InputError naming the source and line.
+    static TransferFunction parse(const std::string& text, const std::string& source);
+    /// A built-in preset by name, or a file path. @throw UsageError / InputError.
+    static TransferFunction fromPresetOrFile(const std::string& nameOrPath);
+    /// Names of the built-in presets.
+    static std::vector<std::string> presetNames();
+
+private:
+    std::vector<ControlPoint> mPoints{ControlPoint{0.0f, {}}};
+    std::string mName = "none";
+};
+
+} // namespace vdbc

@@ -1,0 +1,33 @@
+/// @file Volume.h
+/// @brief The output of the load stage: a float grid placed in world space, plus what the loader
+/// learned about it.
+///
+/// Conventions (docs/METRICS.md, "Coordinate spaces"): an integer index coordinate is a voxel
+/// centre; the grid's transform maps index space to world space and is kept exactly as the file
+/// gave it. The volume's *domain* is the box spanned by the voxel centres of isBBox, i.e. the
+/// union of the trilinear cells [i, i+1]^3 that lie inside the data; rays enter and leave the
+/// volume at the faces of that box for every algorithm.
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <cstdint>
+#include <string>
+
+namespace vdbc {
+
+struct Volume
+{
+    openvdb::FloatGrid::Ptr grid;  ///< data as float, background 0 for raw inputs
+    openvdb::CoordBBox isBBox;     ///< index-space box of the data's voxel centres (inclusive)
+    std::string path;              ///< file it came from
+    std::string format;            ///< "vdb", "raw", "nrrd" or "mhd"
+    std::string gridName;          ///< grid name in a .vdb (empty otherwise)
+    std::string sourceType;        ///< voxel type on disk: "u8", "f32", "float", "half", ...
+    float minValue = 0.0f;         ///< smallest value over isBBox (finite values only)
+    float maxValue = 0.0f;         ///< largest value over isBBox (finite values only)
+    uint64_t nonFiniteCount = 0;   ///< NaN/Inf voxels found (and replaced by 0 under --nan zero)
+    bool convertedFromLevelSet = false;
+};
+
+} // namespace vdbc

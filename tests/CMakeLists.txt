@@ -1,0 +1,13 @@
+# One GoogleTest binary with every Test*.cpp; gtest_discover_tests gives one CTest entry per test.
+include(GoogleTest)
+file(GLOB VDBC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/Test*.cpp)
+add_executable(vdbc_tests ${VDBC_TEST_SOURCES})
+target_include_directories(vdbc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(vdbc_tests PRIVATE vdbc::vdbc GTest::gtest_main nlohmann_json::nlohmann_json ZLIB::ZLIB vdbc_warnings)
+target_precompile_headers(vdbc_tests REUSE_FROM vdbc)
+target_compile_definitions(vdbc_tests PRIVATE
+  VDBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  VDBC_TOOL_PATH="$<TARGET_FILE:vdb_compare>"
+  VDBC_MAKE_VOLUMES_PATH="$<TARGET_FILE:vdbc_make_volumes>")
+add_dependencies(vdbc_tests vdb_compare vdbc_make_volumes)
+gtest_discover_tests(vdbc_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -1,0 +1,212 @@
+// End-to-end checks of the vdb_compare tool: outputs, exit codes, messages, reproducibility.
+#include "support/Run.h"
+#include "support/TempDir.h"
+
+#include <vdbc/ExrIO.h>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+using vdbc::test::readFile;
+using vdbc::test::runTool;
+using vdbc::test::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kHipip = "volumes/hipip_ironProt_64x64x64_uint8.nhdr";
+const std::string kCube = "volumes/cube_4x4x4.vdb";
+
+std::string contains(const std::string& haystack, const std::string& needle)
+{
+    return haystack.find(needle) != std::string::npos ? "" : "missing '" + needle + "' in:\n" + haystack;
+}
+
+} // namespace
+
+TEST(Cli, ListShowsEveryAlgorithmAndKey)
+{
+    const auto r = runTool("list");
+    EXPECT_EQ(r.exitCode, 0);
+    for (const char* s : {"regular", "cellface", "step", "recon", "0.5", "trilinear"}) {
+        EXPECT_EQ(contains(r.output, s), "");
+    }
+}
+
+TEST(Cli, CompareAgainstItselfIsExactlyZero)
+{
+    TempDir dir;
+    const auto r = runTool("compare " + kHipip + " " + kHipip +
+                           " --res 48x40 --view-dir 1,0.5,-1 -q -o " + dir.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const vdbc::Image img = vdbc::readExr(dir.path() + "/compare.exr");
+    int diffChannels = 0;
+    for (const vdbc::Channel& c : img.channels) {
+        if (c.name.rfind("diff.", 0) != 0) continue;
+        ++diffChannels;
+        for (float v : c.data) {
+            // 0 where both sides have a value, NaN where neither has (a ray that missed)
+            ASSERT_TRUE(v == 0.0f || std::isnan(v)) << c.name << " " << v;
+        }
+    }
+    EXPECT_EQ(diffChannels, 13);
+    const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
+    EXPECT_EQ(summary["difference"]["image"]["rms"].get<double>(), 0.0);
+    EXPECT_EQ(summary["exitCode"].get<int>(), 0);
+    for (const char* f : {"compare.exr", "metrics.vdb", "summary.json", "run.ini",
+                          "preview/A.png", "preview/B.png", "preview/diff.luminance.png",
+                          "preview/A.tau0.volDist.png", "preview/diff.tau0.volDist.png"}) {
+        EXPECT_TRUE(fs::exists(dir.path() + "/" + f)) << f;
+    }
+}
+
+TEST(Cli, TwoAlgorithmsDifferAndFailAboveSetsExitCode1)
+{
+    TempDir dir;
+    const std::string base = "compare " + kHipip +
+                             " --a regular:step=0.5 --b cellface --res 32x32 -q -o " + dir.path();
+    auto r = runTool(base);
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
+    EXPECT_GT(summary["difference"]["image"]["rms"].get<double>(), 0.0);
+    EXPECT_EQ(summary["sides"]["B"]["spec"].get<std::string>(), "cellface:recon=trilinear");
+    r = runTool(base + " --fail-above 0");
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    r = runTool(base + " --fail-above 1");
+    EXPECT_EQ(r.exitCode, 0) << r.output;
+}
+
+TEST(Cli, OneThreadAndManyGiveIdenticalFiles)
+{
+    TempDir one, many;
+    const std::string args = "compare " + kHipip +
+                             " --b cellface --res 40x36 --view-dir 0.2,1,-0.4 --threshold 0.1,0.5 -q";
+    ASSERT_EQ(runTool(args + " --threads 1 -o " + one.path()).exitCode, 0);
+    ASSERT_EQ(runTool(args + " --threads 2 -o " + many.path()).exitCode, 0);
+    for (const char* f : {"compare.exr", "preview/A.png", "preview/diff.tau1.eyeDist.png"}) {
+        EXPECT_TRUE(readFile(one.path() + "/" + f) == readFile(many.path() + "/" + f)) << f;
+    }
+}
+
+TEST(Cli, RunIniRepeatsTheRunExactly)
+{
+    TempDir first, second;
+    ASSERT_EQ(runTool("compare " + kCube + " --b regular:step=0.2,recon=nearest --res 20x20 "
+                      "--projection perspective --tf linear --threshold 0.05 -q -o " + first.path())
+                  .exitCode,
+              0);
+    std::string ini = readFile(first.path() + "/run.ini");
+    ASSERT_NE(ini.find("recon=nearest"), std::string::npos) << ini;
+    // Point the copy at another folder; everything else is repeated from the file
+    const std::string copy = second.path() + "/repeat.ini";
+    std::ofstream(copy) << ini;
+    const auto r = runTool("compare --config " + copy + " -q -o " + second.path() + "/out");
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    // Every pixel of every channel is the same (the file metadata records the volume path as
+    // given, relative in the first run and absolute in run.ini)
+    const vdbc::Image a = vdbc::readExr(first.path() + "/compare.exr");
+    const vdbc::Image b = vdbc::readExr(second.path() + "/out/compare.exr");
+    ASSERT_EQ(a.channels.size(), b.channels.size());
+    for (size_t c = 0; c < a.channels.size(); ++c) {
+        EXPECT_EQ(a.channels[c].name, b.channels[c].name);
+        EXPECT_EQ(0, std::memcmp(a.channels[c].data.data(), b.channels[c].data.data(),
+                                 a.channels[c].data.size() * sizeof(float)))
+            << a.channels[c].name;
+    }
+}
+
+TEST(Cli, RenderWritesOneSide)
+{
+    TempDir dir;
+    const auto r = runTool("render " + kCube + " --algo cellface --res 16x16 -q -o " + dir.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const vdbc::Image img = vdbc::readExr(dir.path() + "/render.exr");
+    EXPECT_NE(img.find("A.tau0.volDist"), nullptr);
+    EXPECT_EQ(img.find("B.R"), nullptr);
+}
+
+TEST(Cli, BadInputGivesMessageAndExitCode)
+{
+    TempDir dir;
+    const std::string o = " -o " + dir.path() + "/out";
+    struct Case
+    {
+        std::string args;
+        int code;
+        std::string message;
+    };
+    const std::vector<Case> cases = {
+        {"frobnicate", 2, "unknown command 'frobnicate'"},
+        {"compare volumes/nope.vdb --b cellface" + o, 2, "nope.vdb"},
+        {"compare " + kCube + " --b warp" + o, 2, "unknown algorithm 'warp'"},
+        {"compare " + kCube + " --b regular:stepp=1" + o, 2, "valid keys: step, recon"},
+        {"compare " + kCube + " --b regular:recon=cubic" + o, 2, "valid: nearest, trilinear"},
+        {"compare " + kCube + " --b regular:step=-1" + o, 2, "positive"},
+        {"compare " + kCube + " --b cellface --threshold 1.5" + o, 2, "[0, 1]"},
+        {"compare " + kCube + " --b cellface --threshold 0.995" + o, 2, "exceeds --stop-opacity"},
+        {"compare " + kCube + " --b cellface --projection fisheye" + o, 2, "orthographic"},
+        {"compare " + kCube + " --b cellface --res 0x10" + o, 2, "--res"},
+        {"compare " + kCube + " --b cellface --tf /nonexistent.tf" + o, 2, "neither a built-in"},
+        {"compare " + kCube + " --b cellface --range 5,1" + o, 2, "LO < HI"},
+        {"compare " + kCube + " --b cellface --bogus 3" + o, 2, "bogus"},
+        {"compare " + kCube + " --b cellface", 2, "-o DIR"},
+        {"compare " + kCube + o, 2, "two volumes, or one volume and --b"},
+        {"compare volumes/cortex_sphere_levelset.vdb --b cellface" + o, 2, "--levelset fog"},
+        {"compare " + kCube + " --b cellface -o /proc/forbidden", 3, "output"},
+    };
+    for (const Case& c : cases) {
+        const auto r = runTool(c.args);
+        EXPECT_EQ(r.exitCode, c.code) << c.args << "\n" << r.output;
+        EXPECT_EQ(contains(r.output, c.message), "") << c.args;
+    }
+}
+
+TEST(Cli, TransferFunctionErrorsNameTheLine)
+{
+    TempDir dir;
+    const std::string tf = dir.path() + "/bad.tf";
+    std::ofstream(tf) << "# comment\n0 0 0 0 0\n0.5 1 1 1\n";
+    auto r = runTool("compare " + kCube + " --b cellface --tf " + tf + " -o " + dir.path() + "/o");
+    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_EQ(contains(r.output, "line 3"), "");
+    std::ofstream(tf) << "0 0 0 0 0\n0.7 1 1 1 1\n0.6 1 1 1 1\n";
+    r = runTool("compare " + kCube + " --b cellface --tf " + tf + " -o " + dir.path() + "/o");
+    EXPECT_EQ(contains(r.output, "strictly increasing"), "");
+    std::ofstream(tf) << "0 0 0 0 0\n1 1 1 1 1.5\n";
+    r = runTool("compare " + kCube + " --b cellface --tf " + tf + " -o " + dir.path() + "/o");
+    EXPECT_EQ(contains(r.output, "[0, 1]"), "");
+}
+
+TEST(Cli, FailedRunLeavesEarlierResultsIntact)
+{
+    TempDir dir;
+    ASSERT_EQ(runTool("compare " + kCube + " --b cellface --res 8x8 -q -o " + dir.path()).exitCode, 0);
+    const std::string before = readFile(dir.path() + "/compare.exr");
+    // A run that fails on input after the folder exists must not touch the old files
+    const auto r = runTool("compare " + kCube + " volumes/nope.vdb --res 8x8 -q -o " + dir.path());
+    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_TRUE(readFile(dir.path() + "/compare.exr") == before);
+    // No temporary files are left behind
+    for (const auto& e : fs::directory_iterator(dir.path())) {
+        EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+    }
+}
+
+TEST(Cli, InputIsNeverOverwritten)
+{
+    // A raw input that happens to carry the name of an output file in the output folder
+    TempDir dir;
+    const std::string input = dir.path() + "/compare.exr";
+    fs::copy_file(std::string(VDBC_SOURCE_DIR) + "/volumes/hipip_ironProt_64x64x64_uint8.raw", input);
+    const std::string before = readFile(input);
+    const auto r = runTool("compare " + input + " --b cellface --raw-dims 64,64,64 --raw-type u8 "
+                           "--res 8x8 -q -o " + dir.path());
+    EXPECT_EQ(r.exitCode, 3) << r.output;
+    EXPECT_EQ(contains(r.output, "overwrite the input"), "");
+    EXPECT_TRUE(readFile(input) == before);
+}

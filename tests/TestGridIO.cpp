@@ -1,0 +1,161 @@
+/// @file TestGridIO.cpp
+/// @brief Image -> 2D FloatGrid conversion (y-flip, mask, name, metadata) and .vdb round trip.
+
+#include <vdbc/Exceptions.h>
+#include <vdbc/GridIO.h>
+
+#include <openvdb/io/File.h>
+#include <openvdb/openvdb.h>
+
+#include "support/TempDir.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+using vdbc::test::TempDir;
+
+/// Names of the entries of @a dir (hidden temporaries included).
+std::vector<std::string> entries(const TempDir& dir)
+{
+    std::vector<std::string> names;
+    for (const auto& e : fs::directory_iterator(dir.path())) names.push_back(e.path().filename());
+    return names;
+}
+
+/// A 3x2 image, no symmetry:   row 0 (top):    1 2 3
+///                             row 1 (bottom): 4 5 6
+/// with mask                   row 0:          1 0 1
+///                             row 1:          1 7 0   (any non-zero byte counts)
+vdbc::Channel makeChannel()
+{
+    return vdbc::Channel{"A.tau0.volDist", {1.f, 2.f, 3.f, 4.f, 5.f, 6.f}};
+}
+const std::vector<uint8_t> kMask = {1, 0, 1, 1, 7, 0};
+
+using openvdb::Coord;
+
+/// Checks the y-flipped, masked voxels of makeChannel()/kMask in @a grid.
+void expectMaskedVoxels(const openvdb::FloatGrid& grid)
+{
+    const openvdb::FloatGrid::ConstAccessor acc = grid.getConstAccessor();
+    // Top row of the image is voxel row y = height-1 = 1
+    EXPECT_TRUE(acc.isValueOn(Coord(0, 1, 0)));
+    EXPECT_EQ(acc.getValue(Coord(0, 1, 0)), 1.f);
+    EXPECT_FALSE(acc.isValueOn(Coord(1, 1, 0)));
+    EXPECT_EQ(acc.getValue(Coord(1, 1, 0)), 0.f); // background, not the pixel value 2
+    EXPECT_TRUE(acc.isValueOn(Coord(2, 1, 0)));
+    EXPECT_EQ(acc.getValue(Coord(2, 1, 0)), 3.f);
+    // Bottom row of the image is voxel row y = 0
+    EXPECT_TRUE(acc.isValueOn(Coord(0, 0, 0)));
+    EXPECT_EQ(acc.getValue(Coord(0, 0, 0)), 4.f);
+    EXPECT_TRUE(acc.isValueOn(Coord(1, 0, 0)));
+    EXPECT_EQ(acc.getValue(Coord(1, 0, 0)), 5.f);
+    EXPECT_FALSE(acc.isValueOn(Coord(2, 0, 0)));
+    EXPECT_EQ(acc.getValue(Coord(2, 0, 0)), 0.f);
+    EXPECT_EQ(grid.activeVoxelCount(), openvdb::Index64(4));
+    EXPECT_EQ(grid.evalActiveVoxelBoundingBox(),
+              openvdb::CoordBBox(Coord(0, 0, 0), Coord(2, 1, 0)));
+}
+
+} // namespace
+
+TEST(GridIO, ImageToGridFlipsYAndAppliesMask)
+{
+    openvdb::initialize();
+    const openvdb::FloatGrid::Ptr grid = vdbc::imageToGrid(makeChannel(), 3, 2, kMask);
+    ASSERT_TRUE(grid);
+    expectMaskedVoxels(*grid);
+    EXPECT_EQ(grid->background(), 0.f);
+    EXPECT_EQ(grid->getName(), "A_tau0_volDist");
+    EXPECT_EQ(grid->getGridClass(), openvdb::GRID_UNKNOWN);
+    EXPECT_EQ(grid->metaValue<std::string>("vdbc_channel"), "A.tau0.volDist");
+    EXPECT_EQ(grid->voxelSize(), openvdb::Vec3d(1.0));
+    EXPECT_EQ(grid->transform().indexToWorld(openvdb::Vec3d(2, 1, 0)), openvdb::Vec3d(2, 1, 0));
+}
+
+TEST(GridIO, EmptyMaskMeansAllActiveEvenAtBackgroundValue)
+{
+    const vdbc::Channel c{"diff.R", {0.f, -1.f, 2.5f, 0.f}};
+    const openvdb::FloatGrid::Ptr grid = vdbc::imageToGrid(c, 2, 2, {});
+    EXPECT_EQ(grid->activeVoxelCount(), openvdb::Index64(4));
+    const auto acc = grid->getConstAccessor();
+    // (x, y) -> (x, 1 - y): pixel (0,0)=0 at voxel (0,1); pixel (1,0)=-1 at (1,1); ...
+    EXPECT_TRUE(acc.isValueOn(Coord(0, 1, 0)));
+    EXPECT_EQ(acc.getValue(Coord(1, 1, 0)), -1.f);
+    EXPECT_EQ(acc.getValue(Coord(0, 0, 0)), 2.5f);
+    EXPECT_TRUE(acc.isValueOn(Coord(1, 0, 0)));
+    EXPECT_EQ(grid->getName(), "diff_R");
+}
+
+TEST(GridIO, SizeMismatchIsRefused)
+{
+    EXPECT_THROW(vdbc::imageToGrid(makeChannel(), 2, 2, {}), std::invalid_argument);
+    EXPECT_THROW(vdbc::imageToGrid(makeChannel(), 3, 2, {1, 0}), std::invalid_argument);
+}
+
+TEST(GridIO, VdbRoundTrip)
+{
+    TempDir dir("vdbc_grid_");
+    const std::string path = dir.file("metrics.vdb");
+    openvdb::GridPtrVec grids;
+    grids.push_back(vdbc::imageToGrid(makeChannel(), 3, 2, kMask));
+    grids.push_back(vdbc::imageToGrid(vdbc::Channel{"A.R", {0.5f, 0.25f, 0.f, 1.f, 2.f, 3.f}},
+                                      3, 2, {}));
+    openvdb::MetaMap meta;
+    meta.insertMeta("vdbc_version", openvdb::StringMetadata("0.1.0"));
+    meta.insertMeta("vdbc_spec_a", openvdb::StringMetadata("volume=a.vdb"));
+    vdbc::writeVdb(path, grids, meta);
+    EXPECT_EQ(entries(dir), std::vector<std::string>{"metrics.vdb"});
+
+    openvdb::io::File file(path);
+    file.open();
+    const openvdb::MetaMap::Ptr fileMeta = file.getMetadata();
+    EXPECT_EQ(fileMeta->metaValue<std::string>("vdbc_version"), "0.1.0");
+    EXPECT_EQ(fileMeta->metaValue<std::string>("vdbc_spec_a"), "volume=a.vdb");
+
+    const auto dist = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid("A_tau0_volDist"));
+    ASSERT_TRUE(dist);
+    expectMaskedVoxels(*dist);
+    EXPECT_EQ(dist->metaValue<std::string>("vdbc_channel"), "A.tau0.volDist");
+    EXPECT_EQ(dist->getGridClass(), openvdb::GRID_UNKNOWN);
+
+    const auto r = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid("A_R"));
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->activeVoxelCount(), openvdb::Index64(6));
+    EXPECT_EQ(r->tree().getValue(Coord(0, 1, 0)), 0.5f); // top-left pixel
+    EXPECT_EQ(r->tree().getValue(Coord(2, 0, 0)), 3.f);  // bottom-right pixel
+    EXPECT_EQ(r->metaValue<std::string>("vdbc_channel"), "A.R");
+    file.close();
+}
+
+TEST(GridIO, MissingFolderThrowsNamingIt)
+{
+    TempDir dir("vdbc_grid_");
+    const std::string missing = dir.file("no_such_folder");
+    openvdb::GridPtrVec grids{vdbc::imageToGrid(makeChannel(), 3, 2, kMask)};
+    try {
+        vdbc::writeVdb(missing + "/m.vdb", grids, openvdb::MetaMap());
+        FAIL() << "expected OutputError";
+    } catch (const vdbc::OutputError& e) {
+        EXPECT_NE(std::string(e.what()).find(missing), std::string::npos) << e.what();
+    }
+    EXPECT_TRUE(entries(dir).empty());
+}
+
+TEST(GridIO, TargetIsDirectoryFailsAndLeavesNoTemporary)
+{
+    TempDir dir("vdbc_grid_");
+    fs::create_directory(dir.file("taken.vdb"));
+    openvdb::GridPtrVec grids{vdbc::imageToGrid(makeChannel(), 3, 2, kMask)};
+    EXPECT_THROW(vdbc::writeVdb(dir.file("taken.vdb"), grids, openvdb::MetaMap()),
+                 vdbc::OutputError);
+    EXPECT_TRUE(fs::is_directory(dir.file("taken.vdb")));
+    EXPECT_EQ(entries(dir), std::vector<std::string>{"taken.vdb"});
+}

@@ -1,0 +1,384 @@
+// Closed-form checks of the one ray integrator: sampling positions, compositing, thresholds.
+#include "support/Scenes.h"
+
+#include <vdbc/Render.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <set>
+
+using namespace vdbc;
+
+namespace {
+
+std::vector<double> regularTimes(const RegularSampling& s, const IsRay& r, double t0, double t1)
+{
+    std::vector<double> ts;
+    s.march(r, t0, t1, [&](double t) {
+        ts.push_back(t);
+        return true;
+    });
+    return ts;
+}
+
+std::vector<double> cellFaceTimes(const IsRay& r, double t0, double t1)
+{
+    std::vector<double> ts;
+    CellFaceSampling{}.march(r, t0, t1, [&](double t) {
+        ts.push_back(t);
+        return true;
+    });
+    return ts;
+}
+
+/// Brute force: every t in [t0, t1] where some coordinate of the ray is an integer, plus t0
+/// and t1, merged when closer than 1e-7 (an independent count of plane crossings).
+size_t countPlaneCrossings(const IsRay& r, double t0, double t1)
+{
+    std::vector<double> ts{t0, t1};
+    for (int a = 0; a < 3; ++a) {
+        if (r.dir[a] == 0.0) continue;
+        const double p0 = r.eye[a] + t0 * r.dir[a], p1 = r.eye[a] + t1 * r.dir[a];
+        for (double plane = std::ceil(std::min(p0, p1) - 1e-12);
+             plane <= std::max(p0, p1) + 1e-12; plane += 1.0) {
+            ts.push_back((plane - r.eye[a]) / r.dir[a]);
+        }
+    }
+    std::sort(ts.begin(), ts.end());
+    size_t n = 0;
+    double last = -1e300;
+    for (double t : ts) {
+        if (t < t0 - 1e-7 || t > t1 + 1e-7) continue;
+        if (t - last > 1e-7) ++n;
+        last = t;
+    }
+    return n;
+}
+
+RenderSettings linearSettings(std::vector<double> taus = {0.11})
+{
+    RenderSettings s;
+    s.integrator.thresholds = std::move(taus);
+    s.integrator.stopOpacity = 1.0;
+    s.integrator.opacityUnit = 1.0;
+    s.rangeLo = 0.0f;
+    s.rangeHi = 1.0f;
+    s.threads = 1;
+    return s;
+}
+
+TransferFunction linearTf()
+{
+    return TransferFunction({{0.0f, {0, 0, 0, 0}}, {1.0f, {1, 1, 1, 1}}}, "linear");
+}
+
+/// An orthographic camera looking down -z at the box [0, n-1]^2 (voxel centres), 8x8 pixels
+/// whose rays all pass through the interior of the box's x-y face.
+Camera downZ(int n, int res = 8)
+{
+    const double half = 0.5 * (n - 1);
+    CameraSpec spec;
+    spec.width = spec.height = res;
+    spec.eye = Vec3d(half, half, n + 10.0);
+    spec.lookat = Vec3d(half, half, 0.0);
+    spec.orthoWidth = 0.8 * (n - 1);
+    return makeCamera(spec, Vec3d(0.0), Vec3d(n - 1.0));
+}
+
+float at(const SideResult& r, const std::string& name, int x, int y)
+{
+    const Channel* c = r.image.find("A." + name);
+    EXPECT_NE(c, nullptr) << name;
+    return c ? c->data[size_t(y) * r.image.width + x] : NAN;
+}
+
+} // namespace
+
+TEST(RegularSampling, StepsFromEntryPlusExit)
+{
+    const IsRay r{Vec3d(0.0), Vec3d(1, 0, 0)};
+    // 0, 0.5, ..., 3.0, then the exit 3.2
+    auto ts = regularTimes(RegularSampling{0.5}, r, 0.0, 3.2);
+    ASSERT_EQ(ts.size(), 8u);
+    for (int k = 0; k < 7; ++k) EXPECT_DOUBLE_EQ(ts[k], 0.5 * k);
+    EXPECT_DOUBLE_EQ(ts.back(), 3.2);
+    // An exit on a regular position is not sampled twice
+    ts = regularTimes(RegularSampling{0.5}, r, 1.0, 3.0);
+    ASSERT_EQ(ts.size(), 5u);
+    EXPECT_DOUBLE_EQ(ts.back(), 3.0);
+    // A step larger than the span: entry and exit
+    ts = regularTimes(RegularSampling{100.0}, r, 1.0, 3.0);
+    ASSERT_EQ(ts.size(), 2u);
+    // A zero-length span: one sample
+    EXPECT_EQ(regularTimes(RegularSampling{0.5}, r, 2.0, 2.0).size(), 1u);
+}
+
+TEST(RegularSampling, StepIsInIndexUnits)
+{
+    // Voxel size 2: index direction has length 1/2, so 0.5 voxels = 1 world unit
+    const IsRay r{Vec3d(0.0), Vec3d(0.5, 0, 0)};
+    auto ts = regularTimes(RegularSampling{0.5}, r, 0.0, 4.0);
+    ASSERT_EQ(ts.size(), 5u);
+    EXPECT_DOUBLE_EQ(ts[1], 1.0);
+}
+
+TEST(CellFaceSampling, AxisAlignedRayThroughCube)
+{
+    // Along z through the 4x4x4 cube of voxel centres [0, 3]^3: planes z = 0, 1, 2, 3
+    const IsRay r{Vec3d(1.5, 1.5, 10.0), Vec3d(0, 0, -1)};
+    double t0, t1;
+    ASSERT_TRUE(clipToBox(r, Vec3d(0.0), Vec3d(3.0), t0, t1));
+    EXPECT_DOUBLE_EQ(t0, 7.0);
+    EXPECT_DOUBLE_EQ(t1, 10.0);
+    const auto ts = cellFaceTimes(r, t0, t1);
+    ASSERT_EQ(ts.size(), 4u);
+    EXPECT_EQ(ts.size(), countPlaneCrossings(r, t0, t1));
+    for (int k = 0; k < 4; ++k) EXPECT_DOUBLE_EQ(ts[k], 7.0 + k);
+}
+
+TEST(CellFaceSampling, ObliqueRaysMatchPlaneCrossings)
+{
+    const Vec3d dirs[] = {Vec3d(1, 0.3, -0.7), Vec3d(-0.2, 1, 0.45), Vec3d(1, 1, 1),
+                          Vec3d(0.3, -0.9, 0.1), Vec3d(1, 2, 0)};
+    const Vec3d eyes[] = {Vec3d(-5.0, 0.7, 4.2), Vec3d(2.3, -6.0, 0.1), Vec3d(-2.0, -2.0, -2.0),
+                          Vec3d(1.1, 8.0, 1.3), Vec3d(-1.0, -3.0, 1.0)};
+    for (int i = 0; i < 5; ++i) {
+        const IsRay r{eyes[i], dirs[i].unit()};
+        double t0, t1;
+        ASSERT_TRUE(clipToBox(r, Vec3d(0.0), Vec3d(3.0), t0, t1)) << i;
+        const auto ts = cellFaceTimes(r, t0, t1);
+        EXPECT_EQ(ts.size(), countPlaneCrossings(r, t0, t1)) << "ray " << i;
+        EXPECT_TRUE(std::is_sorted(ts.begin(), ts.end()));
+        // Every interior sample lies on an integer plane
+        for (size_t k = 1; k + 1 < ts.size(); ++k) {
+            const Vec3d p = r.pos(ts[k]);
+            const double off = std::min({std::abs(p[0] - std::round(p[0])),
+                                         std::abs(p[1] - std::round(p[1])),
+                                         std::abs(p[2] - std::round(p[2]))});
+            EXPECT_LT(off, 1e-9) << "ray " << i << " sample " << k;
+        }
+    }
+}
+
+TEST(CellFaceSampling, ThroughCellVerticesCountsEachCrossingOnce)
+{
+    // The main diagonal passes through vertices (k, k, k): each is one crossing of 3 planes
+    const IsRay r{Vec3d(-1.0), Vec3d(1, 1, 1).unit()};
+    double t0, t1;
+    ASSERT_TRUE(clipToBox(r, Vec3d(0.0), Vec3d(3.0), t0, t1));
+    EXPECT_EQ(cellFaceTimes(r, t0, t1).size(), 4u);
+}
+
+TEST(Integrator, ConstantBoxMatchesBeerLambert)
+{
+    // Value 0.3 under the linear TF: a = 0.3 per voxel, colour 0.3; the box is 9 voxel
+    // centres deep, so a ray along z crosses L = 8 voxels of it
+    const int n = 9;
+    const float c = 0.3f;
+    const Volume vol = vdbc::test::constantBox(n, c);
+    const Camera cam = downZ(n);
+    const TransferFunction tf = linearTf();
+    const double a = c, L = n - 1;
+    const double alpha = 1.0 - std::pow(1.0 - a, L);
+    const double taus[] = {0.11, 0.5, 0.9};
+    for (const std::string specText :
+         {"regular:step=1", "regular:step=0.5", "regular:step=0.3", "regular:step=0.7",
+          "regular:step=3", "regular:step=0.25,recon=nearest", "cellface"}) {
+        const AlgorithmSpec spec = parseAlgorithmSpec(specText);
+        const SideResult r = renderSide(vol, spec, cam, tf, linearSettings({0.11, 0.5, 0.9}), "A");
+        for (int y = 0; y < 8; y += 3) {
+            for (int x = 0; x < 8; x += 3) {
+                SCOPED_TRACE(specText + " pixel " + std::to_string(x) + "," + std::to_string(y));
+                EXPECT_NEAR(at(r, "A", x, y), alpha, 1e-6);
+                EXPECT_NEAR(at(r, "R", x, y), c * alpha, 1e-6);
+                EXPECT_NEAR(at(r, "entryDist", x, y), 10.0 + 1.0, 1e-5); // eye z = 19, face z = 8
+                EXPECT_NEAR(at(r, "exitDist", x, y), 19.0, 1e-5);
+                for (int i = 0; i < 3; ++i) {
+                    const std::string t = "tau" + std::to_string(i) + ".";
+                    const double d = std::log(1.0 - taus[i]) / std::log(1.0 - a);
+                    EXPECT_EQ(at(r, t + "reached", x, y), 1.0f);
+                    EXPECT_NEAR(at(r, t + "volDist", x, y), d, 1e-5);
+                    EXPECT_NEAR(at(r, t + "eyeDist", x, y), 11.0 + d, 1e-5);
+                }
+            }
+        }
+    }
+}
+
+TEST(Integrator, ThresholdSampleCountsOnConstantBox)
+{
+    // Step 1: tau = 0.5 is reached at d = ln 0.5 / ln 0.7 = 1.943 voxels, inside the segment
+    // between samples 2 and 3 (times 1 and 2), so 3 samples were needed
+    const Volume vol = vdbc::test::constantBox(9, 0.3f);
+    const SideResult r = renderSide(vol, parseAlgorithmSpec("regular:step=1"), downZ(9),
+                                    linearTf(), linearSettings({0.5}), "A");
+    EXPECT_EQ(at(r, "tau0.samples", 3, 3), 3.0f);
+    EXPECT_EQ(at(r, "nSamples", 3, 3), 9.0f);
+    EXPECT_EQ(at(r, "minValue", 3, 3), 0.3f);
+    EXPECT_EQ(at(r, "maxValue", 3, 3), 0.3f);
+}
+
+TEST(Integrator, OpacityUnitScalesTheExponent)
+{
+    // Opacity unit 2 world units: alpha = 1 - (1 - a)^(L / 2)
+    const Volume vol = vdbc::test::constantBox(9, 0.3f);
+    RenderSettings s = linearSettings();
+    s.integrator.opacityUnit = 2.0;
+    const SideResult r = renderSide(vol, parseAlgorithmSpec("regular:step=0.5"), downZ(9),
+                                    linearTf(), s, "A");
+    EXPECT_NEAR(at(r, "A", 4, 4), 1.0 - std::pow(0.7, 4.0), 1e-6);
+}
+
+TEST(Integrator, StopOpacityEndsTheRay)
+{
+    // Stop at 0.9 with step 1 on a = 0.3: after k segments A = 1 - 0.7^k >= 0.9 at k = 7,
+    // so 8 samples are taken and the image opacity is 1 - 0.7^7
+    const Volume vol = vdbc::test::constantBox(12, 0.3f);
+    RenderSettings s = linearSettings();
+    s.integrator.stopOpacity = 0.9;
+    const SideResult r =
+        renderSide(vol, parseAlgorithmSpec("regular:step=1"), downZ(12), linearTf(), s, "A");
+    EXPECT_EQ(at(r, "nSamples", 4, 4), 8.0f);
+    EXPECT_NEAR(at(r, "A", 4, 4), 1.0 - std::pow(0.7, 7.0), 1e-6);
+}
+
+TEST(Integrator, BackToFrontMeasuresFromTheExit)
+{
+    // A ramp along z, value z/8 for voxel z = 0..8: from the back (z = 0, low values) the
+    // opacity builds slowly. Threshold distances are measured from the exit.
+    const Volume vol = vdbc::test::denseVolume(9, 9, 9, [](int, int, int k) { return k / 8.0f; });
+    RenderSettings s = linearSettings({0.2});
+    const Camera cam = downZ(9);
+    const SideResult f =
+        renderSide(vol, parseAlgorithmSpec("regular:step=1"), cam, linearTf(), s, "A");
+    s.integrator.direction = Direction::BackToFront;
+    const SideResult b =
+        renderSide(vol, parseAlgorithmSpec("regular:step=1"), cam, linearTf(), s, "A");
+    // The image is the same either way
+    EXPECT_NEAR(at(f, "A", 4, 4), at(b, "A", 4, 4), 1e-7);
+
+    // Front to back: samples at z = 8, 7, ... with a = 1, 7/8, ...; the first segment has
+    // mean a = 15/16 -> opacity 15/16 >= 0.2 inside it
+    const double dFront = std::log(1.0 - 0.2) / std::log(1.0 - 15.0 / 16.0);
+    EXPECT_NEAR(at(f, "tau0.volDist", 4, 4), dFront, 1e-5);
+    // Back to front: segments z in [0,1] (a = 1/16), [1,2] (3/16), ...: after k segments
+    // T = prod (1 - (2j+1)/16); solve inside the crossing segment
+    double logT = 0.0, dist = 0.0;
+    for (int j = 0; j < 8; ++j) {
+        const double seg = std::log(1.0 - (2.0 * j + 1.0) / 16.0);
+        if (logT + seg <= std::log(0.8)) {
+            dist = j + (std::log(0.8) - logT) / seg;
+            break;
+        }
+        logT += seg;
+    }
+    EXPECT_NEAR(at(b, "tau0.volDist", 4, 4), dist, 1e-5);
+    // Eye distance: entry at 11 (z = 8), exit at 19 (z = 0)
+    EXPECT_NEAR(at(b, "tau0.eyeDist", 4, 4), 19.0 - dist, 1e-5);
+}
+
+TEST(Integrator, LinearRampIsExactUnderTrilinear)
+{
+    // u(z) = z / 8 along the ray; the linear TF makes rgb = a = u. Trilinear reconstruction
+    // reproduces the linear field exactly, so the image equals the segment-averaged composite
+    // of the exact values (computed here), and converges to the continuous integral
+    // C = int_0^L u(s) sigma(s) exp(-int_0^s sigma) ds, sigma = -ln(1 - u).
+    const Volume vol = vdbc::test::denseVolume(9, 9, 9, [](int i, int j, int k) {
+        return 0.1f + 0.8f * k / 8.0f;
+    });
+    const Camera cam = downZ(9);
+    auto u = [](double z) { return 0.1 + 0.8 * z / 8.0; };
+    for (double step : {1.0, 0.5, 0.1}) {
+        const SideResult r =
+            renderSide(vol, parseAlgorithmSpec("regular:step=" + std::to_string(step)), cam,
+                       linearTf(), linearSettings(), "A");
+        // Discrete model, front to back from z = 8
+        double logT = 0.0, C = 0.0;
+        const int n = int(std::round(8.0 / step));
+        for (int k = 0; k < n; ++k) {
+            const double z0 = 8.0 - k * step, z1 = 8.0 - (k + 1) * step;
+            const double a = 0.5 * (u(z0) + u(z1));
+            const double seg = step * std::log(1.0 - a);
+            C += std::exp(logT) * (1.0 - std::exp(seg)) * a;
+            logT += seg;
+        }
+        EXPECT_NEAR(at(r, "R", 4, 4), C, 1e-6) << "step " << step;
+        EXPECT_NEAR(at(r, "A", 4, 4), 1.0 - std::exp(logT), 1e-6) << "step " << step;
+    }
+    // Continuous integral by fine quadrature (midpoint, 1e5 steps), against step 0.1
+    double logT = 0.0, C = 0.0;
+    const int m = 100000;
+    for (int k = 0; k < m; ++k) {
+        const double z = 8.0 - (k + 0.5) * 8.0 / m;
+        const double sigma = -std::log(1.0 - u(z));
+        C += std::exp(logT) * sigma * u(z) * 8.0 / m;
+        logT -= sigma * 8.0 / m;
+    }
+    const SideResult fine = renderSide(vol, parseAlgorithmSpec("regular:step=0.1"), cam,
+                                       linearTf(), linearSettings(), "A");
+    EXPECT_NEAR(at(fine, "R", 4, 4), C, 2e-3);
+    EXPECT_NEAR(at(fine, "A", 4, 4), 1.0 - std::exp(logT), 2e-3);
+}
+
+TEST(Integrator, MissedRaysAreNaNAndTransparent)
+{
+    const Volume vol = vdbc::test::constantBox(5, 0.5f);
+    CameraSpec spec;
+    spec.width = spec.height = 4;
+    spec.eye = Vec3d(100, 100, 100);
+    spec.lookat = Vec3d(100, 100, 0);
+    const Camera cam = makeCamera(spec, Vec3d(0.0), Vec3d(4.0));
+    const SideResult r =
+        renderSide(vol, parseAlgorithmSpec("regular"), cam, linearTf(), linearSettings(), "A");
+    EXPECT_EQ(at(r, "A", 1, 1), 0.0f);
+    EXPECT_EQ(at(r, "nSamples", 1, 1), 0.0f);
+    EXPECT_TRUE(std::isnan(at(r, "tau0.volDist", 1, 1)));
+    EXPECT_TRUE(std::isnan(at(r, "entryDist", 1, 1)));
+    EXPECT_EQ(at(r, "tau0.reached", 1, 1), 0.0f);
+    EXPECT_EQ(r.hitMask[5], 0);
+}
+
+TEST(Integrator, ThreadCountDoesNotChangeABit)
+{
+    const Volume vol = vdbc::test::denseVolume(20, 17, 23, [](int i, int j, int k) {
+        return float((i * 7 + j * 13 + k * 3) % 11) / 10.0f;
+    });
+    CameraSpec spec;
+    spec.width = 61;
+    spec.height = 47;
+    spec.viewDir = Vec3d(0.3, -0.5, -1.0);
+    spec.projection = Projection::Perspective;
+    const Camera cam = makeCamera(spec, Vec3d(0.0), Vec3d(19, 16, 22));
+    for (const char* specText : {"regular:step=0.37", "cellface"}) {
+        RenderSettings s = linearSettings({0.1, 0.6});
+        s.integrator.stopOpacity = 0.95;
+        s.threads = 1;
+        const SideResult one =
+            renderSide(vol, parseAlgorithmSpec(specText), cam, linearTf(), s, "A");
+        s.threads = 2;
+        const SideResult many =
+            renderSide(vol, parseAlgorithmSpec(specText), cam, linearTf(), s, "A");
+        ASSERT_EQ(one.image.channels.size(), many.image.channels.size());
+        for (size_t c = 0; c < one.image.channels.size(); ++c) {
+            const auto& x = one.image.channels[c].data;
+            const auto& y = many.image.channels[c].data;
+            EXPECT_EQ(0, std::memcmp(x.data(), y.data(), x.size() * sizeof(float)))
+                << one.image.channels[c].name;
+        }
+        EXPECT_EQ(one.hitGrids[0]->activeVoxelCount(), many.hitGrids[0]->activeVoxelCount());
+    }
+}
+
+TEST(Integrator, HitGridCountsEveryRayThatReachedTau)
+{
+    const Volume vol = vdbc::test::constantBox(9, 0.3f);
+    const SideResult r = renderSide(vol, parseAlgorithmSpec("regular"), downZ(9, 8), linearTf(),
+                                    linearSettings(), "A");
+    double total = 0.0;
+    for (auto it = r.hitGrids[0]->cbeginValueOn(); it; ++it) total += *it;
+    EXPECT_EQ(total, 64.0);
+    // tau = 0.11 at d = ln 0.89 / ln 0.7 = 0.327 below the face z = 8: voxel z = 8 (round)
+    for (auto it = r.hitGrids[0]->cbeginValueOn(); it; ++it) EXPECT_EQ(it.getCoord().z(), 8);
+}

@@ -1,0 +1,139 @@
+// Camera, transfer function, algorithm specs and image metrics.
+#include <vdbc/Algorithm.h>
+#include <vdbc/Camera.h>
+#include <vdbc/Exceptions.h>
+#include <vdbc/Metrics.h>
+#include <vdbc/TransferFunction.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace vdbc;
+
+TEST(Camera, OrthographicPixelCentres)
+{
+    // 4x2 pixels, half width 2: pixel centres at u = -1.5, -0.5, 0.5, 1.5; v = 0.5, -0.5
+    const Camera cam(Projection::Orthographic, 4, 2, Vec3d(0, 0, 10), Vec3d(0, 0, -1),
+                     Vec3d(0, 1, 0), 2.0);
+    const WsRay r = cam.ray(0, 0);
+    EXPECT_NEAR(r.eye()[0], -1.5, 1e-12);
+    EXPECT_NEAR(r.eye()[1], 0.5, 1e-12);
+    EXPECT_NEAR(r.eye()[2], 10.0, 1e-12);
+    EXPECT_NEAR(r.dir()[2], -1.0, 1e-12);
+    const WsRay q = cam.ray(3, 1);
+    EXPECT_NEAR(q.eye()[0], 1.5, 1e-12);
+    EXPECT_NEAR(q.eye()[1], -0.5, 1e-12);
+}
+
+TEST(Camera, PerspectiveRaysStartAtTheEye)
+{
+    // 90 degree horizontal fov: the right edge of the image is at 45 degrees
+    const Camera cam(Projection::Perspective, 2, 2, Vec3d(1, 2, 3), Vec3d(0, 0, -1),
+                     Vec3d(0, 1, 0), std::tan(M_PI / 4));
+    const WsRay r = cam.ray(1, 0);
+    EXPECT_NEAR((r.eye() - Vec3d(1, 2, 3)).length(), 0.0, 1e-12);
+    EXPECT_NEAR(r.dir().length(), 1.0, 1e-12);
+    // pixel centre u = 0.5, v = 0.5 -> direction (0.5, 0.5, -1) normalised
+    const Vec3d d = Vec3d(0.5, 0.5, -1).unit();
+    EXPECT_NEAR((r.dir() - d).length(), 0.0, 1e-12);
+}
+
+TEST(Camera, AutomaticFramingFitsTheBoundingSphere)
+{
+    CameraSpec spec;
+    spec.width = 100;
+    spec.height = 50;
+    spec.viewDir = Vec3d(0, 0, -1);
+    const Camera cam = makeCamera(spec, Vec3d(0.0), Vec3d(2.0));
+    const double r = std::sqrt(3.0);
+    // the shorter side (height) spans the sphere's diameter: half height = r
+    EXPECT_NEAR(cam.halfWidth() * 50.0 / 100.0, r, 1e-12);
+    EXPECT_NEAR((cam.eye() - Vec3d(1, 1, 1 + r)).length(), 0.0, 1e-12);
+    // Looking straight down the default up vector still works
+    spec.viewDir = Vec3d(0, -1, 0);
+    EXPECT_NO_THROW(makeCamera(spec, Vec3d(0.0), Vec3d(2.0)));
+    spec.viewDir = Vec3d(0, 0, 0);
+    EXPECT_THROW(makeCamera(spec, Vec3d(0.0), Vec3d(2.0)), UsageError);
+}
+
+TEST(TransferFunction, PiecewiseLinearAndClamped)
+{
+    const TransferFunction tf = TransferFunction::parse(
+        "# a comment\n0.2 0 0 0 0\n\n0.6 1 0.5 0.25 0.8  # trailing\n", "test");
+    EXPECT_FLOAT_EQ(tf(0.4f).r, 0.5f);
+    EXPECT_FLOAT_EQ(tf(0.4f).a, 0.4f);
+    EXPECT_FLOAT_EQ(tf(0.0f).a, 0.0f);   // below the first point: its value
+    EXPECT_FLOAT_EQ(tf(1.0f).a, 0.8f);   // above the last
+    EXPECT_FLOAT_EQ(tf(0.6f).g, 0.5f);   // at a control point
+    EXPECT_FLOAT_EQ(tf(NAN).a, 0.0f);
+    // The text form parses back to the same function
+    const TransferFunction back = TransferFunction::parse(tf.toText(), "again");
+    EXPECT_FLOAT_EQ(back(0.5f).b, tf(0.5f).b);
+}
+
+TEST(TransferFunction, ErrorsNameTheLine)
+{
+    auto message = [](const std::string& text) {
+        try {
+            TransferFunction::parse(text, "f.tf");
+        } catch (const InputError& e) {
+            return std::string(e.what());
+        }
+        return std::string("no error");
+    };
+    EXPECT_NE(message("0 0 0 0 0\n0.5 1 1 1\n").find("line 2"), std::string::npos);
+    EXPECT_NE(message("0 0 0 0 0\n0.5 1 1 1 x\n").find("'x' is not a number"), std::string::npos);
+    EXPECT_NE(message("0.5 0 0 0 0\n0.4 1 1 1 1\n").find("strictly increasing"), std::string::npos);
+    EXPECT_NE(message("0 0 0 0 1.2\n").find("[0, 1]"), std::string::npos);
+    EXPECT_NE(message("# nothing\n").find("no points"), std::string::npos);
+    EXPECT_THROW(TransferFunction::fromPresetOrFile("no-such-preset"), InputError);
+    EXPECT_NO_THROW(TransferFunction::fromPresetOrFile("step"));
+}
+
+TEST(AlgorithmSpec, ParsesNamesKeysAndBothSeparators)
+{
+    const AlgorithmSpec a = parseAlgorithmSpec("regular:step=0.25:recon=nearest");
+    EXPECT_EQ(a.sampling, Sampling::Regular);
+    EXPECT_EQ(a.recon, Reconstruction::Nearest);
+    EXPECT_DOUBLE_EQ(a.step, 0.25);
+    const AlgorithmSpec b = parseAlgorithmSpec("regular:step=0.25,recon=nearest");
+    EXPECT_EQ(a.canonical(), b.canonical());
+    EXPECT_EQ(parseAlgorithmSpec(a.canonical()).canonical(), a.canonical());
+    EXPECT_EQ(parseAlgorithmSpec("cellface").sampling, Sampling::CellFace);
+    EXPECT_EQ(parseAlgorithmSpec("regular").step, 0.5);
+    EXPECT_THROW(parseAlgorithmSpec("cellface:step=1"), UsageError);
+    EXPECT_THROW(parseAlgorithmSpec("regular:step"), UsageError);
+    EXPECT_THROW(parseAlgorithmSpec("regular:step=abc"), UsageError);
+    EXPECT_THROW(parseAlgorithmSpec(""), UsageError);
+}
+
+TEST(Metrics, DifferenceStatisticsByHand)
+{
+    Image a, b;
+    a.width = b.width = 2;
+    a.height = b.height = 1;
+    for (const char* c : {"R", "G", "B", "A", "x"}) {
+        a.addChannel(std::string("A.") + c, 0.0f);
+        b.addChannel(std::string("B.") + c, 0.0f);
+    }
+    // Pixel 1: B - A = 0.3 in R and -0.4 in A; channel x has a NaN on one side
+    b.channels[0].data[1] = 0.3f;
+    a.channels[3].data[1] = 0.4f;
+    a.channels[4].data = {1.0f, NAN};
+    b.channels[4].data = {3.0f, 5.0f};
+    const CompareResult r = compareSides(a, b, {"R", "G", "B", "A", "x"}, 0.35);
+    const double mse = (0.09 + 0.16) / 8.0;
+    EXPECT_NEAR(r.image.rms, std::sqrt(mse), 1e-7);
+    EXPECT_NEAR(r.image.meanAbs, 0.7 / 8.0, 1e-7);
+    EXPECT_NEAR(r.image.maxAbs, 0.4, 1e-7);
+    EXPECT_EQ(r.image.maxX, 1);
+    EXPECT_EQ(r.image.maxChannel, "A");
+    EXPECT_NEAR(r.image.psnr, 10.0 * std::log10(1.0 / mse), 1e-5);
+    EXPECT_EQ(r.image.pixelsOverFail, 1u);
+    // x: 3 - 1 = 2 and NaN; statistics ignore the NaN
+    EXPECT_EQ(r.diff.find("diff.x")->data[0], 2.0f);
+    EXPECT_TRUE(std::isnan(r.diff.find("diff.x")->data[1]));
+    EXPECT_EQ(r.diffStats[4].count, 1u);
+    EXPECT_EQ(r.diffStats[4].mean, 2.0);
+}
