@@ -33,7 +33,7 @@ TEST(Cli, ListShowsEveryAlgorithmAndKey)
 {
     const auto r = runTool("list");
     EXPECT_EQ(r.exitCode, 0);
-    for (const char* s : {"regular", "cellface", "step", "recon", "0.5", "trilinear"}) {
+    for (const char* s : {"regular", "cellface", "texture", "shearwarp", "projection", "splat", "step", "recon", "value", "weighted", "radius", "sigma", "0.5", "trilinear"}) {
         EXPECT_EQ(contains(r.output, s), "");
     }
 }
@@ -74,7 +74,7 @@ TEST(Cli, TwoAlgorithmsDifferAndFailAboveSetsExitCode1)
     ASSERT_EQ(r.exitCode, 0) << r.output;
     const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
     EXPECT_GT(summary["difference"]["image"]["rms"].get<double>(), 0.0);
-    EXPECT_EQ(summary["sides"]["B"]["spec"].get<std::string>(), "cellface:recon=trilinear");
+    EXPECT_EQ(summary["sides"]["B"]["spec"].get<std::string>(), "cellface:recon=trilinear,value=data");
     r = runTool(base + " --fail-above 0");
     EXPECT_EQ(r.exitCode, 1) << r.output;
     r = runTool(base + " --fail-above 1");
@@ -144,8 +144,9 @@ TEST(Cli, BadInputGivesMessageAndExitCode)
         {"frobnicate", 2, "unknown command 'frobnicate'"},
         {"compare volumes/nope.vdb --b cellface" + o, 2, "nope.vdb"},
         {"compare " + kCube + " --b warp" + o, 2, "unknown algorithm 'warp'"},
-        {"compare " + kCube + " --b regular:stepp=1" + o, 2, "valid keys: step, recon"},
-        {"compare " + kCube + " --b regular:recon=cubic" + o, 2, "valid: nearest, trilinear"},
+        {"compare " + kCube + " --b regular:stepp=1" + o, 2, "valid keys: step, recon, value, weighted"},
+        {"compare " + kCube + " --b regular:recon=bicubic" + o, 2, "valid: nearest, trilinear, quadratic, cubic, triangle"},
+        {"compare " + kCube + " --b regular:recon=triangle" + o, 2, "needs samples on cell faces"},
         {"compare " + kCube + " --b regular:step=-1" + o, 2, "positive"},
         {"compare " + kCube + " --b cellface --threshold 1.5" + o, 2, "[0, 1]"},
         {"compare " + kCube + " --b cellface --threshold 0.995" + o, 2, "exceeds --stop-opacity"},

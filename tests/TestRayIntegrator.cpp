@@ -1,6 +1,7 @@
 // Closed-form checks of the one ray integrator: sampling positions, compositing, thresholds.
 #include "support/Scenes.h"
 
+#include <vdbc/RayIntegrator.h>
 #include <vdbc/Render.h>
 
 #include <gtest/gtest.h>
@@ -16,7 +17,7 @@ namespace {
 std::vector<double> regularTimes(const RegularSampling& s, const IsRay& r, double t0, double t1)
 {
     std::vector<double> ts;
-    s.march(r, t0, t1, [&](double t) {
+    s.march(r, t0, t1, [&](double t, const Vec3d&) {
         ts.push_back(t);
         return true;
     });
@@ -26,7 +27,7 @@ std::vector<double> regularTimes(const RegularSampling& s, const IsRay& r, doubl
 std::vector<double> cellFaceTimes(const IsRay& r, double t0, double t1)
 {
     std::vector<double> ts;
-    CellFaceSampling{}.march(r, t0, t1, [&](double t) {
+    CellFaceSampling{}.march(r, t0, t1, [&](double t, const Vec3d&) {
         ts.push_back(t);
         return true;
     });

@@ -2,12 +2,21 @@
 /// @brief Algorithm specs: the only place where strings become the enums that select a variant
 /// of the one ray integrator.
 ///
+/// Kim & Pang's Table 4.1 expresses DVR algorithms as one ray caster with three choices; each
+/// row is a named preset here, and every choice can be overridden by a key:
+///
+/// | name         | data model (recon)      | value  | sampling                         |
+/// |--------------|-------------------------|--------|----------------------------------|
+/// | `regular`    | trilinear cell          | data   | regular steps                    |
+/// | `cellface`   | trilinear cell          | data   | cell faces                       |
+/// | `texture`    | trilinear cell          | colour | view-aligned slices (3D texture) |
+/// | `shearwarp`  | trilinear (bilinear in the slice) | colour | slices of one volume axis |
+/// | `projection` | polygon approximation (triangle) | colour | cell faces              |
+/// | `splat`      | voxel with a distance function   | colour | irregular (closest approach) |
+///
 /// Grammar: `name[:key=value[,key=value...]]`; ':' and ',' both separate key=value pairs, so
 /// `regular:step=0.25:recon=nearest` and `regular:step=0.25,recon=nearest` are the same spec.
-/// Every algorithm is a choice of
-///   - sampling: where along a ray the samples lie (Sampling),
-///   - reconstruction: how a data value is obtained at a sample position (Reconstruction),
-/// plus numeric parameters. `vdb_compare list` prints listAlgorithms().
+/// `vdb_compare list` prints listAlgorithms().
 #pragma once
 
 #include <string>
@@ -16,14 +25,22 @@
 namespace vdbc {
 
 enum class Sampling {
-    Regular,  ///< equal steps along the ray from its entry, plus the exit point
-    CellFace  ///< every crossing of an index-space integer plane (trilinear cell face)
+    Regular,    ///< equal steps along the ray from its entry, plus the exit point
+    CellFace,   ///< every crossing of an index-space integer plane (trilinear cell face)
+    ViewSlices, ///< intersections with view-aligned planes (3D-texture slicing)
+    AxisSlices, ///< crossings of the integer planes of one volume axis (shear-warp)
+    Splat       ///< closest approach to every voxel whose kernel the ray crosses
 };
 
 enum class Reconstruction {
-    Nearest,  ///< value of the nearest voxel centre (tools::PointSampler)
-    Trilinear ///< trilinear inside the cell of eight voxel centres (tools::BoxSampler)
+    Nearest,   ///< value of the nearest voxel centre (tools::PointSampler)
+    Trilinear, ///< trilinear inside the cell of eight voxel centres (tools::BoxSampler)
+    Quadratic, ///< triquadratic, 27 voxels (tools::QuadraticSampler)
+    Cubic,     ///< tricubic Catmull-Rom, 64 voxels (interpolating, C1)
+    Triangle   ///< polygon approximation on cell faces: barycentric on a face triangle
 };
+
+enum class ValueInterp { Data, Color };
 
 const char* samplingName(Sampling s);
 const char* reconstructionName(Reconstruction r);
@@ -33,7 +50,11 @@ struct AlgorithmSpec
     std::string name = "regular";  ///< algorithm name as listed by listAlgorithms()
     Sampling sampling = Sampling::Regular;
     Reconstruction recon = Reconstruction::Trilinear;
-    double step = 0.5;             ///< regular sampling: step in voxels (index units)
+    ValueInterp value = ValueInterp::Data;
+    bool opacityWeighted = true;   ///< colour interpolation: interpolate a*rgb and a
+    double step = 0.5;             ///< regular: step in voxels; texture: slice spacing in voxels
+    double radius = 2.0;           ///< splat: kernel radius in voxels
+    double sigma = 0.8;            ///< splat: Gaussian standard deviation in voxels
 
     /// The fully resolved spec, every key with its value: parses back to the same spec.
     std::string canonical() const;

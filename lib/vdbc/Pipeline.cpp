@@ -207,31 +207,35 @@ Report runJob(const Job& job)
     if (compare) worldBounds(volB, wsLo, wsHi);
     const Camera camera = makeCamera(job.camera, wsLo, wsHi);
 
-    // Stages 2-4: render each side (A against A on the same volume renders once)
+    // Stages 2-4: render both sides in one pass over the pixels (A against A on the same
+    // volume with the same spec renders once)
     t = Clock::now();
-    SideResult sideA = renderSide(volA, job.specA, camera, job.tf, settings, "A");
-    timings["renderA"] = sideA.seconds;
-    log("rendered A with " + job.specA.canonical() + " in " + fmt(sideA.seconds, 3) + " s");
+    const auto integratorA = makeSideIntegrator(volA, job.specA, camera, job.tf, settings);
+    const bool once = !compare || (sameVolume && job.specA.canonical() == job.specB.canonical());
+    std::unique_ptr<SideIntegrator> integratorB;
+    if (!once) integratorB = makeSideIntegrator(volB, job.specB, camera, job.tf, settings);
+    std::vector<SideResult> rendered =
+        once ? renderSides({integratorA.get()}, {"A"}, camera, settings)
+             : renderSides({integratorA.get(), integratorB.get()}, {"A", "B"}, camera, settings);
+    SideResult sideA = std::move(rendered[0]);
     SideResult sideB;
-    if (compare) {
-        if (sameVolume && job.specA.canonical() == job.specB.canonical()) {
-            sideB = sideA;
-            for (Channel& c : sideB.image.channels) c.name[0] = 'B';
-            for (auto& g : sideB.hitGrids) {
-                g = g->deepCopy();
-                std::string n = g->getName();
-                n[0] = 'B';
-                g->setName(n);
-            }
-            log("B equals A (same volume, same spec): rendered once");
-        } else {
-            sideB = renderSide(volB, job.specB, camera, job.tf, settings, "B");
-            log("rendered B with " + job.specB.canonical() + " in " + fmt(sideB.seconds, 3) +
-                " s");
+    if (compare && once) {
+        sideB = sideA;
+        for (Channel& c : sideB.image.channels) c.name[0] = 'B';
+        for (auto& g : sideB.hitGrids) {
+            g = g->deepCopy();
+            std::string n = g->getName();
+            n[0] = 'B';
+            g->setName(n);
         }
-        timings["renderB"] = sideB.seconds;
+        log("B equals A (same volume, same spec): rendered once");
+    } else if (compare) {
+        sideB = std::move(rendered[1]);
     }
     timings["render"] = secondsSince(t);
+    if (!compare) timings["renderA"] = sideA.seconds;
+    log("rendered " + std::string(compare ? "A and B" : "A") + " in " +
+        fmt(secondsSince(t), 3) + " s");
 
     // Stage 5: metrics
     t = Clock::now();

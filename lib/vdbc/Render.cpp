@@ -24,8 +24,6 @@ constexpr int kTile = 16;
 enum FixedChannel { kR, kG, kB, kA, kNSamples, kMinValue, kMaxValue, kEntry, kExit, kNumFixed };
 constexpr int kPerTau = 4; // samples, eyeDist, volDist, reached
 
-using ConstAccessor = openvdb::tree::ValueAccessor<const openvdb::FloatTree, /*IsSafe=*/false>;
-
 /// Store one ray's record into the planes at pixel index @a p.
 void storeRecord(const RayRecord& rec, int numTau, float* const* planes, size_t p)
 {
@@ -48,83 +46,11 @@ void storeRecord(const RayRecord& rec, int numTau, float* const* planes, size_t 
     }
 }
 
-/// The whole image for one concrete (sampling, reconstruction) pair.
-template<class SamplingT, class ReconT>
-void renderTyped(const Volume& volume, const SamplingT& sampling, const Camera& camera,
-                 const Classifier& classify, const RenderSettings& settings, float* const* planes,
-                 uint8_t* hitMask, std::vector<openvdb::FloatGrid::Ptr>& hitGrids)
-{
-    const int width = camera.width(), height = camera.height();
-    const int numTau = int(settings.integrator.thresholds.size());
-    const openvdb::math::MapBase& map = *volume.grid->transform().baseMap();
-    const Vec3d isLo = volume.isBBox.min().asVec3d();
-    const Vec3d isHi = volume.isBBox.max().asVec3d();
-    const openvdb::FloatTree& tree = volume.grid->tree();
-
-    // Per-thread lists of the voxels where each threshold was reached
-    using VoxelLists = std::vector<std::vector<openvdb::Coord>>;
-    tbb::combinable<VoxelLists> voxels([numTau] { return VoxelLists(size_t(numTau)); });
-
-    const size_t numBands = size_t((height + kTile - 1) / kTile);
-    std::atomic<size_t> bandsDone{0};
-    std::mutex progressMutex;
-
-    tbb::parallel_for(
-        tbb::blocked_range2d<int>(0, height, kTile, 0, width, kTile),
-        [&](const tbb::blocked_range2d<int>& r) {
-            // One accessor and one scratch buffer per task, reused for every pixel
-            ConstAccessor acc(tree);
-            std::vector<RaySample> buffer;
-            VoxelLists& myVoxels = voxels.local();
-            for (int y = r.rows().begin(); y != r.rows().end(); ++y) {
-                for (int x = r.cols().begin(); x != r.cols().end(); ++x) {
-                    // Transform the ray to index space once; t stays the world distance
-                    const WsRay wsRay = camera.ray(x, y);
-                    const IsRay isRay{map.applyInverseMap(wsRay.eye()),
-                                      map.applyInverseJacobian(wsRay.dir())};
-                    RayRecord rec;
-                    double t0, t1;
-                    if (clipToBox(isRay, isLo, isHi, t0, t1)) {
-                        integrateRay<SamplingT, ReconT>(isRay, t0, t1, sampling, acc, classify,
-                                                        settings.integrator, buffer, rec);
-                        for (int i = 0; i < numTau; ++i) {
-                            if (rec.tau[i].reached) {
-                                myVoxels[size_t(i)].push_back(
-                                    openvdb::Coord::round(isRay.pos(rec.tau[i].eyeDist)));
-                            }
-                        }
-                    }
-                    const size_t p = size_t(y) * size_t(width) + size_t(x);
-                    storeRecord(rec, numTau, planes, p);
-                    hitMask[p] = rec.hit ? 1 : 0;
-                }
-            }
-            if (settings.progress && r.cols().end() == width) {
-                std::lock_guard<std::mutex> lock(progressMutex);
-                settings.progress(++bandsDone, numBands);
-            }
-        },
-        tbb::simple_partitioner());
-
-    // Merge the per-thread voxel lists into count grids (integer sums: order-independent)
-    for (int i = 0; i < numTau; ++i) {
-        auto grid = openvdb::FloatGrid::create(0.0f);
-        grid->setTransform(volume.grid->transform().copy());
-        auto gridAcc = grid->getAccessor();
-        voxels.combine_each([&](const VoxelLists& lists) {
-            for (const openvdb::Coord& c : lists[size_t(i)]) {
-                gridAcc.setValueOn(c, gridAcc.getValue(c) + 1.0f);
-            }
-        });
-        hitGrids.push_back(grid);
-    }
-}
-
 } // namespace
 
 std::vector<std::string> sideChannelNames(int numThresholds)
 {
-    std::vector<std::string> names = {"R",        "G",        "B",          "A",        "nSamples",
+    std::vector<std::string> names = {"R",        "G",        "B",         "A",       "nSamples",
                                       "minValue", "maxValue", "entryDist", "exitDist"};
     for (int i = 0; i < numThresholds; ++i) {
         const std::string t = "tau" + std::to_string(i) + ".";
@@ -164,57 +90,110 @@ void validateSettings(const RenderSettings& s)
     if (s.threads < 0) throw UsageError("--threads must be 0 (all) or positive");
 }
 
-SideResult renderSide(const Volume& volume, const AlgorithmSpec& spec, const Camera& camera,
-                      const TransferFunction& tf, const RenderSettings& settings,
-                      const std::string& prefix)
+std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& sides,
+                                    const std::vector<std::string>& prefixes, const Camera& camera,
+                                    const RenderSettings& settings, const PixelObserver* observer)
 {
     validateSettings(settings);
     const auto start = std::chrono::steady_clock::now();
+    const int width = camera.width(), height = camera.height();
     const int numTau = int(settings.integrator.thresholds.size());
+    const int numSides = int(sides.size());
 
-    // Allocate the side's planes
-    SideResult result;
-    result.image.width = camera.width();
-    result.image.height = camera.height();
-    std::vector<float*> planes;
-    for (const std::string& n : sideChannelNames(numTau)) {
-        planes.push_back(result.image.addChannel(prefix + "." + n));
+    // Allocate every side's planes
+    std::vector<SideResult> results(static_cast<size_t>(numSides));
+    std::vector<std::vector<float*>> planes(static_cast<size_t>(numSides));
+    for (int s = 0; s < numSides; ++s) {
+        SideResult& r = results[size_t(s)];
+        r.image.width = width;
+        r.image.height = height;
+        for (const std::string& n : sideChannelNames(numTau)) {
+            planes[size_t(s)].push_back(r.image.addChannel(prefixes[size_t(s)] + "." + n));
+        }
+        r.hitMask.assign(r.image.pixelCount(), 0);
     }
-    result.hitMask.assign(result.image.pixelCount(), 0);
 
-    const Classifier classify{&tf, settings.rangeLo,
-                              1.0f / (settings.rangeHi - settings.rangeLo)};
+    // Per-thread lists of the voxels where each threshold was reached, per side
+    using VoxelLists = std::vector<std::vector<openvdb::Coord>>;
+    tbb::combinable<VoxelLists> voxels(
+        [&] { return VoxelLists(size_t(numSides * numTau)); });
+    const size_t numTiles = size_t((height + kTile - 1) / kTile) * size_t((width + kTile - 1) / kTile);
+    std::atomic<size_t> tilesDone{0};
+    std::mutex progressMutex;
 
-    // The one runtime -> compile-time dispatch: choose the variant, then run it on every pixel
-    auto run = [&](const auto& sampling) {
-        using SamplingT = std::decay_t<decltype(sampling)>;
-        switch (spec.recon) {
-        case Reconstruction::Nearest:
-            renderTyped<SamplingT, NearestRecon>(volume, sampling, camera, classify, settings,
-                                                 planes.data(), result.hitMask.data(),
-                                                 result.hitGrids);
-            break;
-        case Reconstruction::Trilinear:
-            renderTyped<SamplingT, TrilinearRecon>(volume, sampling, camera, classify, settings,
-                                                   planes.data(), result.hitMask.data(),
-                                                   result.hitGrids);
-            break;
+    auto body = [&](const tbb::blocked_range2d<int>& r) {
+        // One task state per side and one observer scratch per task, reused for every pixel
+        std::vector<std::unique_ptr<SideIntegrator::Task>> tasks;
+        for (const SideIntegrator* side : sides) tasks.push_back(side->makeTask());
+        std::unique_ptr<PixelObserver::Scratch> scratch =
+            observer ? observer->makeScratch() : nullptr;
+        std::vector<std::vector<RaySample>> samples(static_cast<size_t>(numSides));
+        const std::vector<RaySample>* samplePtrs[2] = {nullptr, nullptr};
+        VoxelLists& myVoxels = voxels.local();
+        for (int y = r.rows().begin(); y != r.rows().end(); ++y) {
+            for (int x = r.cols().begin(); x != r.cols().end(); ++x) {
+                const size_t p = size_t(y) * size_t(width) + size_t(x);
+                RayRecord recs[2];
+                for (int s = 0; s < numSides; ++s) {
+                    RayRecord& rec = recs[s];
+                    sides[size_t(s)]->integrate(*tasks[size_t(s)], x, y, rec,
+                                                observer ? &samples[size_t(s)] : nullptr);
+                    for (int i = 0; i < numTau; ++i) {
+                        if (rec.tau[i].reached) {
+                            myVoxels[size_t(s * numTau + i)].push_back(openvdb::Coord::round(
+                                sides[size_t(s)]->isPosition(x, y, rec.tau[i].eyeDist)));
+                        }
+                    }
+                    storeRecord(rec, numTau, planes[size_t(s)].data(), p);
+                    results[size_t(s)].hitMask[p] = rec.hit ? 1 : 0;
+                    samplePtrs[s] = &samples[size_t(s)];
+                }
+                if (observer) {
+                    const RayRecord* recPtrs[2] = {&recs[0], &recs[1]};
+                    observer->observe(*scratch, p, recPtrs, samplePtrs, numSides);
+                }
+            }
+        }
+        if (settings.progress) {
+            std::lock_guard<std::mutex> lock(progressMutex);
+            settings.progress(++tilesDone, numTiles);
         }
     };
     const int threads = settings.threads > 0 ? settings.threads : tbb::task_arena::automatic;
     tbb::task_arena arena(threads);
     arena.execute([&] {
-        switch (spec.sampling) {
-        case Sampling::Regular: run(RegularSampling{spec.step}); break;
-        case Sampling::CellFace: run(CellFaceSampling{}); break;
-        }
+        tbb::parallel_for(tbb::blocked_range2d<int>(0, height, kTile, 0, width, kTile), body,
+                          tbb::simple_partitioner());
     });
-    for (int i = 0; i < numTau; ++i) {
-        result.hitGrids[size_t(i)]->setName(prefix + "_tau" + std::to_string(i) + "_hits");
+
+    // Merge the per-thread voxel lists into count grids (integer sums: order-independent)
+    for (int s = 0; s < numSides; ++s) {
+        for (int i = 0; i < numTau; ++i) {
+            auto grid = openvdb::FloatGrid::create(0.0f);
+            grid->setTransform(sides[size_t(s)]->volume().grid->transform().copy());
+            grid->setName(prefixes[size_t(s)] + "_tau" + std::to_string(i) + "_hits");
+            auto acc = grid->getAccessor();
+            voxels.combine_each([&](const VoxelLists& lists) {
+                for (const openvdb::Coord& c : lists[size_t(s * numTau + i)]) {
+                    acc.setValueOn(c, acc.getValue(c) + 1.0f);
+                }
+            });
+            results[size_t(s)].hitGrids.push_back(grid);
+        }
     }
-    result.seconds =
+    const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    return result;
+    for (SideResult& r : results) r.seconds = seconds;
+    return results;
+}
+
+SideResult renderSide(const Volume& volume, const AlgorithmSpec& spec, const Camera& camera,
+                      const TransferFunction& tf, const RenderSettings& settings,
+                      const std::string& prefix)
+{
+    validateSettings(settings);
+    const auto integrator = makeSideIntegrator(volume, spec, camera, tf, settings);
+    return std::move(renderSides({integrator.get()}, {prefix}, camera, settings).front());
 }
 
 } // namespace vdbc

@@ -1,17 +1,19 @@
 /// @file Render.h
-/// @brief One side of a comparison: render a volume with one algorithm into metric channels.
+/// @brief Render the sides of a comparison: every pixel's ray through each side's integrator.
 ///
-/// The variant is chosen once here (a switch over the spec's enums in Render.cpp, the only
-/// runtime-to-template point); every pixel then runs the monomorphic integrateRay<> of
-/// RayIntegrator.h. TBB splits the image into 16x16 tiles; each task creates its own tree
-/// accessor and scratch buffer. Every pixel is computed independently and the hit grids sum
-/// integer counts, so the output is identical bit for bit for any thread count.
+/// A SideIntegrator is one algorithm bound to one volume, camera and transfer function. It is
+/// made once per render by makeSideIntegrator() (Dispatch.cpp, the only runtime-to-template
+/// point); integrate() then runs the monomorphic ray loop of RayIntegrator.h for one ray (one
+/// indirect call per ray, none per sample). renderSides() splits the image into 16x16 tiles
+/// over TBB; each task creates its own tree accessors and scratch buffers, so there is no
+/// shared mutable state. Every pixel is computed independently and the hit grids sum integer
+/// counts, so the output is identical bit for bit for any thread count.
 #pragma once
 
 #include "Algorithm.h"
 #include "Camera.h"
+#include "Compositing.h"
 #include "Image.h"
-#include "RayIntegrator.h"
 #include "TransferFunction.h"
 #include "Volume.h"
 
@@ -19,6 +21,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -30,8 +33,57 @@ struct RenderSettings
     float rangeLo = 0.0f;   ///< data value mapped to u = 0
     float rangeHi = 1.0f;   ///< data value mapped to u = 1
     int threads = 0;        ///< 0: all hardware threads
-    /// Called after each finished tile row band (from worker threads, serialised by Render).
+    /// Called after each finished tile (from worker threads, serialised by the renderer).
     std::function<void(size_t done, size_t total)> progress;
+};
+
+/// Validate the settings shared by both sides. @throw UsageError.
+void validateSettings(const RenderSettings& settings);
+
+/// One algorithm bound to a volume, a camera and a transfer function.
+class SideIntegrator
+{
+public:
+    virtual ~SideIntegrator() = default;
+
+    /// Per-task state: a tree accessor and scratch buffers (never shared between threads).
+    struct Task
+    {
+        virtual ~Task() = default;
+    };
+    virtual std::unique_ptr<Task> makeTask() const = 0;
+
+    /// Integrate the ray through pixel (x, y) into @a rec (a fresh record). @a record, if not
+    /// null, receives every sample taken. @return the ray in the volume's index space.
+    virtual void integrate(Task& task, int x, int y, RayRecord& rec,
+                           std::vector<RaySample>* record) const = 0;
+
+    /// The index-space position of ray time @a t on the ray through pixel (x, y).
+    virtual Vec3d isPosition(int x, int y, double t) const = 0;
+
+    virtual const Volume& volume() const = 0;
+};
+
+/// Make the integrator of @a spec. @throw UsageError for unsupported combinations.
+std::unique_ptr<SideIntegrator> makeSideIntegrator(const Volume& volume, const AlgorithmSpec& spec,
+                                                   const Camera& camera,
+                                                   const TransferFunction& tf,
+                                                   const RenderSettings& settings);
+
+/// Consumer of the samples of every side along each ray (the sample-vector metrics).
+class PixelObserver
+{
+public:
+    virtual ~PixelObserver() = default;
+    struct Scratch
+    {
+        virtual ~Scratch() = default;
+    };
+    virtual std::unique_ptr<Scratch> makeScratch() const = 0;
+    /// Called once per pixel with each side's record and samples (from worker threads; each
+    /// thread has its own Scratch).
+    virtual void observe(Scratch& scratch, size_t pixel, const RayRecord* const* records,
+                         const std::vector<RaySample>* const* samples, int numSides) const = 0;
 };
 
 /// The names of a side's channels, without the "A." prefix, in output order, for
@@ -48,14 +100,17 @@ struct SideResult
     double seconds = 0.0;          ///< wall time of the render
 };
 
-/// Render @a volume with @a spec through @a camera.
-/// @param prefix channel layer name, "A" or "B"
-/// @throw UsageError for invalid settings (thresholds, stop opacity, opacity unit)
+/// Render every side in one pass over the pixels (each pixel's rays of all sides together,
+/// so that @a observer sees their samples side by side).
+/// @param prefixes the channel layer of each side, "A", "B"
+std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& sides,
+                                    const std::vector<std::string>& prefixes, const Camera& camera,
+                                    const RenderSettings& settings,
+                                    const PixelObserver* observer = nullptr);
+
+/// Render one side (renderSides with one integrator).
 SideResult renderSide(const Volume& volume, const AlgorithmSpec& spec, const Camera& camera,
                       const TransferFunction& tf, const RenderSettings& settings,
                       const std::string& prefix);
-
-/// Validate the settings shared by both sides. @throw UsageError.
-void validateSettings(const RenderSettings& settings);
 
 } // namespace vdbc

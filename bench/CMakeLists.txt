@@ -1,0 +1,17 @@
+# Benchmark harness of issue 5 (speed targets): small helper programs used by
+# bench/run_benchmarks.sh. Built only with -DVDBC_BUILD_BENCH=ON (top-level CMakeLists.txt).
+#
+#   raw_to_vdb   any volume vdb_compare reads (raw, NRRD, MHD, .vdb) -> a .vdb of one float grid,
+#                optionally normalised to 0..1, for vdb_render; prints the grid's memUsage
+#   dense_loop   the limit: a hand-written dense-array ray caster (same rays, samples,
+#                reconstruction, transfer function and compositing as vdb_compare's regular
+#                algorithm, no metrics, no skipping), checked against vdb_compare's render.exr
+#   make_blobs   deterministic sparse scene of Gaussian blobs in a 1024^3 box (skipping target),
+#                and --dense: a dense 256^3 u8 raw volume where every voxel is non-zero
+#
+# Same compiler flags as vdb_compare (the build type's), so the comparisons are like for like.
+foreach(tool raw_to_vdb dense_loop make_blobs)
+  add_executable(${tool} ${tool}.cpp)
+  target_link_libraries(${tool} PRIVATE vdbc::vdbc vdbc_warnings)
+  target_precompile_headers(${tool} REUSE_FROM vdbc)
+endforeach()

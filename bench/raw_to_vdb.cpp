@@ -1,0 +1,135 @@
+/// @file raw_to_vdb.cpp
+/// @brief Benchmark helper: convert any volume vdb_compare reads into a .vdb for vdb_render.
+///
+///     raw_to_vdb IN OUT.vdb [--raw-dims X,Y,Z --raw-type T] [--raw-spacing SX,SY,SZ]
+///                [--normalize] [--name density]
+///     raw_to_vdb IN --info [--raw-dims ... --raw-type ...]     (memory report only, no output)
+///
+/// The volume is loaded with vdbc::loadVolume, exactly as `vdb_compare` loads it (same topology:
+/// zero voxels of a raw array are inactive background), so the grid memory printed here is the
+/// grid memory of a vdb_compare run on the same input. --normalize maps the values linearly so
+/// that the value range [min(min, background), max(max, background)] becomes [0, 1]: vdb_render
+/// has no transfer function and uses the value as density, so a density in 0..1 makes its
+/// absorption/scattering coefficients per-voxel extinctions (see docs/BENCHMARKS.md).
+///
+/// Prints key=value lines: activeVoxels, leafCount, memUsage (bytes), indexBBox, valueMin,
+/// valueMax, background.
+#include <vdbc/Exceptions.h>
+#include <vdbc/VolumeLoader.h>
+
+#include <openvdb/io/File.h>
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/ValueTransformer.h>
+
+#include <cstdlib>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+template<class T, size_t N>
+std::array<T, N> parseList(const std::string& s, const char* what)
+{
+    std::array<T, N> out{};
+    std::stringstream in(s);
+    std::string tok;
+    size_t i = 0;
+    while (std::getline(in, tok, ',')) {
+        if (i >= N) break;
+        std::stringstream v(tok);
+        v >> out[i];
+        if (v.fail()) throw vdbc::UsageError(std::string("bad ") + what + " '" + s + "'");
+        ++i;
+    }
+    if (i != N) throw vdbc::UsageError(std::string("bad ") + what + " '" + s + "'");
+    return out;
+}
+
+int usage()
+{
+    std::cerr << "usage: raw_to_vdb IN OUT.vdb [--raw-dims X,Y,Z --raw-type u8|u16|f32|...]\n"
+                 "                  [--raw-spacing SX,SY,SZ] [--normalize] [--name NAME]\n"
+                 "       raw_to_vdb IN --info [raw options]\n";
+    return 2;
+}
+
+} // namespace
+
+int main(int argc, char** argv)
+{
+    try {
+        std::vector<std::string> pos;
+        vdbc::LoadOptions load;
+        vdbc::RawLayout raw;
+        bool haveDims = false, normalize = false, info = false;
+        std::string name = "density";
+        for (int i = 1; i < argc; ++i) {
+            const std::string a = argv[i];
+            auto next = [&]() -> std::string {
+                if (i + 1 >= argc) throw vdbc::UsageError(a + " needs a value");
+                return argv[++i];
+            };
+            if (a == "--raw-dims") {
+                raw.dims = parseList<int64_t, 3>(next(), "--raw-dims");
+                haveDims = true;
+            } else if (a == "--raw-type") {
+                raw.type = vdbc::parseScalarType(next());
+            } else if (a == "--raw-spacing") {
+                raw.spacing = parseList<double, 3>(next(), "--raw-spacing");
+            } else if (a == "--normalize") {
+                normalize = true;
+            } else if (a == "--info") {
+                info = true;
+            } else if (a == "--name") {
+                name = next();
+            } else if (!a.empty() && a[0] == '-') {
+                return usage();
+            } else {
+                pos.push_back(a);
+            }
+        }
+        if (pos.size() != (info ? 1u : 2u)) return usage();
+        if (haveDims) load.raw = raw;
+
+        const vdbc::Volume vol = vdbc::loadVolume(pos[0], load);
+        openvdb::FloatGrid::Ptr grid = vol.grid;
+        const auto& lo = vol.isBBox.min();
+        const auto& hi = vol.isBBox.max();
+        std::cout << "activeVoxels=" << grid->activeVoxelCount() << "\n"
+                  << "leafCount=" << grid->tree().leafCount() << "\n"
+                  << "memUsage=" << grid->memUsage() << "\n"
+                  << "indexBBox=" << lo.x() << "," << lo.y() << "," << lo.z() << ","
+                  << hi.x() << "," << hi.y() << "," << hi.z() << "\n"
+                  << "valueMin=" << vol.minValue << "\n"
+                  << "valueMax=" << vol.maxValue << "\n"
+                  << "background=" << grid->background() << "\n";
+        if (info) return 0;
+
+        if (normalize) {
+            const float bg = grid->background();
+            const float vlo = std::min(vol.minValue, bg), vhi = std::max(vol.maxValue, bg);
+            if (!(vhi > vlo)) throw vdbc::InputError("constant volume: cannot normalise");
+            const float inv = 1.0f / (vhi - vlo);
+            // Every stored value (active, inactive and tiles) and the background
+            openvdb::tools::foreach(grid->beginValueAll(),
+                                    [=](const openvdb::FloatGrid::ValueAllIter& it) {
+                                        it.setValue((*it - vlo) * inv);
+                                    });
+            grid->tree().root().setBackground((bg - vlo) * inv, /*updateChildNodes=*/false);
+            std::cout << "normalized=" << vlo << ".." << vhi << " -> 0..1\n";
+        }
+        grid->setName(name);
+        grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+        openvdb::io::File file(pos[1]);
+        openvdb::GridPtrVec grids{grid};
+        file.write(grids);
+        file.close();
+        std::cout << "wrote=" << pos[1] << "\n";
+        return 0;
+    } catch (const std::exception& e) {
+        std::cerr << "raw_to_vdb: " << e.what() << "\n";
+        return 2;
+    }
+}

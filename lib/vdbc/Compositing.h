@@ -1,0 +1,190 @@
+/// @file Compositing.h
+/// @brief Stage 4, integrate: front-to-back emission-absorption compositing of segments, and
+/// the per-ray threshold metrics, shared by every algorithm.
+///
+/// docs/METRICS.md gives the formulas. A *segment* is a piece of the ray of length d (world)
+/// with one emitted colour and one opacity per unit a; its opacity is
+/// alpha = 1 - (1 - a)^(d / unit), kept as log-transmittance so that tiny and huge d, a = 0 and
+/// a = 1 are exact and millions of segments do not drift. Two ways to feed segments:
+///   - addPoint(): point samples; n samples give n - 1 segments, each with the mean colour and
+///     mean opacity-per-unit of its two end samples (Kim & Pang's compositing);
+///   - addSlab(): a segment given directly (splatting: one slab per voxel footprint).
+/// Thresholds tau are located inside the segment in which the accumulated opacity crosses
+/// them, by solving that segment's opacity equation.
+#pragma once
+
+#include "TransferFunction.h"
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+namespace vdbc {
+
+/// At most this many thresholds per run (fixed-size records, no allocation per ray).
+constexpr int kMaxThresholds = 8;
+
+enum class Direction { FrontToBack, BackToFront };
+
+struct IntegratorSettings
+{
+    std::vector<double> thresholds{0.11}; ///< opacities tau in [0, 1], at most kMaxThresholds
+    double stopOpacity = 0.99;            ///< front to back: stop once the opacity reaches it
+    Direction direction = Direction::FrontToBack;
+    double opacityUnit = 1.0;             ///< world length the TF's opacity refers to
+};
+
+struct ThresholdRecord
+{
+    bool reached = false;
+    uint32_t samples = 0;  ///< samples up to and including the end of the crossing segment
+    double eyeDist = 0.0;  ///< ray time of the point where tau is reached
+    double volDist = 0.0;  ///< distance from where accumulation started (entry, or exit if BTF)
+};
+
+/// Everything one ray yields (per side); docs/METRICS.md defines each field.
+struct RayRecord
+{
+    bool hit = false;       ///< the ray met the volume domain
+    Rgba color;             ///< premultiplied RGB and opacity A
+    uint32_t nSamples = 0;  ///< samples taken (front to back: until the stop opacity)
+    float minValue = std::numeric_limits<float>::quiet_NaN();
+    float maxValue = std::numeric_limits<float>::quiet_NaN();
+    double entry = 0.0;     ///< ray time of the entry into the domain
+    double exit = 0.0;      ///< ray time of the exit from the domain
+    ThresholdRecord tau[kMaxThresholds];
+};
+
+/// One sample as seen by the integrator: kept in per-thread buffers for back-to-front
+/// accumulation and for the sample-vector metrics.
+struct RaySample
+{
+    double t;        ///< ray time (world)
+    float value;     ///< reconstructed data value
+    Rgba c;          ///< classified colour and opacity per unit
+    double width;    ///< slab samples (splatting): the slab's length; 0 for point samples
+    float accum;     ///< accumulated opacity after this sample (front to back)
+};
+
+/// Composites segments in the order given and tracks when each threshold is reached.
+class RayAccumulator
+{
+public:
+    /// @param origin ray time from which volume distances are measured
+    /// @param thresholds whether to track the thresholds
+    /// @param stopOpacity add*() returns false once the opacity reaches it (> 1: never)
+    RayAccumulator(const IntegratorSettings& s, RayRecord& rec, double origin, bool thresholds,
+                   double stopOpacity)
+        : mRec(rec)
+        , mInvUnit(1.0 / s.opacityUnit)
+        , mOrigin(origin)
+        , mStop(stopOpacity >= 1.0 ? -std::numeric_limits<double>::infinity()
+                                   : std::log1p(-stopOpacity))
+        , mStopAtOne(stopOpacity >= 1.0)
+        , mNumTau(thresholds ? int(s.thresholds.size()) : 0)
+    {
+        for (int i = 0; i < mNumTau; ++i) mLogOneMinusTau[i] = std::log1p(-s.thresholds[i]);
+    }
+
+    /// Add the next point sample. @return false when later samples cannot change anything.
+    bool addPoint(double t, const Rgba& c)
+    {
+        ++mCount;
+        if (mCount == 1) {
+            // The first sample: no segment yet; tau = 0 is reached right here
+            settleZeroThresholds(t);
+            mPrevT = t;
+            mPrev = c;
+            return true;
+        }
+        // Segment [prev, this]: mean colour and mean opacity per unit
+        const Rgba mean{0.5f * (mPrev.r + c.r), 0.5f * (mPrev.g + c.g), 0.5f * (mPrev.b + c.b),
+                        0.5f * (mPrev.a + c.a)};
+        const double a = 0.5 * (double(mPrev.a) + double(c.a));
+        const bool more = composite(mPrevT, t, mean, a);
+        mPrevT = t;
+        mPrev = c;
+        return more;
+    }
+
+    /// Add a slab [tBegin, tEnd] (tEnd < tBegin when accumulating back to front) of one colour.
+    bool addSlab(double tBegin, double tEnd, const Rgba& c)
+    {
+        ++mCount;
+        if (mCount == 1) settleZeroThresholds(tBegin);
+        return composite(tBegin, tEnd, c, double(c.a));
+    }
+
+    /// Write the composited colour into the record.
+    void finishImage()
+    {
+        mRec.color = Rgba{float(mR), float(mG), float(mB), float(-std::expm1(mLogT))};
+    }
+
+    uint32_t count() const { return mCount; }
+    /// The opacity accumulated so far.
+    float opacity() const { return float(-std::expm1(mLogT)); }
+
+private:
+    bool composite(double tBegin, double tEnd, const Rgba& c, double a)
+    {
+        const double dt = tEnd - tBegin; // negative when accumulating back to front
+        const double d = std::abs(dt);
+        double logTSeg = 0.0;
+        if (d > 0.0 && a > 0.0) {
+            logTSeg = a >= 1.0 ? -std::numeric_limits<double>::infinity()
+                               : d * mInvUnit * std::log1p(-a);
+        }
+        const double alpha = -std::expm1(logTSeg);
+        const double wT = std::exp(mLogT) * alpha;
+        mR += wT * double(c.r);
+        mG += wT * double(c.g);
+        mB += wT * double(c.b);
+        const double logTAfter = mLogT + logTSeg;
+
+        // Thresholds crossed inside this segment: solve 1 - T(s) = tau for s in [0, d]
+        for (int i = 0; i < mNumTau; ++i) {
+            if (mRec.tau[i].reached || !(logTAfter <= mLogOneMinusTau[i])) continue;
+            double s = 0.0;
+            if (std::isfinite(logTSeg) && logTSeg < 0.0) {
+                s = d * (mLogOneMinusTau[i] - mLogT) / logTSeg;
+                s = std::min(std::max(s, 0.0), d);
+            }
+            settle(i, dt >= 0.0 ? tBegin + s : tBegin - s);
+        }
+        mLogT = logTAfter;
+        return mStopAtOne ? mLogT != -std::numeric_limits<double>::infinity() : mLogT > mStop;
+    }
+
+    void settleZeroThresholds(double t)
+    {
+        for (int i = 0; i < mNumTau; ++i) {
+            if (mLogOneMinusTau[i] == 0.0) settle(i, t);
+        }
+    }
+
+    void settle(int i, double t)
+    {
+        ThresholdRecord& r = mRec.tau[i];
+        r.reached = true;
+        r.samples = mCount;
+        r.eyeDist = t;
+        r.volDist = std::abs(t - mOrigin);
+    }
+
+    RayRecord& mRec;
+    double mInvUnit;
+    double mOrigin;
+    double mStop;
+    bool mStopAtOne;
+    int mNumTau;
+    double mLogOneMinusTau[kMaxThresholds] = {};
+    uint32_t mCount = 0;
+    double mPrevT = 0.0;
+    Rgba mPrev;
+    double mLogT = 0.0;
+    double mR = 0.0, mG = 0.0, mB = 0.0;
+};
+
+} // namespace vdbc

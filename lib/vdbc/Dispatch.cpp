@@ -1,0 +1,33 @@
+/// The one runtime -> compile-time point: choose the variant of the spec, once per render.
+#include "Exceptions.h"
+#include "IntegratorImpl.h"
+
+namespace vdbc {
+
+std::unique_ptr<SideIntegrator> makeSideIntegrator(const Volume& volume, const AlgorithmSpec& spec,
+                                                   const Camera& camera,
+                                                   const TransferFunction& tf,
+                                                   const RenderSettings& settings)
+{
+    std::unique_ptr<SideIntegrator> integrator;
+    switch (spec.sampling) {
+    case Sampling::Regular:
+    case Sampling::CellFace:
+        integrator = detail::makeRayCastIntegrator(volume, spec, camera, tf, settings);
+        break;
+    case Sampling::ViewSlices:
+    case Sampling::AxisSlices:
+        integrator = detail::makeSliceIntegrator(volume, spec, camera, tf, settings);
+        break;
+    case Sampling::Splat:
+        integrator = std::make_unique<detail::SplatIntegrator>(
+            volume, camera, tf, settings, SplatKernel{spec.radius, spec.sigma});
+        break;
+    }
+    if (!integrator) {
+        throw UsageError("spec '" + spec.canonical() + "' is not a supported combination");
+    }
+    return integrator;
+}
+
+} // namespace vdbc

@@ -1,0 +1,20 @@
+// Instantiations for the ray-casting samplings (regular steps, cell faces).
+#include "IntegratorImpl.h"
+
+namespace vdbc {
+namespace detail {
+
+std::unique_ptr<SideIntegrator> makeRayCastIntegrator(const Volume& volume,
+                                                      const AlgorithmSpec& spec,
+                                                      const Camera& camera,
+                                                      const TransferFunction& tf,
+                                                      const RenderSettings& settings)
+{
+    if (spec.sampling == Sampling::Regular) {
+        return makeForSampling(volume, spec, camera, tf, settings, RegularSampling{spec.step});
+    }
+    return makeForSampling(volume, spec, camera, tf, settings, CellFaceSampling{});
+}
+
+} // namespace detail
+} // namespace vdbc

@@ -1,0 +1,198 @@
+/// @file Reconstruction.h
+/// @brief Stage 2, reconstruct: how a data value (or a classified colour) is obtained at an
+/// index-space position from the voxels around it.
+///
+/// A reconstruction is a small stateless type (OpenVDB Interpolation.h style):
+/// @code
+/// struct MyRecon {
+///     static const char* name();
+///     // Data interpolation: the reconstructed value at isPos.
+///     template<class AccT> static float sample(const AccT& acc, const Vec3d& isPos);
+///     // The stencil: call visit(ijk, weight) for every voxel that contributes at isPos;
+///     // the weights sum to 1. Colour interpolation classifies each voxel and sums.
+///     template<class F> static void stencil(const Vec3d& isPos, F&& visit);
+/// };
+/// @endcode
+/// The fetch of voxel values is kept apart from the arithmetic (NanoVDB's SampleFromVoxels):
+/// stencil() only computes coordinates and weights, so the same weights serve data and colour
+/// interpolation and the tests check them with hand-made values.
+///
+/// | type           | stencil                 | data interpolation           | exact for           |
+/// |----------------|-------------------------|------------------------------|---------------------|
+/// | NearestRecon   | 1 voxel, std::round     | tools::PointSampler          | constants           |
+/// | TrilinearRecon | 2^3, cell of floor(p)   | tools::BoxSampler            | trilinear fields    |
+/// | QuadraticRecon | 3^3, centred on floor(p)| tools::QuadraticSampler      | quadratics (per axis Lagrange through -1,0,1) |
+/// | CubicRecon     | 4^3, Catmull-Rom        | own stencil                  | quadratics; C1, interpolating |
+/// | TriangleRecon  | 3 voxels of a cell face | own stencil                  | linear on each face triangle |
+///
+/// TriangleRecon is the polygon approximation of coherent projection: the position must lie on
+/// a cell face (an integer plane); the face square is split along its diagonal (u = v in the
+/// face's local coordinates) and the three vertices of the containing triangle are weighted
+/// barycentrically (Gouraud interpolation).
+#pragma once
+
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Interpolation.h>
+
+#include <cmath>
+
+namespace vdbc {
+
+using Vec3d = openvdb::Vec3d;
+using openvdb::Coord;
+
+namespace detail {
+
+/// Separable stencil: per-axis weights from a fractional offset, width N from offset Lo.
+template<int N, int Lo, class WeightsF, class F>
+inline void separableStencil(const Vec3d& isPos, WeightsF&& weights, F&& visit)
+{
+    const Coord base = Coord::floor(isPos);
+    double w[3][N];
+    for (int a = 0; a < 3; ++a) weights(isPos[a] - double(base[a]), w[a]);
+    for (int k = 0; k < N; ++k) {
+        for (int j = 0; j < N; ++j) {
+            const double wjk = w[1][j] * w[2][k];
+            for (int i = 0; i < N; ++i) {
+                visit(base.offsetBy(i + Lo, j + Lo, k + Lo), w[0][i] * wjk);
+            }
+        }
+    }
+}
+
+} // namespace detail
+
+struct NearestRecon
+{
+    static const char* name() { return "nearest"; }
+    template<class AccT>
+    static float sample(const AccT& acc, const Vec3d& isPos)
+    {
+        return openvdb::tools::PointSampler::sample(acc, isPos);
+    }
+    template<class F>
+    static void stencil(const Vec3d& isPos, F&& visit)
+    {
+        // PointSampler's rule: round half away from zero
+        visit(Coord(int(std::round(isPos[0])), int(std::round(isPos[1])),
+                    int(std::round(isPos[2]))),
+              1.0);
+    }
+};
+
+struct TrilinearRecon
+{
+    static const char* name() { return "trilinear"; }
+    template<class AccT>
+    static float sample(const AccT& acc, const Vec3d& isPos)
+    {
+        return openvdb::tools::BoxSampler::sample(acc, isPos);
+    }
+    template<class F>
+    static void stencil(const Vec3d& isPos, F&& visit)
+    {
+        detail::separableStencil<2, 0>(
+            isPos,
+            [](double t, double* w) {
+                w[0] = 1.0 - t;
+                w[1] = t;
+            },
+            visit);
+    }
+};
+
+struct QuadraticRecon
+{
+    static const char* name() { return "quadratic"; }
+    template<class AccT>
+    static float sample(const AccT& acc, const Vec3d& isPos)
+    {
+        return openvdb::tools::QuadraticSampler::sample(acc, isPos);
+    }
+    /// The weights of OpenVDB's triquadraticInterpolation: the Lagrange quadratic through the
+    /// voxels at floor(p) - 1, floor(p), floor(p) + 1, evaluated at t = p - floor(p).
+    template<class F>
+    static void stencil(const Vec3d& isPos, F&& visit)
+    {
+        detail::separableStencil<3, -1>(
+            isPos,
+            [](double t, double* w) {
+                w[0] = 0.5 * t * (t - 1.0);
+                w[1] = 1.0 - t * t;
+                w[2] = 0.5 * t * (t + 1.0);
+            },
+            visit);
+    }
+};
+
+struct CubicRecon
+{
+    static const char* name() { return "cubic"; }
+    /// Catmull-Rom weights for the voxels at floor(p) - 1 .. floor(p) + 2.
+    static void weights(double t, double* w)
+    {
+        const double t2 = t * t, t3 = t2 * t;
+        w[0] = 0.5 * (-t3 + 2.0 * t2 - t);
+        w[1] = 0.5 * (3.0 * t3 - 5.0 * t2 + 2.0);
+        w[2] = 0.5 * (-3.0 * t3 + 4.0 * t2 + t);
+        w[3] = 0.5 * (t3 - t2);
+    }
+    template<class F>
+    static void stencil(const Vec3d& isPos, F&& visit)
+    {
+        detail::separableStencil<4, -1>(isPos, weights, visit);
+    }
+    template<class AccT>
+    static float sample(const AccT& acc, const Vec3d& isPos)
+    {
+        double v = 0.0;
+        stencil(isPos, [&](const Coord& ijk, double w) { v += w * double(acc.getValue(ijk)); });
+        return float(v);
+    }
+};
+
+struct TriangleRecon
+{
+    static const char* name() { return "triangle"; }
+    template<class F>
+    static void stencil(const Vec3d& isPos, F&& visit)
+    {
+        // The face's axis: the coordinate closest to an integer
+        int axis = 0;
+        double best = 2.0;
+        for (int a = 0; a < 3; ++a) {
+            const double off = std::abs(isPos[a] - std::round(isPos[a]));
+            if (off < best) best = off, axis = a;
+        }
+        const int ua = (axis + 1) % 3, va = (axis + 2) % 3;
+        Coord c;
+        c[axis] = int(std::round(isPos[axis]));
+        c[ua] = int(std::floor(isPos[ua]));
+        c[va] = int(std::floor(isPos[va]));
+        const double u = isPos[ua] - c[ua], v = isPos[va] - c[va];
+        // Split along u = v; barycentric weights of the containing triangle
+        Coord c10 = c, c01 = c, c11 = c;
+        c10[ua] += 1;
+        c01[va] += 1;
+        c11[ua] += 1;
+        c11[va] += 1;
+        if (u >= v) {
+            visit(c, 1.0 - u);
+            visit(c10, u - v);
+            visit(c11, v);
+        } else {
+            visit(c, 1.0 - v);
+            visit(c01, v - u);
+            visit(c11, u);
+        }
+    }
+    template<class AccT>
+    static float sample(const AccT& acc, const Vec3d& isPos)
+    {
+        double v = 0.0;
+        stencil(isPos, [&](const Coord& ijk, double w) { v += w * double(acc.getValue(ijk)); });
+        return float(v);
+    }
+};
+
+} // namespace vdbc
