@@ -397,7 +397,7 @@ TEST(VectorMetrics, DegenerateCasesAreNaNWithoutFloatingPointExceptions)
     const Ray ramp = unitSpaced({1, 2, 3});
     const Ray zeros = unitSpaced({0, 0, 0});
     const Ray twos = unitSpaced({2, 2, 2});
-    const Ray tenths = unitSpaced({0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f}); // mean not exact
+    const Ray tenths = unitSpaced({0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f}); // not dyadic
     const Ray ramp7 = unitSpaced({1, 2, 3, 4, 5, 6, 7});
     const Ray one3 = unitSpaced({3});
     const Ray one4 = unitSpaced({4});
@@ -455,8 +455,7 @@ TEST(VectorMetrics, DegenerateCasesAreNaNWithoutFloatingPointExceptions)
                 // No sample, or a zero vector (zero norm and zero variance)
                 EXPECT_TRUE(std::isnan(value)) << what;
             } else if (name == "constant" || name == "tenths") {
-                // Zero variance: corr NaN (for tenths the rounded mean of seven 0.1f is not
-                // 0.1f, so this needs the exact min = max test). dot is defined: constant
+                // Zero variance: corr NaN (also for the inexact 0.1f). dot is defined: constant
                 // 2,2,2 against 1,2,3 is (2 + 4 + 6)/(sqrt(12) sqrt(14)) = 12/sqrt(168) for
                 // every variation (all compare at positions 0,1,2, where both are exact);
                 // for tenths it is only checked to be finite.
@@ -469,8 +468,11 @@ TEST(VectorMetrics, DegenerateCasesAreNaNWithoutFloatingPointExceptions)
                 }
             } else if (name == "one sample" || name == "negative one") {
                 // One pair: corr NaN (fewer than 2); dot = 3*4/(3*4) = 1, or -1 for -3 and 4
-                if (dot) EXPECT_NEAR(value, name == "one sample" ? 1.0 : -1.0, kTol) << what;
-                else EXPECT_TRUE(std::isnan(value)) << what;
+                if (dot) {
+                    EXPECT_NEAR(value, name == "one sample" ? 1.0 : -1.0, kTol) << what;
+                } else {
+                    EXPECT_TRUE(std::isnan(value)) << what;
+                }
             } else if (name == "late" || name == "no positions") {
                 // resample-short: min last = min(6, 2) = 2 and no position of the sparser ray
                 // ("late", 5 and 6) is <= 2; missing positions: both positional variations
@@ -486,17 +488,33 @@ TEST(VectorMetrics, DegenerateCasesAreNaNWithoutFloatingPointExceptions)
 
 TEST(VectorMetrics, CorrelationIsTwoPassRobustToLargeOffsets)
 {
-    // a = 16000001, 16000002, 16000003 (exact floats, below 2^24): a naive
-    // sum-of-squares formula loses the variance 2 against sums near 7.7e14 (absolute error
-    // ~0.1); the two-pass form gets the deviations -1,0,1 exactly. b = 1,3,2  ->  corr 1/2.
-    const Ray a = unitSpaced({16000001.0f, 16000002.0f, 16000003.0f});
-    const Ray b = unitSpaced({1, 3, 2});
-    EXPECT_NEAR(vm("corr:data:index", a, b), 0.5, kTol);
+    // 1000 samples a_k = 16000000 + (k mod 2) (exact floats, below 2^24) against
+    // b_k = k mod 2 = a_k - 16000000: corr 1, and -1 against 1 - b_k. The naive formula
+    // Sxx = sum a^2 - (sum a)^2 / n cancels sums near 2.56e17, where doubles are 32 apart,
+    // against the true Sxx = 1000 * 0.25 = 250 (it gives -256 here: NaN). Two-pass: the mean
+    // 16000000.5 and the deviations +-0.5 are exact.
+    Ray a, b, c;
+    for (int k = 0; k < 1000; ++k) {
+        a.pos.push_back(double(k));
+        a.values.push_back(16000000.0f + float(k % 2));
+        b.values.push_back(float(k % 2));
+        c.values.push_back(float(1 - k % 2));
+    }
+    b.pos = c.pos = a.pos;
+    for (const std::string& v : kVariationTexts) {
+        EXPECT_NEAR(vm("corr:data:" + v, a, b), 1.0, kTol) << v;
+        EXPECT_NEAR(vm("corr:data:" + v, a, c), -1.0, kTol) << v;
+    }
+    // Three samples 16000001, 16000002, 16000003 against 1,3,2: deviations -1,0,1 and
+    // -1,1,0  ->  1/2
+    EXPECT_NEAR(vm("corr:data:index", unitSpaced({16000001.0f, 16000002.0f, 16000003.0f}),
+                   unitSpaced({1, 3, 2})),
+                0.5, kTol);
     // Tiny values: 1e-30 * (1,2,3) against 1,3,2: corr 1/2 and dot 13/14 (scale invariance),
-    // to float precision of the inputs
+    // to the float precision of the inputs
     const Ray tiny = unitSpaced({1e-30f, 2e-30f, 3e-30f});
-    EXPECT_NEAR(vm("corr:data:index", tiny, b), 0.5, 1e-6);
-    EXPECT_NEAR(vm("dot:data:index", tiny, b), 13.0 / 14.0, 1e-6);
+    EXPECT_NEAR(vm("corr:data:index", tiny, unitSpaced({1, 3, 2})), 0.5, 1e-6);
+    EXPECT_NEAR(vm("dot:data:index", tiny, unitSpaced({1, 3, 2})), 13.0 / 14.0, 1e-6);
 }
 
 TEST(VectorMetrics, ScratchIsReusedWithoutReallocation)
@@ -611,11 +629,21 @@ TEST(VectorMetrics, ParseErrorsNameTheItemAndListTheChoices)
         EXPECT_TRUE(contains(msg, bad.item)) << bad.text << ": " << msg;
         EXPECT_TRUE(contains(msg, bad.says)) << bad.text << ": " << msg;
         const std::string choices = bad.choices;
-        if (choices == "kinds") EXPECT_TRUE(contains(msg, kinds)) << msg;
-        if (choices == "channels") EXPECT_TRUE(contains(msg, channels)) << msg;
-        if (choices == "variations") EXPECT_TRUE(contains(msg, variations)) << msg;
-        if (choices == "rules") EXPECT_TRUE(contains(msg, rules)) << msg;
-        if (choices == "N") EXPECT_TRUE(contains(msg, "whole number 0..2147483647")) << msg;
+        if (choices == "kinds") {
+            EXPECT_TRUE(contains(msg, kinds)) << msg;
+        }
+        if (choices == "channels") {
+            EXPECT_TRUE(contains(msg, channels)) << msg;
+        }
+        if (choices == "variations") {
+            EXPECT_TRUE(contains(msg, variations)) << msg;
+        }
+        if (choices == "rules") {
+            EXPECT_TRUE(contains(msg, rules)) << msg;
+        }
+        if (choices == "N") {
+            EXPECT_TRUE(contains(msg, "whole number 0..2147483647")) << msg;
+        }
         if (choices == "all") {
             EXPECT_TRUE(contains(msg, kinds) && contains(msg, channels) &&
                         contains(msg, variations)) << msg;

@@ -251,17 +251,21 @@ void integrateSplatRay(const IsRay& ray, double t0, double t1, const SplatKernel
         x.c = classify(x.value);
     }
 
-    // Composite the slabs; thresholds front to back (stopping early) or back to front
+    // Composite the slabs in depth order, laid end to end over [t0, t1] (their normalised
+    // lengths add up to t1 - t0): slab i covers [t0 + W_<i, t0 + W_<=i]. Thresholds are
+    // located in that layout, front to back (stopping early) or back to front
     const bool ftb = s.direction == Direction::FrontToBack;
     RayAccumulator image(s, rec, t0, ftb, ftb ? s.stopOpacity : 2.0);
     uint32_t used = 0;
     float vMin = std::numeric_limits<float>::infinity();
     float vMax = -std::numeric_limits<float>::infinity();
+    double begin = t0;
     for (RaySample& x : buffer) {
         ++used;
         vMin = std::min(vMin, x.value);
         vMax = std::max(vMax, x.value);
-        const bool more = image.addSlab(x.t - 0.5 * x.width, x.t + 0.5 * x.width, x.c);
+        const bool more = image.addSlab(begin, begin + x.width, x.c);
+        begin += x.width;
         x.accum = image.opacity();
         if (!more) break;
     }
@@ -269,8 +273,10 @@ void integrateSplatRay(const IsRay& ray, double t0, double t1, const SplatKernel
     buffer.resize(used);
     if (!ftb) {
         RayAccumulator back(s, rec, t1, true, 2.0);
+        double end = t1;
         for (auto it = buffer.rbegin(); it != buffer.rend(); ++it) {
-            back.addSlab(it->t + 0.5 * it->width, it->t - 0.5 * it->width, it->c);
+            back.addSlab(end, end - it->width, it->c);
+            end -= it->width;
         }
     }
     rec.nSamples = used;

@@ -31,3 +31,22 @@ inline vdbc::Volume constantBox(int n, float c, double vs = 1.0)
 
 } // namespace test
 } // namespace vdbc
+
+namespace vdbc {
+namespace test {
+
+/// A volume whose domain is [0, n-1]^3 (voxel size 1, index = world) but whose grid also holds
+/// a halo of @a halo voxels around it with the same formula, so that reconstructions with wide
+/// stencils (quadratic, cubic) see the formula, not the background, near the domain's faces.
+inline vdbc::Volume haloVolume(int n, int halo, const std::function<float(int, int, int)>& f)
+{
+    const int m = n + 2 * halo;
+    vdbc::Volume v = denseVolume(
+        m, m, m, [&](int i, int j, int k) { return f(i - halo, j - halo, k - halo); }, 1.0,
+        {double(-halo), double(-halo), double(-halo)});
+    v.isBBox = openvdb::CoordBBox(openvdb::Coord(halo), openvdb::Coord(halo + n - 1));
+    return v;
+}
+
+} // namespace test
+} // namespace vdbc

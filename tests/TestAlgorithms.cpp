@@ -1,0 +1,511 @@
+// Every algorithm of Table 4.1 against closed forms and independent counts (issue: every DVR
+// algorithm as a variant of the one integrator).
+#include "support/Scenes.h"
+
+#include <vdbc/RayIntegrator.h>
+#include <vdbc/Render.h>
+#include <vdbc/VolumeLoader.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+using namespace vdbc;
+
+namespace {
+
+TransferFunction linearTf()
+{
+    return TransferFunction({{0.0f, {0, 0, 0, 0}}, {1.0f, {1, 1, 1, 1}}}, "linear");
+}
+
+RenderSettings exactSettings(std::vector<double> taus = {0.11})
+{
+    RenderSettings s;
+    s.integrator.thresholds = std::move(taus);
+    s.integrator.stopOpacity = 1.0;
+    s.integrator.opacityUnit = 1.0;
+    s.rangeLo = 0.0f;
+    s.rangeHi = 1.0f;
+    s.threads = 2;
+    return s;
+}
+
+/// Orthographic, looking down -z at the domain [0, n-1]^3, rays through the x-y face interior.
+Camera downZ(int n, int res = 8, Projection proj = Projection::Orthographic)
+{
+    const double half = 0.5 * (n - 1);
+    CameraSpec spec;
+    spec.projection = proj;
+    spec.width = spec.height = res;
+    spec.eye = Vec3d(half, half, n + 10.0);
+    spec.lookat = Vec3d(half, half, 0.0);
+    spec.orthoWidth = 0.8 * (n - 1);
+    spec.fovDegrees = 2.0 * std::atan(0.4 * (n - 1) / (n + 10.0 - (n - 1))) * 180.0 / M_PI;
+    return makeCamera(spec, Vec3d(0.0), Vec3d(n - 1.0));
+}
+
+const Channel& channel(const SideResult& r, const std::string& name)
+{
+    const Channel* c = r.image.find("A." + name);
+    if (!c) throw std::runtime_error("no channel " + name);
+    return *c;
+}
+
+float at(const SideResult& r, const std::string& name, int x, int y)
+{
+    return channel(r, name).data[size_t(y) * size_t(r.image.width) + size_t(x)];
+}
+
+struct VariantCase
+{
+    std::string spec;
+    double alphaTol;  ///< tolerance on the image opacity
+    double distTol;   ///< tolerance on the threshold distances (voxels)
+};
+
+void PrintTo(const VariantCase& c, std::ostream* os) { *os << c.spec; }
+
+} // namespace
+
+// ------------------------------------------------------------------------------------------
+// One parameterised test over every variant: the homogeneous box (pbrt-v4's RenderTest idea)
+
+class EveryVariant : public ::testing::TestWithParam<VariantCase>
+{
+};
+
+TEST_P(EveryVariant, ConstantBoxGivesClosedFormAlpha)
+{
+    // Value 0.3 everywhere (with a halo, so wide stencils see a constant field): a = 0.3 per
+    // voxel, rgb = 0.3; an axis-aligned ray crosses L = n - 1 voxels of the domain
+    const VariantCase& vc = GetParam();
+    const int n = 9;
+    const Volume vol = vdbc::test::haloVolume(n, 2, [](int, int, int) { return 0.3f; });
+    const double a = 0.3, L = n - 1;
+    const double alpha = 1.0 - std::pow(1.0 - a, L);
+    const SideResult r = renderSide(vol, parseAlgorithmSpec(vc.spec), downZ(n), linearTf(),
+                                    exactSettings({0.11, 0.5, 0.9}), "A");
+    const double taus[] = {0.11, 0.5, 0.9};
+    for (int y = 0; y < 8; y += 3) {
+        for (int x = 0; x < 8; x += 3) {
+            SCOPED_TRACE("pixel " + std::to_string(x) + "," + std::to_string(y));
+            EXPECT_NEAR(at(r, "A", x, y), alpha, vc.alphaTol);
+            EXPECT_NEAR(at(r, "R", x, y), 0.3 * alpha, vc.alphaTol);
+            for (int i = 0; i < 3; ++i) {
+                // Beer-Lambert: unit * ln(1 - tau) / ln(1 - a) below the entry face
+                const double d = std::log(1.0 - taus[i]) / std::log(1.0 - a);
+                EXPECT_NEAR(at(r, "tau" + std::to_string(i) + ".volDist", x, y), d, vc.distTol);
+            }
+        }
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Table41, EveryVariant,
+    ::testing::Values(VariantCase{"regular", 1e-6, 1e-5},
+                      VariantCase{"regular:step=0.37", 1e-6, 1e-5},
+                      VariantCase{"regular:recon=nearest", 1e-6, 1e-5},
+                      VariantCase{"regular:recon=quadratic", 1e-6, 1e-5},
+                      VariantCase{"regular:recon=cubic", 1e-6, 1e-5},
+                      VariantCase{"regular:value=color", 1e-6, 1e-5},
+                      VariantCase{"regular:value=color,weighted=no", 1e-6, 1e-5},
+                      VariantCase{"regular:recon=cubic,value=color", 1e-6, 1e-5},
+                      VariantCase{"cellface", 1e-6, 1e-5},
+                      VariantCase{"cellface:recon=nearest,value=color", 1e-6, 1e-5},
+                      VariantCase{"texture", 1e-6, 1e-5},
+                      VariantCase{"texture:step=0.3", 1e-6, 1e-5},
+                      VariantCase{"shearwarp", 1e-6, 1e-5},
+                      VariantCase{"shearwarp:recon=triangle", 1e-6, 1e-5},
+                      VariantCase{"projection", 1e-6, 1e-5},
+                      VariantCase{"projection:value=data", 1e-6, 1e-5},
+                      // Splatting: the per-ray footprint normalisation makes the opacity exact,
+                      // and the slabs laid end to end make the threshold distances exact
+                      VariantCase{"splat", 1e-5, 1e-5},
+                      VariantCase{"splat:radius=1.5,sigma=0.6", 1e-5, 1e-5}),
+    [](const ::testing::TestParamInfo<VariantCase>& info) {
+        std::string n = info.param.spec;
+        for (char& c : n) {
+            if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+        }
+        return n;
+    });
+
+// ------------------------------------------------------------------------------------------
+// Data against colour interpolation
+
+TEST(ValueInterpolation, LinearTransferFunctionCommutes)
+{
+    // rgb = a = u: classifying then interpolating equals interpolating then classifying, for
+    // independent (not opacity-weighted) colour interpolation, whatever the field
+    const Volume vol = vdbc::test::denseVolume(12, 10, 11, [](int i, int j, int k) {
+        return float((i * 7 + j * 3 + k * 5) % 13) / 12.0f;
+    });
+    CameraSpec spec;
+    spec.width = 24;
+    spec.height = 20;
+    spec.viewDir = Vec3d(0.3, -0.4, -1.0);
+    const Camera cam = makeCamera(spec, Vec3d(0.0), Vec3d(11, 9, 10));
+    for (const char* recon : {"trilinear", "nearest", "quadratic", "cubic"}) {
+        const std::string base = std::string("regular:step=0.3,recon=") + recon;
+        const SideResult d =
+            renderSide(vol, parseAlgorithmSpec(base + ",value=data"), cam, linearTf(),
+                       exactSettings(), "A");
+        const SideResult c =
+            renderSide(vol, parseAlgorithmSpec(base + ",value=color,weighted=no"), cam,
+                       linearTf(), exactSettings(), "A");
+        for (const char* ch : {"R", "A", "tau0.volDist"}) {
+            const auto& x = channel(d, ch).data;
+            const auto& y = channel(c, ch).data;
+            for (size_t p = 0; p < x.size(); ++p) {
+                if (std::isnan(x[p])) {
+                    EXPECT_TRUE(std::isnan(y[p]));
+                    continue;
+                }
+                // Quadratic/cubic colours are clamped to [0, 1]; this field stays inside
+                ASSERT_NEAR(x[p], y[p], 2e-5) << recon << " " << ch << " pixel " << p;
+            }
+        }
+    }
+}
+
+TEST(ValueInterpolation, StepTransferFunctionDiffersOnlyInTheStraddlingCell)
+{
+    // A ramp in x, u = i / 10 + 0.05 for voxel column i, constant along the view axis z. The
+    // step TF jumps from a = 0 to a = 0.5 between u = 0.499 and 0.501. Data interpolation
+    // classifies u(x) = x / 10 + 0.05: a = 0 below x = 4.49, 0.5 above x = 4.51. Colour
+    // interpolation classifies the voxels (columns 0..4 transparent, 5..10 a = 0.5) and
+    // interpolates: between x = 4 and x = 5 the opacity ramps as 0.5 (x - 4). So the two
+    // differ exactly for rays with 4 < x < 5; each ray crosses L = 4 voxels.
+    const TransferFunction step = TransferFunction::fromPresetOrFile("step");
+    const Volume vol =
+        vdbc::test::denseVolume(11, 5, 5, [](int i, int, int) { return i / 10.0f + 0.05f; });
+    CameraSpec spec;
+    spec.width = 100;
+    spec.height = 1;
+    spec.eye = Vec3d(5.0, 2.0, 20.0);
+    spec.lookat = Vec3d(5.0, 2.0, 0.0);
+    spec.orthoWidth = 10.0; // pixel x centre at world x = (px + 0.5) / 10
+    const Camera cam = makeCamera(spec, Vec3d(0.0), Vec3d(10, 4, 4));
+    const SideResult d =
+        renderSide(vol, parseAlgorithmSpec("regular:value=data"), cam, step, exactSettings(), "A");
+    const SideResult c =
+        renderSide(vol, parseAlgorithmSpec("regular:value=color"), cam, step, exactSettings(), "A");
+    int differing = 0;
+    for (int px = 0; px < 100; ++px) {
+        const double x = (px + 0.5) / 10.0;
+        const float ad = at(d, "A", px, 0), ac = at(c, "A", px, 0);
+        if (x > 4.0 && x < 5.0) {
+            const double a = 0.5 * (x - 4.0);
+            EXPECT_NEAR(ac, 1.0 - std::pow(1.0 - a, 4.0), 1e-5) << x;
+            EXPECT_NEAR(ad, x < 4.5 ? 0.0 : 1.0 - std::pow(0.5, 4.0), 1e-6) << x;
+            EXPECT_GT(std::abs(ad - ac), 1e-3) << x;
+            ++differing;
+        } else {
+            EXPECT_NEAR(ad, ac, 1e-6) << x;
+        }
+    }
+    EXPECT_EQ(differing, 10);
+}
+
+// ------------------------------------------------------------------------------------------
+// Texture slicing against regular sampling
+
+TEST(TextureSlicing, EqualsRegularSamplingInOrthographicViews)
+{
+    // Axis-aligned orthographic view: the first slice passes through the entry face, so the
+    // slices are the regular positions from each ray's entry
+    const Volume vol = vdbc::test::denseVolume(10, 10, 10, [](int i, int j, int k) {
+        return float((i * 5 + j * 11 + k * 3) % 7) / 6.0f;
+    });
+    const Camera cam = downZ(10, 16);
+    const SideResult tex = renderSide(vol, parseAlgorithmSpec("texture:step=0.4"), cam,
+                                      linearTf(), exactSettings(), "A");
+    const SideResult reg = renderSide(vol, parseAlgorithmSpec("regular:step=0.4,value=color"),
+                                      cam, linearTf(), exactSettings(), "A");
+    for (const char* ch : {"R", "A", "nSamples", "tau0.volDist"}) {
+        const auto& x = channel(tex, ch).data;
+        const auto& y = channel(reg, ch).data;
+        for (size_t p = 0; p < x.size(); ++p) ASSERT_NEAR(x[p], y[p], 1e-5) << ch << " " << p;
+    }
+}
+
+TEST(TextureSlicing, PerspectiveSpacingGrowsAsOneOverCosine)
+{
+    // Planes z = 9 - k * 0.5 seen from the eye at (0, 0, 20) looking down -z: a ray at angle
+    // theta to the axis meets them 0.5 / cos(theta) apart, while regular steps stay 0.5 apart
+    const ViewSliceSampling slices{Vec3d(0, 0, -1), -9.0, 0.5}; // n = J^T forward, c0 = n . (corner z = 9)
+    const Vec3d dir = Vec3d(0.3, 0.2, -1.0).unit();
+    const IsRay ray{Vec3d(0, 0, 20), dir};
+    const double cosTheta = -dir[2];
+    const double t0 = 11.0 / cosTheta, t1 = 20.0 / cosTheta; // z = 9 and z = 0
+    std::vector<double> ts;
+    slices.march(ray, t0, t1, [&](double t, const Vec3d& p) {
+        ts.push_back(t);
+        return true;
+    });
+    // Entry, the planes z = 8.5, 8, ..., 0.5 (17 of them), the exit
+    ASSERT_EQ(ts.size(), 19u);
+    for (size_t k = 1; k + 1 < ts.size(); ++k) {
+        EXPECT_NEAR(ts[k] - ts[k - 1], 0.5 / cosTheta, 1e-9);
+        EXPECT_NEAR(ray.pos(ts[k])[2], 9.0 - 0.5 * double(k), 1e-9);
+    }
+    std::vector<double> rs;
+    RegularSampling{0.5}.march(ray, t0, t1, [&](double t, const Vec3d&) {
+        rs.push_back(t);
+        return true;
+    });
+    EXPECT_NEAR(rs[1] - rs[0], 0.5, 1e-12);
+    EXPECT_GT(ts[1] - ts[0], rs[1] - rs[0] + 0.02);
+}
+
+// ------------------------------------------------------------------------------------------
+// Sample counts against independently counted plane crossings
+
+namespace {
+
+/// Every t where the ray crosses an integer plane of the axes in @a mask inside [t0, t1],
+/// plus t0 and t1, merged within 1e-7: an independent brute-force count.
+size_t countCrossings(const IsRay& r, double t0, double t1, int mask)
+{
+    std::vector<double> ts{t0, t1};
+    for (int a = 0; a < 3; ++a) {
+        if (!(mask & (1 << a)) || r.dir[a] == 0.0) continue;
+        const double p0 = r.eye[a] + t0 * r.dir[a], p1 = r.eye[a] + t1 * r.dir[a];
+        for (double plane = std::ceil(std::min(p0, p1) - 1e-12); plane <= std::max(p0, p1) + 1e-12;
+             plane += 1.0) {
+            ts.push_back((plane - r.eye[a]) / r.dir[a]);
+        }
+    }
+    std::sort(ts.begin(), ts.end());
+    size_t n = 0;
+    double last = -1e300;
+    for (double t : ts) {
+        if (t < t0 - 1e-7 || t > t1 + 1e-7) continue;
+        if (t - last > 1e-7) ++n;
+        last = t;
+    }
+    return n;
+}
+
+/// Check the nSamples image of @a spec against countCrossings for every pixel.
+void expectCountsAreCrossings(const Volume& vol, const Camera& cam, const std::string& spec,
+                              int mask)
+{
+    // A transfer function that never becomes opaque, so that no ray stops early
+    const TransferFunction grey = TransferFunction::fromPresetOrFile("grey");
+    RenderSettings settings = exactSettings();
+    settings.rangeLo = vol.minValue;
+    settings.rangeHi = vol.maxValue;
+    const SideResult r = renderSide(vol, parseAlgorithmSpec(spec), cam, grey, settings, "A");
+    const Vec3d lo = vol.isBBox.min().asVec3d(), hi = vol.isBBox.max().asVec3d();
+    int hits = 0;
+    for (int y = 0; y < cam.height(); ++y) {
+        for (int x = 0; x < cam.width(); ++x) {
+            const WsRay w = cam.ray(x, y);
+            const auto& map = *vol.grid->transform().baseMap();
+            const IsRay ray{map.applyInverseMap(w.eye()), map.applyInverseJacobian(w.dir())};
+            double t0, t1;
+            if (!clipToBox(ray, lo, hi, t0, t1)) continue;
+            ++hits;
+            ASSERT_EQ(size_t(at(r, "nSamples", x, y)), countCrossings(ray, t0, t1, mask))
+                << spec << " pixel " << x << "," << y;
+        }
+    }
+    EXPECT_GT(hits, cam.width() * cam.height() / 4);
+}
+
+Volume cube()
+{
+    return loadVolume(std::string(VDBC_SOURCE_DIR) + "/volumes/cube_4x4x4.vdb", LoadOptions{});
+}
+
+} // namespace
+
+TEST(SampleCounts, CellFaceAndShearWarpOnTheCubeMatchPlaneCrossings)
+{
+    const Volume vol = cube();
+    for (const Vec3d& view : {Vec3d(0, 0, -1), Vec3d(0.3, -0.2, -1), Vec3d(1, 1, 1),
+                              Vec3d(-1, 0.4, 0.2), Vec3d(0.2, 1, 0.05)}) {
+        CameraSpec spec;
+        spec.width = spec.height = 23;
+        spec.viewDir = view;
+        const Camera cam = makeCamera(spec, Vec3d(0.0), Vec3d(3.0));
+        expectCountsAreCrossings(vol, cam, "cellface", 0b111);
+        expectCountsAreCrossings(vol, cam, "projection", 0b111);
+        // Shear-warp: the integer planes of the axis most parallel to the view only
+        int axis = 0;
+        for (int a = 1; a < 3; ++a) {
+            if (std::abs(view[a]) > std::abs(view[axis])) axis = a;
+        }
+        expectCountsAreCrossings(vol, cam, "shearwarp", 1 << axis);
+    }
+}
+
+TEST(SampleCounts, HipipCellFaceCountImageHasThePlaneCrossingPattern)
+{
+    // The paper's Figure 6.1: the cell-face sample-count image of hipip is cross-hatched by
+    // the integer planes the rays cross. Each pixel's count equals its ray's plane crossings,
+    // and along an image row the count changes in unit steps where a ray starts crossing one
+    // more plane.
+    const Volume vol =
+        loadVolume(std::string(VDBC_SOURCE_DIR) + "/volumes/hipip_ironProt_64x64x64_uint8.nhdr",
+                   LoadOptions{});
+    CameraSpec spec;
+    spec.width = spec.height = 96;
+    spec.viewDir = Vec3d(0.35, -0.25, -1.0);
+    const Camera cam = makeCamera(spec, Vec3d(0.0), Vec3d(63.0));
+    expectCountsAreCrossings(vol, cam, "cellface", 0b111);
+}
+
+// ------------------------------------------------------------------------------------------
+// Reconstructions
+
+TEST(Reconstruction, StencilsMatchOpenVdbSamplers)
+{
+    const Volume vol = vdbc::test::denseVolume(8, 8, 8, [](int i, int j, int k) {
+        return float(std::sin(i * 1.3 + j * 0.7) + std::cos(k * 0.9 + i * 0.2));
+    });
+    openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc(vol.grid->tree());
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(1.0, 6.0);
+    auto viaStencil = [&](auto recon, const Vec3d& p) {
+        double v = 0.0, wsum = 0.0;
+        decltype(recon)::stencil(p, [&](const openvdb::Coord& c, double w) {
+            v += w * acc.getValue(c);
+            wsum += w;
+        });
+        EXPECT_NEAR(wsum, 1.0, 1e-12);
+        return v;
+    };
+    for (int i = 0; i < 200; ++i) {
+        const Vec3d p(u(rng), u(rng), u(rng));
+        EXPECT_NEAR(viaStencil(TrilinearRecon{}, p), TrilinearRecon::sample(acc, p), 1e-5);
+        EXPECT_NEAR(viaStencil(QuadraticRecon{}, p), QuadraticRecon::sample(acc, p), 1e-5);
+        EXPECT_NEAR(viaStencil(NearestRecon{}, p), NearestRecon::sample(acc, p), 1e-6);
+    }
+}
+
+TEST(Reconstruction, CubicInterpolatesAndReproducesQuadratics)
+{
+    // f = 0.5 + 0.1 x - 0.02 y^2 + 0.03 x z: Catmull-Rom reproduces polynomials of degree 2 per
+    // axis (and their products) exactly
+    auto f = [](double x, double y, double z) { return 0.5 + 0.1 * x - 0.02 * y * y + 0.03 * x * z; };
+    const Volume vol = vdbc::test::denseVolume(8, 8, 8, [&](int i, int j, int k) {
+        return float(f(i, j, k));
+    });
+    openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc(vol.grid->tree());
+    for (const Vec3d& p : {Vec3d(3.25, 2.5, 4.75), Vec3d(2.1, 3.9, 3.3), Vec3d(4, 4, 4)}) {
+        EXPECT_NEAR(CubicRecon::sample(acc, p), f(p[0], p[1], p[2]), 2e-5);
+    }
+    EXPECT_NEAR(CubicRecon::sample(acc, Vec3d(3, 2, 5)), f(3, 2, 5), 1e-6);
+}
+
+TEST(Reconstruction, TriangleIsBarycentricOnTheFace)
+{
+    // On the face z = 2 of the cell at (1, 1): vertices f(1,1), f(2,1), f(2,2) for u >= v
+    const Volume vol = vdbc::test::denseVolume(4, 4, 4, [](int i, int j, int k) {
+        return float(i * 10 + j * 3 + k * 100);
+    });
+    openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc(vol.grid->tree());
+    const double u = 0.7, v = 0.2; // x = 1.7, y = 1.2, u >= v
+    const double f00 = 213, f10 = 223, f11 = 226;
+    EXPECT_NEAR(TriangleRecon::sample(acc, Vec3d(1.7, 1.2, 2.0)),
+                (1 - u) * f00 + (u - v) * f10 + v * f11, 1e-4);
+    // A linear field is reproduced exactly on either triangle
+    EXPECT_NEAR(TriangleRecon::sample(acc, Vec3d(1.3, 1.8, 2.0)), 13 + 5.4 + 200, 1e-4);
+}
+
+// ------------------------------------------------------------------------------------------
+// Splatting
+
+TEST(Splatting, FootprintEqualsNumericQuadrature)
+{
+    const SplatKernel k{2.0, 0.8};
+    for (double r : {0.0, 0.3, 1.0, 1.7, 1.99}) {
+        // Midpoint rule on the chord [-sqrt(R^2 - r^2), +...]
+        const double l = std::sqrt(4.0 - r * r);
+        const int n = 200000;
+        double sum = 0.0;
+        for (int i = 0; i < n; ++i) {
+            const double s = -l + (i + 0.5) * 2.0 * l / n;
+            sum += k.value(std::sqrt(r * r + s * s)) * 2.0 * l / n;
+        }
+        EXPECT_NEAR(k.footprint(r), sum, 1e-7) << r;
+    }
+    EXPECT_EQ(k.footprint(2.0), 0.0);
+}
+
+TEST(Splatting, KernelsFormAPartitionOfUnity)
+{
+    // Sum over the lattice of k(x - v), divided by the kernel's integral over space (so a
+    // unit-density field has density 1), is 1 up to the Gaussian's ripple
+    const SplatKernel k{2.0, 0.8};
+    // Integral of k over R^3 by shells: 4 pi int_0^R r^2 k(r) dr
+    double integral = 0.0;
+    const int n = 100000;
+    for (int i = 0; i < n; ++i) {
+        const double r = (i + 0.5) * 2.0 / n;
+        integral += 4.0 * M_PI * r * r * k.value(r) * 2.0 / n;
+    }
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    double worst = 0.0;
+    for (int s = 0; s < 50; ++s) {
+        const Vec3d x(u(rng), u(rng), u(rng));
+        double sum = 0.0;
+        for (int i = -3; i <= 3; ++i)
+            for (int j = -3; j <= 3; ++j)
+                for (int l = -3; l <= 3; ++l) sum += k.value((x - Vec3d(i, j, l)).length());
+        worst = std::max(worst, std::abs(sum / integral - 1.0));
+    }
+    // The truncation at R = 2.5 sigma leaves a ripple below 1 %; per-ray normalisation of the
+    // footprints removes it for rendering
+    EXPECT_LT(worst, 1e-2);
+}
+
+TEST(Splatting, SamplePositionsMatchBruteForce)
+{
+    // Every domain voxel within R of the ray, at its closest approach, in depth order
+    const Volume vol = vdbc::test::denseVolume(6, 5, 7, [](int i, int j, int k) {
+        return 0.1f + 0.001f * float(i + 6 * j + 30 * k);
+    });
+    const SplatKernel kernel{1.6, 0.7};
+    const IsRay ray{Vec3d(-3.0, 1.3, 2.2), Vec3d(1.0, 0.25, 0.4).unit() * 0.5};
+    double t0, t1;
+    ASSERT_TRUE(clipToBox(ray, Vec3d(0.0), Vec3d(5, 4, 6), t0, t1));
+    openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc(vol.grid->tree());
+    const TransferFunction tf = linearTf();
+    const Classifier classify{&tf, 0.0f, 1.0f};
+    std::vector<RaySample> buffer, record;
+    RayRecord rec;
+    integrateSplatRay(ray, t0, t1, kernel, vol.isBBox, acc, classify, exactSettings().integrator,
+                      buffer, &record, rec);
+
+    // Brute force over every voxel of the domain
+    std::vector<std::pair<double, float>> expected;
+    const Vec3d dHat = ray.dir.unit();
+    for (int k = 0; k < 7; ++k)
+        for (int j = 0; j < 5; ++j)
+            for (int i = 0; i < 6; ++i) {
+                const Vec3d w = Vec3d(i, j, k) - ray.eye;
+                const double along = w.dot(dHat);
+                const double dist = (w - dHat * along).length();
+                if (dist < kernel.radius) {
+                    const double t = std::min(std::max(along / ray.dir.length(), t0), t1);
+                    expected.emplace_back(t, 0.1f + 0.001f * float(i + 6 * j + 30 * k));
+                }
+            }
+    std::stable_sort(expected.begin(), expected.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+    ASSERT_EQ(record.size(), expected.size());
+    double widthSum = 0.0;
+    for (size_t i = 0; i < record.size(); ++i) {
+        EXPECT_NEAR(record[i].t, expected[i].first, 1e-9);
+        widthSum += record[i].width;
+    }
+    // Normalised footprints sum to the ray's length in the domain
+    EXPECT_NEAR(widthSum, t1 - t0, 1e-9);
+    EXPECT_EQ(rec.nSamples, record.size());
+}
