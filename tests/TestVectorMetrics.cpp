@@ -67,7 +67,10 @@ std::string parseError(const std::string& text)
     return "<no error>";
 }
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+bool contains(const std::string& s, const std::string& part)
+{
+    return s.find(part) != std::string::npos;
+}
 
 /// Every variation, as spec-text suffixes.
 const std::vector<std::string> kVariationTexts = {
@@ -422,10 +425,12 @@ TEST(VectorMetrics, DegenerateCasesAreNaNWithoutFloatingPointExceptions)
         const Ray* b;
     };
     const std::vector<Case> cases = {
-        {"empty a", &empty, &ramp},   {"empty b", &ramp, &empty},   {"both empty", &empty, &empty},
-        {"zeros a", &zeros, &ramp},   {"zeros b", &ramp, &zeros},   {"constant", &twos, &ramp},
-        {"tenths", &tenths, &ramp7},  {"one sample", &one3, &one4}, {"negative one", &oneNeg, &one4},
-        {"late", &late, &ramp},       {"no positions", &noPos, &ramp}};
+        {"empty a", &empty, &ramp},        {"empty b", &ramp, &empty},
+        {"both empty", &empty, &empty},    {"zeros a", &zeros, &ramp},
+        {"zeros b", &ramp, &zeros},        {"constant", &twos, &ramp},
+        {"tenths", &tenths, &ramp7},       {"one sample", &one3, &one4},
+        {"negative one", &oneNeg, &one4},  {"late", &late, &ramp},
+        {"no positions", &noPos, &ramp}};
 
     // Compute everything with the flags cleared, check the flags before any gtest code runs
     std::vector<double> results;
@@ -588,7 +593,8 @@ TEST(VectorMetrics, ParseErrorsNameTheItemAndListTheChoices)
 {
     const std::string kinds = "dot, corr";
     const std::string channels = "data, red, green, blue, opacity, accum";
-    const std::string variations = "index, firstN[=N], resample-short, extrapolate[=hold|zero|linear]";
+    const std::string variations =
+        "index, firstN[=N], resample-short, extrapolate[=hold|zero|linear]";
     const std::string rules = "hold, zero, linear";
     struct Bad
     {
@@ -688,10 +694,10 @@ TEST(VectorMetrics, NameAndCanonicalRoundTrip)
     size_t count = 0;
     for (const char* kind : {"dot", "corr"}) {
         for (const char* channel : {"data", "red", "green", "blue", "opacity", "accum"}) {
-            for (const std::string& v : {std::string("index"), std::string("firstN"),
-                                         std::string("firstN=10"), std::string("resample-short"),
-                                         std::string("extrapolate=hold"), std::string("extrapolate=zero"),
-                                         std::string("extrapolate=linear")}) {
+            for (const char* variation : {"index", "firstN", "firstN=10", "resample-short",
+                                          "extrapolate=hold", "extrapolate=zero",
+                                          "extrapolate=linear"}) {
+                const std::string v = variation;
                 const std::string text = std::string(kind) + ":" + channel + ":" + v;
                 const VectorMetricSpec spec = parseVectorMetrics(text).at(0);
                 EXPECT_EQ(spec.canonical(), text);

@@ -1,0 +1,533 @@
+#!/usr/bin/env bash
+# Benchmark harness of issue 5 (speed targets), measuring the CURRENT vdb_compare.
+#
+#   bash bench/run_benchmarks.sh            install what is missing, build, run every target,
+#                                           write docs/BENCHMARKS.md and docs/images/bench_*.png
+#
+# Environment: RUNS (default 5, the runs per ratio), BUILD (default build-bench), WORK (scratch
+# folder, default /tmp/vdbc_bench), THREADS (default: nproc), TARGETS (default "1 2 3 4 5 6 7"),
+# NO_INSTALL=1 (never call apt-get), NO_BUILD=1 (use the binaries already in BUILD).
+#
+# Every target is a ratio of two commands measured side by side: the commands alternate run by
+# run (their order flips every run), and the ratio is taken per run, then min/median/max over the
+# runs. Other work on the machine makes single timings noisy; the paired ratio is what is stable.
+#
+# Only the text below the marker line of docs/BENCHMARKS.md is rewritten: the hand-written intro
+# above it is kept.
+set -euo pipefail
+
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+BUILD=${BUILD:-$ROOT/build-bench}
+WORK=${WORK:-/tmp/vdbc_bench}
+RUNS=${RUNS:-5}
+THREADS=${THREADS:-$(nproc)}
+TARGETS=${TARGETS:-"1 2 3 4 5 6 7"}
+PY=/usr/bin/python3 # Debian's python3, the one python3-vtk9 installs into
+
+log() { printf '[bench %s] %s\n' "$(date +%H:%M:%S)" "$*" >&2; }
+
+# ---------------------------------------------------------------------------------------------
+# 1. Packages (Debian): only what is missing
+need=()
+command -v vdb_render >/dev/null 2>&1 || need+=(libopenvdb-tools)
+"$PY" -c "import vtk" >/dev/null 2>&1 || need+=(python3-vtk9)
+command -v xvfb-run >/dev/null 2>&1 || need+=(xvfb xauth)
+[ -x /usr/bin/time ] || need+=(time)
+command -v oiiotool >/dev/null 2>&1 || need+=(openimageio-tools)
+if [ ${#need[@]} -gt 0 ]; then
+  if [ "${NO_INSTALL:-0}" = 1 ]; then
+    log "missing packages: ${need[*]} (NO_INSTALL=1): install them first"; exit 2
+  fi
+  SUDO=""; [ "$(id -u)" = 0 ] || SUDO=sudo
+  log "installing ${need[*]}"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${need[@]}"
+fi
+
+# ---------------------------------------------------------------------------------------------
+mkdir -p "$WORK"
+
+# ---------------------------------------------------------------------------------------------
+# 2. Build (Release, the benchmark helpers included). Others may be editing the library: one
+# retry after a minute.
+if [ "${NO_BUILD:-0}" != 1 ]; then
+  build() {
+    cmake -S "$ROOT" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DVDBC_BUILD_TESTS=OFF \
+          -DVDBC_BUILD_BENCH=ON >/dev/null &&
+    cmake --build "$BUILD" -j"$(nproc)" --target vdb_compare raw_to_vdb dense_loop make_blobs
+  }
+  log "building in $BUILD"
+  if ! build >"$WORK/build.log" 2>&1; then
+    log "build failed (a concurrent edit?); retrying in 60 s"; sleep 60
+    build >"$WORK/build.log" 2>&1 || { tail -30 "$WORK/build.log"; exit 4; }
+  fi
+fi
+
+# ---------------------------------------------------------------------------------------------
+# 3. The measurements and the report
+export ROOT BUILD WORK RUNS THREADS TARGETS
+exec "$PY" - <<'PYEOF'
+import json, math, os, platform, re, shlex, statistics, subprocess, sys, time
+
+ROOT, BUILD, WORK = os.environ["ROOT"], os.environ["BUILD"], os.environ["WORK"]
+RUNS, THREADS = int(os.environ["RUNS"]), int(os.environ["THREADS"])
+TARGETS = set(os.environ["TARGETS"].split())
+VC = os.path.join(BUILD, "tools", "vdb_compare")
+BENCH = os.path.join(BUILD, "bench")
+RAW2VDB, DENSE, BLOBS = (os.path.join(BENCH, n) for n in ("raw_to_vdb", "dense_loop", "make_blobs"))
+VTKPY = os.path.join(ROOT, "bench", "vtk_fixedpoint.py")
+IMAGES = os.path.join(ROOT, "docs", "images")
+EMBRYO_RAW = "/work/shared/volumes/embryo_256x256x256_uint8.raw"
+CORTEX = os.path.join(ROOT, "volumes", "cortex_smoke_fog.vdb")
+RAW256 = ["--raw-dims", "256,256,256", "--raw-type", "u8"]
+SIGMA = 0.1  # extinction per voxel at the top of the value range (see the TF below)
+T_START = time.time()
+
+def log(msg):
+    print("[bench %s] %s" % (time.strftime("%H:%M:%S"), msg), file=sys.stderr, flush=True)
+
+def run(cmd, env=None, check=True):
+    """Run a command; return (wall seconds, stdout, stderr)."""
+    e = dict(os.environ)
+    if env:
+        e.update(env)
+    t = time.perf_counter()
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=e,
+                       stdin=subprocess.DEVNULL)
+    wall = time.perf_counter() - t
+    if check and p.returncode != 0:
+        raise RuntimeError("command failed (%d): %s\n%s" % (p.returncode, shlex.join(cmd), p.stderr[-2000:]))
+    return wall, p.stdout, p.stderr
+
+def kv(text):
+    out = {}
+    for line in text.splitlines():
+        if "=" in line:
+            k, v = line.split("=", 1)
+            out[k.strip()] = v.strip()
+    return out
+
+def mmm(xs):
+    return (min(xs), statistics.median(xs), max(xs))
+
+def fmt3(xs, unit="", prec=3):
+    lo, med, hi = mmm(xs)
+    f = "%%.%dg" % prec
+    return ("%s / **%s** / %s%s" % (f % lo, f % med, f % hi, unit))
+
+def cmdline(cmd, env=None):
+    pre = "".join("%s=%s " % (k, v) for k, v in (env or {}).items())
+    return (pre + shlex.join(cmd)).replace(BUILD + "/", "build-bench/").replace(ROOT + "/", "").replace(WORK + "/", "$WORK/")
+
+def summary(outdir):
+    with open(os.path.join(outdir, "summary.json")) as f:
+        return json.load(f)
+
+def camera_of(s):
+    """Orthographic camera vdb_compare resolved (auto framing, square image): eye, centre, halfWidth."""
+    lo, hi = s["sides"]["A"]["volume"]["worldBBox"]
+    c = [(a + b) / 2 for a, b in zip(lo, hi)]
+    r = 0.5 * math.sqrt(sum((b - a) ** 2 for a, b in zip(lo, hi)))
+    cam = s["effective"]["camera"]
+    hw = float(re.search(r"halfWidth ([0-9.eE+-]+)", cam).group(1))
+    fwd = [float(x) for x in re.search(r"forward \[([^\]]*)\]", cam).group(1).split(",")]
+    assert abs(hw - r) < 1e-9 * max(1.0, r), (hw, r)
+    eye = [ci - fi * r for ci, fi in zip(c, fwd)]
+    return eye, c, hw
+
+def vec(v):
+    return ",".join(repr(float(x)) for x in v)
+
+def oiio_diff(a_args, b_args):
+    """Mean and max |difference| between two images, through oiiotool --diff."""
+    _, out, err = run(["oiiotool"] + a_args + b_args + ["--diff"], check=False)
+    text = out + err
+    mean = re.search(r"Mean error = ([0-9.eE+-]+)", text)
+    mx = re.search(r"Max error\s*=\s*([0-9.eE+-]+)", text)
+    return (float(mean.group(1)) if mean else float("nan"), float(mx.group(1)) if mx else 0.0)
+
+def side_by_side(pngs, out):
+    run(["oiiotool"] + pngs + ["--mosaic:pad=8", "%dx1" % len(pngs), "-o", out])
+
+def exr_to_png(exr, chans, png):
+    run(["oiiotool", exr, "--ch", chans, "-d", "uint8", "-o", png])
+
+def vdbc_render(vol, out, extra, res=512, algo="regular:step=1", threads=None, raw=None):
+    cmd = [VC, "render", vol] + (raw or []) + ["--algo", algo, "-o", out, "--no-previews", "-q",
+           "--timings", "--res", "%dx%d" % (res, res), "--tf", TF,
+           "--threads", str(THREADS if threads is None else threads)] + extra
+    return cmd
+
+RESULTS = []  # one dict per target: title, target, rows, notes, commands, images
+
+# ------------------------------------------------------------------------------------------
+# Scenes
+log("preparing scenes in " + WORK)
+TF = os.path.join(WORK, "bench_tf.txt")
+with open(TF, "w") as f:
+    f.write("# vdb_compare benchmark TF: white emission, opacity per voxel 1 - exp(-%g u)\n" % SIGMA)
+    f.write("# (the emission-absorption of vdb_render with scattering %g, absorption 0, light 1)\n" % SIGMA)
+    for k in range(9):
+        u = k / 8
+        f.write("%.6g 1 1 1 %.9f\n" % (u, 1 - math.exp(-SIGMA * u)))
+
+DENSE_RAW = os.path.join(WORK, "dense_256x256x256_u8.raw")
+DENSE_VDB = os.path.join(WORK, "dense256.vdb")
+EMBRYO_VDB = os.path.join(WORK, "embryo.vdb")
+BLOBS_VDB = os.path.join(WORK, "blobs1024.vdb")
+info = {}
+run([BLOBS, "--dense", DENSE_RAW])  # deterministic, ~1 s: always regenerated
+_, o, _ = run([RAW2VDB, DENSE_RAW, DENSE_VDB, "--normalize"] + RAW256); info["dense"] = kv(o)
+_, o, _ = run([RAW2VDB, EMBRYO_RAW, EMBRYO_VDB, "--normalize"] + RAW256); info["embryo"] = kv(o)
+_, o, _ = run([RAW2VDB, CORTEX, "--info"]); info["cortex"] = kv(o)
+_, o, _ = run([BLOBS, BLOBS_VDB]); info["blobs"] = kv(o)
+
+def new_target(num, title, target):
+    t = {"num": num, "title": title, "target": target, "header": None, "rows": [], "notes": [],
+         "commands": [], "images": []}
+    RESULTS.append(t)
+    return t
+
+def pass_fail(ok):
+    return "**PASS**" if ok else "**FAIL**"
+
+# ------------------------------------------------------------------------------------------
+# Target 1: vdb_render
+if "1" in TARGETS:
+    T = new_target(1, "vdb_render (OpenVDB's renderer) against `vdb_compare render`",
+                   "vdb_compare >= 10x faster (render time and whole-process wall time)")
+    T["header"] = ("| scene | res | rays x samples/ray (vdb_compare) | vdb_render render s | vdb_compare renderA s "
+                   "| render ratio min / **median** / max | wall ratio min / **median** / max | image: mean / max abs dRGB | result |")
+    scenes = [("dense", "dense 256^3 (every voxel active)", DENSE_VDB),
+              ("embryo", "embryo 256^3 (12.6 % non-zero)", EMBRYO_VDB),
+              ("cortex", "cortex_smoke_fog (real sparse VDB)", CORTEX)]
+    for key, label, vol in scenes:
+        for res in (512, 1024):
+            log("target 1: %s %d^2" % (key, res))
+            out = os.path.join(WORK, "t1_%s_%d" % (key, res))
+            exr = out + "_vdb_render.exr"
+            vr_env = {"OPENVDB_DISABLE_DELAYED_LOAD": "1"}
+            vc_cmd = vdbc_render(vol, out, [], res=res)
+            vc_r, vc_w, vr_r, vr_w = [], [], [], []
+            vr_cmd = None
+            for i in range(RUNS):
+                order = ("vc", "vr") if (i % 2 == 0 or vr_cmd is None) else ("vr", "vc")
+                for who in order:
+                    if who == "vc":
+                        w, _, _ = run(vc_cmd)
+                        s = summary(out)
+                        vc_w.append(w); vc_r.append(s["timings"]["renderA"])
+                        if vr_cmd is None:
+                            eye, centre, hw = camera_of(s)
+                            lo, hi = s["effective"]["range"]
+                            assert lo == 0.0, "the value range must start at the background 0"
+                            sc = SIGMA / (hi - lo)  # density d -> u = d / hi: extinction per voxel
+                            samples = s["sides"]["A"]["metrics"]["nSamples"]["mean"]
+                            vr_cmd = ["vdb_render", vol, exr, "-camera", "ortho", "-frame", repr(2 * hw),
+                                      "-translate", vec(eye), "-lookat", vec(centre), "-up", "0,1,0",
+                                      "-res", "%dx%d" % (res, res), "-step", "1", "-shadowstep", "1e30",
+                                      "-scatter", vec([sc] * 3), "-absorb", "0,0,0",
+                                      "-light", "0.3,0.3,0,1,1,1", "-cutoff", "0.0003",
+                                      "-cpus", str(THREADS), "-compression", "none", "-v"]
+                    else:
+                        w, o, _ = run(vr_cmd, env=vr_env)
+                        m = re.search(r"ray-tracing.*?\n.*?completed in ([0-9.eE+-]+) sec", o)
+                        vr_w.append(w); vr_r.append(float(m.group(1)))
+            rr = [a / b for a, b in zip(vr_r, vc_r)]
+            wr = [a / b for a, b in zip(vr_w, vc_w)]
+            mean_d, max_d = oiio_diff([os.path.join(out, "render.exr"), "--ch", "R=A.R,G=A.G,B=A.B"],
+                                      [exr, "--ch", "R,G,B"])
+            ok = statistics.median(rr) >= 10 and statistics.median(wr) >= 10
+            T["rows"].append("| %s | %d^2 | %d^2 x %.1f | %s | %s | %s | %s | %.4f / %.3f | %s |" % (
+                label, res, res, samples, "%.3g" % statistics.median(vr_r), "%.3g" % statistics.median(vc_r),
+                fmt3(rr, "x"), fmt3(wr, "x"), mean_d, max_d, pass_fail(ok)))
+            if res == 512:
+                a, b = os.path.join(WORK, "t1_%s_vc.png" % key), os.path.join(WORK, "t1_%s_vr.png" % key)
+                exr_to_png(os.path.join(out, "render.exr"), "R=A.R,G=A.G,B=A.B", a)
+                exr_to_png(exr, "R,G,B", b)
+                img = "bench_vdb_render_%s.png" % key
+                side_by_side([a, b], os.path.join(IMAGES, img))
+                T["images"].append((img, "%s, 512^2: vdb_compare (left), vdb_render (right)" % label))
+            if key == "cortex" and res == 512:
+                T["commands"] += [cmdline(vc_cmd), cmdline(vr_cmd, vr_env)]
+    T["notes"].append("render ratio = vdb_render's own ray-tracing time (its `-v` line) / vdb_compare's "
+                      "`timings.renderA`; wall ratio = whole process against whole process (vdb_render: "
+                      "read, trace, write a .exr; vdb_compare: load, render, statistics, render.exr, "
+                      "metrics.vdb, summary.json). Threads: %d on both sides." % THREADS)
+
+# ------------------------------------------------------------------------------------------
+# Target 2: VTK fixed-point ray caster
+if "2" in TARGETS:
+    T = new_target(2, "VTK `vtkFixedPointVolumeRayCastMapper` against `vdb_compare render`",
+                   "vdb_compare faster (ratio VTK / vdb_compare > 1) at 512^2, step 1 and 0.5, 1 thread and all threads")
+    T["header"] = ("| scene | step | threads | VTK s/frame | vdb_compare renderA s | VTK / vdb_compare min / **median** / max "
+                   "| image: mean / max abs dRGB (8 bit) | result |")
+    out = os.path.join(WORK, "t2")
+    png_vtk = os.path.join(WORK, "t2_vtk.png")
+    for step in ("1", "0.5"):
+        for thr in (1, THREADS):
+            log("target 2: step %s, %d thread(s)" % (step, thr))
+            vc_cmd = vdbc_render(DENSE_RAW, out, [], algo="regular:step=" + step, threads=thr, raw=RAW256)
+            vt_cmd = None
+            vc_r, vt_r = [], []
+            for i in range(RUNS):
+                order = ("vc", "vt") if (i % 2 == 0 or vt_cmd is None) else ("vt", "vc")
+                for who in order:
+                    if who == "vc":
+                        run(vc_cmd)
+                        s = summary(out)
+                        vc_r.append(s["timings"]["renderA"])
+                        if vt_cmd is None:
+                            eye, centre, hw = camera_of(s)
+                            lo, hi = s["effective"]["range"]
+                            vt_cmd = ["xvfb-run", "-a", "-s", "-screen 0 1280x1280x24", "/usr/bin/python3", VTKPY,
+                                      DENSE_RAW, "--dims", "256,256,256", "--type", "u8", "--range", vec([lo, hi]),
+                                      "--tf", TF, "--eye", vec(eye), "--lookat", vec(centre),
+                                      "--half-width", repr(hw), "--res", "512", "--step", step,
+                                      "--threads", str(thr), "--frames", "3", "--png", png_vtk]
+                    else:
+                        _, o, _ = run(vt_cmd)
+                        vt_r.append(float(kv(o)["frame_seconds_median"]))
+            ratio = [a / b for a, b in zip(vt_r, vc_r)]
+            a = os.path.join(WORK, "t2_vc.png")
+            exr_to_png(os.path.join(out, "render.exr"), "R=A.R,G=A.G,B=A.B", a)
+            mean_d, max_d = oiio_diff([a], [png_vtk])
+            ok = statistics.median(ratio) > 1
+            T["rows"].append("| dense 256^3 | %s | %d | %.3g | %.3g | %s | %.4f / %.3f | %s |" % (
+                step, thr, statistics.median(vt_r), statistics.median(vc_r), fmt3(ratio, "x"), mean_d, max_d,
+                pass_fail(ok)))
+            if step == "1" and thr == 1:
+                T["commands"] += [cmdline(vc_cmd), cmdline(vt_cmd)]
+                img = "bench_vtk_dense.png"
+                side_by_side([a, png_vtk], os.path.join(IMAGES, img))
+                T["images"].append((img, "dense 256^3, 512^2, step 1: vdb_compare (left), VTK fixed-point (right)"))
+    T["notes"].append("VTK time = median of the frames after the first of one process (`--frames 3`); "
+                      "vdb_compare time = `timings.renderA` of the same frame.")
+
+# ------------------------------------------------------------------------------------------
+# Target 3: the dense-array limit loop
+if "3" in TARGETS:
+    T = new_target(3, "`bench/dense_loop` (hand-written dense-array limit) against `vdb_compare render --algo regular`",
+                   "vdb_compare <= 1.5x the limit on the dense volume; faster than it (< 1x) on embryo and the sparse scene")
+    T["header"] = ("| scene | samples/ray | dense_loop s | vdb_compare renderA s | vdb_compare / dense_loop min / **median** / max "
+                   "| max abs dA (dense_loop vs render.exr) | target | result |")
+    cases = [("dense 256^3", DENSE_RAW, RAW256, 1.5), ("embryo 256^3", EMBRYO_RAW, RAW256, 1.0),
+             ("cortex_smoke_fog (sparse)", CORTEX, [], 1.0)]
+    step = "0.5"
+    for label, vol, raw, limit in cases:
+        log("target 3: " + label)
+        out = os.path.join(WORK, "t3")
+        vc_cmd = vdbc_render(vol, out, [], algo="regular:step=" + step, raw=raw)
+        dl_cmd = [DENSE, vol] + raw + ["--step", step, "--tf", TF, "--res", "512x512", "--threads", str(THREADS),
+                                       "--check", os.path.join(out, "render.exr")]
+        vc_r, dl_r, dA = [], [], []
+        for i in range(RUNS):
+            for who in (("vc", "dl") if i % 2 == 0 else ("dl", "vc")):
+                if who == "vc":
+                    run(vc_cmd)
+                    s = summary(out)
+                    vc_r.append(s["timings"]["renderA"])
+                    samples = s["sides"]["A"]["metrics"]["nSamples"]["mean"]
+                else:
+                    _, o, _ = run(dl_cmd)
+                    d = kv(o)
+                    dl_r.append(float(d["render_seconds"])); dA.append(float(d["max_abs_dA"]))
+        ratio = [a / b for a, b in zip(vc_r, dl_r)]
+        ok = statistics.median(ratio) <= limit if limit > 1 else statistics.median(ratio) < 1
+        T["rows"].append("| %s | %.1f | %.3g | %.3g | %s | %.3g | %s | %s |" % (
+            label, samples, statistics.median(dl_r), statistics.median(vc_r), fmt3(ratio, "x"), max(dA),
+            ("<= %.1fx" % limit) if limit > 1 else "< 1x", pass_fail(ok)))
+        if label.startswith("dense"):
+            T["commands"] += [cmdline(vc_cmd), cmdline(dl_cmd)]
+    T["notes"].append("512^2, step %s, %d threads, orthographic view along -z. dense_loop's time is its render "
+                      "loop only (after loading and the dense copy), vdb_compare's is `timings.renderA`. "
+                      "max abs dA = 0 means the two images are identical bit for bit: the comparison is fair."
+                      % (step, THREADS))
+
+# ------------------------------------------------------------------------------------------
+# Target 4: empty-space skipping on a sparse blob scene
+if "4" in TARGETS:
+    log("target 4: blobs")
+    T = new_target(4, "Empty-space skipping: Gaussian blobs filling %.2f %% of a 1024^3 box"
+                   % (100 * float(info["blobs"]["activeFraction"])),
+                   "vdb_compare with skipping much faster than `--no-skip` (ratio filled in once `--no-skip` exists)")
+    _, h1, _ = run([VC, "help"], check=False)
+    _, h2, _ = run([VC, "help", "render"], check=False)
+    has_noskip = "--no-skip" in (h1 + h2)
+    out = os.path.join(WORK, "t4")
+    cmd = vdbc_render(BLOBS_VDB, out, [])
+    cmd_ns = cmd + ["--no-skip"]
+    t_skip, t_noskip = [], []
+    for i in range(RUNS):
+        seq = [("s", cmd)] + ([("n", cmd_ns)] if has_noskip else [])
+        for who, c in (seq if i % 2 == 0 else seq[::-1]):
+            run(c)
+            s = summary(out)
+            (t_skip if who == "s" else t_noskip).append(s["timings"]["renderA"])
+            if who == "s":
+                samples = s["sides"]["A"]["metrics"]["nSamples"]["mean"]
+    T["header"] = "| scene | active voxels | samples/ray | vdb_compare renderA s | `--no-skip` renderA s | no-skip / skip min / **median** / max | result |"
+    if has_noskip:
+        ratio = [a / b for a, b in zip(t_noskip, t_skip)]
+        T["rows"].append("| blobs, 512^2, step 1 | %s | %.1f | %s | %s | %s | (no fixed number) |" % (
+            info["blobs"]["activeVoxels"], samples, fmt3(t_skip, " s"), fmt3(t_noskip, " s"), fmt3(ratio, "x")))
+    else:
+        T["rows"].append("| blobs, 512^2, step 1 | %s | %.1f | %s | `--no-skip` not available yet | - | not measurable yet |" % (
+            info["blobs"]["activeVoxels"], samples, fmt3(t_skip, " s")))
+    T["commands"] += [cmdline([BLOBS, BLOBS_VDB]), cmdline(cmd)]
+    exr_to_png(os.path.join(out, "render.exr"), "R=A.R,G=A.G,B=A.B", os.path.join(IMAGES, "bench_blobs.png"))
+    T["images"].append(("bench_blobs.png", "the blob scene, 512^2, vdb_compare"))
+    T["notes"].append("`make_blobs`: 400 blobs, sigma 3..9 voxels, cut at 3 sigma, deterministic (mt19937_64, seed 1); "
+                      "active bbox %s, grid memory %.1f MB. The script looks for `--no-skip` in `vdb_compare help` "
+                      "and `vdb_compare help render`; found: %s." % (info["blobs"]["bbox"],
+                      float(info["blobs"]["memUsage"]) / 1e6, "yes" if has_noskip else "no"))
+
+# ------------------------------------------------------------------------------------------
+# Targets 5 and 7: compare against render; load time
+LOADS = []
+if "5" in TARGETS or "7" in TARGETS:
+    log("target 5: compare vs render (embryo)")
+    T = new_target(5, "`compare` with two algorithms against `render` of each side (embryo, 512^2)",
+                   "compare <= 2.2x one render of the slower side; render with metrics <= 1.15x the image alone")
+    out_c, out_r, out_f = (os.path.join(WORK, n) for n in ("t5_compare", "t5_regular", "t5_cellface"))
+    base = [EMBRYO_RAW] + RAW256 + ["--no-previews", "-q", "--timings", "--res", "512x512", "--tf", TF,
+                                     "--threads", str(THREADS)]
+    c_cmd = [VC, "compare"] + base + ["--a", "regular", "--b", "cellface", "-o", out_c]
+    r_cmd = [VC, "render"] + base + ["--algo", "regular", "-o", out_r]
+    f_cmd = [VC, "render"] + base + ["--algo", "cellface", "-o", out_f]
+    W = {"c": [], "r": [], "f": []}; TT = {"c": [], "r": [], "f": []}; RA = {"c": [], "r": [], "f": []}
+    stage = {"r": [], "f": []}
+    for i in range(RUNS):
+        seq = [("c", c_cmd, out_c), ("r", r_cmd, out_r), ("f", f_cmd, out_f)]
+        for who, c, o in (seq if i % 2 == 0 else seq[::-1]):
+            w, _, _ = run(c)
+            s = summary(o)
+            W[who].append(w); TT[who].append(s["timings"]["total"]); RA[who].append(s["timings"]["renderA"])
+            LOADS.append(s["timings"]["load"])
+            if who != "c":
+                stage[who].append(s["timings"]["total"] / s["timings"]["renderA"])
+    wall_ratio = [c / max(r, f) for c, r, f in zip(W["c"], W["r"], W["f"])]
+    tot_ratio = [c / max(r, f) for c, r, f in zip(TT["c"], TT["r"], TT["f"])]
+    T["header"] = "| measure | compare | render regular | render cellface | ratio min / **median** / max | target | result |"
+    T["rows"].append("| whole-process wall s | %.3g | %.3g | %.3g | %s | <= 2.2x | %s |" % (
+        statistics.median(W["c"]), statistics.median(W["r"]), statistics.median(W["f"]), fmt3(wall_ratio, "x"),
+        pass_fail(statistics.median(wall_ratio) <= 2.2)))
+    T["rows"].append("| `timings.total` s | %.3g | %.3g | %.3g | %s | <= 2.2x | %s |" % (
+        statistics.median(TT["c"]), statistics.median(TT["r"]), statistics.median(TT["f"]), fmt3(tot_ratio, "x"),
+        pass_fail(statistics.median(tot_ratio) <= 2.2)))
+    T["rows"].append("| render `timings.total / timings.renderA` (stages after the rays: statistics, writing) | - | %s | %s | - | (proxy for <= 1.15x) | not measurable yet |" % (
+        fmt3(stage["r"], "x"), fmt3(stage["f"], "x")))
+    T["commands"] += [cmdline(c_cmd), cmdline(r_cmd), cmdline(f_cmd)]
+    T["notes"].append("The ratio is compare / max(render regular, render cellface), per run. `render` has no "
+                      "image-only mode yet (the metrics are computed inside the ray loop), so \"render with metrics "
+                      "against the image alone\" cannot be measured on vdb_compare itself; target 3's dense_loop "
+                      "(image only, dense array) bounds it from the other side. Default specs: `regular` is step 0.5.")
+
+# ------------------------------------------------------------------------------------------
+# Target 6: peak memory of compare at 1024^2
+if "6" in TARGETS:
+    log("target 6: peak memory")
+    T = new_target(6, "Peak memory of `compare` at 1024^2 on embryo",
+                   "peak RSS <= 1.5x (grid memory + output buffers)")
+    out = os.path.join(WORK, "t6")
+    cmd = [VC, "compare", EMBRYO_RAW] + RAW256 + ["--a", "regular", "--b", "cellface", "-o", out, "--no-previews",
+                                                  "-q", "--timings", "--res", "1024x1024", "--tf", TF,
+                                                  "--threads", str(THREADS)]
+    _, o, _ = run([RAW2VDB, EMBRYO_RAW, "--info"] + RAW256)
+    grid_mem = int(kv(o)["memUsage"])
+    rss = []
+    for i in range(RUNS):
+        _, _, e = run(["/usr/bin/time", "-v"] + cmd)
+        rss.append(int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", e).group(1)) * 1024)
+    _, o, e = run(["oiiotool", "--info", os.path.join(out, "compare.exr")])
+    nch = int(re.search(r"(\d+) channel", o + e).group(1))
+    buffers = nch * 1024 * 1024 * 4
+    denom = grid_mem + buffers
+    ratio = [r / denom for r in rss]
+    T["header"] = "| grid memUsage MB | channels | output buffers MB | denominator MB | peak RSS MB min / **median** / max | ratio min / **median** / max | result |"
+    T["rows"].append("| %.1f | %d | %.1f | %.1f | %s | %s | %s |" % (
+        grid_mem / 1e6, nch, buffers / 1e6, denom / 1e6, fmt3([r / 1e6 for r in rss], "", 4), fmt3(ratio, "x"),
+        pass_fail(statistics.median(ratio) <= 1.5)))
+    T["commands"] += [cmdline(["/usr/bin/time", "-v"] + cmd), cmdline([RAW2VDB, EMBRYO_RAW, "--info"] + RAW256)]
+    T["notes"].append("Grid memory: `openvdb::FloatGrid::memUsage()` of the grid exactly as vdb_compare loads the raw "
+                      "array (printed by `bench/raw_to_vdb --info`; B is the same volume, loaded once). Output "
+                      "buffers: %d float channels (13 per side: R G B A nSamples minValue maxValue entryDist exitDist "
+                      "tau0.samples tau0.eyeDist tau0.volDist tau0.reached; for A, B and diff) x 1024 x 1024 x 4 bytes "
+                      "(channel count read from compare.exr)." % nch)
+
+if "7" in TARGETS and LOADS:
+    T = new_target(7, "Loading a 256^3 u8 raw array into a grid (embryo)", "`timings.load` <= 0.3 s")
+    T["header"] = "| volume | runs | `timings.load` s min / **median** / max | result |"
+    T["rows"].append("| embryo 256^3 u8 (16.8 MB) | %d | %s | %s |" % (
+        len(LOADS), fmt3(LOADS, " s"), pass_fail(statistics.median(LOADS) <= 0.3)))
+    T["notes"].append("From every run of target 5 (render and compare load the raw array the same way).")
+
+# ------------------------------------------------------------------------------------------
+# Report
+def sh(cmd):
+    try:
+        return subprocess.run(cmd, shell=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True).stdout.strip()
+    except Exception:
+        return "?"
+
+model = sh("lscpu | sed -n 's/^Model name:[ \\t]*//p' | head -1")
+cores = sh("lscpu | sed -n 's/^Core(s) per socket:[ \\t]*//p' | head -1")
+cpus = sh("nproc")
+mem = sh("awk '/MemTotal/ {printf \"%.1f GiB\", $2/1048576}' /proc/meminfo")
+osr = sh(". /etc/os-release && echo $PRETTY_NAME")
+cxx = sh("c++ --version | head -1")
+vdbv = sh("dpkg-query -W -f='${Version}' libopenvdb-tools 2>/dev/null")
+vtkv = sh("dpkg-query -W -f='${Version}' python3-vtk9 2>/dev/null")
+vcv = sh(shlex.quote(VC) + " --version")
+load = sh("cat /proc/loadavg")
+elapsed = time.time() - T_START
+
+md = []
+md.append("<!-- generated by bench/run_benchmarks.sh: everything below this line is rewritten -->\n")
+md.append("## Results (generated %s, %.0f s of measurements)\n" % (time.strftime("%Y-%m-%d %H:%M"), elapsed))
+md.append("Machine: %s, %s CPUs available (%s cores per socket), %s memory; %s; %s. "
+          "Peers: OpenVDB tools %s, VTK %s. %s, Release build. Load average at the end: %s "
+          "(other builds were running: every number is a paired ratio, min / **median** / max over %d runs).\n"
+          % (model, cpus, cores, mem, osr, cxx, vdbv, vtkv, vcv, load, RUNS))
+md.append("Scenes: `dense` = `make_blobs --dense` (256^3 u8, every voxel >= 16, normalised to 0..1 in the .vdb); "
+          "`embryo` = %s (raw; .vdb normalised to 0..1 by `raw_to_vdb --normalize`); `cortex` = "
+          "volumes/cortex_smoke_fog.vdb as shipped (values %s..%s); transfer function `bench_tf.txt` (white, "
+          "opacity per voxel 1 - exp(-%g u), written by the script).\n"
+          % (EMBRYO_RAW, info["cortex"]["valueMin"], info["cortex"]["valueMax"], SIGMA))
+summary_rows = []
+for T in RESULTS:
+    md.append("### Target %d: %s\n" % (T["num"], T["title"]))
+    md.append("Target: %s.\n" % T["target"])
+    md.append(T["header"])
+    md.append("|" + "---|" * (T["header"].count("|") - 1))
+    md.extend(T["rows"])
+    md.append("")
+    for n in T["notes"]:
+        md.append(n + "\n")
+    if T["commands"]:
+        md.append("Commands (one run):\n")
+        md.append("```")
+        md.extend(T["commands"])
+        md.append("```\n")
+    for img, cap in T["images"]:
+        md.append("![%s](images/%s)\n\n*%s*\n" % (cap, img, cap))
+    for r in T["rows"]:
+        verdict = "PASS" if "**PASS**" in r else ("FAIL" if "**FAIL**" in r else "n/a")
+        summary_rows.append("| %d | %s | %s |" % (T["num"], r.split("|")[1].strip(), verdict))
+
+md.insert(4, "### Summary\n\n| target | case | result |\n|---|---|---|\n" + "\n".join(summary_rows) + "\n")
+path = os.path.join(ROOT, "docs", "BENCHMARKS.md")
+intro = ""
+marker = "<!-- generated by bench/run_benchmarks.sh"
+if os.path.exists(path):
+    with open(path) as f:
+        text = f.read()
+    intro = text.split(marker)[0] if marker in text else text
+if not intro.strip():
+    intro = "# Benchmarks (issue 5)\n\nRun `bash bench/run_benchmarks.sh` to regenerate the results below.\n\n"
+with open(path + ".tmp", "w") as f:
+    f.write(intro.rstrip() + "\n\n" + "\n".join(md).rstrip() + "\n")
+os.replace(path + ".tmp", path)
+print("\n".join(summary_rows))
+log("wrote %s (%.0f s)" % (path, elapsed))
+PYEOF
