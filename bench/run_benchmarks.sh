@@ -188,6 +188,10 @@ def new_target(num, title, target):
     RESULTS.append(t)
     return t
 
+def add_row(T, case, row):
+    T["rows"].append(row)
+    T.setdefault("cases", []).append(case)
+
 def pass_fail(ok):
     return "**PASS**" if ok else "**FAIL**"
 
@@ -238,7 +242,7 @@ if "1" in TARGETS:
             mean_d, max_d = oiio_diff([os.path.join(out, "render.exr"), "--ch", "R=A.R,G=A.G,B=A.B"],
                                       [exr, "--ch", "R,G,B"])
             ok = statistics.median(rr) >= 10 and statistics.median(wr) >= 10
-            T["rows"].append("| %s | %d^2 | %d^2 x %.1f | %s | %s | %s | %s | %.4f / %.3f | %s |" % (
+            add_row(T, "%s %d^2" % (key, res), "| %s | %d^2 | %d^2 x %.1f | %s | %s | %s | %s | %.4f / %.3f | %s |" % (
                 label, res, res, samples, "%.3g" % statistics.median(vr_r), "%.3g" % statistics.median(vc_r),
                 fmt3(rr, "x"), fmt3(wr, "x"), mean_d, max_d, pass_fail(ok)))
             if res == 512:
@@ -293,7 +297,7 @@ if "2" in TARGETS:
             exr_to_png(os.path.join(out, "render.exr"), "R=A.R,G=A.G,B=A.B", a)
             mean_d, max_d = oiio_diff([a], [png_vtk])
             ok = statistics.median(ratio) > 1
-            T["rows"].append("| dense 256^3 | %s | %d | %.3g | %.3g | %s | %.4f / %.3f | %s |" % (
+            add_row(T, "dense 256^3, step %s, %d thread(s)" % (step, thr), "| dense 256^3 | %s | %d | %.3g | %.3g | %s | %.4f / %.3f | %s |" % (
                 step, thr, statistics.median(vt_r), statistics.median(vc_r), fmt3(ratio, "x"), mean_d, max_d,
                 pass_fail(ok)))
             if step == "1" and thr == 1:
@@ -334,7 +338,7 @@ if "3" in TARGETS:
                     dl_r.append(float(d["render_seconds"])); dA.append(float(d["max_abs_dA"]))
         ratio = [a / b for a, b in zip(vc_r, dl_r)]
         ok = statistics.median(ratio) <= limit if limit > 1 else statistics.median(ratio) < 1
-        T["rows"].append("| %s | %.1f | %.3g | %.3g | %s | %.3g | %s | %s |" % (
+        add_row(T, label, "| %s | %.1f | %.3g | %.3g | %s | %.3g | %s | %s |" % (
             label, samples, statistics.median(dl_r), statistics.median(vc_r), fmt3(ratio, "x"), max(dA),
             ("<= %.1fx" % limit) if limit > 1 else "< 1x", pass_fail(ok)))
         if label.startswith("dense"):
@@ -369,10 +373,10 @@ if "4" in TARGETS:
     T["header"] = "| scene | active voxels | samples/ray | vdb_compare renderA s | `--no-skip` renderA s | no-skip / skip min / **median** / max | result |"
     if has_noskip:
         ratio = [a / b for a, b in zip(t_noskip, t_skip)]
-        T["rows"].append("| blobs, 512^2, step 1 | %s | %.1f | %s | %s | %s | (no fixed number) |" % (
+        add_row(T, "blobs 1024^3 box, 512^2, step 1", "| blobs, 512^2, step 1 | %s | %.1f | %s | %s | %s | (no fixed number) |" % (
             info["blobs"]["activeVoxels"], samples, fmt3(t_skip, " s"), fmt3(t_noskip, " s"), fmt3(ratio, "x")))
     else:
-        T["rows"].append("| blobs, 512^2, step 1 | %s | %.1f | %s | `--no-skip` not available yet | - | not measurable yet |" % (
+        add_row(T, "blobs 1024^3 box, 512^2, step 1", "| blobs, 512^2, step 1 | %s | %.1f | %s | `--no-skip` not available yet | - | not measurable yet |" % (
             info["blobs"]["activeVoxels"], samples, fmt3(t_skip, " s")))
     T["commands"] += [cmdline([BLOBS, BLOBS_VDB]), cmdline(cmd)]
     exr_to_png(os.path.join(out, "render.exr"), "R=A.R,G=A.G,B=A.B", os.path.join(IMAGES, "bench_blobs.png"))
@@ -409,13 +413,13 @@ if "5" in TARGETS or "7" in TARGETS:
     wall_ratio = [c / max(r, f) for c, r, f in zip(W["c"], W["r"], W["f"])]
     tot_ratio = [c / max(r, f) for c, r, f in zip(TT["c"], TT["r"], TT["f"])]
     T["header"] = "| measure | compare | render regular | render cellface | ratio min / **median** / max | target | result |"
-    T["rows"].append("| whole-process wall s | %.3g | %.3g | %.3g | %s | <= 2.2x | %s |" % (
+    add_row(T, "compare / slower render, wall", "| whole-process wall s | %.3g | %.3g | %.3g | %s | <= 2.2x | %s |" % (
         statistics.median(W["c"]), statistics.median(W["r"]), statistics.median(W["f"]), fmt3(wall_ratio, "x"),
         pass_fail(statistics.median(wall_ratio) <= 2.2)))
-    T["rows"].append("| `timings.total` s | %.3g | %.3g | %.3g | %s | <= 2.2x | %s |" % (
+    add_row(T, "compare / slower render, timings.total", "| `timings.total` s | %.3g | %.3g | %.3g | %s | <= 2.2x | %s |" % (
         statistics.median(TT["c"]), statistics.median(TT["r"]), statistics.median(TT["f"]), fmt3(tot_ratio, "x"),
         pass_fail(statistics.median(tot_ratio) <= 2.2)))
-    T["rows"].append("| render `timings.total / timings.renderA` (stages after the rays: statistics, writing) | - | %s | %s | - | (proxy for <= 1.15x) | not measurable yet |" % (
+    add_row(T, "render with metrics / image alone", "| render `timings.total / timings.renderA` (stages after the rays: statistics, writing) | - | %s | %s | - | (proxy for <= 1.15x) | not measurable yet |" % (
         fmt3(stage["r"], "x"), fmt3(stage["f"], "x")))
     T["commands"] += [cmdline(c_cmd), cmdline(r_cmd), cmdline(f_cmd)]
     T["notes"].append("The ratio is compare / max(render regular, render cellface), per run. `render` has no "
@@ -445,8 +449,8 @@ if "6" in TARGETS:
     denom = grid_mem + buffers
     ratio = [r / denom for r in rss]
     T["header"] = "| grid memUsage MB | channels | output buffers MB | denominator MB | peak RSS MB min / **median** / max | ratio min / **median** / max | result |"
-    T["rows"].append("| %.1f | %d | %.1f | %.1f | %s | %s | %s |" % (
-        grid_mem / 1e6, nch, buffers / 1e6, denom / 1e6, fmt3([r / 1e6 for r in rss], "", 4), fmt3(ratio, "x"),
+    add_row(T, "compare 1024^2 embryo, peak RSS", "| %.1f | %d | %.1f | %.1f | %s | %s | %s |" % (
+        grid_mem / 1e6, nch, buffers / 1e6, denom / 1e6, fmt3([r / 1e6 for r in rss], " MB", 4), fmt3(ratio, "x"),
         pass_fail(statistics.median(ratio) <= 1.5)))
     T["commands"] += [cmdline(["/usr/bin/time", "-v"] + cmd), cmdline([RAW2VDB, EMBRYO_RAW, "--info"] + RAW256)]
     T["notes"].append("Grid memory: `openvdb::FloatGrid::memUsage()` of the grid exactly as vdb_compare loads the raw "
@@ -458,7 +462,7 @@ if "6" in TARGETS:
 if "7" in TARGETS and LOADS:
     T = new_target(7, "Loading a 256^3 u8 raw array into a grid (embryo)", "`timings.load` <= 0.3 s")
     T["header"] = "| volume | runs | `timings.load` s min / **median** / max | result |"
-    T["rows"].append("| embryo 256^3 u8 (16.8 MB) | %d | %s | %s |" % (
+    add_row(T, "load 256^3 u8 raw", "| embryo 256^3 u8 (16.8 MB) | %d | %s | %s |" % (
         len(LOADS), fmt3(LOADS, " s"), pass_fail(statistics.median(LOADS) <= 0.3)))
     T["notes"].append("From every run of target 5 (render and compare load the raw array the same way).")
 
@@ -511,11 +515,12 @@ for T in RESULTS:
         md.append("```\n")
     for img, cap in T["images"]:
         md.append("![%s](images/%s)\n\n*%s*\n" % (cap, img, cap))
-    for r in T["rows"]:
-        verdict = "PASS" if "**PASS**" in r else ("FAIL" if "**FAIL**" in r else "n/a")
-        summary_rows.append("| %d | %s | %s |" % (T["num"], r.split("|")[1].strip(), verdict))
+    for case, r in zip(T["cases"], T["rows"]):
+        verdict = "PASS" if "**PASS**" in r else ("FAIL" if "**FAIL**" in r else "not measurable yet")
+        meds = re.findall(r"\*\*([0-9.eE+-]+)\*\* / [0-9.eE+-]+( ?[a-zA-Z]*)", r)
+        summary_rows.append("| %d | %s | %s | %s |" % (T["num"], case, ", ".join(m + u for m, u in meds) or "-", verdict))
 
-md.insert(4, "### Summary\n\n| target | case | result |\n|---|---|---|\n" + "\n".join(summary_rows) + "\n")
+md.insert(4, "### Summary\n\n| target | case | median ratio(s) | result |\n|---|---|---|---|\n" + "\n".join(summary_rows) + "\n")
 path = os.path.join(ROOT, "docs", "BENCHMARKS.md")
 intro = ""
 marker = "<!-- generated by bench/run_benchmarks.sh"

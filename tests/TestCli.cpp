@@ -211,3 +211,29 @@ TEST(Cli, InputIsNeverOverwritten)
     EXPECT_EQ(contains(r.output, "overwrite the input"), "");
     EXPECT_TRUE(readFile(input) == before);
 }
+
+TEST(Cli, VectorMetricsAreWrittenEverywhere)
+{
+    TempDir dir;
+    const auto r = runTool("compare " + kHipip + " --b regular:value=color --tf step --res 24x24 "
+                           "--vector-metrics dot:opacity,corr:data:resample-short -q -o " + dir.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const vdbc::Image img = vdbc::readExr(dir.path() + "/compare.exr");
+    for (const char* c : {"vec.dot.opacity.index", "vec.mask.dot.opacity.index",
+                          "vec.corr.data.resample-short"}) {
+        EXPECT_NE(img.find(c), nullptr) << c;
+    }
+    const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
+    const auto& m = summary["vectorMetrics"]["metrics"]["vec.corr.data.resample-short"];
+    EXPECT_EQ(m["spec"].get<std::string>(), "corr:data:resample-short");
+    EXPECT_LE(m["max"].get<double>(), 1.0);
+    EXPECT_TRUE(fs::exists(dir.path() + "/preview/vec.dot.opacity.index.png"));
+    EXPECT_NE(readFile(dir.path() + "/run.ini").find("vector-metrics = dot:opacity:index"),
+              std::string::npos);
+    // Bad lists and render refuse with a message
+    auto bad = runTool("compare " + kHipip + " --b cellface --vector-metrics dot:purple -o " + dir.path());
+    EXPECT_EQ(bad.exitCode, 2);
+    EXPECT_EQ(contains(bad.output, "purple"), "");
+    bad = runTool("render " + kHipip + " --vector-metrics dot:red -o " + dir.path());
+    EXPECT_EQ(bad.exitCode, 2);
+}

@@ -1,5 +1,5 @@
 // Sample-vector metrics (lib/vdbc/VectorMetrics.h): every expected value is worked out by hand
-// in the comments next to it, from the definitions in docs/METRICS-vectors.md.
+// in the comments next to it, from the definitions in docs/METRICS.md.
 #include <vdbc/Exceptions.h>
 #include <vdbc/VectorMetrics.h>
 

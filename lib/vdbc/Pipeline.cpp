@@ -6,6 +6,7 @@
 #include "GridIO.h"
 #include "Metrics.h"
 #include "Preview.h"
+#include "SampleVectors.h"
 
 #include <nlohmann/json.hpp>
 
@@ -214,9 +215,25 @@ Report runJob(const Job& job)
     const bool once = !compare || (sameVolume && job.specA.canonical() == job.specB.canonical());
     std::unique_ptr<SideIntegrator> integratorB;
     if (!once) integratorB = makeSideIntegrator(volB, job.specB, camera, job.tf, settings);
+    // Sample-vector metrics are computed pixel by pixel while both sides render
+    Image vectors;
+    vectors.width = camera.width();
+    vectors.height = camera.height();
+    std::unique_ptr<VectorMetricsObserver> observer;
+    const double vectorStop = job.vectorStop.value_or(settings.integrator.stopOpacity);
+    if (!job.vectorMetrics.empty()) {
+        if (!compare) throw UsageError("--vector-metrics compares two sides: use compare");
+        if (!(vectorStop >= 0.0 && vectorStop <= settings.integrator.stopOpacity)) {
+            throw UsageError("--vector-stop " + fmt(vectorStop) + " must lie in [0, " +
+                             fmt(settings.integrator.stopOpacity) +
+                             "] (rays stop at --stop-opacity)");
+        }
+        observer = std::make_unique<VectorMetricsObserver>(job.vectorMetrics, vectorStop, vectors);
+    }
     std::vector<SideResult> rendered =
-        once ? renderSides({integratorA.get()}, {"A"}, camera, settings)
-             : renderSides({integratorA.get(), integratorB.get()}, {"A", "B"}, camera, settings);
+        once ? renderSides({integratorA.get()}, {"A"}, camera, settings, observer.get())
+             : renderSides({integratorA.get(), integratorB.get()}, {"A", "B"}, camera, settings,
+                           observer.get());
     SideResult sideA = std::move(rendered[0]);
     SideResult sideB;
     if (compare && once) {
@@ -248,6 +265,7 @@ Report runJob(const Job& job)
         statsB = channelStats(sideB.image);
         cmp = compareSides(sideA.image, sideB.image, names, job.failAbove);
     }
+    const std::vector<ChannelStats> statsVec = channelStats(vectors);
     timings["metrics"] = secondsSince(t);
 
     // Stage 6: write
@@ -274,6 +292,12 @@ Report runJob(const Job& job)
         attrs.push_back({"vdbc.B.volume", volB.path});
         attrs.push_back({"vdbc.B.spec", job.specB.canonical()});
     }
+    if (!job.vectorMetrics.empty()) {
+        std::string list;
+        for (const VectorMetricSpec& m : job.vectorMetrics) list += (list.empty() ? "" : ",") + m.canonical();
+        attrs.push_back({"vdbc.vectorMetrics", list});
+        attrs.push_back({"vdbc.vectorStop", fmt(vectorStop, 17)});
+    }
     for (int i = 0; i < numTau; ++i) {
         attrs.push_back({"vdbc.tau" + std::to_string(i), fmt(settings.integrator.thresholds[size_t(i)], 17)});
     }
@@ -282,7 +306,7 @@ Report runJob(const Job& job)
     Image all;
     all.width = camera.width();
     all.height = camera.height();
-    for (Image* img : {&sideA.image, &sideB.image, &cmp.diff}) {
+    for (Image* img : {&sideA.image, &sideB.image, &cmp.diff, &vectors}) {
         for (Channel& c : img->channels) all.channels.push_back(std::move(c));
         img->channels.clear();
     }
@@ -298,6 +322,16 @@ Report runJob(const Job& job)
         }
         openvdb::GridPtrVec grids;
         for (const Channel& c : all.channels) {
+            if (c.name.rfind("vec.", 0) == 0) {
+                // Active where the metric is defined (its mask channel), the mask where a ray hit
+                std::vector<uint8_t> valid(maskAny);
+                if (c.name.rfind("vec.mask.", 0) != 0) {
+                    const Channel* m = all.find("vec.mask." + c.name.substr(4));
+                    for (size_t p = 0; p < valid.size(); ++p) valid[p] = m->data[p] > 0.5f;
+                }
+                grids.push_back(imageToGrid(c, all.width, all.height, valid));
+                continue;
+            }
             const std::vector<uint8_t>& mask =
                 c.name[0] == 'A' ? sideA.hitMask : (c.name[0] == 'B' ? sideB.hitMask : maskAny);
             grids.push_back(imageToGrid(c, all.width, all.height, mask));
@@ -365,6 +399,22 @@ Report runJob(const Job& job)
         }
     }
 
+    // Vector metric previews: dot products of non-negative channels on 0..1 (sequential),
+    // correlations and dot products of data that can be negative on -1..1 (diverging)
+    if (job.writePreviews) {
+        for (const VectorMetricSpec& m : job.vectorMetrics) {
+            const Channel* c = all.find(m.name());
+            const bool sequential = m.kind == VectorKind::Dot &&
+                                    (isUnitRangeChannel(m.channel) ||
+                                     std::min(volA.minValue, volB.minValue) >= 0.0f);
+            const fs::path p = out / "preview" / (m.name() + ".png");
+            writePng(p.string(),
+                     scalarPreview(c->data.data(), all.width, all.height, sequential ? 0.0f : -1.0f,
+                                   1.0f, sequential ? ColorMap::Sequential : ColorMap::Diverging));
+            record(p);
+        }
+    }
+
     // Exit status from the threshold policy
     report.exitCode = compare && cmp.image.pixelsOverFail > 0 ? 1 : 0;
 
@@ -416,6 +466,18 @@ Report runJob(const Job& job)
               {"pixelsOverFail", im.pixelsOverFail}}}};
     }
     summary["sides"] = sides;
+    if (!job.vectorMetrics.empty()) {
+        Json vec = Json::object();
+        for (const VectorMetricSpec& m : job.vectorMetrics) {
+            for (const ChannelStats& cs : statsVec) {
+                if (cs.name != m.name()) continue;
+                vec[m.name()] = {{"spec", m.canonical()}, {"min", num(cs.min)},
+                                 {"max", num(cs.max)},    {"mean", num(cs.mean)},
+                                 {"count", cs.count}};
+            }
+        }
+        summary["vectorMetrics"] = {{"stopOpacity", vectorStop}, {"metrics", vec}};
+    }
     summary["exitCode"] = report.exitCode;
     report.files.push_back("summary.json");
     summary["files"] = report.files;
@@ -443,6 +505,15 @@ Report runJob(const Job& job)
         table << "  PSNR " << (std::isfinite(im.psnr) ? fmt(im.psnr, 4) + " dB" : "inf")
               << "\npixels over --fail-above " << fmt(im.failAbove) << ": " << im.pixelsOverFail
               << "\n";
+    }
+    if (!job.vectorMetrics.empty()) {
+        table << "\nsample vectors (to opacity " << fmt(vectorStop) << ")      min        max       mean  rays\n";
+        for (const ChannelStats& cs : statsVec) {
+            if (cs.name.rfind("vec.mask.", 0) == 0) continue;
+            table << std::left << std::setw(34) << cs.name << std::right << std::setw(10)
+                  << fmt(cs.min, 5) << " " << std::setw(10) << fmt(cs.max, 5) << " "
+                  << std::setw(10) << fmt(cs.mean, 5) << " " << cs.count << "\n";
+        }
     }
     if (job.timings) {
         table << "\ntimings (s):";

@@ -7,7 +7,7 @@
 ///
 /// Files written into Job::outDir (each to a temporary file renamed when complete, so a failed
 /// run leaves earlier results intact):
-///   compare.exr / render.exr   every channel (A.*, B.*, diff.*), see docs/METRICS.md
+///   compare.exr / render.exr   every channel (A.*, B.*, diff.*, vec.*), see docs/METRICS.md
 ///   metrics.vdb                every channel as a 2D grid + per side and threshold a 3D grid
 ///                              in the volume's index space counting the rays that reached tau
 ///   preview/*.png              previews of the images, the signed differences, every metric
@@ -19,6 +19,7 @@
 #include "Camera.h"
 #include "Render.h"
 #include "TransferFunction.h"
+#include "VectorMetrics.h"
 #include "VolumeLoader.h"
 
 #include <functional>
@@ -45,6 +46,8 @@ struct Job
     std::optional<double> opacityUnit;              ///< default: smallest voxel edge of A
     RenderSettings render;          ///< range and opacity unit are filled in by runJob
     double failAbove = std::numeric_limits<double>::infinity();
+    std::vector<VectorMetricSpec> vectorMetrics;    ///< compare only; empty: none computed
+    std::optional<double> vectorStop;               ///< default: the stop opacity
     std::string outDir;
     bool timings = false;           ///< add stage times to the summary (makes it run-dependent)
     bool writePreviews = true;

@@ -6,7 +6,7 @@
 /// the same data into colour differently. Comparing the *sample vectors* of a ray (the data
 /// value, colour or opacity of every sample, in order) separates the two. This file is the pure
 /// math of one ray; the renderer records the vectors and writes one channel per metric.
-/// docs/METRICS-vectors.md holds the same definitions as below.
+/// docs/METRICS.md ("Sample-vector metrics") holds the same definitions as below.
 ///
 /// @par Metrics (over the m compared pairs (x_k, y_k), accumulated in double)
 /// - `dot`: the dot product of the normalised vectors, cos θ = Σ x_k y_k / (‖x‖ ‖y‖), with

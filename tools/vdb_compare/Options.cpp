@@ -110,6 +110,12 @@ po::options_description optionsDescription()
          "end a ray once its opacity reaches this (front to back)")
         ("fail-above", po::value<double>(),
          "exit 1 when any pixel's |B-A| in R, G, B or A exceeds this")
+        ("vector-metrics", po::value<std::string>(),
+         "compare: sample-vector metrics, KIND:CHANNEL[:VARIATION] items, e.g. "
+         "dot:red,corr:data:resample-short (docs/METRICS.md)")
+        ("vector-stop", po::value<double>(),
+         "compare: sample vectors end where the accumulated opacity reaches this "
+         "(default: --stop-opacity)")
         ("threads", po::value<int>()->default_value(0), "worker threads (0: all)");
 
     po::options_description output("Output");
@@ -326,6 +332,11 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         job.failAbove = vm["fail-above"].as<double>();
         if (!(job.failAbove >= 0.0)) throw UsageError("--fail-above must be >= 0");
     }
+    if (vm.count("vector-metrics")) {
+        if (job.mode != vdbc::JobMode::Compare) throw UsageError("--vector-metrics is for compare");
+        job.vectorMetrics = vdbc::parseVectorMetrics(vm["vector-metrics"].as<std::string>());
+    }
+    if (vm.count("vector-stop")) job.vectorStop = vm["vector-stop"].as<double>();
     job.render.threads = vm["threads"].as<int>();
     if (job.render.threads < 0) throw UsageError("--threads must be 0 (all) or positive");
 
@@ -378,6 +389,12 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     for (double t : in.thresholds) put("threshold", num(t));
     put("stop-opacity", num(in.stopOpacity));
     if (vm.count("fail-above")) put("fail-above", num(job.failAbove));
+    if (!job.vectorMetrics.empty()) {
+        std::string list;
+        for (const auto& m : job.vectorMetrics) list += (list.empty() ? "" : ",") + m.canonical();
+        put("vector-metrics", list);
+    }
+    if (job.vectorStop) put("vector-stop", num(*job.vectorStop));
     put("threads", std::to_string(job.render.threads));
     put("output", job.outDir);
     if (!job.writePreviews) put("no-previews", "true");
