@@ -116,6 +116,17 @@ public:
         return composite(tBegin, tEnd, c, double(c.a));
     }
 
+    /// @a count further point samples, the last at @a tLast with colour @a cLast, that like the
+    /// previous sample have opacity 0: their segments add nothing (alpha = 0, the threshold
+    /// tests cannot change), so only the count and the last sample are updated. The result
+    /// is the same, bit for bit, as adding them one by one with addPoint().
+    void addTransparentRun(uint32_t count, double tLast, const Rgba& cLast)
+    {
+        mCount += count;
+        mPrevT = tLast;
+        mPrev = cLast;
+    }
+
     /// Write the composited colour into the record.
     void finishImage()
     {

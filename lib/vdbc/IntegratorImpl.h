@@ -10,12 +10,57 @@
 #include "Render.h"
 #include "RayIntegrator.h"
 
+#include <openvdb/tools/Morphology.h>
+#include <openvdb/tools/Prune.h>
+#include <openvdb/tools/RayIntersector.h>
+
 #include <memory>
 
 namespace vdbc {
 namespace detail {
 
 using ConstAccessor = openvdb::tree::ValueAccessor<const openvdb::FloatTree, /*IsSafe=*/false>;
+
+using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::BoolGrid>;
+
+/// The empty-space skipping structure of one volume: a mask of its non-zero voxels dilated by
+/// @a reach + 1 voxels, and an intersector over it (null when the mask is empty: every
+/// sample then lies in a gap).
+struct SkipStructure
+{
+    openvdb::BoolGrid::Ptr mask;
+    std::unique_ptr<Intersector> intersector;
+
+    SkipStructure(const openvdb::FloatGrid& grid, int reach)
+    {
+        mask = openvdb::BoolGrid::create(false);
+        mask->setTransform(grid.transform().copy());
+        auto acc = mask->getAccessor();
+        for (auto it = grid.tree().cbeginValueAll(); it; ++it) {
+            if (*it == 0.0f) continue;
+            if (it.isVoxelValue()) {
+                acc.setValueOn(it.getCoord(), true);
+            } else {
+                mask->fill(it.getBoundingBox(), true, true);
+            }
+        }
+        openvdb::tools::dilateActiveValues(mask->tree(), reach + 1,
+                                           openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                           openvdb::tools::IGNORE_TILES);
+        openvdb::tools::pruneInactive(mask->tree());
+        if (!mask->empty()) intersector = std::make_unique<Intersector>(*mask);
+    }
+};
+
+/// How far (voxels) a reconstruction's stencil reaches from the sample position.
+template<class ReconT>
+constexpr int stencilReach()
+{
+    if constexpr (std::is_same_v<ReconT, QuadraticRecon> || std::is_same_v<ReconT, CubicRecon>) {
+        return 2;
+    }
+    return 1;
+}
 
 /// What every concrete integrator shares: the volume, the camera, the classifier, the domain.
 class IntegratorBase : public SideIntegrator
@@ -35,14 +80,45 @@ public:
 
     struct AccessorTask : Task
     {
-        explicit AccessorTask(const openvdb::FloatTree& tree) : acc(tree) {}
+        explicit AccessorTask(const openvdb::FloatTree& tree, const SkipStructure* skip)
+            : acc(tree)
+        {
+            if (skip && skip->intersector) intersector = std::make_unique<Intersector>(*skip->intersector);
+        }
         ConstAccessor acc;
         std::vector<RaySample> buffer;
+        std::unique_ptr<Intersector> intersector; ///< shallow copy, one per task
+        GapList gaps;
     };
 
     std::unique_ptr<Task> makeTask() const override
     {
-        return std::make_unique<AccessorTask>(mVolume.grid->tree());
+        return std::make_unique<AccessorTask>(mVolume.grid->tree(), mSkip.get());
+    }
+
+    /// Build the skipping structure when the settings ask for it and the grid allows it.
+    void enableSkipping(const RenderSettings& settings, int reach)
+    {
+        if (!settings.skipEmpty || mVolume.grid->background() != 0.0f ||
+            !mVolume.grid->hasUniformVoxels()) {
+            return;
+        }
+        mSkip = std::make_unique<SkipStructure>(*mVolume.grid, reach);
+    }
+
+    /// The ray's gaps in [t0, t1], or null without skipping.
+    GapList* findGaps(AccessorTask& task, const IsRay& ray, double t0, double t1) const
+    {
+        if (!mSkip) return nullptr;
+        task.gaps.clear();
+        if (task.intersector) {
+            const openvdb::math::Ray<double> r(ray.eye, ray.dir, t0, t1);
+            if (task.intersector->setIndexRay(r)) {
+                double a, b;
+                while (task.intersector->march(a, b)) task.gaps.addSpan(a, b);
+            }
+        }
+        return &task.gaps;
     }
 
     const Volume& volume() const override { return mVolume; }
@@ -63,6 +139,7 @@ protected:
     Classifier mClassify;
     IntegratorSettings mSettings;
     Vec3d mIsLo, mIsHi;
+    std::unique_ptr<SkipStructure> mSkip;
 };
 
 template<class SamplingT, class EvaluatorT>
@@ -73,6 +150,7 @@ public:
                     const RenderSettings& settings, const SamplingT& sampling)
         : IntegratorBase(volume, camera, tf, settings), mSampling(sampling)
     {
+        enableSkipping(settings, stencilReach<typename EvaluatorT::Recon>());
     }
 
     void integrate(Task& task, int x, int y, RayRecord& rec,
@@ -83,7 +161,8 @@ public:
         double t0, t1;
         if (clipToBox(ray, mIsLo, mIsHi, t0, t1)) {
             integrateRay<SamplingT, EvaluatorT>(ray, t0, t1, mSampling, t.acc, mClassify,
-                                                mSettings, t.buffer, record, rec);
+                                                mSettings, t.buffer, record, rec,
+                                                findGaps(t, ray, t0, t1));
         } else if (record) {
             record->clear();
         }

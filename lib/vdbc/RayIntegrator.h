@@ -29,6 +29,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 namespace vdbc {
@@ -91,13 +92,24 @@ struct Evaluator
     }
 };
 
+/// A stand-in accessor for samples inside a gap of GapList: every voxel there is 0, so
+/// reconstructing from it gives exactly what the tree would give, without touching the tree.
+struct ZeroAccessor
+{
+    using ValueType = float;
+    float getValue(const openvdb::Coord&) const { return 0.0f; }
+};
+
 /// Integrate one ray already clipped to [t0, t1] (t0 <= t1) in a volume's index space.
 /// @param buffer per-thread scratch (back to front), reused, never shrunk
 /// @param record if not null, receives every sample taken (with its accumulated opacity)
+/// @param gaps if not null, the ray's empty gaps (empty-space skipping): samples there are
+///        evaluated on ZeroAccessor, and regular runs of transparent ones are skipped whole
 template<class SamplingT, class EvaluatorT, class AccT>
 void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampling,
                   const AccT& acc, const Classifier& classify, const IntegratorSettings& s,
-                  std::vector<RaySample>& buffer, std::vector<RaySample>* record, RayRecord& rec)
+                  std::vector<RaySample>& buffer, std::vector<RaySample>* record, RayRecord& rec,
+                  GapList* gaps = nullptr)
 {
     rec.hit = true;
     rec.entry = t0;
@@ -105,20 +117,67 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
     float vMin = std::numeric_limits<float>::infinity();
     float vMax = -std::numeric_limits<float>::infinity();
     if (record) record->clear();
+    // Gap membership tolerance: 1e-9 voxels along the ray
+    const double gapTol = 1e-9 / ray.dir.length();
+    if (gaps) gaps->rewind();
+
+    // Evaluate one sample, from the tree or, inside a gap, from zeros
+    auto evaluate = [&](double t, const Vec3d& isPos, float& v, Rgba& c) {
+        if (gaps && gaps->inGap(t, gapTol)) {
+            EvaluatorT::eval(ZeroAccessor{}, isPos, classify, v, c);
+        } else {
+            EvaluatorT::eval(acc, isPos, classify, v, c);
+        }
+        vMin = std::min(vMin, v);
+        vMax = std::max(vMax, v);
+    };
 
     if (s.direction == Direction::FrontToBack) {
         // Stream: sample, classify, composite and measure in one pass, stop when opaque
         RayAccumulator accum(s, rec, t0, true, s.stopOpacity);
-        sampling.march(ray, t0, t1, [&](double t, const Vec3d& isPos) {
+        auto visit = [&](double t, const Vec3d& isPos) {
             float v;
             Rgba c;
-            EvaluatorT::eval(acc, isPos, classify, v, c);
-            vMin = std::min(vMin, v);
-            vMax = std::max(vMax, v);
+            evaluate(t, isPos, v, c);
             const bool more = accum.addPoint(t, c);
             if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
             return more;
-        });
+        };
+        if constexpr (std::is_same_v<SamplingT, RegularSampling>) {
+            if (gaps) {
+                // A run of regular samples in a gap: the first closes the previous segment;
+                // if the gap is transparent, the rest add nothing but their count
+                auto run = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
+                    const double tFirst = base + double(kFirst) * dt;
+                    float v;
+                    Rgba c;
+                    EvaluatorT::eval(ZeroAccessor{}, ray.pos(tFirst), classify, v, c);
+                    vMin = std::min(vMin, v);
+                    vMax = std::max(vMax, v);
+                    bool more = accum.addPoint(tFirst, c);
+                    if (record) record->push_back(RaySample{tFirst, v, c, 0.0, accum.opacity()});
+                    if (!more || kLast == kFirst) return more;
+                    if (c.a == 0.0f && !record) {
+                        const double tLast = base + double(kLast) * dt;
+                        EvaluatorT::eval(ZeroAccessor{}, ray.pos(tLast), classify, v, c);
+                        accum.addTransparentRun(uint32_t(kLast - kFirst), tLast, c);
+                        return true;
+                    }
+                    for (uint64_t k = kFirst + 1; k <= kLast && more; ++k) {
+                        const double t = base + double(k) * dt;
+                        EvaluatorT::eval(ZeroAccessor{}, ray.pos(t), classify, v, c);
+                        more = accum.addPoint(t, c);
+                        if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
+                    }
+                    return more;
+                };
+                sampling.marchRuns(ray, t0, t1, *gaps, gapTol, visit, run);
+            } else {
+                sampling.march(ray, t0, t1, visit);
+            }
+        } else {
+            sampling.march(ray, t0, t1, visit);
+        }
         accum.finishImage();
         rec.nSamples = accum.count();
     } else {
@@ -128,9 +187,7 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
         sampling.march(ray, t0, t1, [&](double t, const Vec3d& isPos) {
             float v;
             Rgba c;
-            EvaluatorT::eval(acc, isPos, classify, v, c);
-            vMin = std::min(vMin, v);
-            vMax = std::max(vMax, v);
+            evaluate(t, isPos, v, c);
             buffer.push_back(RaySample{t, v, c, 0.0, 0.0f});
             return true;
         });

@@ -8,6 +8,15 @@
 /// over TBB; each task creates its own tree accessors and scratch buffers, so there is no
 /// shared mutable state. Every pixel is computed independently and the hit grids sum integer
 /// counts, so the output is identical bit for bit for any thread count.
+///
+/// Empty-space skipping (RenderSettings::skipEmpty): each integrator builds, once, a mask of
+/// the voxels whose value is not 0, dilated by the reconstruction's reach plus one voxel, and
+/// a tools::VolumeRayIntersector over it; per ray, its spans give the ray's gaps (GapList).
+/// Samples in a gap read only zeros, so they are evaluated without the tree, and regular runs
+/// of transparent samples are counted, not sampled: sample counts, distances, every metric and
+/// the image are identical with skipping on and off. Skipping is used when the grid's
+/// background is 0 and its voxels are uniform (VolumeRayIntersector's requirement), and not
+/// for splatting (which visits voxels, not positions).
 #pragma once
 
 #include "Algorithm.h"
@@ -33,6 +42,8 @@ struct RenderSettings
     float rangeLo = 0.0f;   ///< data value mapped to u = 0
     float rangeHi = 1.0f;   ///< data value mapped to u = 1
     int threads = 0;        ///< 0: all hardware threads
+    /// Empty-space skipping (Render.h @file); the output is the same bit for bit either way.
+    bool skipEmpty = true;
     /// Called after each finished tile (from worker threads, serialised by the renderer).
     std::function<void(size_t done, size_t total)> progress;
 };

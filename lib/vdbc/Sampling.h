@@ -25,6 +25,8 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <utility>
+#include <vector>
 
 namespace vdbc {
 
@@ -60,6 +62,48 @@ inline bool clipToBox(const IsRay& ray, const Vec3d& lo, const Vec3d& hi, double
     return t0 <= t1;
 }
 
+/// The empty stretches of one ray: the complement, inside [t0, t1], of the spans where the
+/// volume has non-zero voxels within the reconstruction's reach (from VolumeRayIntersector on
+/// a dilated mask, Render's empty-space skipping). A sample inside a gap reads only zeros, so
+/// the integrator evaluates it without touching the tree (same result, bit for bit), and
+/// regular sampling jumps over whole runs of such samples. Queries must come in increasing t.
+class GapList
+{
+public:
+    void clear()
+    {
+        mSpans.clear();
+        mNext = 0;
+    }
+    /// Add the next span [a, b] (increasing); overlapping or touching spans merge.
+    void addSpan(double a, double b)
+    {
+        if (!mSpans.empty() && a <= mSpans.back().second) {
+            mSpans.back().second = std::max(mSpans.back().second, b);
+        } else {
+            mSpans.emplace_back(a, b);
+        }
+    }
+    void rewind() { mNext = 0; }
+    /// Whether ray time @a t lies in a gap (outside every span widened by @a tol).
+    bool inGap(double t, double tol)
+    {
+        while (mNext < mSpans.size() && mSpans[mNext].second + tol < t) ++mNext;
+        return mNext == mSpans.size() || t < mSpans[mNext].first - tol;
+    }
+    /// After inGap(t) returned true: where the gap ends (the next span's start, widened).
+    double gapEnd(double tol) const
+    {
+        return mNext == mSpans.size() ? std::numeric_limits<double>::infinity()
+                                      : mSpans[mNext].first - tol;
+    }
+    size_t size() const { return mSpans.size(); }
+
+private:
+    std::vector<std::pair<double, double>> mSpans;
+    size_t mNext = 0;
+};
+
 /// Samples at t0 + k * dt for k = 0, 1, ... while inside [t0, t1], plus t1 itself; a regular
 /// sample within 1e-9 dt before t1 is replaced by t1. dt = step / |isDir| (step in index
 /// units). A zero-length span [t0, t0] gives the single sample t0.
@@ -86,6 +130,44 @@ struct RegularSampling
         for (uint64_t k = 0; k < nRegular; ++k) {
             const double t = t0 + double(k) * dt;
             if (!visit(t, ray.pos(t))) return;
+        }
+        visit(t1, ray.pos(t1));
+    }
+
+    /// As march(), but the regular samples k = kFirst .. kLast that fall into one gap of
+    /// @a gaps are handed over as one run, run(kFirst, kLast, t0, dt), unsampled.
+    template<class F, class R>
+    void marchRuns(const IsRay& ray, double t0, double t1, GapList& gaps, double tol, F&& visit,
+                   R&& run) const
+    {
+        const double dt = step / ray.dir.length();
+        const double span = t1 - t0;
+        if (!(span > 0.0)) {
+            visit(t0, ray.pos(t0));
+            return;
+        }
+        const uint64_t n = uint64_t(std::floor(span / dt));
+        const bool snap = t1 - (t0 + double(n) * dt) <= 1e-9 * dt;
+        const uint64_t nRegular = (snap && n > 0) ? n : n + 1;
+        gaps.rewind();
+        for (uint64_t k = 0; k < nRegular;) {
+            const double t = t0 + double(k) * dt;
+            if (gaps.inGap(t, tol)) {
+                // The last regular sample before the gap ends (exact test on each candidate)
+                const double end = gaps.gapEnd(tol);
+                uint64_t kLast = nRegular - 1;
+                if (end < t0 + double(kLast) * dt) {
+                    const double guess = std::floor((end - t0) / dt);
+                    kLast = std::max<uint64_t>(k, uint64_t(std::max(guess, 0.0)));
+                    while (kLast > k && !(t0 + double(kLast) * dt < end)) --kLast;
+                    while (kLast + 1 < nRegular && t0 + double(kLast + 1) * dt < end) ++kLast;
+                }
+                if (!run(k, kLast, t0, dt)) return;
+                k = kLast + 1;
+                continue;
+            }
+            if (!visit(t, ray.pos(t))) return;
+            ++k;
         }
         visit(t1, ray.pos(t1));
     }

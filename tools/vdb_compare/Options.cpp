@@ -116,7 +116,9 @@ po::options_description optionsDescription()
         ("vector-stop", po::value<double>(),
          "compare: sample vectors end where the accumulated opacity reaches this "
          "(default: --stop-opacity)")
-        ("threads", po::value<int>()->default_value(0), "worker threads (0: all)");
+        ("threads", po::value<int>()->default_value(0), "worker threads (0: all)")
+        ("no-skip", po::bool_switch(),
+         "no empty-space skipping (the output is identical; for timing comparisons)");
 
     po::options_description output("Output");
     output.add_options()
@@ -338,6 +340,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     }
     if (vm.count("vector-stop")) job.vectorStop = vm["vector-stop"].as<double>();
     job.render.threads = vm["threads"].as<int>();
+    job.render.skipEmpty = !vm["no-skip"].as<bool>();
     if (job.render.threads < 0) throw UsageError("--threads must be 0 (all) or positive");
 
     // Output
@@ -398,6 +401,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     put("threads", std::to_string(job.render.threads));
     put("output", job.outDir);
     if (!job.writePreviews) put("no-previews", "true");
+    if (!job.render.skipEmpty) put("no-skip", "true");
     if (job.timings) put("timings", "true");
     pc.runIni = ini.str();
     job.extraFiles.emplace_back("run.ini", pc.runIni);
