@@ -142,11 +142,13 @@ private:
     {
         const double dt = tEnd - tBegin; // negative when accumulating back to front
         const double d = std::abs(dt);
-        double logTSeg = 0.0;
-        if (d > 0.0 && a > 0.0) {
-            logTSeg = a >= 1.0 ? -std::numeric_limits<double>::infinity()
-                               : d * mInvUnit * std::log1p(-a);
+        if (!(d > 0.0 && a > 0.0)) {
+            // A transparent segment adds nothing (alpha = 0) and changes no threshold test:
+            // return what the full computation would, without its transcendental functions
+            return mStopAtOne ? mLogT != -std::numeric_limits<double>::infinity() : mLogT > mStop;
         }
+        const double logTSeg = a >= 1.0 ? -std::numeric_limits<double>::infinity()
+                                        : d * mInvUnit * std::log1p(-a);
         const double alpha = -std::expm1(logTSeg);
         const double wT = std::exp(mLogT) * alpha;
         mR += wT * double(c.r);
