@@ -197,7 +197,7 @@ def pass_fail(ok):
 
 # ------------------------------------------------------------------------------------------
 # Target 1: vdb_render
-if "1" in TARGETS:
+def target_1():
     T = new_target(1, "vdb_render (OpenVDB's renderer) against `vdb_compare render`",
                    "vdb_compare >= 10x faster (render time and whole-process wall time)")
     T["header"] = ("| scene | res | rays x samples/ray (vdb_compare) | vdb_render render s | vdb_compare renderA s "
@@ -261,7 +261,7 @@ if "1" in TARGETS:
 
 # ------------------------------------------------------------------------------------------
 # Target 2: VTK fixed-point ray caster
-if "2" in TARGETS:
+def target_2():
     T = new_target(2, "VTK `vtkFixedPointVolumeRayCastMapper` against `vdb_compare render`",
                    "vdb_compare faster (ratio VTK / vdb_compare > 1) at 512^2, step 1 and 0.5, 1 thread and all threads")
     T["header"] = ("| scene | step | threads | VTK s/frame | vdb_compare renderA s | VTK / vdb_compare min / **median** / max "
@@ -310,14 +310,14 @@ if "2" in TARGETS:
 
 # ------------------------------------------------------------------------------------------
 # Target 3: the dense-array limit loop
-if "3" in TARGETS:
+def target_3():
     T = new_target(3, "`bench/dense_loop` (hand-written dense-array limit) against `vdb_compare render --algo regular`",
                    "vdb_compare <= 1.5x the limit on the dense volume; faster than it (< 1x) on embryo and the sparse scene")
     T["header"] = ("| scene | samples/ray | dense_loop s | vdb_compare renderA s | vdb_compare / dense_loop min / **median** / max "
                    "| max abs dA (dense_loop vs render.exr) | target | result |")
     cases = [("dense 256^3", DENSE_RAW, RAW256, 1.5), ("embryo 256^3", EMBRYO_RAW, RAW256, 1.0),
              ("cortex_smoke_fog (sparse)", CORTEX, [], 1.0)]
-    step = "0.5"
+    step = "1"
     for label, vol, raw, limit in cases:
         log("target 3: " + label)
         out = os.path.join(WORK, "t3")
@@ -350,7 +350,7 @@ if "3" in TARGETS:
 
 # ------------------------------------------------------------------------------------------
 # Target 4: empty-space skipping on a sparse blob scene
-if "4" in TARGETS:
+def target_4():
     log("target 4: blobs")
     T = new_target(4, "Empty-space skipping: Gaussian blobs filling %.2f %% of a 1024^3 box"
                    % (100 * float(info["blobs"]["activeFraction"])),
@@ -389,7 +389,7 @@ if "4" in TARGETS:
 # ------------------------------------------------------------------------------------------
 # Targets 5 and 7: compare against render; load time
 LOADS = []
-if "5" in TARGETS or "7" in TARGETS:
+def target_5():
     log("target 5: compare vs render (embryo)")
     T = new_target(5, "`compare` with two algorithms against `render` of each side (embryo, 512^2)",
                    "compare <= 2.2x one render of the slower side; render with metrics <= 1.15x the image alone")
@@ -406,7 +406,7 @@ if "5" in TARGETS or "7" in TARGETS:
         for who, c, o in (seq if i % 2 == 0 else seq[::-1]):
             w, _, _ = run(c)
             s = summary(o)
-            W[who].append(w); TT[who].append(s["timings"]["total"]); RA[who].append(s["timings"]["renderA"])
+            W[who].append(w); TT[who].append(s["timings"]["total"]); RA[who].append(s["timings"].get("renderA", s["timings"]["render"]))
             LOADS.append(s["timings"]["load"])
             if who != "c":
                 stage[who].append(s["timings"]["total"] / s["timings"]["renderA"])
@@ -429,7 +429,7 @@ if "5" in TARGETS or "7" in TARGETS:
 
 # ------------------------------------------------------------------------------------------
 # Target 6: peak memory of compare at 1024^2
-if "6" in TARGETS:
+def target_6():
     log("target 6: peak memory")
     T = new_target(6, "Peak memory of `compare` at 1024^2 on embryo",
                    "peak RSS <= 1.5x (grid memory + output buffers)")
@@ -440,7 +440,7 @@ if "6" in TARGETS:
     _, o, _ = run([RAW2VDB, EMBRYO_RAW, "--info"] + RAW256)
     grid_mem = int(kv(o)["memUsage"])
     rss = []
-    for i in range(RUNS):
+    for i in range(min(RUNS, 3)):  # a peak RSS, not a timing: the same to within ~1 % run to run
         _, _, e = run(["/usr/bin/time", "-v"] + cmd)
         rss.append(int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", e).group(1)) * 1024)
     _, o, e = run(["oiiotool", "--info", os.path.join(out, "compare.exr")])
@@ -459,12 +459,32 @@ if "6" in TARGETS:
                       "tau0.samples tau0.eyeDist tau0.volDist tau0.reached; for A, B and diff) x 1024 x 1024 x 4 bytes "
                       "(channel count read from compare.exr)." % nch)
 
-if "7" in TARGETS and LOADS:
+def target_7():
+    if not LOADS:
+        raise RuntimeError("no load times: target 5 did not run")
     T = new_target(7, "Loading a 256^3 u8 raw array into a grid (embryo)", "`timings.load` <= 0.3 s")
     T["header"] = "| volume | runs | `timings.load` s min / **median** / max | result |"
     add_row(T, "load 256^3 u8 raw", "| embryo 256^3 u8 (16.8 MB) | %d | %s | %s |" % (
         len(LOADS), fmt3(LOADS, " s"), pass_fail(statistics.median(LOADS) <= 0.3)))
     T["notes"].append("From every run of target 5 (render and compare load the raw array the same way).")
+
+
+# ------------------------------------------------------------------------------------------
+# Run the targets; a failing target becomes an ERROR row, the others still run
+for num, fn in [("1", target_1), ("2", target_2), ("3", target_3), ("4", target_4), ("5", target_5),
+                ("6", target_6), ("7", target_7)]:
+    if num not in TARGETS and not (num == "5" and "7" in TARGETS):
+        continue
+    try:
+        fn()
+    except Exception as e:
+        msg = str(e).strip().replace("\n", " ").replace("|", "/")[:600]
+        log("target %s failed: %s" % (num, msg))
+        if not (RESULTS and RESULTS[-1]["num"] == int(num)):
+            new_target(int(num), "(failed before its first measurement)", "-")
+        T = RESULTS[-1]
+        T["header"] = T["header"] or "| error |"
+        add_row(T, "ERROR", "| **ERROR**: %s |" % msg)
 
 # ------------------------------------------------------------------------------------------
 # Report
@@ -515,12 +535,12 @@ for T in RESULTS:
         md.append("```\n")
     for img, cap in T["images"]:
         md.append("![%s](images/%s)\n\n*%s*\n" % (cap, img, cap))
-    for case, r in zip(T["cases"], T["rows"]):
-        verdict = "PASS" if "**PASS**" in r else ("FAIL" if "**FAIL**" in r else "not measurable yet")
+    for case, r in zip(T.get("cases", []), T["rows"]):
+        verdict = "PASS" if "**PASS**" in r else ("FAIL" if "**FAIL**" in r else ("ERROR" if "**ERROR**" in r else "not measurable yet"))
         meds = re.findall(r"\*\*([0-9.eE+-]+)\*\* / [0-9.eE+-]+( ?[a-zA-Z]*)", r)
         summary_rows.append("| %d | %s | %s | %s |" % (T["num"], case, ", ".join(m + u for m, u in meds) or "-", verdict))
 
-md.insert(4, "### Summary\n\n| target | case | median ratio(s) | result |\n|---|---|---|---|\n" + "\n".join(summary_rows) + "\n")
+md.insert(4, "### Summary\n\n| target | case | median(s) | result |\n|---|---|---|---|\n" + "\n".join(summary_rows) + "\n")
 path = os.path.join(ROOT, "docs", "BENCHMARKS.md")
 intro = ""
 marker = "<!-- generated by bench/run_benchmarks.sh"

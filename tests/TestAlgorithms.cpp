@@ -1,5 +1,6 @@
 // Every algorithm of Table 4.1 against closed forms and independent counts (issue: every DVR
 // algorithm as a variant of the one integrator).
+#include "support/Crossings.h"
 #include "support/Scenes.h"
 
 #include <vdbc/RayIntegrator.h>
@@ -265,30 +266,6 @@ TEST(TextureSlicing, PerspectiveSpacingGrowsAsOneOverCosine)
 
 namespace {
 
-/// Every t where the ray crosses an integer plane of the axes in @a mask inside [t0, t1],
-/// plus t0 and t1, merged within 1e-7: an independent brute-force count.
-size_t countCrossings(const IsRay& r, double t0, double t1, int mask)
-{
-    std::vector<double> ts{t0, t1};
-    for (int a = 0; a < 3; ++a) {
-        if (!(mask & (1 << a)) || r.dir[a] == 0.0) continue;
-        const double p0 = r.eye[a] + t0 * r.dir[a], p1 = r.eye[a] + t1 * r.dir[a];
-        for (double plane = std::ceil(std::min(p0, p1) - 1e-12); plane <= std::max(p0, p1) + 1e-12;
-             plane += 1.0) {
-            ts.push_back((plane - r.eye[a]) / r.dir[a]);
-        }
-    }
-    std::sort(ts.begin(), ts.end());
-    size_t n = 0;
-    double last = -1e300;
-    for (double t : ts) {
-        if (t < t0 - 1e-7 || t > t1 + 1e-7) continue;
-        if (t - last > 1e-7) ++n;
-        last = t;
-    }
-    return n;
-}
-
 /// Check the nSamples image of @a spec against countCrossings for every pixel.
 void expectCountsAreCrossings(const Volume& vol, const Camera& cam, const std::string& spec,
                               int mask)
@@ -309,7 +286,7 @@ void expectCountsAreCrossings(const Volume& vol, const Camera& cam, const std::s
             double t0, t1;
             if (!clipToBox(ray, lo, hi, t0, t1)) continue;
             ++hits;
-            ASSERT_EQ(size_t(at(r, "nSamples", x, y)), countCrossings(ray, t0, t1, mask))
+            ASSERT_EQ(size_t(at(r, "nSamples", x, y)), vdbc::test::countPlaneCrossings(ray, t0, t1, mask))
                 << spec << " pixel " << x << "," << y;
         }
     }

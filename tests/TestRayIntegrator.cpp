@@ -1,4 +1,5 @@
 // Closed-form checks of the one ray integrator: sampling positions, compositing, thresholds.
+#include "support/Crossings.h"
 #include "support/Scenes.h"
 
 #include <vdbc/RayIntegrator.h>
@@ -34,29 +35,7 @@ std::vector<double> cellFaceTimes(const IsRay& r, double t0, double t1)
     return ts;
 }
 
-/// Brute force: every t in [t0, t1] where some coordinate of the ray is an integer, plus t0
-/// and t1, merged when closer than 1e-7 (an independent count of plane crossings).
-size_t countPlaneCrossings(const IsRay& r, double t0, double t1)
-{
-    std::vector<double> ts{t0, t1};
-    for (int a = 0; a < 3; ++a) {
-        if (r.dir[a] == 0.0) continue;
-        const double p0 = r.eye[a] + t0 * r.dir[a], p1 = r.eye[a] + t1 * r.dir[a];
-        for (double plane = std::ceil(std::min(p0, p1) - 1e-12);
-             plane <= std::max(p0, p1) + 1e-12; plane += 1.0) {
-            ts.push_back((plane - r.eye[a]) / r.dir[a]);
-        }
-    }
-    std::sort(ts.begin(), ts.end());
-    size_t n = 0;
-    double last = -1e300;
-    for (double t : ts) {
-        if (t < t0 - 1e-7 || t > t1 + 1e-7) continue;
-        if (t - last > 1e-7) ++n;
-        last = t;
-    }
-    return n;
-}
+using vdbc::test::countPlaneCrossings;
 
 RenderSettings linearSettings(std::vector<double> taus = {0.11})
 {

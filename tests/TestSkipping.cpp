@@ -38,14 +38,7 @@ void checkScene(const Scene& scene, const std::vector<std::string>& specs, bool 
     const Volume vol = loadVolume(std::string(VDBC_SOURCE_DIR) + "/" + scene.path, LoadOptions{});
     const TransferFunction tf = TransferFunction::fromPresetOrFile("default");
     Vec3d lo(1e300), hi(-1e300);
-    for (int i = 0; i < 8; ++i) {
-        const auto& a = vol.isBBox.min();
-        const auto& b = vol.isBBox.max();
-        const Vec3d w = vol.grid->transform().indexToWorld(
-            Vec3d((i & 1) ? b.x() : a.x(), (i & 2) ? b.y() : a.y(), (i & 4) ? b.z() : a.z()));
-        lo = minComponent(lo, w);
-        hi = maxComponent(hi, w);
-    }
+    expandWorldBounds(vol, lo, hi);
     for (Projection proj : {Projection::Orthographic, Projection::Perspective}) {
         CameraSpec cs;
         cs.width = 48;

@@ -30,18 +30,6 @@ double secondsSince(Clock::time_point t)
     return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-/// World-space bounds of a volume's domain (the box of its voxel centres).
-void worldBounds(const Volume& v, Vec3d& lo, Vec3d& hi)
-{
-    const Vec3d a = v.isBBox.min().asVec3d(), b = v.isBBox.max().asVec3d();
-    for (int i = 0; i < 8; ++i) {
-        const Vec3d c((i & 1) ? b[0] : a[0], (i & 2) ? b[1] : a[1], (i & 4) ? b[2] : a[2]);
-        const Vec3d w = v.grid->transform().indexToWorld(c);
-        lo = minComponent(lo, w);
-        hi = maxComponent(hi, w);
-    }
-}
-
 /// JSON numbers cannot be NaN or infinite: those become null.
 Json num(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
 
@@ -61,7 +49,7 @@ Json volumeJson(const Volume& v)
     const auto& lo = v.isBBox.min();
     const auto& hi = v.isBBox.max();
     Vec3d wsLo(std::numeric_limits<double>::max()), wsHi(-std::numeric_limits<double>::max());
-    worldBounds(v, wsLo, wsHi);
+    expandWorldBounds(v, wsLo, wsHi);
     return {{"path", v.path},
             {"format", v.format},
             {"grid", v.gridName},
@@ -204,8 +192,8 @@ Report runJob(const Job& job)
     }
     validateSettings(settings);
     Vec3d wsLo(std::numeric_limits<double>::max()), wsHi(-std::numeric_limits<double>::max());
-    worldBounds(volA, wsLo, wsHi);
-    if (compare) worldBounds(volB, wsLo, wsHi);
+    expandWorldBounds(volA, wsLo, wsHi);
+    if (compare) expandWorldBounds(volB, wsLo, wsHi);
     const Camera camera = makeCamera(job.camera, wsLo, wsHi);
 
     // Stages 2-4: render both sides in one pass over the pixels (A against A on the same

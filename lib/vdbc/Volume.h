@@ -30,4 +30,17 @@ struct Volume
     bool convertedFromLevelSet = false;
 };
 
+/// Grow [wsLo, wsHi] to contain the world-space image of the volume's domain (the box of its
+/// voxel centres, through the grid's transform: the 8 corners).
+inline void expandWorldBounds(const Volume& v, openvdb::Vec3d& wsLo, openvdb::Vec3d& wsHi)
+{
+    const openvdb::Vec3d a = v.isBBox.min().asVec3d(), b = v.isBBox.max().asVec3d();
+    for (int i = 0; i < 8; ++i) {
+        const openvdb::Vec3d c((i & 1) ? b[0] : a[0], (i & 2) ? b[1] : a[1], (i & 4) ? b[2] : a[2]);
+        const openvdb::Vec3d w = v.grid->transform().indexToWorld(c);
+        wsLo = openvdb::math::minComponent(wsLo, w);
+        wsHi = openvdb::math::maxComponent(wsHi, w);
+    }
+}
+
 } // namespace vdbc
