@@ -65,6 +65,7 @@ struct RaySample
     Rgba c;          ///< classified colour and opacity per unit
     double width;    ///< slab samples (splatting): the slab's length; 0 for point samples
     float accum;     ///< accumulated opacity after this sample (front to back)
+    double key = 0.0; ///< splats: depth-order key, (voxel - domain min) . direction
 };
 
 /// Composites segments in the order given and tracks when each threshold is reached.

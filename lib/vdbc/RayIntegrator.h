@@ -294,12 +294,16 @@ void integrateSplatRay(const IsRay& ray, double t0, double t1, const SplatKernel
                 weightSum += f;
                 const double tv = std::min(std::max(along / dirLen, t0), t1);
                 const float v = acc.getValue(ijk);
-                buffer.push_back(RaySample{tv, v, Rgba{}, f, 0.0f});
+                // The depth order uses voxel offsets from the domain's corner, small integers
+                // whatever the eye's position, so it does not depend on rounding far from the
+                // origin; equal keys keep the (deterministic) visiting order
+                const double key = (ijk - domain.min()).asVec3d().dot(dHat);
+                buffer.push_back(RaySample{tv, v, Rgba{}, f, 0.0f, key});
             }
         }
     }
     std::stable_sort(buffer.begin(), buffer.end(),
-                     [](const RaySample& x, const RaySample& y) { return x.t < y.t; });
+                     [](const RaySample& x, const RaySample& y) { return x.key < y.key; });
 
     // Normalise the footprints to the ray's length in the domain (world units), classify
     const double scale = weightSum > 0.0 ? (t1 - t0) / weightSum : 0.0;

@@ -241,6 +241,17 @@ Volume denseToVolume(T* values, bool writable, const std::array<int64_t, 3>& dim
             throw InputError(q(path) + ": spacing must be positive and finite and the origin finite");
         }
     }
+    // OpenVDB's scale maps refuse a determinant below 3e-15 (ArithmeticError, which would
+    // surface as an internal error): micrometre voxels given in metres, for instance
+    const double det = spacing[0] * spacing[1] * spacing[2];
+    if (!(det >= 3.0 * openvdb::math::Tolerance<double>::value())) {
+        std::ostringstream s;
+        s << q(path) << ": voxel size " << spacing[0] << " x " << spacing[1] << " x "
+          << spacing[2] << " is too small for OpenVDB's transforms (the product of the three "
+          << "spacings must be at least 3e-15); give the spacing in a smaller unit (e.g. "
+          << "micrometres instead of metres)";
+        throw InputError(s.str());
+    }
     const size_t count = size_t(dims[0]) * size_t(dims[1]) * size_t(dims[2]);
 
     // One parallel pass: non-finite count, range of the finite values, any non-zero value.

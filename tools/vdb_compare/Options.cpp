@@ -128,9 +128,94 @@ po::options_description optionsDescription()
         ("quiet,q", po::bool_switch(), "no progress or table output")
         ("config", po::value<std::string>(), "read options from an INI file (e.g. DIR/run.ini)");
 
+    po::options_description bench("Bench (vdb_compare bench)");
+    bench.add_options()
+        ("scene", po::value<std::string>(),
+         "an analytic scene with an exact answer instead of a volume: box, ramp, linear-color, "
+         "gaussian, sphere, marschner-lobb")
+        ("scene-res", po::value<int>()->default_value(0), "scene voxels per axis (0: its default)")
+        ("algos", po::value<std::string>()->default_value("regular;cellface"),
+         "algorithm specs separated by ';', one curve each")
+        ("steps", po::value<std::string>()->default_value("1,0.5,0.25"),
+         "steps in voxels, replacing the step of specs that have one")
+        ("repeats", po::value<int>()->default_value(5), "renders per run (median, min, max)")
+        ("convergence", po::bool_switch(), "also measure convergence orders (step and voxel refinement)")
+        ("resolutions", po::value<std::string>(), "convergence: scene voxels per axis, e.g. 9,17,33")
+        ("reference", po::value<std::string>(),
+         "files: the reference spec (default regular at 1/16 of the smallest step)");
+
     po::options_description all;
-    all.add(input).add(scene).add(integ).add(output);
+    all.add(input).add(scene).add(integ).add(output).add(bench);
     return all;
+}
+
+/// The bench job from the parsed options (the shared input and scene options apply).
+void parseBench(const po::variables_map& vm, vdbc::BenchJob& b)
+{
+    const auto vols =
+        vm.count("volume") ? vm["volume"].as<std::vector<std::string>>() : std::vector<std::string>{};
+    if (vm.count("scene") == (vols.size() == 1 ? 1u : 0u) || vols.size() > 1) {
+        throw UsageError("bench takes one volume or --scene NAME");
+    }
+    if (vm.count("scene")) b.scene = vm["scene"].as<std::string>();
+    else b.volumePath = vols[0];
+    b.resolution = vm["scene-res"].as<int>();
+    b.load.gridName = vm["grid"].as<std::string>();
+    b.load.nan = choose<vdbc::NanPolicy>(vm["nan"].as<std::string>(), "nan",
+                                         {{"error", vdbc::NanPolicy::Error},
+                                          {"zero", vdbc::NanPolicy::Zero}});
+    if (vm.count("raw-dims") || vm.count("raw-type")) {
+        if (!vm.count("raw-dims") || !vm.count("raw-type")) {
+            throw UsageError("raw input needs both --raw-dims X,Y,Z and --raw-type T");
+        }
+        vdbc::RawLayout raw;
+        const auto d = parseNumbers(vm["raw-dims"].as<std::string>(), "raw-dims", 3);
+        for (int i = 0; i < 3; ++i) raw.dims[i] = int64_t(d[i]);
+        raw.type = vdbc::parseScalarType(vm["raw-type"].as<std::string>());
+        b.load.raw = raw;
+    }
+    if (!vm["tf"].defaulted()) b.tf = vdbc::TransferFunction::fromPresetOrFile(vm["tf"].as<std::string>());
+    if (vm.count("range")) {
+        const auto r = parseNumbers(vm["range"].as<std::string>(), "range", 2);
+        b.range = std::make_pair(r[0], r[1]);
+    }
+    if (vm.count("opacity-unit")) b.opacityUnit = vm["opacity-unit"].as<double>();
+    if (!vm["res"].defaulted()) {
+        const auto wh = parseNumbers(vm["res"].as<std::string>(), "res", 2, 'x');
+        b.camera.width = int(wh[0]);
+        b.camera.height = int(wh[1]);
+    }
+    if (!vm["view-dir"].defaulted()) b.camera.viewDir = parseVec3(vm["view-dir"].as<std::string>(), "view-dir");
+    if (!vm["projection"].defaulted()) {
+        b.camera.projection = choose<vdbc::Projection>(
+            vm["projection"].as<std::string>(), "projection",
+            {{"orthographic", vdbc::Projection::Orthographic},
+             {"perspective", vdbc::Projection::Perspective}});
+    }
+    b.specs.clear();
+    std::istringstream algos(vm["algos"].as<std::string>());
+    for (std::string a; std::getline(algos, a, ';');) {
+        if (!a.empty()) b.specs.push_back(a);
+    }
+    b.steps.clear();
+    std::istringstream steps(vm["steps"].as<std::string>());
+    for (std::string x; std::getline(steps, x, ',');) b.steps.push_back(parseNumbers(x, "steps", 1)[0]);
+    b.repeats = vm["repeats"].as<int>();
+    b.threads = vm["threads"].as<int>();
+    b.convergence = vm["convergence"].as<bool>();
+    if (vm.count("resolutions")) {
+        std::istringstream rs(vm["resolutions"].as<std::string>());
+        for (std::string x; std::getline(rs, x, ',');) b.resolutions.push_back(int(parseNumbers(x, "resolutions", 1)[0]));
+    }
+    if (vm.count("reference")) b.referenceSpec = vm["reference"].as<std::string>();
+    if (vm.count("threshold")) {
+        b.thresholds.clear();
+        for (const std::string& t : vm["threshold"].as<std::vector<std::string>>()) {
+            b.thresholds.push_back(parseNumbers(t, "threshold", 1)[0]);
+        }
+    }
+    if (!vm.count("output")) throw UsageError("bench needs an output folder: -o DIR");
+    b.outDir = vm["output"].as<std::string>();
 }
 
 } // namespace
@@ -143,6 +228,8 @@ std::string usageText(const std::string& topic)
          "usage:\n"
          "  vdb_compare compare VOLUME [VOLUME_B] -o DIR [--a SPEC] [--b SPEC] [options]\n"
          "  vdb_compare render VOLUME -o DIR [--algo SPEC] [options]\n"
+         "  vdb_compare bench VOLUME|--scene NAME -o DIR [--algos 'SPEC;SPEC'] [--steps 1,0.5]\n"
+         "                    [--repeats N] [--convergence]   run time against error\n"
          "  vdb_compare list                 algorithms, their keys and defaults, TF presets\n"
          "  vdb_compare help [COMMAND]       this text\n"
          "  vdb_compare --version\n\n"
@@ -190,11 +277,12 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         pc.command = Command::List;
         return pc;
     }
-    if (cmd != "compare" && cmd != "render") {
-        throw UsageError("unknown command '" + cmd + "'; valid commands: compare, render, list, "
-                         "help");
+    if (cmd != "compare" && cmd != "render" && cmd != "bench") {
+        throw UsageError("unknown command '" + cmd + "'; valid commands: compare, render, bench, "
+                         "list, help");
     }
-    pc.command = cmd == "compare" ? Command::Compare : Command::Render;
+    pc.command = cmd == "compare" ? Command::Compare
+                                  : (cmd == "render" ? Command::Render : Command::Bench);
 
     // Parse the command line, then the config file (the command line wins)
     po::options_description desc = optionsDescription();
@@ -219,9 +307,13 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         throw UsageError(std::string(e.what()) + " (see `vdb_compare help`)");
     }
 
+    pc.quiet = vm["quiet"].as<bool>();
+    if (pc.command == Command::Bench) {
+        parseBench(vm, pc.bench);
+        return pc;
+    }
     vdbc::Job& job = pc.job;
     job.mode = pc.command == Command::Compare ? vdbc::JobMode::Compare : vdbc::JobMode::Render;
-    pc.quiet = vm["quiet"].as<bool>();
 
     // Volumes
     const auto vols =

@@ -5,6 +5,7 @@
 /// the run.ini that repeats the run. Unknown options and bad values throw vdbc::UsageError.
 #pragma once
 
+#include <vdbc/Bench.h>
 #include <vdbc/Pipeline.h>
 
 #include <string>
@@ -12,13 +13,14 @@
 
 namespace vdbc_cli {
 
-enum class Command { Compare, Render, List, Help, Version };
+enum class Command { Compare, Render, Bench, List, Help, Version };
 
 struct ParsedCommand
 {
     Command command = Command::Help;
     std::string helpTopic;     ///< for Help
     vdbc::Job job;             ///< for Compare and Render
+    vdbc::BenchJob bench;      ///< for Bench
     bool quiet = false;
     std::string runIni;        ///< effective settings in the --config format
 };

@@ -45,6 +45,13 @@ int main(int argc, char** argv)
         default: break;
         }
 
+        if (pc.command == vdbc_cli::Command::Bench) {
+            if (!pc.quiet) pc.bench.log = [](const std::string& m) { std::cerr << m << "\n"; };
+            const vdbc::BenchReport report = vdbc::runBench(pc.bench);
+            if (!pc.quiet) std::cout << report.table;
+            return kOk;
+        }
+
         // Progress on stderr for long work, when stderr is a terminal
         const bool tty = ::isatty(STDERR_FILENO) == 1;
         if (!pc.quiet) {

@@ -1,0 +1,230 @@
+// Observed convergence orders (issue 4): the quadrature of every stepped algorithm under step
+// refinement, the reconstructions under voxel-size refinement, and the exactness of the
+// opacity correction on the homogeneous box. docs/ACCURACY.md derives every expected order.
+#include "support/Accuracy.h"
+
+#include <vdbc/AnalyticScenes.h>
+#include <vdbc/RayIntegrator.h>
+#include <vdbc/Render.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace vdbc;
+using vdbc::test::order;
+using vdbc::test::renderScene;
+using vdbc::test::rmsAgainstExact;
+using vdbc::test::rmsBetween;
+using vdbc::test::sceneCamera;
+
+namespace {
+
+std::string stepSpec(const std::string& base, double h)
+{
+    return base + (base.find(':') == std::string::npos ? ":" : ",") + "step=" + std::to_string(h);
+}
+
+/// Errors of @a base at the steps @a hs: against the exact answer, or (@a selfRef) against the
+/// same algorithm at hs.back() / 16.
+std::vector<double> stepErrors(const AnalyticScene& s, const Volume& vol, const std::string& base,
+                               const std::vector<double>& hs, bool selfRef, const Camera& cam)
+{
+    SideResult fine;
+    if (selfRef) fine = renderScene(s, vol, stepSpec(base, hs.back() / 16.0), cam);
+    std::vector<double> e;
+    for (double h : hs) {
+        const SideResult r = renderScene(s, vol, stepSpec(base, h), cam);
+        e.push_back(selfRef ? rmsBetween(r, fine) : rmsAgainstExact(s, r, cam));
+    }
+    return e;
+}
+
+void expectOrders(const std::vector<double>& hs, const std::vector<double>& e, double lo,
+                  double hi, const std::string& what)
+{
+    for (size_t i = 0; i + 1 < hs.size(); ++i) {
+        const double p = order(e[i], e[i + 1], hs[i], hs[i + 1]);
+        EXPECT_GE(p, lo) << what << " h " << hs[i] << " -> " << hs[i + 1] << ": e " << e[i]
+                         << " -> " << e[i + 1];
+        EXPECT_LE(p, hi) << what << " h " << hs[i] << " -> " << hs[i + 1] << ": e " << e[i]
+                         << " -> " << e[i + 1];
+    }
+}
+
+/// RMS over every sample of every ray of (reconstructed value - analytic field at the
+/// sample's world position): the data-level reconstruction error, free of any quadrature.
+double dataError(const AnalyticScene& s, const Volume& vol, const std::string& spec,
+                 const Camera& cam)
+{
+    const auto integrator = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, s.tf(),
+                                               s.renderSettings({0.11}, 1));
+    const auto task = integrator->makeTask();
+    std::vector<RaySample> samples;
+    double sq = 0.0;
+    size_t n = 0;
+    for (int y = 0; y < cam.height(); ++y) {
+        for (int x = 0; x < cam.width(); ++x) {
+            RayRecord rec;
+            integrator->integrate(*task, x, y, rec, &samples);
+            const WsRay r = cam.ray(x, y);
+            for (const RaySample& smp : samples) {
+                const double d = double(smp.value) - s.field(r.eye() + r.dir() * smp.t);
+                sq += d * d;
+                ++n;
+            }
+        }
+    }
+    return std::sqrt(sq / double(n));
+}
+
+} // namespace
+
+TEST(Convergence, OpacityCorrectionMakesTheBoxExactForEveryStep)
+{
+    // A homogeneous medium: every segment has the same opacity per unit, and its opacity is
+    // corrected for its exact length, so any step (smaller or larger than a voxel, or than the
+    // whole volume) gives Beer-Lambert to float precision
+    const auto s = makeAnalyticScene("box");
+    const Volume vol = s->makeVolume(9);
+    const Camera cam = sceneCamera(*s, 8);
+    for (const char* spec :
+         {"regular:step=0.013", "regular:step=0.1", "regular:step=0.37", "regular:step=0.5",
+          "regular:step=1", "regular:step=3.7", "regular:step=100", "texture:step=0.29",
+          "texture:step=2.5", "cellface", "shearwarp", "projection", "splat",
+          "regular:step=0.7,recon=cubic", "regular:step=0.7,recon=nearest,value=color"}) {
+        SCOPED_TRACE(spec);
+        const SideResult r = renderScene(*s, vol, spec, cam);
+        double maxA = 0.0, maxVd = 0.0;
+        for (int y = 0; y < 8; ++y) {
+            for (int x = 0; x < 8; ++x) {
+                const ExactRay e = s->exact(cam.ray(x, y), {0.11});
+                const size_t p = size_t(y) * 8 + size_t(x);
+                for (int c = 0; c < 4; ++c) {
+                    const char* names[4] = {"A.R", "A.G", "A.B", "A.A"};
+                    maxA = std::max(maxA, std::abs(r.image.find(names[c])->data[p] - e.rgba[size_t(c)]));
+                }
+                const float vd = r.image.find("A.tau0.volDist")->data[p];
+                ASSERT_EQ(std::isnan(vd), std::isnan(e.volDist[0])) << p;
+                if (!std::isnan(vd)) maxVd = std::max(maxVd, std::abs(vd - e.volDist[0]));
+            }
+        }
+        EXPECT_LT(maxA, 2e-6);
+        EXPECT_LT(maxVd, 2e-6);
+    }
+}
+
+TEST(Convergence, RegularStepOrderIsTwoOnLinearFields)
+{
+    // Trilinear reconstruction and the two-point TF are exact on these fields, so the only
+    // error is the segment-averaged compositing: local error O(d^3), global O(h^2)
+    const std::vector<double> hs{1.0, 0.5, 0.25, 0.125};
+    for (const char* name : {"ramp", "linear-color"}) {
+        const auto s = makeAnalyticScene(name);
+        const Volume vol = s->makeVolume(17);
+        const Camera cam = sceneCamera(*s, 8);
+        const std::vector<double> e = stepErrors(*s, vol, "regular", hs, false, cam);
+        expectOrders(hs, e, 1.9, 2.1, name);
+        // Data and unweighted colour interpolation commute for a linear TF: same order
+        expectOrders(hs, stepErrors(*s, vol, "regular:value=color,weighted=no", hs, false, cam),
+                     1.9, 2.1, std::string(name) + " colour");
+        // 3D-texture slicing: regular planes along every (orthographic) ray
+        expectOrders(hs, stepErrors(*s, vol, "texture:weighted=no", hs, false, cam), 1.9, 2.1,
+                     std::string(name) + " texture");
+    }
+}
+
+TEST(Convergence, RegularStepOrderIsTwoOnSmoothFields)
+{
+    // Against the same algorithm at h / 16, so that the reconstruction error (common to every
+    // step) cancels: the quadrature of the reconstructed field is second order too (its kinks
+    // at the cell faces add O(h^2) per cell face)
+    const std::vector<double> hs{1.0, 0.5, 0.25};
+    {
+        const auto s = makeAnalyticScene("gaussian");
+        const Volume vol = s->makeVolume(33);
+        const Camera cam = sceneCamera(*s, 8);
+        expectOrders(hs, stepErrors(*s, vol, "regular", hs, true, cam), 1.85, 2.15, "gaussian");
+        expectOrders(hs, stepErrors(*s, vol, "regular:recon=cubic", hs, true, cam), 1.85, 2.15,
+                     "gaussian cubic");
+        expectOrders(hs, stepErrors(*s, vol, "texture", hs, true, cam), 1.85, 2.15,
+                     "gaussian texture");
+    }
+    {
+        // Marschner-Lobb at 41^3 is barely resolved: the asymptotic regime starts later
+        const auto s = makeAnalyticScene("marschner-lobb");
+        const Volume vol = s->makeVolume(41);
+        const Camera cam = sceneCamera(*s, 8);
+        expectOrders(hs, stepErrors(*s, vol, "regular", hs, true, cam), 1.7, 2.3, "marschner-lobb");
+    }
+}
+
+TEST(Convergence, CellFaceOrderIsTwoUnderVoxelRefinement)
+{
+    // Cell-face sampling has no step: its segments are the cell crossings, O(h) long, so on a
+    // field the reconstruction reproduces the error is O(h^2) in the voxel size h
+    const auto s = makeAnalyticScene("ramp");
+    const Camera cam = sceneCamera(*s, 8);
+    std::vector<double> hs, e;
+    for (int n : {9, 17, 33}) {
+        hs.push_back(1.0 / (n - 1));
+        e.push_back(rmsAgainstExact(*s, renderScene(*s, s->makeVolume(n), "cellface", cam), cam));
+    }
+    expectOrders(hs, e, 1.85, 2.15, "cellface");
+}
+
+TEST(Convergence, ReconstructionOrdersByVoxelRefinement)
+{
+    // Data level: the reconstructed value at each sample against the analytic Gaussian. An
+    // interpolating filter that reproduces polynomials of degree k - 1 has error O(h^k):
+    // nearest k = 1, trilinear 2, quadratic (Lagrange, degree 2) 3, Catmull-Rom 3
+    const auto s = makeAnalyticScene("gaussian");
+    const Camera cam = sceneCamera(*s, 6);
+    struct Case
+    {
+        const char* recon;
+        double lo, hi;
+    };
+    const Case cases[] = {{"nearest", 0.85, 1.15},
+                          {"trilinear", 1.85, 2.15},
+                          {"quadratic", 2.7, 3.3},
+                          {"cubic", 2.7, 3.3}};
+    for (const Case& c : cases) {
+        std::vector<double> hs, e;
+        for (int n : {17, 33, 65}) {
+            hs.push_back(1.0 / (n - 1));
+            e.push_back(dataError(*s, s->makeVolume(n),
+                                  std::string("regular:step=0.37,recon=") + c.recon, cam));
+        }
+        expectOrders(hs, e, c.lo, c.hi, c.recon);
+    }
+}
+
+TEST(Convergence, ImageOrderUnderVoxelRefinement)
+{
+    // Image level, step 0.1 voxels (its quadrature error, 100x below the reconstruction's):
+    // trilinear 2, quadratic 3, cubic >= 3 (Catmull-Rom's h^3 term is odd and largely cancels
+    // along the ray: close to 4 observed). Nearest is 2 here, not 1: along an oblique ray the
+    // rounding offset is equidistributed and its O(h) error averages out (docs/ACCURACY.md)
+    const auto s = makeAnalyticScene("gaussian");
+    const Camera cam = sceneCamera(*s, 8);
+    struct Case
+    {
+        const char* recon;
+        double lo, hi;
+    };
+    const Case cases[] = {{"nearest", 1.7, 2.3},
+                          {"trilinear", 1.85, 2.15},
+                          {"quadratic", 2.7, 3.3},
+                          {"cubic", 3.0, 4.3}};
+    for (const Case& c : cases) {
+        std::vector<double> hs, e;
+        for (int n : {9, 17, 33}) {
+            hs.push_back(1.0 / (n - 1));
+            e.push_back(rmsAgainstExact(
+                *s, renderScene(*s, s->makeVolume(n), std::string("regular:step=0.1,recon=") + c.recon, cam),
+                cam));
+        }
+        expectOrders(hs, e, c.lo, c.hi, c.recon);
+    }
+}
