@@ -237,3 +237,17 @@ TEST(Cli, VectorMetricsAreWrittenEverywhere)
     bad = runTool("render " + kHipip + " --vector-metrics dot:red -o " + dir.path());
     EXPECT_EQ(bad.exitCode, 2);
 }
+
+TEST(Cli, BenchWritesCsvJsonAndReportsErrors)
+{
+    TempDir dir;
+    const auto r = runTool("bench --scene box --algos 'regular;cellface' --steps 1,0.5 --repeats 1 "
+                           "--res 16x16 -q -o " + dir.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_TRUE(fs::exists(dir.path() + "/bench.csv"));
+    const auto j = nlohmann::json::parse(readFile(dir.path() + "/bench.json"));
+    EXPECT_FALSE(j.empty());
+    const auto bad = runTool("bench --scene nowhere -o " + dir.path());
+    EXPECT_EQ(bad.exitCode, 2);
+    EXPECT_EQ(contains(bad.output, "nowhere"), "");
+}
