@@ -1,5 +1,6 @@
 // Numerical-stability stress suite (issue 4): every extreme input gives a finite result equal
 // to its closed form or to the invariant it should keep. docs/ACCURACY.md lists the bounds.
+#include "support/Crossings.h"
 #include "support/Accuracy.h"
 #include "support/Scenes.h"
 
@@ -123,29 +124,10 @@ double chordOf(const Volume& vol, const WsRay& ray)
 /// Beer-Lambert opacity of a chord of length @a L with opacity @a a per @a unit.
 double beerLambert(double a, double L, double unit) { return 1.0 - std::pow(1.0 - a, L / unit); }
 
-/// An independent count of the samples cell-face traversal must take: the entry, the exit and
-/// every t where a coordinate of the index-space ray is an integer, merged when closer than
-/// 1e-7 (the planes are enumerated from the integer range, not by stepping).
+/// An independent count of the samples cell-face traversal must take (support/Crossings.h).
 size_t bruteForceCrossings(const IsRay& r, double t0, double t1)
 {
-    std::vector<double> ts{t0, t1};
-    for (int a = 0; a < 3; ++a) {
-        if (r.dir[a] == 0.0) continue;
-        const double p0 = r.eye[a] + t0 * r.dir[a], p1 = r.eye[a] + t1 * r.dir[a];
-        for (long plane = long(std::ceil(std::min(p0, p1) - 1e-12));
-             double(plane) <= std::max(p0, p1) + 1e-12; ++plane) {
-            ts.push_back((double(plane) - r.eye[a]) / r.dir[a]);
-        }
-    }
-    std::sort(ts.begin(), ts.end());
-    size_t n = 0;
-    double last = -1e300;
-    for (double t : ts) {
-        if (t < t0 - 1e-7 || t > t1 + 1e-7) continue;
-        if (t - last > 1e-7) ++n;
-        last = t;
-    }
-    return n;
+    return vdbc::test::countPlaneCrossings(r, t0, t1);
 }
 
 } // namespace

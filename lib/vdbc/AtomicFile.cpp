@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <unistd.h>
 
 namespace vdbc {
@@ -44,6 +45,18 @@ void TempFile::commit()
         throw OutputError("cannot write '" + mFinalPath + "': " + why);
     }
     mCommitted = true;
+}
+
+void writeTextFile(const std::string& path, const std::string& text)
+{
+    TempFile tmp(path);
+    {
+        std::ofstream f(tmp.path(), std::ios::binary);
+        f << text;
+        f.flush();
+        if (!f) throw OutputError("cannot write '" + path + "'");
+    }
+    tmp.commit();
 }
 
 } // namespace vdbc

@@ -32,4 +32,7 @@ private:
     bool mCommitted = false;
 };
 
+/// Write @a text to @a path through a TempFile. @throw OutputError naming the file.
+void writeTextFile(const std::string& path, const std::string& text);
+
 } // namespace vdbc

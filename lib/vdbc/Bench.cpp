@@ -246,17 +246,6 @@ Json runJson(const BenchRun& r)
             {"error", errorJson(r.error)}};
 }
 
-void writeText(const std::string& path, const std::string& text)
-{
-    TempFile tmp(path);
-    {
-        std::ofstream f(tmp.path(), std::ios::binary);
-        f << text;
-        f.flush();
-        if (!f) throw OutputError("cannot write '" + path + "'");
-    }
-    tmp.commit();
-}
 
 std::string csvField(const std::string& s)
 {
@@ -355,8 +344,8 @@ std::string plotCurves(const std::string& dir, const std::string& name, const st
     gp << "\n";
     const std::string datPath = (fs::path(dir) / (name + ".dat")).string();
     const std::string gpPath = (fs::path(dir) / (name + ".gp")).string();
-    writeText(datPath, dat.str());
-    writeText(gpPath, gp.str());
+    writeTextFile(datPath, dat.str());
+    writeTextFile(gpPath, gp.str());
     files.push_back(datPath);
     files.push_back(gpPath);
     if (!draw) return std::string();
@@ -685,7 +674,7 @@ BenchReport runBench(const BenchJob& job)
             throw OutputError("cannot create the output folder '" + job.outDir + "': " + ec.message());
         }
         const std::string csv = (fs::path(job.outDir) / "bench.csv").string();
-        writeText(csv, runsCsv(report.source, report.reference, report.runs));
+        writeTextFile(csv, runsCsv(report.source, report.reference, report.runs));
         report.files.push_back(csv);
         std::vector<std::string> messages;
         {
@@ -707,7 +696,7 @@ BenchReport runBench(const BenchJob& job)
         }
         if (job.convergence) {
             const std::string ccsv = (fs::path(job.outDir) / "convergence.csv").string();
-            writeText(ccsv, ordersCsv(report.orders));
+            writeTextFile(ccsv, ordersCsv(report.orders));
             report.files.push_back(ccsv);
             for (const char* refinement : {"step", "voxel"}) {
                 std::vector<Curve> curves;
@@ -737,7 +726,7 @@ BenchReport runBench(const BenchJob& job)
         j["files"] = report.files;
         j["plotMessage"] = report.plotMessage;
         report.json = j.dump(2) + "\n";
-        writeText(jsonPath, report.json);
+        writeTextFile(jsonPath, report.json);
     } else {
         report.json = j.dump(2) + "\n";
     }

@@ -101,17 +101,6 @@ std::string makeTable(const std::vector<std::string>& names, const std::vector<C
     return s.str();
 }
 
-void writeText(const std::string& path, const std::string& text)
-{
-    TempFile tmp(path);
-    {
-        std::ofstream f(tmp.path(), std::ios::binary);
-        f << text;
-        f.flush();
-        if (!f) throw OutputError("cannot write '" + path + "'");
-    }
-    tmp.commit();
-}
 
 } // namespace
 
@@ -409,7 +398,7 @@ Report runJob(const Job& job)
     // Extra files (the tool's run.ini) and the summary
     for (const auto& kv : job.extraFiles) {
         const fs::path p = out / kv.first;
-        writeText(p.string(), kv.second);
+        writeTextFile(p.string(), kv.second);
         record(p);
     }
     timings["write"] = secondsSince(t);
@@ -474,7 +463,7 @@ Report runJob(const Job& job)
         summary["timings"] = timings;
     }
     report.summaryJson = summary.dump(2) + "\n";
-    writeText((out / "summary.json").string(), report.summaryJson);
+    writeTextFile((out / "summary.json").string(), report.summaryJson);
 
     // The table for a person
     std::ostringstream table;

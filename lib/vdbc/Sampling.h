@@ -113,20 +113,25 @@ struct RegularSampling
 
     static const char* name() { return "regular"; }
 
+    /// How many regular positions t0 + k dt precede the exit sample: positions are computed
+    /// by multiplication, never by accumulation (no drift), and a last regular position within
+    /// 1e-9 dt of the exit is replaced by the exit itself.
+    static uint64_t regularCount(double t0, double t1, double dt)
+    {
+        const uint64_t n = uint64_t(std::floor((t1 - t0) / dt));
+        const bool snap = t1 - (t0 + double(n) * dt) <= 1e-9 * dt;
+        return (snap && n > 0) ? n : n + 1;
+    }
+
     template<class F>
     void march(const IsRay& ray, double t0, double t1, F&& visit) const
     {
         const double dt = step / ray.dir.length();
-        const double span = t1 - t0;
-        if (!(span > 0.0)) {
+        if (!(t1 - t0 > 0.0)) {
             visit(t0, ray.pos(t0));
             return;
         }
-        // Regular positions are computed by multiplication, never by accumulation (no drift);
-        // a last regular position within 1e-9 dt of the exit is replaced by the exit itself
-        const uint64_t n = uint64_t(std::floor(span / dt));
-        const bool snap = t1 - (t0 + double(n) * dt) <= 1e-9 * dt;
-        const uint64_t nRegular = (snap && n > 0) ? n : n + 1;
+        const uint64_t nRegular = regularCount(t0, t1, dt);
         for (uint64_t k = 0; k < nRegular; ++k) {
             const double t = t0 + double(k) * dt;
             if (!visit(t, ray.pos(t))) return;
@@ -141,14 +146,11 @@ struct RegularSampling
                    R&& run) const
     {
         const double dt = step / ray.dir.length();
-        const double span = t1 - t0;
-        if (!(span > 0.0)) {
+        if (!(t1 - t0 > 0.0)) {
             visit(t0, ray.pos(t0));
             return;
         }
-        const uint64_t n = uint64_t(std::floor(span / dt));
-        const bool snap = t1 - (t0 + double(n) * dt) <= 1e-9 * dt;
-        const uint64_t nRegular = (snap && n > 0) ? n : n + 1;
+        const uint64_t nRegular = regularCount(t0, t1, dt);
         gaps.rewind();
         for (uint64_t k = 0; k < nRegular;) {
             const double t = t0 + double(k) * dt;

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <filesystem>
 #include <iomanip>
+#include <optional>
 #include <sstream>
 
 namespace po = boost::program_options;
@@ -149,6 +150,35 @@ po::options_description optionsDescription()
     return all;
 }
 
+/// The raw layout options, or none when neither --raw-dims nor --raw-type is given.
+std::optional<vdbc::RawLayout> parseRawLayout(const po::variables_map& vm)
+{
+    if (!vm.count("raw-dims") && !vm.count("raw-type")) return std::nullopt;
+    if (!vm.count("raw-dims") || !vm.count("raw-type")) {
+        throw UsageError("raw input needs both --raw-dims X,Y,Z and --raw-type T");
+    }
+    vdbc::RawLayout raw;
+    const auto d = parseNumbers(vm["raw-dims"].as<std::string>(), "raw-dims", 3);
+    for (int i = 0; i < 3; ++i) {
+        if (d[i] < 1 || d[i] != std::floor(d[i]) || d[i] > 9.2e18) {
+            throw UsageError("--raw-dims '" + vm["raw-dims"].as<std::string>() +
+                             "' needs three positive integers");
+        }
+        raw.dims[i] = int64_t(d[i]);
+    }
+    raw.type = vdbc::parseScalarType(vm["raw-type"].as<std::string>());
+    raw.endian = choose<vdbc::Endian>(vm["raw-endian"].as<std::string>(), "raw-endian",
+                                      {{"little", vdbc::Endian::Little},
+                                       {"big", vdbc::Endian::Big}});
+    const auto sp = parseNumbers(vm["raw-spacing"].as<std::string>(), "raw-spacing", 3);
+    for (int i = 0; i < 3; ++i) {
+        if (!(sp[i] > 0.0)) throw UsageError("--raw-spacing values must be positive");
+        raw.spacing[i] = sp[i];
+    }
+    raw.offset = vm["raw-offset"].as<uint64_t>();
+    return raw;
+}
+
 /// The bench job from the parsed options (the shared input and scene options apply).
 void parseBench(const po::variables_map& vm, vdbc::BenchJob& b)
 {
@@ -164,16 +194,7 @@ void parseBench(const po::variables_map& vm, vdbc::BenchJob& b)
     b.load.nan = choose<vdbc::NanPolicy>(vm["nan"].as<std::string>(), "nan",
                                          {{"error", vdbc::NanPolicy::Error},
                                           {"zero", vdbc::NanPolicy::Zero}});
-    if (vm.count("raw-dims") || vm.count("raw-type")) {
-        if (!vm.count("raw-dims") || !vm.count("raw-type")) {
-            throw UsageError("raw input needs both --raw-dims X,Y,Z and --raw-type T");
-        }
-        vdbc::RawLayout raw;
-        const auto d = parseNumbers(vm["raw-dims"].as<std::string>(), "raw-dims", 3);
-        for (int i = 0; i < 3; ++i) raw.dims[i] = int64_t(d[i]);
-        raw.type = vdbc::parseScalarType(vm["raw-type"].as<std::string>());
-        b.load.raw = raw;
-    }
+    b.load.raw = parseRawLayout(vm);
     if (!vm["tf"].defaulted()) b.tf = vdbc::TransferFunction::fromPresetOrFile(vm["tf"].as<std::string>());
     if (vm.count("range")) {
         const auto r = parseNumbers(vm["range"].as<std::string>(), "range", 2);
@@ -348,31 +369,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     job.load.nan = choose<vdbc::NanPolicy>(vm["nan"].as<std::string>(), "nan",
                                            {{"error", vdbc::NanPolicy::Error},
                                             {"zero", vdbc::NanPolicy::Zero}});
-    if (vm.count("raw-dims") || vm.count("raw-type")) {
-        if (!vm.count("raw-dims") || !vm.count("raw-type")) {
-            throw UsageError("raw input needs both --raw-dims X,Y,Z and --raw-type T");
-        }
-        vdbc::RawLayout raw;
-        const auto d = parseNumbers(vm["raw-dims"].as<std::string>(), "raw-dims", 3);
-        for (int i = 0; i < 3; ++i) {
-            if (d[i] < 1 || d[i] != std::floor(d[i]) || d[i] > 9.2e18) {
-                throw UsageError("--raw-dims '" + vm["raw-dims"].as<std::string>() +
-                                 "' needs three positive integers");
-            }
-            raw.dims[i] = int64_t(d[i]);
-        }
-        raw.type = vdbc::parseScalarType(vm["raw-type"].as<std::string>());
-        raw.endian = choose<vdbc::Endian>(vm["raw-endian"].as<std::string>(), "raw-endian",
-                                          {{"little", vdbc::Endian::Little},
-                                           {"big", vdbc::Endian::Big}});
-        const auto sp = parseNumbers(vm["raw-spacing"].as<std::string>(), "raw-spacing", 3);
-        for (int i = 0; i < 3; ++i) {
-            if (!(sp[i] > 0.0)) throw UsageError("--raw-spacing values must be positive");
-            raw.spacing[i] = sp[i];
-        }
-        raw.offset = vm["raw-offset"].as<uint64_t>();
-        job.load.raw = raw;
-    }
+    job.load.raw = parseRawLayout(vm);
 
     // Scene
     job.tf = vdbc::TransferFunction::fromPresetOrFile(vm["tf"].as<std::string>());
