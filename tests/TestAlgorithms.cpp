@@ -14,12 +14,11 @@
 
 using namespace vdbc;
 
+using vdbc::test::downZ;
+using vdbc::test::linearTf;
+
 namespace {
 
-TransferFunction linearTf()
-{
-    return TransferFunction({{0.0f, {0, 0, 0, 0}}, {1.0f, {1, 1, 1, 1}}}, "linear");
-}
 
 RenderSettings exactSettings(std::vector<double> taus = {0.11})
 {
@@ -33,19 +32,6 @@ RenderSettings exactSettings(std::vector<double> taus = {0.11})
     return s;
 }
 
-/// Orthographic, looking down -z at the domain [0, n-1]^3, rays through the x-y face interior.
-Camera downZ(int n, int res = 8, Projection proj = Projection::Orthographic)
-{
-    const double half = 0.5 * (n - 1);
-    CameraSpec spec;
-    spec.projection = proj;
-    spec.width = spec.height = res;
-    spec.eye = Vec3d(half, half, n + 10.0);
-    spec.lookat = Vec3d(half, half, 0.0);
-    spec.orthoWidth = 0.8 * (n - 1);
-    spec.fovDegrees = 2.0 * std::atan(0.4 * (n - 1) / (n + 10.0 - (n - 1))) * 180.0 / M_PI;
-    return makeCamera(spec, Vec3d(0.0), Vec3d(n - 1.0));
-}
 
 const Channel& channel(const SideResult& r, const std::string& name)
 {

@@ -13,6 +13,9 @@
 
 using namespace vdbc;
 
+using vdbc::test::downZ;
+using vdbc::test::linearTf;
+
 namespace {
 
 std::vector<double> regularTimes(const RegularSampling& s, const IsRay& r, double t0, double t1)
@@ -49,23 +52,7 @@ RenderSettings linearSettings(std::vector<double> taus = {0.11})
     return s;
 }
 
-TransferFunction linearTf()
-{
-    return TransferFunction({{0.0f, {0, 0, 0, 0}}, {1.0f, {1, 1, 1, 1}}}, "linear");
-}
 
-/// An orthographic camera looking down -z at the box [0, n-1]^2 (voxel centres), 8x8 pixels
-/// whose rays all pass through the interior of the box's x-y face.
-Camera downZ(int n, int res = 8)
-{
-    const double half = 0.5 * (n - 1);
-    CameraSpec spec;
-    spec.width = spec.height = res;
-    spec.eye = Vec3d(half, half, n + 10.0);
-    spec.lookat = Vec3d(half, half, 0.0);
-    spec.orthoWidth = 0.8 * (n - 1);
-    return makeCamera(spec, Vec3d(0.0), Vec3d(n - 1.0));
-}
 
 float at(const SideResult& r, const std::string& name, int x, int y)
 {

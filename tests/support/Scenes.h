@@ -2,7 +2,11 @@
 /// @brief Analytic test volumes with closed-form answers, built in memory.
 #pragma once
 
+#include <vdbc/Camera.h>
+#include <vdbc/TransferFunction.h>
 #include <vdbc/VolumeLoader.h>
+
+#include <cmath>
 
 #include <functional>
 #include <vector>
@@ -46,6 +50,35 @@ inline vdbc::Volume haloVolume(int n, int halo, const std::function<float(int, i
         {double(-halo), double(-halo), double(-halo)});
     v.isBBox = openvdb::CoordBBox(openvdb::Coord(halo), openvdb::Coord(halo + n - 1));
     return v;
+}
+
+} // namespace test
+} // namespace vdbc
+
+namespace vdbc {
+namespace test {
+
+/// rgb = a = u: the transfer function under which classification commutes with interpolation.
+inline vdbc::TransferFunction linearTf()
+{
+    return vdbc::TransferFunction({{0.0f, {0, 0, 0, 0}}, {1.0f, {1, 1, 1, 1}}}, "linear");
+}
+
+/// Looking down -z at the domain [0, n-1]^3 from z = n + 10, res x res pixels whose rays all
+/// pass through the interior of its x-y face (orthographic width, or the field of view, 0.8 of
+/// the face).
+inline vdbc::Camera downZ(int n, int res = 8,
+                          vdbc::Projection proj = vdbc::Projection::Orthographic)
+{
+    const double half = 0.5 * (n - 1);
+    vdbc::CameraSpec spec;
+    spec.projection = proj;
+    spec.width = spec.height = res;
+    spec.eye = vdbc::Vec3d(half, half, n + 10.0);
+    spec.lookat = vdbc::Vec3d(half, half, 0.0);
+    spec.orthoWidth = 0.8 * (n - 1);
+    spec.fovDegrees = 2.0 * std::atan(0.4 * (n - 1) / (n + 10.0 - (n - 1))) * 180.0 / M_PI;
+    return vdbc::makeCamera(spec, vdbc::Vec3d(0.0), vdbc::Vec3d(n - 1.0));
 }
 
 } // namespace test
