@@ -10,15 +10,16 @@
 /// background voxel on every side so the eight trilinear neighbours never need a bounds test);
 /// every pixel's ray (vdbc::Camera, pixel centres) is clipped to the domain, sampled at
 /// t_entry + k dt and t_exit, reconstructed trilinearly (the arithmetic of tools::BoxSampler),
-/// classified by the piecewise-linear transfer function over the value range, and composited in
-/// log-transmittance front to back with the stop opacity; TBB over rows. No metrics, no
-/// empty-space skipping (every sample is taken), no tree, no accessor.
+/// classified by the transfer function over the value range (vdbc::TransferFunction), and
+/// composited front to back (vdbc::segmentOpacity, as the library) with the stop opacity; TBB
+/// over rows. No metrics, no empty-space skipping (every sample is taken), no tree, no accessor.
 ///
 /// Prints key=value lines: render_seconds (per repeat and the min), rays, samples (total),
 /// and with --check, max_abs_dA / max_abs_dRGB: the largest difference between this image and
 /// the A.R/A.G/A.B/A.A channels of vdb_compare's render.exr (the fairness check: the two compute
 /// the same thing).
 #include <vdbc/Camera.h>
+#include <vdbc/Compositing.h>
 #include <vdbc/Exceptions.h>
 #include <vdbc/TransferFunction.h>
 #include <vdbc/VolumeLoader.h>
@@ -67,41 +68,6 @@ std::array<T, N> parseList(const std::string& s, const char* what, char sep = ',
     return out;
 }
 
-/// The transfer function as flat arrays; the same float arithmetic as TransferFunction.
-struct FlatTf
-{
-    std::vector<float> u, r, g, b, a;
-    explicit FlatTf(const vdbc::TransferFunction& tf)
-    {
-        for (const vdbc::ControlPoint& p : tf.points()) {
-            u.push_back(p.u);
-            r.push_back(p.c.r);
-            g.push_back(p.c.g);
-            b.push_back(p.c.b);
-            a.push_back(p.c.a);
-        }
-    }
-    inline void eval(float x, float& cr, float& cg, float& cb, float& ca) const
-    {
-        const size_t n = u.size();
-        if (!(x > u[0])) {
-            cr = r[0], cg = g[0], cb = b[0], ca = a[0];
-            return;
-        }
-        if (x >= u[n - 1]) {
-            cr = r[n - 1], cg = g[n - 1], cb = b[n - 1], ca = a[n - 1];
-            return;
-        }
-        size_t i = 1;
-        while (u[i] < x) ++i;
-        const float w = (x - u[i - 1]) / (u[i] - u[i - 1]);
-        cr = r[i - 1] + w * (r[i] - r[i - 1]);
-        cg = g[i - 1] + w * (g[i] - g[i - 1]);
-        cb = b[i - 1] + w * (b[i] - b[i - 1]);
-        ca = a[i - 1] + w * (a[i] - a[i - 1]);
-    }
-};
-
 /// (b - a) * w in double, rounded back to float: tools::BoxSampler's _interpolate.
 inline float lerp(float a, float b, double w) { return a + float(double(b - a) * w); }
 
@@ -113,8 +79,7 @@ struct Scene
     Vec3d isLo, isHi;        ///< the domain
     const openvdb::math::MapBase* map = nullptr;
     float lo = 0, invRange = 1;
-    double invUnit = 1, logStop = 0, step = 0.5;
-    bool stopAtOne = false;
+    double invUnit = 1, stopT = 0, step = 0.5;
 };
 
 /// Sample the padded array at index position @a p (inside the domain, or within rounding).
@@ -152,37 +117,41 @@ inline bool clip(const Vec3d& eye, const Vec3d& dir, const Vec3d& lo, const Vec3
 }
 
 /// One ray: returns premultiplied RGBA, counts samples.
-inline void castRay(const Scene& s, const FlatTf& tf, const Vec3d& eye, const Vec3d& dir,
+inline void castRay(const Scene& s, const vdbc::TransferFunction& tf, const Vec3d& eye, const Vec3d& dir,
                     float* out, uint64_t& samples)
 {
     out[0] = out[1] = out[2] = out[3] = 0.0f;
     double t0, t1;
     if (!clip(eye, dir, s.isLo, s.isHi, t0, t1)) return;
 
-    double R = 0, G = 0, B = 0, logT = 0, T = 1;
+    double R = 0, G = 0, B = 0, A = 0, T = 1;
     double prevT = 0;
     float pr = 0, pg = 0, pb = 0, pa = 0;
     uint64_t count = 0;
     bool go = true;
     auto add = [&](double t) {
         const float val = sampleTrilinear(s, eye + dir * t);
-        float cr, cg, cb, ca;
-        tf.eval((val - s.lo) * s.invRange, cr, cg, cb, ca);
+        const vdbc::Rgba c = tf((val - s.lo) * s.invRange); // the library's classification
+        const float cr = c.r, cg = c.g, cb = c.b, ca = c.a;
         if (++count > 1) {
             const double d = t - prevT;
             const double a = 0.5 * (double(pa) + double(ca));
             if (d > 0.0 && a > 0.0) {
-                const double l = a >= 1.0 ? -std::numeric_limits<double>::infinity()
-                                          : d * s.invUnit * std::log1p(-a);
-                const double alpha = -std::expm1(l);
-                const double wT = T * alpha;
-                R += wT * 0.5 * (double(pr) + double(cr));
-                G += wT * 0.5 * (double(pg) + double(cg));
-                B += wT * 0.5 * (double(pb) + double(cb));
-                logT += l;
-                T *= 1.0 - alpha;
+                // The segment opacity of the library (docs/METRICS.md)
+                const vdbc::SegmentOpacity seg = vdbc::segmentOpacity(a, d * s.invUnit);
+                const double wT = T * seg.alpha;
+                R += wT * double(0.5f * (pr + cr));
+                G += wT * double(0.5f * (pg + cg));
+                B += wT * double(0.5f * (pb + cb));
+                if (seg.trans > 0.0) {
+                    A += wT;
+                    T *= seg.trans;
+                } else {
+                    A = 1.0;
+                    T = 0.0;
+                }
             }
-            go = s.stopAtOne ? logT != -std::numeric_limits<double>::infinity() : logT > s.logStop;
+            go = T > s.stopT;
         }
         prevT = t;
         pr = cr, pg = cg, pb = cb, pa = ca;
@@ -203,7 +172,7 @@ inline void castRay(const Scene& s, const FlatTf& tf, const Vec3d& eye, const Ve
     out[0] = float(R);
     out[1] = float(G);
     out[2] = float(B);
-    out[3] = float(-std::expm1(logT));
+    out[3] = float(std::min(A, 1.0));
 }
 
 /// Read channels of an EXR written by vdb_compare.
@@ -270,7 +239,6 @@ int main(int argc, char** argv)
 
         const vdbc::Volume vol = vdbc::loadVolume(path, load);
         const vdbc::TransferFunction tf = vdbc::TransferFunction::fromPresetOrFile(tfName);
-        const FlatTf flat(tf);
 
         // The scene exactly as vdb_compare's Pipeline resolves it for one volume
         Scene s;
@@ -283,8 +251,7 @@ int main(int argc, char** argv)
         s.invRange = 1.0f / (vhi - vlo);
         const Vec3d vs = vol.grid->voxelSize();
         s.invUnit = 1.0 / std::min({vs[0], vs[1], vs[2]});
-        s.stopAtOne = stop >= 1.0;
-        s.logStop = s.stopAtOne ? -std::numeric_limits<double>::infinity() : std::log1p(-stop);
+        s.stopT = stop >= 1.0 ? 0.0 : 1.0 - stop; // continue while T > stopT
         s.step = step;
         Vec3d wsLo(std::numeric_limits<double>::max()), wsHi(-std::numeric_limits<double>::max());
         for (int c = 0; c < 8; ++c) {
@@ -324,7 +291,7 @@ int main(int argc, char** argv)
                             const vdbc::WsRay ws = camera.ray(x, y);
                             const Vec3d eye = s.map->applyInverseMap(ws.eye());
                             const Vec3d dir = s.map->applyInverseJacobian(ws.dir());
-                            castRay(s, flat, eye, dir, &rgba[(size_t(y) * width + x) * 4], mySamples);
+                            castRay(s, tf, eye, dir, &rgba[(size_t(y) * width + x) * 4], mySamples);
                         }
                     }
                     samples += mySamples;

@@ -350,6 +350,40 @@ TEST(Reconstruction, StencilsMatchOpenVdbSamplers)
     }
 }
 
+TEST(Reconstruction, TrilinearLeafFetchIsBoxSamplerBitForBit)
+{
+    // TrilinearRecon reads the eight values from the leaf buffer when the cell lies in one
+    // leaf, through the accessor otherwise: every case must give BoxSampler's value exactly.
+    // A 20^3 block spans the leaf borders at 8 and 16, with background around it, an inactive
+    // voxel with a non-zero value, and a constant 128^3 tile (no leaf) at x = 128.
+    openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
+    auto wacc = grid->getAccessor();
+    for (int k = 0; k < 20; ++k)
+        for (int j = 0; j < 20; ++j)
+            for (int i = 0; i < 20; ++i)
+                wacc.setValue(Coord(i, j, k), float(std::sin(0.37 * i + 0.11 * j * k) + 0.01 * k));
+    wacc.setValueOff(Coord(9, 9, 9), 0.75f);                         // inactive, non-zero
+    grid->tree().addTile(2, Coord(128, 0, 0), 0.5f, true);          // a 128^3 active tile
+    openvdb::tree::ValueAccessor<const openvdb::FloatTree, false> acc(grid->tree());
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> u(-2.0, 22.0), far(120.0, 140.0);
+    int inLeaf = 0, across = 0;
+    for (int n = 0; n < 20000; ++n) {
+        const Vec3d p = n % 4 == 3 ? Vec3d(far(rng), u(rng), u(rng)) : Vec3d(u(rng), u(rng), u(rng));
+        const Coord c = Coord::floor(p);
+        ((c.x() & 7) != 7 && (c.y() & 7) != 7 && (c.z() & 7) != 7 ? inLeaf : across) += 1;
+        const float expected = openvdb::tools::BoxSampler::sample(acc, p);
+        ASSERT_EQ(TrilinearRecon::sample(acc, p), expected) << p;
+    }
+    // Cell corners on the leaf borders, exactly
+    for (double x : {7.0, 7.5, 8.0, 15.999, 16.0}) {
+        const Vec3d p(x, x - 0.25, 8.5);
+        EXPECT_EQ(TrilinearRecon::sample(acc, p), openvdb::tools::BoxSampler::sample(acc, p)) << p;
+    }
+    EXPECT_GT(inLeaf, 1000);
+    EXPECT_GT(across, 1000);
+}
+
 TEST(Reconstruction, CubicInterpolatesAndReproducesQuadratics)
 {
     // f = 0.5 + 0.1 x - 0.02 y^2 + 0.03 x z: Catmull-Rom reproduces polynomials of degree 2 per

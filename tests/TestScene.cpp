@@ -72,6 +72,45 @@ TEST(TransferFunction, PiecewiseLinearAndClamped)
     EXPECT_FLOAT_EQ(back(0.5f).b, tf(0.5f).b);
 }
 
+TEST(TransferFunction, BinnedLookupEqualsTheLinearSearch)
+{
+    // operator() starts its search at a per-bin index: it must give exactly what the plain
+    // search over the points gives, for points crowded into one bin, spread, at bin edges
+    auto plain = [](const TransferFunction& tf, float u) {
+        const auto& p = tf.points();
+        if (!(u > p.front().u)) return p.front().c;
+        if (u >= p.back().u) return p.back().c;
+        size_t i = 1;
+        while (p[i].u < u) ++i;
+        const float w = (u - p[i - 1].u) / (p[i].u - p[i - 1].u);
+        return Rgba{p[i - 1].c.r + w * (p[i].c.r - p[i - 1].c.r), p[i - 1].c.g + w * (p[i].c.g - p[i - 1].c.g),
+                    p[i - 1].c.b + w * (p[i].c.b - p[i - 1].c.b), p[i - 1].c.a + w * (p[i].c.a - p[i - 1].c.a)};
+    };
+    const std::vector<std::string> texts = {
+        "0 0 0 0 0\n1 1 1 1 1\n",
+        "0.5 1 0 0 1\n",                                                    // one point
+        "0.1 0 0 0 0\n0.1001 1 0 0 0.5\n0.1002 0 1 0 0.2\n0.1003 0 0 1 1\n0.9 1 1 1 0\n",
+        "0 0 0 0 0\n0.25 1 0 0 0.1\n0.5 0 1 0 0.9\n0.75 0 0 1 0.3\n1 1 1 1 1\n", // on bin edges
+        "0.00390625 0.2 0.2 0.2 0.2\n0.0078125 1 1 1 1\n0.99 0 0 0 0\n",
+    };
+    for (const std::string& text : texts) {
+        const TransferFunction tf = TransferFunction::parse(text, "binned");
+        for (int n = -10; n <= 100010; ++n) {
+            const float u = float(n) / 100000.0f;
+            const Rgba a = tf(u), b = plain(tf, u);
+            ASSERT_EQ(a.r, b.r) << text << " u=" << u;
+            ASSERT_EQ(a.g, b.g);
+            ASSERT_EQ(a.b, b.b);
+            ASSERT_EQ(a.a, b.a);
+        }
+        for (const ControlPoint& p : tf.points()) {
+            for (float u : {p.u, std::nextafter(p.u, 0.0f), std::nextafter(p.u, 1.0f)}) {
+                ASSERT_EQ(tf(u).a, plain(tf, u).a) << text << " u=" << u;
+            }
+        }
+    }
+}
+
 TEST(TransferFunction, ErrorsNameTheLine)
 {
     auto message = [](const std::string& text) {

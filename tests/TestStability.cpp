@@ -190,6 +190,32 @@ TEST(Stability, OpacityZeroAndOneInTheCorrection)
     }
 }
 
+TEST(Stability, SegmentOpacityClosedFormsAgreeWithTheDefinition)
+{
+    // alpha = 1 - (1 - a)^r: the closed forms for r = 1, 1/2, 1/4, 2 (and r within 1e-12 of
+    // them), and the log1p/expm1 form otherwise, against long-double log1p/expm1, relative
+    // 1e-14, for a from 1e-300 (no cancellation) to 1; trans = (1 - a)^r to 3e-16 absolute
+    for (double r : {1.0, 0.5, 0.25, 2.0, 1.0 + 4e-13, 0.5 - 1e-13, 0.37, 3.0, 1e-9, 1e6}) {
+        for (double a : {1e-300, 1e-17, 1e-12, 1e-6, 0.01, 0.3, 0.5, 0.9, 0.999999, 1.0}) {
+            const SegmentOpacity seg = segmentOpacity(a, r);
+            const long double rr = (long double)r;
+            const long double trans = a >= 1.0 ? 0.0L : std::exp(rr * std::log1p(-(long double)a));
+            const long double alpha = a >= 1.0 ? 1.0L : -std::expm1(rr * std::log1p(-(long double)a));
+            // r within 1e-12 of a closed form is treated as exact: a relative change < 1e-12
+            const bool near = r == 1.0 + 4e-13 || r == 0.5 - 1e-13;
+            const double rel = near ? 1e-12 : 1e-14;
+            EXPECT_NEAR(seg.alpha, double(alpha), rel * double(alpha) + 1e-300) << "a=" << a << " r=" << r;
+            EXPECT_NEAR(seg.trans, double(trans), 3e-16 + rel) << "a=" << a << " r=" << r;
+            EXPECT_TRUE(seg.alpha >= 0.0 && seg.alpha <= 1.0);
+        }
+    }
+    // a = 1 is opaque for every length
+    for (double r : {1.0, 0.5, 0.25, 2.0, 0.37}) {
+        EXPECT_EQ(segmentOpacity(1.0, r).alpha, 1.0) << r;
+        EXPECT_EQ(segmentOpacity(1.0, r).trans, 0.0) << r;
+    }
+}
+
 TEST(Stability, OpaqueAndTransparentTransferFunctionsThroughEveryAlgorithm)
 {
     const Volume vol = haloBox({5, 5, 5}, 0.5f);

@@ -4,8 +4,12 @@
 ///
 /// docs/METRICS.md gives the formulas. A *segment* is a piece of the ray of length d (world)
 /// with one emitted colour and one opacity per unit a; its opacity is
-/// alpha = 1 - (1 - a)^(d / unit), kept as log-transmittance so that tiny and huge d, a = 0 and
-/// a = 1 are exact and millions of segments do not drift. Two ways to feed segments:
+/// alpha = 1 - (1 - a)^(d / unit) (segmentOpacity(): closed forms without a transcendental
+/// function for the common lengths of 1, 1/2, 1/4 and 2 units, log1p/expm1 otherwise, so that
+/// tiny and huge d, a = 0 and a = 1 are exact). The accumulated opacity A and the transmittance
+/// T = 1 - A are both kept as running double sums/products: A precise where it is small
+/// (faint volumes), T where the ray is nearly opaque (stop and thresholds); over 10^6 segments
+/// their relative rounding error stays below 10^-10. Two ways to feed segments:
 ///   - addPoint(): point samples; n samples give n - 1 segments, each with the mean colour and
 ///     mean opacity-per-unit of its two end samples (Kim & Pang's compositing);
 ///   - addSlab(): a segment given directly (splatting: one slab per voxel footprint).
@@ -24,6 +28,36 @@ namespace vdbc {
 
 /// At most this many thresholds per run (fixed-size records, no allocation per ray).
 constexpr int kMaxThresholds = 8;
+
+/// Opacity and transmittance of one segment.
+struct SegmentOpacity
+{
+    double alpha; ///< 1 - (1 - a)^r
+    double trans; ///< (1 - a)^r
+};
+
+/// The opacity of a segment @a r opacity units long whose opacity per unit is @a a, for
+/// 0 < a <= 1 and r > 0. Lengths within 10^-12 (relative) of 1, 1/2, 1/4 or 2 units, the
+/// segments of regular sampling at the usual steps, use closed forms written without
+/// cancellation (1 - sqrt(1 - a) = a / (1 + sqrt(1 - a))); the relative change of alpha from
+/// treating such an r as exact is below 10^-12. Other lengths use log1p and expm1.
+VDBC_ALWAYS_INLINE SegmentOpacity segmentOpacity(double a, double r)
+{
+    const double m = 1.0 - a;
+    if (std::abs(r - 1.0) <= 1e-12) return {a, m};
+    if (std::abs(r - 0.5) <= 0.5e-12) {
+        const double s = std::sqrt(m);
+        return {a / (1.0 + s), s};
+    }
+    if (std::abs(r - 0.25) <= 0.25e-12) {
+        const double s = std::sqrt(m), q = std::sqrt(s);
+        return {a / ((1.0 + s) * (1.0 + q)), q};
+    }
+    if (std::abs(r - 2.0) <= 2e-12) return {a * (1.0 + m), m * m};
+    if (a >= 1.0) return {1.0, 0.0};
+    const double alpha = -std::expm1(r * std::log1p(-a));
+    return {alpha, 1.0 - alpha};
+}
 
 enum class Direction { FrontToBack, BackToFront };
 
@@ -80,16 +114,18 @@ public:
         : mRec(rec)
         , mInvUnit(1.0 / s.opacityUnit)
         , mOrigin(origin)
-        , mStop(stopOpacity >= 1.0 ? -std::numeric_limits<double>::infinity()
-                                   : std::log1p(-stopOpacity))
-        , mStopAtOne(stopOpacity >= 1.0)
+        , mStopT(stopOpacity >= 1.0 ? 0.0 : 1.0 - stopOpacity)
         , mNumTau(thresholds ? int(s.thresholds.size()) : 0)
     {
-        for (int i = 0; i < mNumTau; ++i) mLogOneMinusTau[i] = std::log1p(-s.thresholds[i]);
+        for (int i = 0; i < mNumTau; ++i) {
+            mTau[i] = s.thresholds[i];
+            mOneMinusTau[i] = 1.0 - s.thresholds[i];
+        }
+        updateNextTau();
     }
 
     /// Add the next point sample. @return false when later samples cannot change anything.
-    bool addPoint(double t, const Rgba& c)
+    VDBC_ALWAYS_INLINE bool addPoint(double t, const Rgba& c)
     {
         ++mCount;
         if (mCount == 1) {
@@ -129,52 +165,72 @@ public:
     }
 
     /// Write the composited colour into the record.
-    void finishImage()
-    {
-        mRec.color = Rgba{float(mR), float(mG), float(mB), float(-std::expm1(mLogT))};
-    }
+    void finishImage() { mRec.color = Rgba{float(mR), float(mG), float(mB), opacity()}; }
 
     uint32_t count() const { return mCount; }
     /// The opacity accumulated so far.
-    float opacity() const { return float(-std::expm1(mLogT)); }
+    float opacity() const { return float(std::min(mA, 1.0)); }
 
 private:
-    bool composite(double tBegin, double tEnd, const Rgba& c, double a)
+    VDBC_ALWAYS_INLINE bool composite(double tBegin, double tEnd, const Rgba& c, double a)
     {
         const double dt = tEnd - tBegin; // negative when accumulating back to front
         const double d = std::abs(dt);
-        if (!(d > 0.0 && a > 0.0)) {
-            // A transparent segment adds nothing (alpha = 0) and changes no threshold test:
-            // return what the full computation would, without its transcendental functions
-            return mStopAtOne ? mLogT != -std::numeric_limits<double>::infinity() : mLogT > mStop;
+        if (d > 0.0 && a > 0.0) {
+            // (A transparent segment adds nothing and changes no threshold test)
+            const SegmentOpacity seg = segmentOpacity(a, d * mInvUnit);
+            const double wT = mT * seg.alpha;
+            mR += wT * double(c.r);
+            mG += wT * double(c.g);
+            mB += wT * double(c.b);
+            const double tBefore = mT, aBefore = mA;
+            if (seg.trans > 0.0) {
+                mA += wT;
+                mT *= seg.trans;
+            } else {
+                mA = 1.0; // an opaque segment: exactly opaque
+                mT = 0.0;
+            }
+            if (mT <= mNextTau) crossThresholds(tBegin, dt, a, tBefore, aBefore);
         }
+        return mT > mStopT;
+    }
+
+    /// Thresholds crossed inside the segment just composited: solve 1 - T(s) = tau for s in
+    /// [0, d] with T(s) = T_before (1 - a)^(s / unit).
+    void crossThresholds(double tBegin, double dt, double a, double tBefore, double aBefore)
+    {
+        const double d = std::abs(dt);
         const double logTSeg = a >= 1.0 ? -std::numeric_limits<double>::infinity()
                                         : d * mInvUnit * std::log1p(-a);
-        const double alpha = -std::expm1(logTSeg);
-        const double wT = std::exp(mLogT) * alpha;
-        mR += wT * double(c.r);
-        mG += wT * double(c.g);
-        mB += wT * double(c.b);
-        const double logTAfter = mLogT + logTSeg;
-
-        // Thresholds crossed inside this segment: solve 1 - T(s) = tau for s in [0, d]
+        // log T_before from whichever of A and T holds it more precisely
+        const double logBefore = aBefore < 0.5 ? std::log1p(-aBefore) : std::log(tBefore);
         for (int i = 0; i < mNumTau; ++i) {
-            if (mRec.tau[i].reached || !(logTAfter <= mLogOneMinusTau[i])) continue;
+            if (mRec.tau[i].reached || !(mT <= mOneMinusTau[i])) continue;
             double s = 0.0;
             if (std::isfinite(logTSeg) && logTSeg < 0.0) {
-                s = d * (mLogOneMinusTau[i] - mLogT) / logTSeg;
+                s = d * (std::log1p(-mTau[i]) - logBefore) / logTSeg;
                 s = std::min(std::max(s, 0.0), d);
             }
             settle(i, dt >= 0.0 ? tBegin + s : tBegin - s);
         }
-        mLogT = logTAfter;
-        return mStopAtOne ? mLogT != -std::numeric_limits<double>::infinity() : mLogT > mStop;
+        updateNextTau();
     }
 
     void settleZeroThresholds(double t)
     {
         for (int i = 0; i < mNumTau; ++i) {
-            if (mLogOneMinusTau[i] == 0.0) settle(i, t);
+            if (mTau[i] <= 0.0) settle(i, t);
+        }
+        updateNextTau();
+    }
+
+    /// The transmittance at or below which the next unreached threshold is crossed (-1: none).
+    void updateNextTau()
+    {
+        mNextTau = -1.0;
+        for (int i = 0; i < mNumTau; ++i) {
+            if (!mRec.tau[i].reached) mNextTau = std::max(mNextTau, mOneMinusTau[i]);
         }
     }
 
@@ -190,14 +246,16 @@ private:
     RayRecord& mRec;
     double mInvUnit;
     double mOrigin;
-    double mStop;
-    bool mStopAtOne;
+    double mStopT;    ///< continue while T > mStopT (0: until opaque)
     int mNumTau;
-    double mLogOneMinusTau[kMaxThresholds] = {};
+    double mTau[kMaxThresholds] = {};
+    double mOneMinusTau[kMaxThresholds] = {};
+    double mNextTau = -1.0;
     uint32_t mCount = 0;
     double mPrevT = 0.0;
     Rgba mPrev;
-    double mLogT = 0.0;
+    double mA = 0.0;  ///< accumulated opacity
+    double mT = 1.0;  ///< transmittance
     double mR = 0.0, mG = 0.0, mB = 0.0;
 };
 

@@ -36,13 +36,21 @@ struct SkipStructure
         mask = openvdb::BoolGrid::create(false);
         mask->setTransform(grid.transform().copy());
         auto acc = mask->getAccessor();
-        for (auto it = grid.tree().cbeginValueAll(); it; ++it) {
-            if (*it == 0.0f) continue;
-            if (it.isVoxelValue()) {
-                acc.setValueOn(it.getCoord(), true);
-            } else {
-                mask->fill(it.getBoundingBox(), true, true);
+        // Voxels: each leaf's non-zero values (active or not) become one mask leaf's active
+        // states, 512 comparisons and one insertion per leaf
+        for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
+            openvdb::BoolTree::LeafNodeType::NodeMaskType on;
+            const float* v = leaf->buffer().data();
+            for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
+                if (v[i] != 0.0f) on.setOn(i);
             }
+            if (!on.isOff()) acc.touchLeaf(leaf->origin())->setValueMask(on);
+        }
+        // Tiles above the leaf level
+        auto tile = grid.tree().cbeginValueAll();
+        tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
+        for (; tile; ++tile) {
+            if (*tile != 0.0f) mask->fill(tile.getBoundingBox(), true, true);
         }
         openvdb::tools::dilateActiveValues(mask->tree(), reach + 1,
                                            openvdb::tools::NN_FACE_EDGE_VERTEX,

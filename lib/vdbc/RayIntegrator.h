@@ -40,7 +40,7 @@ struct Classifier
     const TransferFunction* tf = nullptr;
     float lo = 0.0f;
     float invRange = 1.0f;
-    Rgba operator()(float value) const { return (*tf)((value - lo) * invRange); }
+    VDBC_ALWAYS_INLINE Rgba operator()(float value) const { return (*tf)((value - lo) * invRange); }
 };
 
 enum class ValueMode {
@@ -56,7 +56,7 @@ struct Evaluator
     using Recon = ReconT;
 
     template<class AccT>
-    static void eval(const AccT& acc, const Vec3d& isPos, const Classifier& classify,
+    VDBC_ALWAYS_INLINE static void eval(const AccT& acc, const Vec3d& isPos, const Classifier& classify,
                      float& value, Rgba& c)
     {
         if constexpr (Mode == ValueMode::Data) {
@@ -128,23 +128,35 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
         } else {
             EvaluatorT::eval(acc, isPos, classify, v, c);
         }
-        vMin = std::min(vMin, v);
-        vMax = std::max(vMax, v);
     };
 
     if (s.direction == Direction::FrontToBack) {
         // Stream: sample, classify, composite and measure in one pass, stop when opaque
         RayAccumulator accum(s, rec, t0, true, s.stopOpacity);
-        auto visit = [&](double t, const Vec3d& isPos) {
-            float v;
-            Rgba c;
-            evaluate(t, isPos, v, c);
+        // Composite an evaluated sample (and record it)
+        auto take = [&](double t, float v, const Rgba& c) {
+            vMin = std::min(vMin, v);
+            vMax = std::max(vMax, v);
             const bool more = accum.addPoint(t, c);
             if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
             return more;
         };
+        auto visit = [&](double t, const Vec3d& isPos) {
+            float v;
+            Rgba c;
+            evaluate(t, isPos, v, c);
+            return take(t, v, c);
+        };
         if constexpr (std::is_same_v<SamplingT, RegularSampling>) {
             if (gaps) {
+                // marchRuns() hands every regular sample inside a gap to run(): the samples it
+                // visits are read from the tree without a second gap test
+                auto visitTree = [&](double t, const Vec3d& isPos) {
+                    float v;
+                    Rgba c;
+                    EvaluatorT::eval(acc, isPos, classify, v, c);
+                    return take(t, v, c);
+                };
                 // A run of regular samples in a gap: the first closes the previous segment;
                 // if the gap is transparent, the rest add nothing but their count
                 auto run = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
@@ -152,10 +164,7 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                     float v;
                     Rgba c;
                     EvaluatorT::eval(ZeroAccessor{}, ray.pos(tFirst), classify, v, c);
-                    vMin = std::min(vMin, v);
-                    vMax = std::max(vMax, v);
-                    bool more = accum.addPoint(tFirst, c);
-                    if (record) record->push_back(RaySample{tFirst, v, c, 0.0, accum.opacity()});
+                    bool more = take(tFirst, v, c);
                     if (!more || kLast == kFirst) return more;
                     if (c.a == 0.0f && !record) {
                         const double tLast = base + double(kLast) * dt;
@@ -166,12 +175,11 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                     for (uint64_t k = kFirst + 1; k <= kLast && more; ++k) {
                         const double t = base + double(k) * dt;
                         EvaluatorT::eval(ZeroAccessor{}, ray.pos(t), classify, v, c);
-                        more = accum.addPoint(t, c);
-                        if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
+                        more = take(t, v, c);
                     }
                     return more;
                 };
-                sampling.marchRuns(ray, t0, t1, *gaps, gapTol, visit, run);
+                sampling.marchRuns(ray, t0, t1, *gaps, gapTol, visitTree, run);
             } else {
                 sampling.march(ray, t0, t1, visit);
             }
@@ -188,6 +196,8 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
             float v;
             Rgba c;
             evaluate(t, isPos, v, c);
+            vMin = std::min(vMin, v);
+            vMax = std::max(vMax, v);
             buffer.push_back(RaySample{t, v, c, 0.0, 0.0f});
             return true;
         });

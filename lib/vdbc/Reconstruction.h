@@ -31,10 +31,14 @@
 /// barycentrically (Gouraud interpolation).
 #pragma once
 
+#include "Inline.h"
+
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Interpolation.h>
 
 #include <cmath>
+#include <type_traits>
+#include <utility>
 
 namespace vdbc {
 
@@ -60,6 +64,48 @@ inline void separableStencil(const Vec3d& isPos, WeightsF&& weights, F&& visit)
     }
 }
 
+/// Accessors that can hand out a leaf (tree::ValueAccessor); ZeroAccessor cannot.
+template<class AccT, class = void>
+struct HasLeafProbe : std::false_type
+{
+};
+template<class AccT>
+struct HasLeafProbe<AccT, std::void_t<decltype(std::declval<const AccT&>().probeConstLeaf(
+                              std::declval<Coord>()))>> : std::true_type
+{
+};
+
+/// The eight voxel values of the cell whose lowest corner is @a ijk, as
+/// tools::BoxSampler::getValues lays them out (data[di][dj][dk]). When the cell lies inside
+/// one leaf node (7 of 8 positions per axis), one probe of the accessor and eight reads of the
+/// leaf's buffer replace eight tree look-ups; the values are the same.
+template<class AccT>
+VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&data)[2][2][2])
+{
+    if constexpr (HasLeafProbe<AccT>::value) {
+        using LeafT = std::remove_cv_t<std::remove_pointer_t<decltype(acc.probeConstLeaf(ijk))>>;
+        constexpr int kMask = int(LeafT::DIM) - 1;
+        if ((ijk[0] & kMask) != kMask && (ijk[1] & kMask) != kMask && (ijk[2] & kMask) != kMask) {
+            if (const LeafT* leaf = acc.probeConstLeaf(ijk)) {
+                if (const float* v = leaf->buffer().data()) {
+                    constexpr int sx = 1 << (2 * LeafT::LOG2DIM), sy = 1 << LeafT::LOG2DIM;
+                    const float* c = v + LeafT::coordToOffset(ijk);
+                    data[0][0][0] = c[0];
+                    data[0][0][1] = c[1];
+                    data[0][1][0] = c[sy];
+                    data[0][1][1] = c[sy + 1];
+                    data[1][0][0] = c[sx];
+                    data[1][0][1] = c[sx + 1];
+                    data[1][1][0] = c[sx + sy];
+                    data[1][1][1] = c[sx + sy + 1];
+                    return;
+                }
+            }
+        }
+    }
+    openvdb::tools::BoxSampler::getValues(data, acc, ijk);
+}
+
 } // namespace detail
 
 struct NearestRecon
@@ -83,10 +129,23 @@ struct NearestRecon
 struct TrilinearRecon
 {
     static const char* name() { return "trilinear"; }
+    /// tools::BoxSampler::sample, bit for bit; the eight values come from the leaf buffer in
+    /// one probe when the cell lies inside one leaf (fetchCell()).
     template<class AccT>
-    static float sample(const AccT& acc, const Vec3d& isPos)
+    VDBC_ALWAYS_INLINE static float sample(const AccT& acc, const Vec3d& isPos)
     {
-        return openvdb::tools::BoxSampler::sample(acc, isPos);
+        const Coord ijk(int(std::floor(isPos[0])), int(std::floor(isPos[1])),
+                        int(std::floor(isPos[2])));
+        const Vec3d uvw = isPos - ijk.asVec3d();
+        float data[2][2][2];
+        detail::fetchCell(acc, ijk, data);
+        // BoxSampler::trilinearInterpolation's arithmetic (z, then y, then x), inlined
+        auto lerp = [](float a, float b, double w) { return a + float((b - a) * w); };
+        return lerp(lerp(lerp(data[0][0][0], data[0][0][1], uvw[2]),
+                         lerp(data[0][1][0], data[0][1][1], uvw[2]), uvw[1]),
+                    lerp(lerp(data[1][0][0], data[1][0][1], uvw[2]),
+                         lerp(data[1][1][0], data[1][1][1], uvw[2]), uvw[1]),
+                    uvw[0]);
     }
     template<class F>
     static void stencil(const Vec3d& isPos, F&& visit)

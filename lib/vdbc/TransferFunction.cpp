@@ -52,6 +52,17 @@ TransferFunction::TransferFunction(std::vector<ControlPoint> points, std::string
                              ": positions must be strictly increasing");
         }
     }
+    buildIndex();
+}
+
+void TransferFunction::buildIndex()
+{
+    size_t i = std::min<size_t>(1, mPoints.size() - 1);
+    for (int b = 0; b < kBins; ++b) {
+        const float edge = float(b) / float(kBins);
+        while (i + 1 < mPoints.size() && mPoints[i].u < edge) ++i;
+        mStart[b] = uint32_t(i);
+    }
 }
 
 std::string TransferFunction::toText() const

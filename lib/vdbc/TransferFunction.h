@@ -12,7 +12,11 @@
 /// increasing; '#' starts a comment; blank lines are ignored; at least one point.
 #pragma once
 
+#include "Inline.h"
+
+#include <algorithm>
 #include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -32,16 +36,18 @@ struct ControlPoint
 class TransferFunction
 {
 public:
-    TransferFunction() = default;
+    TransferFunction() { buildIndex(); }
     /// @throw UsageError if the points are empty, not increasing or outside [0, 1].
     explicit TransferFunction(std::vector<ControlPoint> points, std::string name = "custom");
 
     /// RGBA at normalised value @a u (clamped to [0, 1]).
-    Rgba operator()(float u) const
+    VDBC_ALWAYS_INLINE Rgba operator()(float u) const
     {
         if (!(u > mPoints.front().u)) return mPoints.front().c; // also catches NaN
         if (u >= mPoints.back().u) return mPoints.back().c;
-        size_t i = 1;
+        // The first point at or above u: the linear search starts at the first point at or
+        // above the lower edge of u's bin (u * kBins is exact in float: kBins is a power of 2)
+        size_t i = mStart[std::min(int(u * float(kBins)), kBins - 1)];
         while (mPoints[i].u < u) ++i;
         const ControlPoint& p0 = mPoints[i - 1];
         const ControlPoint& p1 = mPoints[i];
@@ -64,7 +70,11 @@ public:
     static std::vector<std::string> presetNames();
 
 private:
+    static constexpr int kBins = 256;
+    void buildIndex();
+
     std::vector<ControlPoint> mPoints{ControlPoint{0.0f, {}}};
+    std::array<uint32_t, kBins> mStart{}; ///< per bin b: the first i >= 1 with u_i >= b / kBins
     std::string mName = "none";
 };
 
