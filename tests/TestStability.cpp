@@ -153,7 +153,7 @@ TEST(Stability, OpacityZeroAndOneInTheCorrection)
         EXPECT_FALSE(rec.tau[2].reached);
     }
     {
-        // a = 1: the first segment is opaque (log-transmittance -inf, no pow(0, 0)): A = 1
+        // a = 1: the first segment is opaque (T = 0, no pow(0, 0)): A = 1
         // exactly, the colour is the segment's, every threshold is reached at its start, and the
         // ray stops (stop opacity 1 stops only at A = 1)
         RayRecord rec;
@@ -301,8 +301,8 @@ TEST(Stability, HugeStepsLargerThanTheVolume)
 TEST(Stability, AMillionSamplesOnOneRayDoNotDrift)
 {
     // One voxel of a = 0.3 sampled every 1e-6 voxels: 10^6 segments. Opacity, colour and the
-    // threshold distance stay within 1e-6 of Beer-Lambert (the log-transmittance is a sum of
-    // 10^6 equal doubles: its relative rounding error is below 1e-10)
+    // threshold distance stay within 1e-6 of Beer-Lambert (the transmittance is a product of
+    // 10^6 equal doubles, the opacity a sum: relative rounding errors below 1e-10)
     const Volume vol = vdbc::test::constantBox(2, 0.3f);
     const Camera cam = rayCamera(Vec3d(0.5, 0.5, 5.0), Vec3d(0, 0, -1));
     const OneRay r = integrateOne(vol, "regular:step=0.000001", cam, linearTf(), settings());
