@@ -10,8 +10,6 @@
 #include "Render.h"
 #include "RayIntegrator.h"
 
-#include <openvdb/tools/Morphology.h>
-#include <openvdb/tools/Prune.h>
 #include <openvdb/tools/RayIntersector.h>
 
 #include <memory>
@@ -23,9 +21,13 @@ using ConstAccessor = openvdb::tree::ValueAccessor<const openvdb::FloatTree, /*I
 
 using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::BoolGrid>;
 
-/// The empty-space skipping structure of one volume: a mask of its non-zero voxels dilated by
-/// @a reach + 1 voxels, and an intersector over it (null when the mask is empty: every
-/// sample then lies in a gap).
+/// The empty-space skipping structure of one volume: a mask of 8^3 blocks (active tiles at
+/// the leaf level of a BoolGrid) that covers every voxel within @a reach + 1 voxels
+/// (Chebyshev distance) of a non-zero value, and an intersector over it (null when the mask is
+/// empty: every sample then lies in a gap). VolumeRayIntersector reports spans at the
+/// granularity of leaf nodes and tiles anyway (math::VolumeHDDA), so a voxel-exact mask would
+/// give the same spans; blocks are built per leaf of the volume without a morphology pass.
+/// Outside the mask every voxel a stencil can read is 0: samples there are exact on zeros.
 struct SkipStructure
 {
     openvdb::BoolGrid::Ptr mask;
@@ -33,29 +35,42 @@ struct SkipStructure
 
     SkipStructure(const openvdb::FloatGrid& grid, int reach)
     {
+        using FloatLeaf = openvdb::FloatTree::LeafNodeType;
+        constexpr int kDim = int(FloatLeaf::DIM);
         mask = openvdb::BoolGrid::create(false);
         mask->setTransform(grid.transform().copy());
         auto acc = mask->getAccessor();
-        // Voxels: each leaf's non-zero values (active or not) become one mask leaf's active
-        // states, 512 comparisons and one insertion per leaf
+        const int pad = reach + 1;
+        auto markBlocks = [&](const Coord& lo, const Coord& hi) {
+            // Every block that meets [lo - pad, hi + pad]
+            const Coord bLo = (lo.offsetBy(-pad)) & ~(kDim - 1);
+            const Coord bHi = (hi.offsetBy(pad)) & ~(kDim - 1);
+            for (int x = bLo.x(); x <= bHi.x(); x += kDim)
+                for (int y = bLo.y(); y <= bHi.y(); y += kDim)
+                    for (int z = bLo.z(); z <= bHi.z(); z += kDim)
+                        acc.addTile(1, Coord(x, y, z), true, true);
+        };
+        // Voxels: the bounding box of each leaf's non-zero values (active or not)
         for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
-            openvdb::BoolTree::LeafNodeType::NodeMaskType on;
             const float* v = leaf->buffer().data();
-            for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
-                if (v[i] != 0.0f) on.setOn(i);
+            Coord lo(kDim), hi(-1);
+            for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
+                if (v[i] == 0.0f) continue;
+                const Coord c = FloatLeaf::offsetToLocalCoord(i);
+                lo.minComponent(c);
+                hi.maxComponent(c);
             }
-            if (!on.isOff()) acc.touchLeaf(leaf->origin())->setValueMask(on);
+            if (hi.x() >= 0) markBlocks(leaf->origin() + lo, leaf->origin() + hi);
         }
         // Tiles above the leaf level
         auto tile = grid.tree().cbeginValueAll();
         tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
         for (; tile; ++tile) {
-            if (*tile != 0.0f) mask->fill(tile.getBoundingBox(), true, true);
+            if (*tile == 0.0f) continue;
+            const openvdb::CoordBBox box = tile.getBoundingBox();
+            mask->fill(openvdb::CoordBBox(box.min().offsetBy(-pad), box.max().offsetBy(pad)),
+                       true, true);
         }
-        openvdb::tools::dilateActiveValues(mask->tree(), reach + 1,
-                                           openvdb::tools::NN_FACE_EDGE_VERTEX,
-                                           openvdb::tools::IGNORE_TILES);
-        openvdb::tools::pruneInactive(mask->tree());
         if (!mask->empty()) intersector = std::make_unique<Intersector>(*mask);
     }
 };

@@ -10,7 +10,7 @@
 /// counts, so the output is identical bit for bit for any thread count.
 ///
 /// Empty-space skipping (RenderSettings::skipEmpty): each integrator builds, once, a mask of
-/// the voxels whose value is not 0, dilated by the reconstruction's reach plus one voxel, and
+/// the 8^3 blocks within the reconstruction's reach plus one voxel of a value that is not 0, and
 /// a tools::VolumeRayIntersector over it; per ray, its spans give the ray's gaps (GapList).
 /// Samples in a gap read only zeros, so they are evaluated without the tree, and regular runs
 /// of transparent samples are counted, not sampled: sample counts, distances, every metric and
