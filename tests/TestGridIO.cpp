@@ -135,6 +135,44 @@ TEST(GridIO, VdbRoundTrip)
     file.close();
 }
 
+TEST(GridIO, LazyGridsWriteTheSameFileAndReleaseTheirTrees)
+{
+    // The lazy grids of metrics.vdb: the same voxels, names, metadata and statistics in the
+    // file as imageToGrid's, and no tree left in memory once written
+    TempDir dir("vdbc_grid_");
+    const vdbc::Channel dist = makeChannel();
+    const vdbc::Channel red{"A.R", {0.5f, 0.25f, 0.f, 1.f, 2.f, 3.f}};
+    auto mask = std::make_shared<const std::vector<uint8_t>>(kMask);
+    openvdb::GridPtrVec lazy{vdbc::lazyImageGrid(dist, 3, 2, mask), vdbc::lazyImageGrid(red, 3, 2, nullptr)};
+    EXPECT_EQ(lazy[0]->activeVoxelCount(), openvdb::Index64(0)); // nothing built yet
+    vdbc::writeVdb(dir.file("lazy.vdb"), lazy, openvdb::MetaMap());
+    for (const auto& g : lazy) EXPECT_EQ(g->activeVoxelCount(), openvdb::Index64(0)) << g->getName();
+    openvdb::GridPtrVec eager{vdbc::imageToGrid(dist, 3, 2, kMask), vdbc::imageToGrid(red, 3, 2, {})};
+    vdbc::writeVdb(dir.file("eager.vdb"), eager, openvdb::MetaMap());
+
+    openvdb::io::File a(dir.file("lazy.vdb")), b(dir.file("eager.vdb"));
+    a.open();
+    b.open();
+    for (const char* name : {"A_tau0_volDist", "A_R"}) {
+        SCOPED_TRACE(name);
+        const auto ga = openvdb::gridPtrCast<openvdb::FloatGrid>(a.readGrid(name));
+        const auto gb = openvdb::gridPtrCast<openvdb::FloatGrid>(b.readGrid(name));
+        ASSERT_TRUE(ga && gb);
+        EXPECT_EQ(ga->activeVoxelCount(), gb->activeVoxelCount());
+        for (auto it = gb->cbeginValueOn(); it; ++it) {
+            EXPECT_EQ(ga->tree().getValue(it.getCoord()), *it);
+            EXPECT_TRUE(ga->tree().isValueOn(it.getCoord()));
+        }
+        EXPECT_EQ(ga->metaValue<std::string>("vdbc_channel"), gb->metaValue<std::string>("vdbc_channel"));
+        // The statistics io::File adds (file_bbox_min/max, file_voxel_count) describe the grid
+        EXPECT_EQ(ga->metaValue<openvdb::Vec3i>("file_bbox_min"), gb->metaValue<openvdb::Vec3i>("file_bbox_min"));
+        EXPECT_EQ(ga->metaValue<openvdb::Vec3i>("file_bbox_max"), gb->metaValue<openvdb::Vec3i>("file_bbox_max"));
+        EXPECT_EQ(ga->metaValue<openvdb::Int64>("file_voxel_count"), gb->metaValue<openvdb::Int64>("file_voxel_count"));
+    }
+    expectMaskedVoxels(*openvdb::gridPtrCast<openvdb::FloatGrid>(a.readGrid("A_tau0_volDist")));
+    EXPECT_THROW(vdbc::lazyImageGrid(dist, 2, 2, nullptr), std::invalid_argument);
+}
+
 TEST(GridIO, MissingFolderThrowsNamingIt)
 {
     TempDir dir("vdbc_grid_");

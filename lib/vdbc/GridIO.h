@@ -13,6 +13,7 @@
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,15 @@ namespace vdbc {
 /// @throw std::invalid_argument if channel or mask sizes do not match width*height.
 openvdb::FloatGrid::Ptr imageToGrid(const Channel& channel, int width, int height,
                                     const std::vector<uint8_t>& mask);
+
+/// The same grid as imageToGrid(), but its tree exists only while the grid is written:
+/// io::File builds it (when it takes the grid's statistics or writes its topology) and it is
+/// released once the grid's voxels are written. metrics.vdb holds dozens of metric images;
+/// 2D grids in 8^3 leaves take about 8x the memory of the image, so written this way the
+/// peak is one grid, not all of them. @a channel and @a mask must outlive the grid.
+/// @throw std::invalid_argument as imageToGrid().
+openvdb::GridBase::Ptr lazyImageGrid(const Channel& channel, int width, int height,
+                                     std::shared_ptr<const std::vector<uint8_t>> mask);
 
 /// Write @a grids with @a fileMetadata atomically (TempFile). Not thread-safe (OpenVDB #218):
 /// call from one thread. @throw OutputError naming the file.

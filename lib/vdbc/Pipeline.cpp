@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <memory>
 #include <sstream>
 
 namespace vdbc {
@@ -291,27 +292,33 @@ Report runJob(const Job& job)
     writeExr(exrPath.string(), all, attrs);
     record(exrPath);
 
-    // metrics.vdb: 2D metric grids (active where the ray met the volume) + 3D hit grids
+    // metrics.vdb: 2D metric grids (active where the ray met the volume) + 3D hit grids. The 2D
+    // grids are built one at a time while the file is written (lazyImageGrid): all at once
+    // they would take about 8x the memory of the images
     {
-        std::vector<uint8_t> maskAny(sideA.hitMask);
+        using Mask = std::vector<uint8_t>;
+        auto maskA = std::make_shared<const Mask>(sideA.hitMask);
+        auto maskB = std::make_shared<const Mask>(compare ? sideB.hitMask : Mask{});
+        Mask any(sideA.hitMask);
         if (compare) {
-            for (size_t p = 0; p < maskAny.size(); ++p) maskAny[p] |= sideB.hitMask[p];
+            for (size_t p = 0; p < any.size(); ++p) any[p] |= sideB.hitMask[p];
         }
+        auto maskAny = std::make_shared<const Mask>(std::move(any));
         openvdb::GridPtrVec grids;
         for (const Channel& c : all.channels) {
             if (c.name.rfind("vec.", 0) == 0) {
                 // Active where the metric is defined (its mask channel), the mask where a ray hit
-                std::vector<uint8_t> valid(maskAny);
+                auto valid = std::make_shared<Mask>(*maskAny);
                 if (c.name.rfind("vec.mask.", 0) != 0) {
                     const Channel* m = all.find("vec.mask." + c.name.substr(4));
-                    for (size_t p = 0; p < valid.size(); ++p) valid[p] = m->data[p] > 0.5f;
+                    for (size_t p = 0; p < valid->size(); ++p) (*valid)[p] = m->data[p] > 0.5f;
                 }
-                grids.push_back(imageToGrid(c, all.width, all.height, valid));
+                grids.push_back(lazyImageGrid(c, all.width, all.height, std::move(valid)));
                 continue;
             }
-            const std::vector<uint8_t>& mask =
-                c.name[0] == 'A' ? sideA.hitMask : (c.name[0] == 'B' ? sideB.hitMask : maskAny);
-            grids.push_back(imageToGrid(c, all.width, all.height, mask));
+            grids.push_back(lazyImageGrid(c, all.width, all.height,
+                                          c.name[0] == 'A' ? maskA
+                                                           : (c.name[0] == 'B' ? maskB : maskAny)));
         }
         for (auto& g : sideA.hitGrids) grids.push_back(g);
         if (compare) {

@@ -76,19 +76,22 @@ struct HasLeafProbe<AccT, std::void_t<decltype(std::declval<const AccT&>().probe
 };
 
 /// The eight voxel values of the cell whose lowest corner is @a ijk, as
-/// tools::BoxSampler::getValues lays them out (data[di][dj][dk]). When the cell lies inside
-/// one leaf node (7 of 8 positions per axis), one probe of the accessor and eight reads of the
-/// leaf's buffer replace eight tree look-ups; the values are the same.
+/// tools::BoxSampler::getValues lays them out (data[di][dj][dk]), the same values. Inside one
+/// leaf node (7 of 8 cells per axis): one probe of the accessor and eight reads of the leaf's
+/// buffer instead of eight tree look-ups. Across leaf borders: one probe per leaf the cell
+/// touches (2, 4 or 8); voxels outside any leaf (tiles, background) through the accessor.
 template<class AccT>
 VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&data)[2][2][2])
 {
     if constexpr (HasLeafProbe<AccT>::value) {
         using LeafT = std::remove_cv_t<std::remove_pointer_t<decltype(acc.probeConstLeaf(ijk))>>;
         constexpr int kMask = int(LeafT::DIM) - 1;
-        if ((ijk[0] & kMask) != kMask && (ijk[1] & kMask) != kMask && (ijk[2] & kMask) != kMask) {
+        constexpr int sx = 1 << (2 * LeafT::LOG2DIM), sy = 1 << LeafT::LOG2DIM;
+        const int ex = (ijk[0] & kMask) == kMask, ey = (ijk[1] & kMask) == kMask,
+                  ez = (ijk[2] & kMask) == kMask;
+        if (!(ex | ey | ez)) {
             if (const LeafT* leaf = acc.probeConstLeaf(ijk)) {
                 if (const float* v = leaf->buffer().data()) {
-                    constexpr int sx = 1 << (2 * LeafT::LOG2DIM), sy = 1 << LeafT::LOG2DIM;
                     const float* c = v + LeafT::coordToOffset(ijk);
                     data[0][0][0] = c[0];
                     data[0][0][1] = c[1];
@@ -101,6 +104,23 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
                     return;
                 }
             }
+        } else {
+            // The leaves the cell touches, by (di & ex, dj & ey, dk & ez)
+            const float* buf[2][2][2] = {};
+            for (int i = 0; i <= ex; ++i)
+                for (int j = 0; j <= ey; ++j)
+                    for (int k = 0; k <= ez; ++k) {
+                        const LeafT* leaf = acc.probeConstLeaf(ijk.offsetBy(i, j, k));
+                        buf[i][j][k] = leaf ? leaf->buffer().data() : nullptr;
+                    }
+            for (int i = 0; i < 2; ++i)
+                for (int j = 0; j < 2; ++j)
+                    for (int k = 0; k < 2; ++k) {
+                        const Coord c = ijk.offsetBy(i, j, k);
+                        const float* v = buf[i & ex][j & ey][k & ez];
+                        data[i][j][k] = v ? v[LeafT::coordToOffset(c)] : acc.getValue(c);
+                    }
+            return;
         }
     }
     openvdb::tools::BoxSampler::getValues(data, acc, ijk);
