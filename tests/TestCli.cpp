@@ -130,6 +130,24 @@ TEST(Cli, RenderWritesOneSide)
     EXPECT_EQ(img.find("B.R"), nullptr);
 }
 
+TEST(Cli, TimingsReportEveryStage)
+{
+    // --timings: load, accel (skipping structures), render (which contains accel and the ray
+    // loop renderA), metrics, write, total; each finite and >= 0, the parts within the whole
+    TempDir dir;
+    const auto r = runTool("render " + kHipip + " --res 24x24 -q --timings -o " + dir.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto t = nlohmann::json::parse(readFile(dir.path() + "/summary.json")).at("timings");
+    for (const char* k : {"load", "accel", "render", "renderA", "metrics", "write", "total"}) {
+        ASSERT_TRUE(t.contains(k)) << k;
+        EXPECT_GE(t[k].get<double>(), 0.0) << k;
+    }
+    EXPECT_LE(t["accel"].get<double>() + t["renderA"].get<double>(), t["render"].get<double>() + 1e-9);
+    EXPECT_LE(t["load"].get<double>() + t["render"].get<double>() + t["metrics"].get<double>() +
+                  t["write"].get<double>(),
+              t["total"].get<double>() + 1e-9);
+}
+
 TEST(Cli, BadInputGivesMessageAndExitCode)
 {
     TempDir dir;

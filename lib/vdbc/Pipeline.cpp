@@ -193,6 +193,7 @@ Report runJob(const Job& job)
     const bool once = !compare || (sameVolume && job.specA.canonical() == job.specB.canonical());
     std::unique_ptr<SideIntegrator> integratorB;
     if (!once) integratorB = makeSideIntegrator(volB, job.specB, camera, job.tf, settings);
+    timings["accel"] = secondsSince(t); // the integrators' acceleration structures
     // Sample-vector metrics are computed pixel by pixel while both sides render
     Image vectors;
     vectors.width = camera.width();
