@@ -8,6 +8,7 @@
 #                algorithm, no metrics, no skipping), checked against vdb_compare's render.exr
 #   make_blobs   deterministic sparse scene of Gaussian blobs in a 1024^3 box (skipping target),
 #                and --dense: a dense 256^3 u8 raw volume where every voxel is non-zero
+#   vdbc_kernels Google Benchmark: ns per sample for each sampling x reconstruction x value mode
 #
 # Same compiler flags as vdb_compare (the build type's), so the comparisons are like for like.
 foreach(tool raw_to_vdb dense_loop make_blobs)
@@ -15,3 +16,9 @@ foreach(tool raw_to_vdb dense_loop make_blobs)
   target_link_libraries(${tool} PRIVATE vdbc::vdbc vdbc_warnings)
   target_precompile_headers(${tool} REUSE_FROM vdbc)
 endforeach()
+
+# The per-sample kernels (Google Benchmark, Debian libbenchmark-dev)
+find_package(benchmark REQUIRED)
+add_executable(vdbc_kernels kernels.cpp)
+target_link_libraries(vdbc_kernels PRIVATE vdbc::vdbc vdbc_warnings benchmark::benchmark)
+target_precompile_headers(vdbc_kernels REUSE_FROM vdbc)

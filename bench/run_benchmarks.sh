@@ -5,7 +5,7 @@
 #                                           write docs/BENCHMARKS.md and docs/images/bench_*.png
 #
 # Environment: RUNS (default 5, the runs per ratio), BUILD (default build-bench), WORK (scratch
-# folder, default /tmp/vdbc_bench), THREADS (default: nproc), TARGETS (default "1 2 3 4 5 6 7"),
+# folder, default /tmp/vdbc_bench), THREADS (default: nproc), TARGETS (default "1 2 3 4 5 6 7 8 9"; 8: thread scaling, 9: per-sample kernels),
 # NO_INSTALL=1 (never call apt-get), NO_BUILD=1 (use the binaries already in BUILD).
 #
 # Every target is a ratio of two commands measured side by side: the commands alternate run by
@@ -21,7 +21,7 @@ BUILD=${BUILD:-$ROOT/build-bench}
 WORK=${WORK:-/tmp/vdbc_bench}
 RUNS=${RUNS:-5}
 THREADS=${THREADS:-$(nproc)}
-TARGETS=${TARGETS:-"1 2 3 4 5 6 7"}
+TARGETS=${TARGETS:-"1 2 3 4 5 6 7 8 9"}
 PY=/usr/bin/python3 # Debian's python3, the one python3-vtk9 installs into
 
 log() { printf '[bench %s] %s\n' "$(date +%H:%M:%S)" "$*" >&2; }
@@ -34,6 +34,7 @@ command -v vdb_render >/dev/null 2>&1 || need+=(libopenvdb-tools)
 command -v xvfb-run >/dev/null 2>&1 || need+=(xvfb xauth)
 [ -x /usr/bin/time ] || need+=(time)
 command -v oiiotool >/dev/null 2>&1 || need+=(openimageio-tools)
+dpkg -s libbenchmark-dev >/dev/null 2>&1 || need+=(libbenchmark-dev)
 if [ ${#need[@]} -gt 0 ]; then
   if [ "${NO_INSTALL:-0}" = 1 ]; then
     log "missing packages: ${need[*]} (NO_INSTALL=1): install them first"; exit 2
@@ -54,7 +55,7 @@ if [ "${NO_BUILD:-0}" != 1 ]; then
   build() {
     cmake -S "$ROOT" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DVDBC_BUILD_TESTS=OFF \
           -DVDBC_BUILD_BENCH=ON >/dev/null &&
-    cmake --build "$BUILD" -j"$(nproc)" --target vdb_compare raw_to_vdb dense_loop make_blobs
+    cmake --build "$BUILD" -j"$(nproc)" --target vdb_compare raw_to_vdb dense_loop make_blobs vdbc_kernels
   }
   log "building in $BUILD"
   if ! build >"$WORK/build.log" 2>&1; then
@@ -470,9 +471,63 @@ def target_7():
 
 
 # ------------------------------------------------------------------------------------------
+# Deliverables beside the targets: thread scaling, and the per-sample kernels
+def target_8():
+    log("thread scaling")
+    T = new_target(8, "Thread scaling of `vdb_compare render --algo regular:step=1` (512^2)",
+                   "reported: renderA at 1 thread / renderA at %d threads (this machine has %d cores)" % (THREADS, os.cpu_count() or 1))
+    T["header"] = "| scene | renderA s, 1 thread | renderA s, %d threads | speed-up min / **median** / max | efficiency (median / threads) |" % THREADS
+    for name, vol, raw in (("dense 256^3", DENSE_RAW, RAW256), ("embryo 256^3", EMBRYO_RAW, RAW256),
+                           ("cortex_smoke_fog", CORTEX, None)):
+        one, many = [], []
+        for i in range(RUNS):
+            seq = [(1, one), (THREADS, many)]
+            for n, acc in (seq if i % 2 == 0 else seq[::-1]):
+                out = os.path.join(WORK, "t8")
+                run(vdbc_render(vol, out, [], threads=n, raw=raw))
+                acc.append(summary(out)["timings"]["renderA"])
+        sp = [a / b for a, b in zip(one, many)]
+        add_row(T, name, "| %s | %.3g | %.3g | %s | %.2f |" % (name, statistics.median(one), statistics.median(many),
+                                                              fmt3(sp, "x"), statistics.median(sp) / THREADS))
+    T["commands"].append(cmdline(vdbc_render(DENSE_RAW, os.path.join(WORK, "t8"), [], threads=1, raw=RAW256)))
+    T["notes"].append("The same command with `--threads 1` and `--threads %d`, alternating, per-run ratio. The image "
+                      "is split into 16x16 tiles over TBB; every thread has its own accessors and buffers." % THREADS)
+
+def target_9():
+    log("per-sample kernels (Google Benchmark)")
+    T = new_target(9, "Per-sample kernels: `bench/vdbc_kernels` (Google Benchmark)",
+                   "reported: nanoseconds per sample for each sampling strategy x reconstruction x value mode")
+    out = os.path.join(WORK, "kernels.json")
+    cmd = [os.path.join(BENCH, "vdbc_kernels"), "--benchmark_repetitions=%d" % RUNS,
+           "--benchmark_report_aggregates_only=true", "--benchmark_min_time=0.3",
+           "--benchmark_out=" + out, "--benchmark_out_format=json"]
+    run(cmd)
+    with open(out) as f:
+        data = json.load(f)
+    T["header"] = "| spec | samples/ray | ns per sample (median of %d) | spread |" % RUNS
+    per = {}
+    for b in data["benchmarks"]:
+        name, agg = b.get("run_name", b["name"]), b.get("aggregate_name", "")
+        per.setdefault(name, {})[agg] = b
+    for name, aggs in per.items():
+        med = aggs.get("median") or aggs.get("mean") or aggs.get("")
+        if not med:
+            continue
+        ns = med["per_sample"] * 1e9
+        spread = ""
+        if "stddev" in aggs:
+            spread = "+- %.1f (stddev)" % (aggs["stddev"]["per_sample"] * 1e9)
+        add_row(T, name, "| `%s` | %.1f | %.1f | %s |" % (name, med["samples_per_ray"], ns, spread or "-"))
+    T["commands"].append(cmdline(cmd))
+    T["notes"].append("A dense 64^3 smooth field, 64x64 oblique orthographic rays, one thread, no skipping, stop "
+                      "opacity 1 (every ray runs through); the library's own integrator (`makeSideIntegrator`, the "
+                      "path of `vdb_compare render`), per-ray set-up included. Debian's libbenchmark is built "
+                      "without optimisation (its start-up warning), which does not affect the timed code.")
+
+# ------------------------------------------------------------------------------------------
 # Run the targets; a failing target becomes an ERROR row, the others still run
 for num, fn in [("1", target_1), ("2", target_2), ("3", target_3), ("4", target_4), ("5", target_5),
-                ("6", target_6), ("7", target_7)]:
+                ("6", target_6), ("7", target_7), ("8", target_8), ("9", target_9)]:
     if num not in TARGETS and not (num == "5" and "7" in TARGETS):
         continue
     try:
@@ -536,7 +591,9 @@ for T in RESULTS:
     for img, cap in T["images"]:
         md.append("![%s](images/%s)\n\n*%s*\n" % (cap, img, cap))
     for case, r in zip(T.get("cases", []), T["rows"]):
-        verdict = "PASS" if "**PASS**" in r else ("FAIL" if "**FAIL**" in r else ("ERROR" if "**ERROR**" in r else "not measurable yet"))
+        if T["num"] == 9:
+            continue  # one row per kernel: the table below, not the summary
+        verdict = "reported" if T["num"] >= 8 else "PASS" if "**PASS**" in r else ("FAIL" if "**FAIL**" in r else ("ERROR" if "**ERROR**" in r else "not measurable yet"))
         meds = re.findall(r"\*\*([0-9.eE+-]+)\*\* / [0-9.eE+-]+( ?[a-zA-Z]*)", r)
         summary_rows.append("| %d | %s | %s | %s |" % (T["num"], case, ", ".join(m + u for m, u in meds) or "-", verdict))
 
