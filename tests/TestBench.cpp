@@ -13,6 +13,9 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
+#include <string>
+#include <vector>
 
 using namespace vdbc;
 
@@ -154,4 +157,149 @@ TEST(Bench, RefusesBadJobs)
     job = smallJob();
     job.specs = {"regular:stepp=1"};
     EXPECT_THROW(runBench(job), UsageError);
+    job = smallJob();
+    job.reachTolerances = {1e-2, 0.0};
+    EXPECT_THROW(runBench(job), UsageError);
+}
+
+namespace {
+
+/// A hand-made run: only the fields reachFor() reads
+BenchRun madeRun(const std::string& algorithm, double step, double rms, double median,
+                 double samples = 10.0)
+{
+    BenchRun r;
+    r.algorithm = algorithm;
+    r.step = step;
+    r.error.rms = rms;
+    r.medianSeconds = median;
+    r.meanSamples = samples;
+    return r;
+}
+
+} // namespace
+
+TEST(Bench, ReachPicksTheCoarsestStepAtOrBelowTheLevel)
+{
+    const double none = std::numeric_limits<double>::quiet_NaN();
+    // Runs of several algorithms interleaved, steps not sorted
+    const std::vector<BenchRun> runs = {
+        madeRun("regular", 0.25, 8e-4, 0.40),    // 0
+        madeRun("regular", 2.0, 5e-2, 0.05),     // 1
+        madeRun("texture", 2.0, 9e-3, 0.03),     // 2: below 1e-2 at the coarsest step ...
+        madeRun("regular", 1.0, 1e-2, 0.10),     // 3: exactly at the level: reaches it
+        madeRun("texture", 1.0, 1.1e-2, 0.06),   // 4: ... above it at the next one
+        madeRun("regular", 0.5, 3e-3, 0.20),     // 5
+        madeRun("regular", 0.125, 2e-4, 0.80),   // 6
+        madeRun("texture", 0.5, 4e-3, 0.12),     // 7
+        madeRun("cellface", none, 5e-3, 0.07),   // 8: no step
+        madeRun("splat", none, 2e-2, 0.30),      // 9: no step, above both levels
+        madeRun("shearwarp", none, none, 0.01),  // 10: no error measured
+    };
+
+    // regular: 1e-2 first reached at step 1 (RMS exactly 1e-2), 1e-3 at 0.25 (8e-4; 0.5 has 3e-3)
+    BenchReach r = reachFor(runs, "regular", 1e-2);
+    EXPECT_EQ(r.algorithm, "regular");
+    EXPECT_EQ(r.tolerance, 1e-2);
+    ASSERT_TRUE(r.reached);
+    EXPECT_TRUE(r.hasStep);
+    EXPECT_EQ(r.run, 3u);
+    EXPECT_EQ(r.step, 1.0);
+    EXPECT_EQ(r.rms, 1e-2);
+    EXPECT_EQ(r.medianSeconds, 0.10);
+    r = reachFor(runs, "regular", 1e-3);
+    ASSERT_TRUE(r.reached);
+    EXPECT_EQ(r.run, 0u);
+    EXPECT_EQ(r.step, 0.25);
+    EXPECT_EQ(r.medianSeconds, 0.40);
+    // A level below every run: not reached, but the algorithm has a step
+    r = reachFor(runs, "regular", 1e-4);
+    EXPECT_FALSE(r.reached);
+    EXPECT_TRUE(r.hasStep);
+    EXPECT_TRUE(std::isnan(r.step));
+    EXPECT_TRUE(std::isnan(r.medianSeconds));
+
+    // texture: the coarsest step at or below the level, even though step 1 is above it
+    r = reachFor(runs, "texture", 1e-2);
+    ASSERT_TRUE(r.reached);
+    EXPECT_EQ(r.step, 2.0);
+    EXPECT_EQ(r.medianSeconds, 0.03);
+    EXPECT_FALSE(reachFor(runs, "texture", 1e-3).reached); // best is 4e-3
+
+    // cellface: its one run reaches 1e-2, not 1e-3
+    r = reachFor(runs, "cellface", 1e-2);
+    ASSERT_TRUE(r.reached);
+    EXPECT_FALSE(r.hasStep);
+    EXPECT_EQ(r.run, 8u);
+    EXPECT_TRUE(std::isnan(r.step));
+    EXPECT_EQ(r.medianSeconds, 0.07);
+    EXPECT_EQ(r.meanSamples, 10.0);
+    EXPECT_FALSE(reachFor(runs, "cellface", 1e-3).reached);
+
+    // splat above both levels; shearwarp without an error (NaN) reaches nothing
+    EXPECT_FALSE(reachFor(runs, "splat", 1e-2).reached);
+    r = reachFor(runs, "shearwarp", 1.0);
+    EXPECT_FALSE(r.reached);
+    EXPECT_FALSE(r.hasStep);
+    // An algorithm without runs
+    r = reachFor(runs, "projection", 1e-2);
+    EXPECT_FALSE(r.reached);
+    EXPECT_FALSE(r.hasStep);
+    EXPECT_EQ(r.algorithm, "projection");
+}
+
+TEST(Bench, ReachPrefersASteppedRunAndTheFirstOfEqualSteps)
+{
+    const double none = std::numeric_limits<double>::quiet_NaN();
+    const std::vector<BenchRun> runs = {
+        madeRun("a", none, 1e-4, 1.0),  // 0: the spec as given, no step
+        madeRun("a", 0.5, 5e-3, 2.0),   // 1
+        madeRun("a", 0.5, 6e-3, 3.0),   // 2: the same step again
+        madeRun("a", 0.25, 1e-3, 4.0),  // 3
+    };
+    BenchReach r = reachFor(runs, "a", 1e-2);
+    ASSERT_TRUE(r.reached);
+    EXPECT_EQ(r.run, 1u);
+    EXPECT_EQ(r.step, 0.5);
+    EXPECT_EQ(r.medianSeconds, 2.0);
+    // Only the unstepped run is at or below 1e-4
+    r = reachFor(runs, "a", 1e-4);
+    ASSERT_TRUE(r.reached);
+    EXPECT_EQ(r.run, 0u);
+    EXPECT_FALSE(r.hasStep);
+}
+
+TEST(Bench, ReportsTheReachOfEverySpecAndLevel)
+{
+    // The box is exact for every step (constant opacity: the correction is exact), so every
+    // algorithm reaches both levels at its coarsest step
+    BenchJob job = smallJob();
+    job.scene = "box";
+    job.specs = {"regular", "cellface"};
+    job.steps = {0.25, 1.0, 0.5};
+    job.repeats = 1;
+    job.reachTolerances = {1e-2, 1e-3, 1e-5};
+    vdbc::test::TempDir dir;
+    job.outDir = dir.file("out");
+    const BenchReport rep = runBench(job);
+    ASSERT_EQ(rep.reach.size(), 6u);
+    const char* algos[] = {"regular", "regular", "regular", "cellface", "cellface", "cellface"};
+    const double levels[] = {1e-2, 1e-3, 1e-5, 1e-2, 1e-3, 1e-5};
+    for (size_t i = 0; i < rep.reach.size(); ++i) {
+        SCOPED_TRACE(i);
+        const BenchReach& r = rep.reach[i];
+        EXPECT_EQ(r.algorithm, algos[i]);
+        EXPECT_EQ(r.tolerance, levels[i]);
+        ASSERT_TRUE(r.reached);
+        EXPECT_EQ(r.rms, rep.runs[r.run].error.rms);
+        EXPECT_EQ(r.medianSeconds, rep.runs[r.run].medianSeconds);
+        if (i < 3) EXPECT_EQ(r.step, 1.0);
+        else EXPECT_FALSE(r.hasStep);
+    }
+    EXPECT_NE(rep.table.find("reach:"), std::string::npos) << rep.table;
+    const auto j = nlohmann::json::parse(vdbc::test::readFile(dir.file("out/bench.json")));
+    ASSERT_EQ(j["reach"]["results"].size(), 6u) << j["reach"].dump();
+    EXPECT_EQ(j["reach"]["results"][0]["step"], 1.0);
+    EXPECT_EQ(j["reach"]["results"][3]["step"], nullptr);
+    EXPECT_EQ(j["reach"]["results"][3]["reached"], true);
 }

@@ -247,7 +247,18 @@ TEST(Cli, BenchWritesCsvJsonAndReportsErrors)
     EXPECT_TRUE(fs::exists(dir.path() + "/bench.csv"));
     const auto j = nlohmann::json::parse(readFile(dir.path() + "/bench.json"));
     EXPECT_FALSE(j.empty());
+    // Reach: the box is exact at every step, so both default levels (1e-2, 1e-3) are reached
+    // by regular at its coarsest step and by cellface's one run
+    ASSERT_EQ(j["reach"]["results"].size(), 4u) << j.dump();
+    EXPECT_EQ(j["reach"]["results"][0]["algorithm"], "regular");
+    EXPECT_EQ(j["reach"]["results"][1]["tolerance"], 1e-3);
+    EXPECT_EQ(j["reach"]["results"][1]["step"], 1.0);
+    EXPECT_EQ(j["reach"]["results"][2]["algorithm"], "cellface");
+    EXPECT_EQ(j["reach"]["results"][2]["reached"], true);
     const auto bad = runTool("bench --scene nowhere -o " + dir.path());
     EXPECT_EQ(bad.exitCode, 2);
     EXPECT_EQ(contains(bad.output, "nowhere"), "");
+    const auto badReach = runTool("bench --scene box --reach 0.01,-1 -o " + dir.path());
+    EXPECT_EQ(badReach.exitCode, 2);
+    EXPECT_EQ(contains(badReach.output, "--reach"), "");
 }

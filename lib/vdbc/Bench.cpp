@@ -405,6 +405,12 @@ void validate(const BenchJob& job)
                              fmt(s) + ")");
         }
     }
+    for (double t : job.reachTolerances) {
+        if (!(t > 0.0) || !std::isfinite(t)) {
+            throw UsageError("--reach: every RMS level must be a positive number (got " + fmt(t) +
+                             ")");
+        }
+    }
     if (job.repeats < 1) throw UsageError("--repeats must be at least 1");
     if (job.threads < 0) throw UsageError("--threads must be 0 (all) or positive");
     if (job.resolution != 0 && job.resolution < 2) {
@@ -425,7 +431,55 @@ void validate(const BenchJob& job)
     }
 }
 
+Json reachJson(const BenchReach& r)
+{
+    return {{"algorithm", r.algorithm},
+            {"tolerance", r.tolerance},
+            {"reached", r.reached},
+            {"run", r.reached ? Json(r.run) : Json(nullptr)},
+            {"hasStep", r.hasStep},
+            {"step", num(r.step)},
+            {"rms", num(r.rms)},
+            {"medianSeconds", num(r.medianSeconds)},
+            {"meanSamples", num(r.meanSamples)}};
+}
+
+/// The reach step as text: the step, "(no step)" for algorithms without one, or "not reached"
+std::string reachStepText(const BenchReach& r)
+{
+    if (!r.reached) return "not reached";
+    return r.hasStep ? fmt(r.step, 4) : std::string("(no step)");
+}
+
 } // namespace
+
+BenchReach reachFor(const std::vector<BenchRun>& runs, const std::string& algorithm,
+                    double tolerance)
+{
+    BenchReach best;
+    best.algorithm = algorithm;
+    best.tolerance = tolerance;
+    for (size_t i = 0; i < runs.size(); ++i) {
+        const BenchRun& r = runs[i];
+        if (r.algorithm != algorithm) continue;
+        const bool stepped = !std::isnan(r.step);
+        best.hasStep = best.hasStep || stepped;
+        if (!(r.error.rms <= tolerance)) continue; // NaN never reaches
+        // Better: the first candidate; a stepped run over an unstepped one; a larger step
+        const bool better = !best.reached || (stepped && std::isnan(best.step)) ||
+                            (stepped && r.step > best.step);
+        if (!better) continue;
+        best.reached = true;
+        best.run = i;
+        best.step = r.step;
+        best.rms = r.error.rms;
+        best.medianSeconds = r.medianSeconds;
+        best.meanSamples = r.meanSamples;
+    }
+    // hasStep describes the reaching run when there is one
+    if (best.reached) best.hasStep = !std::isnan(best.step);
+    return best;
+}
 
 CameraSpec defaultBenchCamera()
 {
@@ -538,6 +592,11 @@ BenchReport runBench(const BenchJob& job)
         }
     }
 
+    // Reach: per spec and RMS level, the coarsest step that reaches it
+    for (const std::string& a : job.specs) {
+        for (double t : job.reachTolerances) report.reach.push_back(reachFor(report.runs, a, t));
+    }
+
     // Convergence: step refinement against the same algorithm at h_min / 16
     if (job.convergence) {
         for (size_t i = 0; i < specs.size(); ++i) {
@@ -621,6 +680,21 @@ BenchReport runBench(const BenchJob& job)
               << fmt(r.meanSamples, 4) << std::setw(12) << fmt(r.error.rms, 4) << std::setw(12)
               << fmt(r.error.maxAbs, 4) << std::setw(12) << fmt(r.error.volDistRms, 4) << "\n";
         }
+        if (!report.reach.empty()) {
+            t << "reach: the coarsest step with RMS <= level, its median time and RMS\n";
+            t << std::left << std::setw(28) << "algorithm" << std::right << std::setw(10)
+              << "RMS <=" << std::setw(13) << "step" << std::setw(11) << "median s"
+              << std::setw(12) << "RMS" << std::setw(9) << "samples" << "\n";
+            for (const BenchReach& r : report.reach) {
+                t << std::left << std::setw(28) << r.algorithm << std::right << std::setw(10)
+                  << fmt(r.tolerance, 3) << std::setw(13) << reachStepText(r);
+                if (r.reached) {
+                    t << std::setw(11) << fmt(r.medianSeconds, 4) << std::setw(12)
+                      << fmt(r.rms, 4) << std::setw(9) << fmt(r.meanSamples, 4);
+                }
+                t << "\n";
+            }
+        }
         for (const ConvergenceOrder& o : report.orders) {
             t << "order " << o.algorithm << " (" << o.refinement << ", " << o.measure << "):";
             for (size_t i = 0; i < o.h.size(); ++i) {
@@ -647,6 +721,13 @@ BenchReport runBench(const BenchJob& job)
     j["steps"] = job.steps;
     j["runs"] = Json::array();
     for (const BenchRun& r : report.runs) j["runs"].push_back(runJson(r));
+    j["reach"] = {{"measure", "rms over RGBA against the reference"},
+                  {"rule", "per algorithm and level: the largest step of the runs whose RMS is "
+                           "<= the level (algorithms without a step: their one run); "
+                           "reached false when none is"},
+                  {"tolerances", job.reachTolerances},
+                  {"results", Json::array()}};
+    for (const BenchReach& r : report.reach) j["reach"]["results"].push_back(reachJson(r));
     if (job.convergence) {
         j["convergenceRuns"] = Json::array();
         for (const BenchRun& r : report.convergenceRuns) j["convergenceRuns"].push_back(runJson(r));

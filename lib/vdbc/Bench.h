@@ -29,6 +29,10 @@
 ///     shrinks with the voxel); two measures: the image RMS against the exact answer, and the
 ///     data-level reconstruction error, the RMS over every sample of every ray of the
 ///     reconstructed value minus the analytic field at the sample's position.
+///
+/// Reach (BenchReport::reach, reachFor()): for every spec and every RMS level of
+/// BenchJob::reachTolerances (default 1e-2 and 1e-3), the coarsest step of the list whose image
+/// RMS is at or below the level, with the median time and RMS of that run, or "not reached".
 /// The step study reuses the images of the timed runs; the voxel study renders each
 /// resolution once (BenchReport::convergenceRuns, one time each, not a median).
 #pragma once
@@ -78,6 +82,9 @@ struct BenchJob
     /// marschner-lobb: 21, 41, 81).
     std::vector<int> resolutions;
     std::string referenceSpec; ///< files: the reference run; empty: regular:step=<min/16>
+    /// RMS (RGBA) levels of the reach summary (BenchReport::reach): for each spec and level the
+    /// coarsest step of the list that reaches it. Each in (0, infinity).
+    std::vector<double> reachTolerances{1e-2, 1e-3};
     std::string outDir;      ///< empty: write nothing
     bool plot = true;        ///< draw the PNG plots with gnuplot (skipped if not installed)
     std::function<void(const std::string&)> log; ///< progress lines (may be empty)
@@ -118,6 +125,30 @@ struct ConvergenceOrder
     std::vector<double> order; ///< order[i] between h[i] and h[i + 1]; NaN if an error is 0
 };
 
+/// Where one algorithm first reaches an error level: the coarsest (largest) step of the runs
+/// whose RMS over RGBA is <= the tolerance, and what that run cost (reachFor()).
+struct BenchReach
+{
+    std::string algorithm;   ///< BenchRun::algorithm, the spec as given
+    double tolerance = 0.0;  ///< RMS level
+    bool reached = false;    ///< false: no run of the algorithm reaches it ("not reached")
+    bool hasStep = false;    ///< the reaching run has a step (not reached: any run has one)
+    size_t run = 0;          ///< index of that run in the list given to reachFor() (if reached)
+    double step = std::numeric_limits<double>::quiet_NaN(); ///< NaN: not reached or no step
+    double rms = std::numeric_limits<double>::quiet_NaN();
+    double medianSeconds = std::numeric_limits<double>::quiet_NaN();
+    double meanSamples = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// Pure: among the runs of @a algorithm in @a runs, the one with the largest step whose
+/// error.rms <= @a tolerance (a NaN RMS never reaches it). Runs without a step (NaN: cellface,
+/// shearwarp, projection, splat, which run once) reach it when their RMS does; if an algorithm
+/// has both, a stepped run is preferred. Equal steps: the first run. Errors need not fall
+/// monotonically with the step: this is the coarsest step that reaches the level, not the step
+/// below which every finer one does.
+BenchReach reachFor(const std::vector<BenchRun>& runs, const std::string& algorithm,
+                    double tolerance);
+
 struct BenchReport
 {
     std::string source;      ///< "scene:NAME" or the volume path
@@ -127,6 +158,8 @@ struct BenchReport
     std::vector<BenchRun> runs;          ///< specs x steps at the base resolution
     std::vector<BenchRun> convergenceRuns; ///< the extra runs of the convergence study
     std::vector<ConvergenceOrder> orders;
+    /// Per spec (in the job's order), per BenchJob::reachTolerances: reachFor() over runs
+    std::vector<BenchReach> reach;
     std::string table;       ///< human-readable summary
     std::string json;        ///< the content of bench.json
     std::vector<std::string> files; ///< written files

@@ -143,7 +143,9 @@ po::options_description optionsDescription()
         ("convergence", po::bool_switch(), "also measure convergence orders (step and voxel refinement)")
         ("resolutions", po::value<std::string>(), "convergence: scene voxels per axis, e.g. 9,17,33")
         ("reference", po::value<std::string>(),
-         "files: the reference spec (default regular at 1/16 of the smallest step)");
+         "files: the reference spec (default regular at 1/16 of the smallest step)")
+        ("reach", po::value<std::string>()->default_value("0.01,0.001"),
+         "RMS levels of the reach summary: per spec the coarsest step with RMS <= each level");
 
     po::options_description all;
     all.add(input).add(scene).add(integ).add(output).add(bench);
@@ -229,6 +231,11 @@ void parseBench(const po::variables_map& vm, vdbc::BenchJob& b)
         for (std::string x; std::getline(rs, x, ',');) b.resolutions.push_back(int(parseNumbers(x, "resolutions", 1)[0]));
     }
     if (vm.count("reference")) b.referenceSpec = vm["reference"].as<std::string>();
+    b.reachTolerances.clear();
+    std::istringstream reach(vm["reach"].as<std::string>());
+    for (std::string x; std::getline(reach, x, ',');) {
+        if (!x.empty()) b.reachTolerances.push_back(parseNumbers(x, "reach", 1)[0]);
+    }
     if (vm.count("threshold")) {
         b.thresholds.clear();
         for (const std::string& t : vm["threshold"].as<std::vector<std::string>>()) {
