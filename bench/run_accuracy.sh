@@ -5,7 +5,7 @@
 # volume: the step at which each algorithm reaches RMS 1e-2 and 1e-3 and its median time, the
 # plot, the exact command), and the plots are copied to docs/images/acc_<volume>.png.
 #
-#   bash bench/run_accuracy.sh                 about 10 minutes on the 2-core machine
+#   bash bench/run_accuracy.sh                 5 to 7 minutes on the 2-core machine
 #   VOLUMES="hipip embryo" REPEATS=1 bash bench/run_accuracy.sh    a subset, faster
 #
 # Environment (defaults in brackets):
