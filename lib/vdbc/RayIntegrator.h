@@ -66,8 +66,20 @@ struct Evaluator
             // Classify every voxel of the stencil and interpolate the colours with the
             // reconstruction's weights; the data value uses the same weights
             double v = 0.0, r = 0.0, g = 0.0, b = 0.0, a = 0.0;
+            // Trilinear: the cell's eight values in one fetch (the same values)
+            [[maybe_unused]] float cell[2][2][2];
+            [[maybe_unused]] Coord base;
+            if constexpr (std::is_same_v<ReconT, TrilinearRecon>) {
+                base = Coord::floor(isPos);
+                detail::fetchCell(acc, base, cell);
+            }
             ReconT::stencil(isPos, [&](const openvdb::Coord& ijk, double w) {
-                const float x = acc.getValue(ijk);
+                float x;
+                if constexpr (std::is_same_v<ReconT, TrilinearRecon>) {
+                    x = cell[ijk[0] - base[0]][ijk[1] - base[1]][ijk[2] - base[2]];
+                } else {
+                    x = acc.getValue(ijk);
+                }
                 const Rgba k = classify(x);
                 v += w * double(x);
                 a += w * double(k.a);
