@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 using namespace vdbc;
@@ -62,6 +63,83 @@ TEST(Bench, RunsEverySpecAndStepAgainstTheExactAnswer)
     EXPECT_NEAR(r.runs[1].error.rms / r.runs[2].error.rms, 4.0, 0.4);
     EXPECT_TRUE(r.files.empty());
     EXPECT_NE(r.table.find("cellface"), std::string::npos);
+}
+
+TEST(Bench, RenderOrderInterleavesTheRepeats)
+{
+    using Order = std::vector<std::pair<int, size_t>>;
+    // Forward on even repeats, reversed on odd ones; every run once per repeat
+    EXPECT_EQ(benchRenderOrder(3, 4), (Order{{0, 0}, {0, 1}, {0, 2}, {1, 2}, {1, 1}, {1, 0},
+                                             {2, 0}, {2, 1}, {2, 2}, {3, 2}, {3, 1}, {3, 0}}));
+    EXPECT_EQ(benchRenderOrder(2, 1), (Order{{0, 0}, {0, 1}}));
+    EXPECT_EQ(benchRenderOrder(1, 3), (Order{{0, 0}, {1, 0}, {2, 0}}));
+    EXPECT_TRUE(benchRenderOrder(0, 5).empty());
+    EXPECT_TRUE(benchRenderOrder(4, 0).empty());
+}
+
+TEST(Bench, RepeatsAreInterleavedAndChangeOnlyTheTimings)
+{
+    // The same job with 1 and 3 repeats: the same runs, samples, errors and orders (every
+    // render of a run gives the same image); 3 timings per run with 3 repeats
+    BenchJob job = smallJob();
+    job.convergence = true;
+    job.resolutions = {9, 17};
+    job.repeats = 1;
+    const BenchReport one = runBench(job);
+    job.repeats = 3;
+    std::vector<std::string> lines;
+    job.log = [&](const std::string& m) { lines.push_back(m); };
+    const BenchReport three = runBench(job);
+
+    ASSERT_EQ(one.runs.size(), 4u);
+    ASSERT_EQ(three.runs.size(), one.runs.size());
+    for (size_t k = 0; k < one.runs.size(); ++k) {
+        SCOPED_TRACE(k);
+        const BenchRun &a = one.runs[k], &b = three.runs[k];
+        EXPECT_EQ(a.seconds.size(), 1u);
+        EXPECT_EQ(b.seconds.size(), 3u);
+        EXPECT_EQ(b.algorithm, a.algorithm);
+        EXPECT_EQ(b.spec, a.spec);
+        EXPECT_EQ(std::isnan(b.step), std::isnan(a.step));
+        if (!std::isnan(a.step)) {
+            EXPECT_EQ(b.step, a.step);
+        }
+        EXPECT_EQ(b.meanSamples, a.meanSamples);
+        EXPECT_EQ(b.error.rms, a.error.rms);
+        EXPECT_EQ(b.error.meanAbs, a.error.meanAbs);
+        EXPECT_EQ(b.error.maxAbs, a.error.maxAbs);
+        EXPECT_EQ(b.error.volDistRms, a.error.volDistRms);
+        EXPECT_EQ(b.error.volDistCount, a.error.volDistCount);
+        EXPECT_EQ(b.error.volDistMismatch, a.error.volDistMismatch);
+        EXPECT_EQ(*std::min_element(b.seconds.begin(), b.seconds.end()), b.minSeconds);
+        EXPECT_EQ(*std::max_element(b.seconds.begin(), b.seconds.end()), b.maxSeconds);
+        std::vector<double> sorted = b.seconds;
+        std::sort(sorted.begin(), sorted.end());
+        EXPECT_EQ(b.medianSeconds, sorted[1]);
+    }
+    // The step orders use the first image of every timed run
+    ASSERT_EQ(three.orders.size(), one.orders.size());
+    for (size_t i = 0; i < one.orders.size(); ++i) {
+        EXPECT_EQ(three.orders[i].error, one.orders[i].error) << i;
+    }
+    ASSERT_EQ(three.convergenceRuns.size(), one.convergenceRuns.size());
+    for (const BenchRun& c : three.convergenceRuns) EXPECT_EQ(c.seconds.size(), 1u);
+
+    // Progress: every run named once (in repeat 0, in order), then one line per later repeat
+    std::vector<std::string> runLines, repeatLines;
+    for (const std::string& l : lines) {
+        if (l.rfind("run ", 0) == 0) runLines.push_back(l);
+        if (l.rfind("repeat ", 0) == 0) repeatLines.push_back(l);
+    }
+    ASSERT_EQ(runLines.size(), 4u);
+    for (size_t k = 0; k < 4; ++k) EXPECT_EQ(runLines[k], "run " + three.runs[k].spec);
+    ASSERT_EQ(repeatLines.size(), 2u);
+    EXPECT_EQ(repeatLines[0].rfind("repeat 2/3", 0), 0u) << repeatLines[0];
+    EXPECT_NE(repeatLines[0].find("reverse"), std::string::npos) << repeatLines[0];
+    EXPECT_EQ(repeatLines[1].rfind("repeat 3/3", 0), 0u) << repeatLines[1];
+    const auto j = nlohmann::json::parse(three.json);
+    EXPECT_EQ(j["repeats"], 3);
+    EXPECT_EQ(j["timing"].get<std::string>().rfind("interleaved", 0), 0u);
 }
 
 TEST(Bench, ConvergenceReportsStepAndVoxelOrders)

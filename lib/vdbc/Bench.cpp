@@ -165,9 +165,9 @@ struct Scene
     int resolution = 0;
 };
 
-/// Render @a spec @a repeats times; time each; measure the first image against @a ref.
-BenchRun timedRun(const Scene& s, const std::string& algorithm, const AlgorithmSpec& spec,
-                  double step, int repeats, const RefImage* ref, SideResult* keep = nullptr)
+/// A run without timings or error yet: what it renders (BenchRun's description fields).
+BenchRun plannedRun(const Scene& s, const std::string& algorithm, const AlgorithmSpec& spec,
+                    double step)
 {
     BenchRun run;
     run.algorithm = algorithm;
@@ -176,21 +176,38 @@ BenchRun timedRun(const Scene& s, const std::string& algorithm, const AlgorithmS
     run.resolution = s.resolution;
     const Vec3d vs = s.volume.grid->voxelSize();
     run.voxelSize = std::min({vs[0], vs[1], vs[2]});
-    SideResult first;
-    for (int i = 0; i < repeats; ++i) {
-        SideResult r = renderSide(s.volume, spec, s.camera, s.tf, s.settings, "A");
-        run.seconds.push_back(r.seconds);
-        if (i == 0) first = std::move(r);
-    }
+    return run;
+}
+
+/// The samples per ray of @a image and its error against @a ref (if any): every render of a
+/// run gives the same image, so this is done once, on its first render.
+void measureImage(BenchRun& run, const SideResult& image, const RefImage* ref)
+{
+    run.meanSamples = meanSamples(image);
+    if (ref) run.error = compareTo(fromSide(image), *ref);
+}
+
+/// Median, min and max of run.seconds (not empty).
+void summarizeTimes(BenchRun& run)
+{
     std::vector<double> sorted = run.seconds;
     std::sort(sorted.begin(), sorted.end());
     const size_t n = sorted.size();
     run.medianSeconds = n % 2 ? sorted[n / 2] : 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]);
     run.minSeconds = sorted.front();
     run.maxSeconds = sorted.back();
-    run.meanSamples = meanSamples(first);
-    if (ref) run.error = compareTo(fromSide(first), *ref);
-    if (keep) *keep = std::move(first);
+}
+
+/// Render @a spec once, time it and measure the image against @a ref (the voxel-refinement
+/// runs of the convergence study; the timed runs of runBench() are interleaved instead).
+BenchRun singleRun(const Scene& s, const std::string& algorithm, const AlgorithmSpec& spec,
+                   double step, const RefImage* ref)
+{
+    BenchRun run = plannedRun(s, algorithm, spec, step);
+    const SideResult r = renderSide(s.volume, spec, s.camera, s.tf, s.settings, "A");
+    run.seconds.push_back(r.seconds);
+    measureImage(run, r, ref);
+    summarizeTimes(run);
     return run;
 }
 
@@ -481,6 +498,16 @@ BenchReach reachFor(const std::vector<BenchRun>& runs, const std::string& algori
     return best;
 }
 
+std::vector<std::pair<int, size_t>> benchRenderOrder(size_t runs, int repeats)
+{
+    std::vector<std::pair<int, size_t>> order;
+    order.reserve(runs * size_t(std::max(repeats, 0)));
+    for (int r = 0; r < repeats; ++r) {
+        for (size_t i = 0; i < runs; ++i) order.emplace_back(r, r % 2 ? runs - 1 - i : i);
+    }
+    return order;
+}
+
 CameraSpec defaultBenchCamera()
 {
     CameraSpec c;
@@ -572,25 +599,47 @@ BenchReport runBench(const BenchJob& job)
     }
 
     // Specs x steps (the convergence study reuses their images)
-    std::vector<RefImage> images;
-    auto addRun = [&](const std::string& algorithm, const AlgorithmSpec& s, double h) {
-        SideResult img;
-        report.runs.push_back(timedRun(base, algorithm, s, h, job.repeats, &ref, &img));
-        images.push_back(job.convergence ? fromSide(img) : RefImage());
-    };
+    std::vector<AlgorithmSpec> runSpecs;
     for (size_t i = 0; i < specs.size(); ++i) {
         if (!hasStep(specs[i]) || steps.empty()) {
-            log("run " + specs[i].canonical());
-            addRun(job.specs[i], specs[i], hasStep(specs[i]) ? specs[i].step : kNaN);
+            runSpecs.push_back(specs[i]);
+            report.runs.push_back(plannedRun(base, job.specs[i], specs[i],
+                                             hasStep(specs[i]) ? specs[i].step : kNaN));
             continue;
         }
         for (double h : steps) {
             AlgorithmSpec s = specs[i];
             s.step = h;
-            log("run " + s.canonical());
-            addRun(job.specs[i], s, h);
+            runSpecs.push_back(s);
+            report.runs.push_back(plannedRun(base, job.specs[i], s, h));
         }
     }
+    // Interleaved timing (benchRenderOrder()): repeat r renders every run once, so that load
+    // drifting on a shared machine is spread over all runs alike instead of falling on the
+    // runs that happen to be rendered at that moment. seconds[r] is the run's time in repeat
+    // r. Every render of a run gives the same image: the samples per ray, the error and the
+    // convergence image come from its first render (repeat 0), which is then dropped.
+    std::vector<RefImage> images(job.convergence ? runSpecs.size() : 0);
+    int repeat = -1;
+    for (const auto& [r, k] : benchRenderOrder(runSpecs.size(), job.repeats)) {
+        if (r != repeat) {
+            repeat = r;
+            if (r > 0) {
+                log("repeat " + std::to_string(r + 1) + "/" + std::to_string(job.repeats) +
+                    (r % 2 ? " (every run, in reverse order)" : " (every run, in order)"));
+            }
+        }
+        if (r == 0) log("run " + runSpecs[k].canonical());
+        const SideResult img =
+            renderSide(base.volume, runSpecs[k], base.camera, base.tf, base.settings, "A");
+        BenchRun& run = report.runs[k];
+        run.seconds.push_back(img.seconds);
+        if (r == 0) {
+            measureImage(run, img, &ref);
+            if (job.convergence) images[k] = fromSide(img);
+        }
+    }
+    for (BenchRun& run : report.runs) summarizeTimes(run);
 
     // Reach: per spec and RMS level, the coarsest step that reaches it
     for (const std::string& a : job.specs) {
@@ -638,8 +687,8 @@ BenchReport runBench(const BenchJob& job)
                     AlgorithmSpec spec = specs[i];
                     if (hasStep(spec) && !std::isnan(minStep)) spec.step = minStep;
                     log("voxel refinement " + std::to_string(n) + "^3 " + spec.canonical());
-                    BenchRun run = timedRun(s, job.specs[i], spec,
-                                            hasStep(spec) ? spec.step : kNaN, 1, &ref);
+                    BenchRun run = singleRun(s, job.specs[i], spec,
+                                             hasStep(spec) ? spec.step : kNaN, &ref);
                     ConvergenceOrder& oi = image[job.specs[i]];
                     oi.h.push_back(h);
                     oi.error.push_back(run.error.rms);
@@ -716,6 +765,8 @@ BenchReport runBench(const BenchJob& job)
     j["thresholds"] = job.thresholds;
     j["stopOpacity"] = job.stopOpacity;
     j["repeats"] = job.repeats;
+    j["timing"] = "interleaved: repeat r renders every run once, in the order of runs on even r, "
+                  "reversed on odd r; seconds[r] is a run's time in repeat r";
     j["threads"] = job.threads;
     j["specs"] = job.specs;
     j["steps"] = job.steps;

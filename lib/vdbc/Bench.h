@@ -3,9 +3,11 @@
 /// algorithms and steps, and observed convergence orders (docs/ACCURACY.md).
 ///
 /// One entry, runBench(BenchJob) -> BenchReport, a plain struct in and out (as runJob() in
-/// Pipeline.h). For every algorithm spec x step it renders the image N times (renderSide), takes
-/// the median, min and max render time (SideResult::seconds, the ray loop only), and measures
-/// the error of the image against a reference:
+/// Pipeline.h). For every algorithm spec x step (a run) it renders the image N times
+/// (renderSide), takes the median, min and max render time (SideResult::seconds, the ray loop
+/// only), and measures the error of the image against a reference. The N renders of a run are
+/// not back to back: the repeats are interleaved (benchRenderOrder()), repeat r rendering every
+/// run once, so that load drifting on a shared machine falls on all runs alike. The reference:
 ///   - an analytic scene (AnalyticScenes.h): the **exact** answer of every pixel's ray
 ///     (AnalyticScene::exact(), closed form or adaptive quadrature of the analytic field);
 ///   - a volume file: a **much finer run**, by default `regular:step=<smallest step / 16>` with
@@ -73,7 +75,8 @@ struct BenchJob
     /// of those that have one (regular, texture); the others run once.
     std::vector<std::string> specs{"regular", "cellface"};
     std::vector<double> steps{1.0, 0.5, 0.25}; ///< voxels; empty: each spec as given
-    int repeats = 5;         ///< renders per run (median, min, max of their times)
+    int repeats = 5;         ///< renders per run (median, min, max of their times), interleaved
+                             ///< over the runs (benchRenderOrder())
     int threads = 0;         ///< 0: all hardware threads
     bool convergence = false;
     /// Voxel refinement (scenes, convergence only): voxels per axis, increasing; empty:
@@ -109,7 +112,7 @@ struct BenchRun
     double step = std::numeric_limits<double>::quiet_NaN(); ///< NaN: the algorithm has none
     int resolution = 0;      ///< scene voxels per axis (0: a file)
     double voxelSize = 0.0;  ///< smallest voxel edge, world
-    std::vector<double> seconds;
+    std::vector<double> seconds; ///< one per repeat, in repeat order (benchRenderOrder())
     double medianSeconds = 0.0, minSeconds = 0.0, maxSeconds = 0.0;
     double meanSamples = 0.0; ///< samples per ray over the rays that hit the volume
     BenchError error;         ///< against BenchReport::reference
@@ -165,6 +168,15 @@ struct BenchReport
     std::vector<std::string> files; ///< written files
     std::string plotMessage; ///< why a plot was not drawn (empty when drawn or not asked)
 };
+
+/// Pure: the order in which runBench() renders its timed runs, as (repeat, run index) pairs,
+/// @a repeats x @a runs of them. Repeat r renders every run once: runs 0, 1, ..., runs - 1 on
+/// even r, runs - 1, ..., 0 on odd r: a drift of the machine's load slower than one repeat falls
+/// on all runs alike (rendered back to back, a run's repeats would all take the load of their
+/// moment), and the alternation evens out a run's position within a repeat (exactly for an even
+/// number of repeats). repeats <= 0 or runs == 0: empty.
+/// The run index is into BenchReport::runs (specs in the job's order, each over its steps).
+std::vector<std::pair<int, size_t>> benchRenderOrder(size_t runs, int repeats);
 
 /// Run @a job. Files written into BenchJob::outDir (each through TempFile): bench.csv (one
 /// row per run), bench.json (everything in the report), bench.png (log-log RMS error against

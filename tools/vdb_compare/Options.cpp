@@ -139,7 +139,8 @@ po::options_description optionsDescription()
          "algorithm specs separated by ';', one curve each")
         ("steps", po::value<std::string>()->default_value("1,0.5,0.25"),
          "steps in voxels, replacing the step of specs that have one")
-        ("repeats", po::value<int>()->default_value(5), "renders per run (median, min, max)")
+        ("repeats", po::value<int>()->default_value(5),
+         "renders per run (median, min, max); each repeat renders every run once")
         ("convergence", po::bool_switch(), "also measure convergence orders (step and voxel refinement)")
         ("resolutions", po::value<std::string>(), "convergence: scene voxels per axis, e.g. 9,17,33")
         ("reference", po::value<std::string>(),
