@@ -352,40 +352,51 @@ def target_3():
 # ------------------------------------------------------------------------------------------
 # Target 4: empty-space skipping on a sparse blob scene
 def target_4():
-    log("target 4: blobs")
-    T = new_target(4, "Empty-space skipping: Gaussian blobs filling %.2f %% of a 1024^3 box"
+    log("target 4: skipping (blobs, embryo with a TF transparent below 30 %)")
+    T = new_target(4, "Empty-space skipping: Gaussian blobs filling %.2f %% of a 1024^3 box; embryo"
                    % (100 * float(info["blobs"]["activeFraction"])),
-                   "vdb_compare with skipping much faster than `--no-skip` (ratio filled in once `--no-skip` exists)")
-    _, h1, _ = run([VC, "help"], check=False)
-    _, h2, _ = run([VC, "help", "render"], check=False)
-    has_noskip = "--no-skip" in (h1 + h2)
-    out = os.path.join(WORK, "t4")
-    cmd = vdbc_render(BLOBS_VDB, out, [])
-    cmd_ns = cmd + ["--no-skip"]
-    t_skip, t_noskip = [], []
-    for i in range(RUNS):
-        seq = [("s", cmd)] + ([("n", cmd_ns)] if has_noskip else [])
-        for who, c in (seq if i % 2 == 0 else seq[::-1]):
-            run(c)
-            s = summary(out)
-            (t_skip if who == "s" else t_noskip).append(s["timings"]["renderA"])
-            if who == "s":
-                samples = s["sides"]["A"]["metrics"]["nSamples"]["mean"]
-    T["header"] = "| scene | active voxels | samples/ray | vdb_compare renderA s | `--no-skip` renderA s | no-skip / skip min / **median** / max | result |"
-    if has_noskip:
+                   "blobs: skipping >= 20x faster than `--no-skip`, identical output; embryo with a TF transparent "
+                   "below 30 % of the range: the same ratio reported")
+    tf30 = os.path.join(WORK, "bench_tf_30.txt")
+    with open(tf30, "w") as f:
+        f.write("# transparent below 30 % of the value range, then the opacity of bench_tf.txt\n"
+                "0 1 1 1 0\n0.3 1 1 1 0\n0.3001 1 1 1 0.0285\n1 1 1 1 0.0952\n")
+    T["header"] = ("| scene | samples/ray | vdb_compare renderA s | `--no-skip` renderA s | no-skip / skip min / **median** / max "
+                   "| outputs identical | target | result |")
+    for name, vol, raw, extra, target in (
+            ("blobs 1024^3 box, 512^2, step 1", BLOBS_VDB, None, [], 20.0),
+            ("embryo 256^3, TF transparent below 30 %, 512^2, step 1", EMBRYO_RAW, RAW256, ["--tf", tf30], None)):
+        out_s, out_n = os.path.join(WORK, "t4_skip"), os.path.join(WORK, "t4_noskip")
+        cmd = vdbc_render(vol, out_s, [], raw=raw) + extra
+        cmd_ns = vdbc_render(vol, out_n, ["--no-skip"], raw=raw) + extra
+        t_skip, t_noskip = [], []
+        for i in range(RUNS):
+            seq = [("s", cmd, out_s), ("n", cmd_ns, out_n)]
+            for who, c, o in (seq if i % 2 == 0 else seq[::-1]):
+                run(c)
+                s = summary(o)
+                (t_skip if who == "s" else t_noskip).append(s["timings"]["renderA"])
+                if who == "s":
+                    samples = s["sides"]["A"]["metrics"]["nSamples"]["mean"]
+        with open(os.path.join(out_s, "render.exr"), "rb") as f1, open(os.path.join(out_n, "render.exr"), "rb") as f2:
+            same = f1.read() == f2.read()
         ratio = [a / b for a, b in zip(t_noskip, t_skip)]
-        add_row(T, "blobs 1024^3 box, 512^2, step 1", "| blobs, 512^2, step 1 | %s | %.1f | %s | %s | %s | (no fixed number) |" % (
-            info["blobs"]["activeVoxels"], samples, fmt3(t_skip, " s"), fmt3(t_noskip, " s"), fmt3(ratio, "x")))
-    else:
-        add_row(T, "blobs 1024^3 box, 512^2, step 1", "| blobs, 512^2, step 1 | %s | %.1f | %s | `--no-skip` not available yet | - | not measurable yet |" % (
-            info["blobs"]["activeVoxels"], samples, fmt3(t_skip, " s")))
-    T["commands"] += [cmdline([BLOBS, BLOBS_VDB]), cmdline(cmd)]
-    exr_to_png(os.path.join(out, "render.exr"), "R=A.R,G=A.G,B=A.B", os.path.join(IMAGES, "bench_blobs.png"))
+        verdict = pass_fail(statistics.median(ratio) >= target and same) if target else "(reported)"
+        add_row(T, name.split(",")[0], "| %s | %.1f | %s | %s | %s | %s | %s | %s |" % (
+            name, samples, fmt3(t_skip, " s"), fmt3(t_noskip, " s"), fmt3(ratio, "x"),
+            "yes (render.exr byte for byte)" if same else "**NO**", (">= %gx" % target) if target else "-", verdict))
+        T["commands"].append(cmdline(cmd))
+        if vol == BLOBS_VDB:
+            exr_to_png(os.path.join(out_s, "render.exr"), "R=A.R,G=A.G,B=A.B", os.path.join(IMAGES, "bench_blobs.png"))
+    T["commands"].insert(0, cmdline([BLOBS, BLOBS_VDB]))
     T["images"].append(("bench_blobs.png", "the blob scene, 512^2, vdb_compare"))
     T["notes"].append("`make_blobs`: 400 blobs, sigma 3..9 voxels, cut at 3 sigma, deterministic (mt19937_64, seed 1); "
-                      "active bbox %s, grid memory %.1f MB. The script looks for `--no-skip` in `vdb_compare help` "
-                      "and `vdb_compare help render`; found: %s." % (info["blobs"]["bbox"],
-                      float(info["blobs"]["memUsage"]) / 1e6, "yes" if has_noskip else "no"))
+                      "%s active voxels, active bbox %s, grid memory %.1f MB. Each `--no-skip` run is the same command "
+                      "with `--no-skip` added; \"outputs identical\" compares the two `render.exr` files byte for byte "
+                      "(every channel: image and metrics). `bench_tf_30.txt` (written by the script) is transparent up "
+                      "to 30 %% of the value range: vdb_compare skips only where the voxels are 0, not where the "
+                      "transfer function makes them transparent, so on embryo that ratio is the zero-voxel skipping "
+                      "alone." % (info["blobs"]["activeVoxels"], info["blobs"]["bbox"], float(info["blobs"]["memUsage"]) / 1e6))
 
 # ------------------------------------------------------------------------------------------
 # Targets 5 and 7: compare against render; load time
