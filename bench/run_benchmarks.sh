@@ -367,8 +367,10 @@ def target_4():
             ("blobs 1024^3 box, 512^2, step 1", BLOBS_VDB, None, [], 20.0),
             ("embryo 256^3, TF transparent below 30 %, 512^2, step 1", EMBRYO_RAW, RAW256, ["--tf", tf30], None)):
         out_s, out_n = os.path.join(WORK, "t4_skip"), os.path.join(WORK, "t4_noskip")
-        cmd = vdbc_render(vol, out_s, [], raw=raw) + extra
-        cmd_ns = vdbc_render(vol, out_n, ["--no-skip"], raw=raw) + extra
+        def with_tf(c):  # the scene's transfer function in place of bench_tf.txt
+            return [extra[1] if x == TF and extra else x for x in c]
+        cmd = with_tf(vdbc_render(vol, out_s, [], raw=raw))
+        cmd_ns = with_tf(vdbc_render(vol, out_n, ["--no-skip"], raw=raw))
         t_skip, t_noskip = [], []
         for i in range(RUNS):
             seq = [("s", cmd, out_s), ("n", cmd_ns, out_n)]
