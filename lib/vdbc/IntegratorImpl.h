@@ -73,6 +73,28 @@ struct SkipStructure
         }
         if (!mask->empty()) intersector = std::make_unique<Intersector>(*mask);
     }
+
+    /// True when the mask covers every block of @a domain: no ray can have a gap there, and
+    /// skipping would only cost time (a dense volume).
+    bool coversAll(const openvdb::CoordBBox& domain) const
+    {
+        constexpr int kDim = int(openvdb::BoolTree::LeafNodeType::DIM);
+        const Coord lo = domain.min() & ~(kDim - 1), hi = domain.max() & ~(kDim - 1);
+        const auto acc = mask->getConstAccessor();
+        for (int x = lo.x(); x <= hi.x(); x += kDim)
+            for (int y = lo.y(); y <= hi.y(); y += kDim)
+                for (int z = lo.z(); z <= hi.z(); z += kDim)
+                {
+                    // A block is a tile, or (at the fringe of a filled tile) a leaf: all on
+                    const Coord c(x, y, z);
+                    if (const auto* leaf = acc.probeConstLeaf(c)) {
+                        if (!leaf->isDense()) return false;
+                    } else if (!acc.isValueOn(c)) {
+                        return false;
+                    }
+                }
+        return true;
+    }
 };
 
 /// How far (voxels) a reconstruction's stencil reaches from the sample position.
@@ -127,6 +149,8 @@ public:
             return;
         }
         mSkip = std::make_unique<SkipStructure>(*mVolume.grid, reach);
+        // Nothing to skip anywhere in the domain: march without gaps (the same samples)
+        if (mSkip->coversAll(mVolume.isBBox)) mSkip.reset();
     }
 
     /// The ray's gaps in [t0, t1], or null without skipping.
