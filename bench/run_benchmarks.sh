@@ -606,7 +606,7 @@ for T in RESULTS:
     for case, r in zip(T.get("cases", []), T["rows"]):
         if T["num"] == 9:
             continue  # one row per kernel: the table below, not the summary
-        verdict = "reported" if T["num"] >= 8 else "PASS" if "**PASS**" in r else ("FAIL" if "**FAIL**" in r else ("ERROR" if "**ERROR**" in r else "not measurable yet"))
+        verdict = "reported" if T["num"] >= 8 or "(reported)" in r else "PASS" if "**PASS**" in r else ("FAIL" if "**FAIL**" in r else ("ERROR" if "**ERROR**" in r else "not measurable yet"))
         meds = re.findall(r"\*\*([0-9.eE+-]+)\*\* / [0-9.eE+-]+( ?[a-zA-Z]*)", r)
         summary_rows.append("| %d | %s | %s | %s |" % (T["num"], case, ", ".join(m + u for m, u in meds) or "-", verdict))
 
