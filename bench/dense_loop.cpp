@@ -18,6 +18,8 @@
 /// and with --check, max_abs_dA / max_abs_dRGB: the largest difference between this image and
 /// the A.R/A.G/A.B/A.A channels of vdb_compare's render.exr (the fairness check: the two compute
 /// the same thing).
+#include "ArgList.h"
+
 #include <vdbc/Camera.h>
 #include <vdbc/Compositing.h>
 #include <vdbc/Exceptions.h>
@@ -50,23 +52,7 @@ namespace {
 
 using Vec3d = openvdb::Vec3d;
 
-template<class T, size_t N>
-std::array<T, N> parseList(const std::string& s, const char* what, char sep = ',')
-{
-    std::array<T, N> out{};
-    std::stringstream in(s);
-    std::string tok;
-    size_t i = 0;
-    while (std::getline(in, tok, sep)) {
-        if (i >= N) break;
-        std::stringstream v(tok);
-        v >> out[i];
-        if (v.fail()) throw vdbc::UsageError(std::string("bad ") + what + " '" + s + "'");
-        ++i;
-    }
-    if (i != N) throw vdbc::UsageError(std::string("bad ") + what + " '" + s + "'");
-    return out;
-}
+using vdbc_bench::parseList;
 
 /// (b - a) * w in double, rounded back to float: tools::BoxSampler's _interpolate.
 inline float lerp(float a, float b, double w) { return a + float(double(b - a) * w); }

@@ -14,6 +14,8 @@
 ///
 /// Prints key=value lines: activeVoxels, leafCount, memUsage (bytes), indexBBox, valueMin,
 /// valueMax, background.
+#include "ArgList.h"
+
 #include <vdbc/Exceptions.h>
 #include <vdbc/VolumeLoader.h>
 
@@ -29,23 +31,7 @@
 
 namespace {
 
-template<class T, size_t N>
-std::array<T, N> parseList(const std::string& s, const char* what)
-{
-    std::array<T, N> out{};
-    std::stringstream in(s);
-    std::string tok;
-    size_t i = 0;
-    while (std::getline(in, tok, ',')) {
-        if (i >= N) break;
-        std::stringstream v(tok);
-        v >> out[i];
-        if (v.fail()) throw vdbc::UsageError(std::string("bad ") + what + " '" + s + "'");
-        ++i;
-    }
-    if (i != N) throw vdbc::UsageError(std::string("bad ") + what + " '" + s + "'");
-    return out;
-}
+using vdbc_bench::parseList;
 
 int usage()
 {

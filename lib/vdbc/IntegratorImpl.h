@@ -179,6 +179,21 @@ public:
 
     Vec3d isPosition(int x, int y, double t) const override { return isRay(x, y).pos(t); }
 
+    /// The ray through pixel (x, y), clipped to the domain, handed to @a integrate(task, ray,
+    /// t0, t1); a ray that misses the domain leaves an empty sample record.
+    template<class F>
+    void clipAndIntegrate(Task& task, int x, int y, std::vector<RaySample>* record,
+                          F&& integrate) const
+    {
+        const IsRay ray = isRay(x, y);
+        double t0, t1;
+        if (clipToBox(ray, mIsLo, mIsHi, t0, t1)) {
+            integrate(static_cast<AccessorTask&>(task), ray, t0, t1);
+        } else if (record) {
+            record->clear();
+        }
+    }
+
 protected:
     const Volume& mVolume;
     const Camera& mCamera;
@@ -203,16 +218,12 @@ public:
     void integrate(Task& task, int x, int y, RayRecord& rec,
                    std::vector<RaySample>* record) const override
     {
-        auto& t = static_cast<AccessorTask&>(task);
-        const IsRay ray = isRay(x, y);
-        double t0, t1;
-        if (clipToBox(ray, mIsLo, mIsHi, t0, t1)) {
+        clipAndIntegrate(task, x, y, record,
+                         [&](AccessorTask& t, const IsRay& ray, double t0, double t1) {
             integrateRay<SamplingT, EvaluatorT>(ray, t0, t1, mSampling, t.acc, mClassify,
                                                 mSettings, t.buffer, record, rec,
                                                 findGaps(t, ray, t0, t1));
-        } else if (record) {
-            record->clear();
-        }
+        });
     }
 
 private:
@@ -231,15 +242,11 @@ public:
     void integrate(Task& task, int x, int y, RayRecord& rec,
                    std::vector<RaySample>* record) const override
     {
-        auto& t = static_cast<AccessorTask&>(task);
-        const IsRay ray = isRay(x, y);
-        double t0, t1;
-        if (clipToBox(ray, mIsLo, mIsHi, t0, t1)) {
+        clipAndIntegrate(task, x, y, record,
+                         [&](AccessorTask& t, const IsRay& ray, double t0, double t1) {
             integrateSplatRay(ray, t0, t1, mKernel, mVolume.isBBox, t.acc, mClassify, mSettings,
                               t.buffer, record, rec);
-        } else if (record) {
-            record->clear();
-        }
+        });
     }
 
 private:
