@@ -12,7 +12,8 @@
 /// t_entry + k dt and t_exit, reconstructed trilinearly (the arithmetic of tools::BoxSampler),
 /// classified by the transfer function over the value range (vdbc::TransferFunction), and
 /// composited front to back (vdbc::segmentOpacity, as the library) with the stop opacity; TBB
-/// over rows. No metrics, no empty-space skipping (every sample is taken), no tree, no accessor.
+/// over rows; samples evaluated in batches of 8 before they are composited, as in the library.
+/// No metrics, no empty-space skipping (every sample is taken), no tree, no accessor.
 ///
 /// Prints key=value lines: render_seconds (per repeat and the min), rays, samples (total),
 /// and with --check, max_abs_dA / max_abs_dRGB: the largest difference between this image and
@@ -71,10 +72,10 @@ struct Scene
 /// Sample the padded array at index position @a p (inside the domain, or within rounding).
 inline float sampleTrilinear(const Scene& s, const Vec3d& p)
 {
+    // q >= 0 (the array starts one voxel before the domain): truncation is floor
     const Vec3d q = p - s.origin;
-    const double fx = std::floor(q[0]), fy = std::floor(q[1]), fz = std::floor(q[2]);
-    const double u = q[0] - fx, v = q[1] - fy, w = q[2] - fz;
-    const int64_t i = int64_t(fx), j = int64_t(fy), k = int64_t(fz);
+    const int64_t i = int64_t(q[0]), j = int64_t(q[1]), k = int64_t(q[2]);
+    const double u = q[0] - double(i), v = q[1] - double(j), w = q[2] - double(k);
     const int64_t sx = 1, sy = s.nx, sz = s.nx * s.ny;
     const float* c = s.data.data() + (k * s.ny + j) * s.nx + i;
     const float v000 = c[0], v001 = c[sz], v010 = c[sy], v011 = c[sy + sz];
@@ -115,9 +116,7 @@ inline void castRay(const Scene& s, const vdbc::TransferFunction& tf, const Vec3
     float pr = 0, pg = 0, pb = 0, pa = 0;
     uint64_t count = 0;
     bool go = true;
-    auto add = [&](double t) {
-        const float val = sampleTrilinear(s, eye + dir * t);
-        const vdbc::Rgba c = tf((val - s.lo) * s.invRange); // the library's classification
+    auto add = [&](double t, const vdbc::Rgba& c) {
         const float cr = c.r, cg = c.g, cb = c.b, ca = c.a;
         if (++count > 1) {
             const double d = t - prevT;
@@ -143,16 +142,35 @@ inline void castRay(const Scene& s, const vdbc::TransferFunction& tf, const Vec3
         pr = cr, pg = cg, pb = cb, pa = ca;
     };
 
+    // Sample and classify (the library's classification) ...
+    auto classify = [&](double t) {
+        return tf((sampleTrilinear(s, eye + dir * t) - s.lo) * s.invRange);
+    };
     const double dt = s.step / dir.length();
     const double span = t1 - t0;
     if (!(span > 0.0)) {
-        add(t0);
+        add(t0, classify(t0));
     } else {
         const uint64_t n = uint64_t(std::floor(span / dt));
         const bool snap = t1 - (t0 + double(n) * dt) <= 1e-9 * dt;
         const uint64_t nRegular = (snap && n > 0) ? n : n + 1;
-        for (uint64_t k = 0; k < nRegular && go; ++k) add(t0 + double(k) * dt);
-        if (go) add(t1);
+        // ... in batches of 8 independent samples, composited in order: the batching of the
+        // library's regular sampling (RayIntegrator.h), for the same instruction-level
+        // parallelism; a ray that stops inside a batch has sampled up to 7 more
+        constexpr uint64_t kBatch = 8;
+        double ts[kBatch];
+        float vs[kBatch];
+        for (uint64_t k = 0; k < nRegular && go; k += kBatch) {
+            const int m = int(std::min(kBatch, nRegular - k));
+            for (int j = 0; j < m; ++j) {
+                ts[j] = t0 + double(k + uint64_t(j)) * dt;
+                vs[j] = sampleTrilinear(s, eye + dir * ts[j]);
+            }
+            vdbc::Rgba cs[kBatch];
+            for (int j = 0; j < m; ++j) cs[j] = tf((vs[j] - s.lo) * s.invRange);
+            for (int j = 0; j < m && go; ++j) add(ts[j], cs[j]);
+        }
+        if (go) add(t1, classify(t1));
     }
     samples += count;
     out[0] = float(R);

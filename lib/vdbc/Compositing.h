@@ -67,6 +67,7 @@ struct IntegratorSettings
     double stopOpacity = 0.99;            ///< front to back: stop once the opacity reaches it
     Direction direction = Direction::FrontToBack;
     double opacityUnit = 1.0;             ///< world length the TF's opacity refers to
+    bool valueRange = true;               ///< compute each ray's min/max sample value
 };
 
 struct ThresholdRecord

@@ -6,6 +6,9 @@
 
 #if defined(__GNUC__) || defined(__clang__)
 #define VDBC_ALWAYS_INLINE inline __attribute__((always_inline))
+/// After a lambda's parameter list: [&](double t) VDBC_INLINE_LAMBDA { ... }
+#define VDBC_INLINE_LAMBDA __attribute__((always_inline))
 #else
 #define VDBC_ALWAYS_INLINE inline
+#define VDBC_INLINE_LAMBDA
 #endif

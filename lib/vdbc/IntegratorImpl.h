@@ -12,7 +12,11 @@
 
 #include <openvdb/tools/RayIntersector.h>
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <memory>
+#include <optional>
 
 namespace vdbc {
 namespace detail {
@@ -23,17 +27,31 @@ using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::BoolGrid>;
 
 /// The empty-space skipping structure of one volume: a mask of 8^3 blocks (active tiles at
 /// the leaf level of a BoolGrid) that covers every voxel within @a reach + 1 voxels
-/// (Chebyshev distance) of a non-zero value, and an intersector over it (null when the mask is
-/// empty: every sample then lies in a gap). VolumeRayIntersector reports spans at the
-/// granularity of leaf nodes and tiles anyway (math::VolumeHDDA), so a voxel-exact mask would
-/// give the same spans; blocks are built per leaf of the volume without a morphology pass.
-/// Outside the mask every voxel a stencil can read is 0: samples there are exact on zeros.
+/// (Chebyshev distance) of a voxel outside the skippable value set, and an intersector over
+/// it (null when the mask is empty: every sample then lies in a gap). VolumeRayIntersector
+/// reports spans at the granularity of leaf nodes and tiles anyway (math::VolumeHDDA), so a
+/// voxel-exact mask would give the same spans; blocks are built per leaf of the volume
+/// without a morphology pass. Outside the mask every voxel a stencil can read is in the set.
+/// Two sets (SkipValues):
+///   - zeros: the value 0. A sample in a gap is exact on zeros (ZeroAccessor);
+///   - an interval [lo, hi] of values that the transfer function makes transparent
+///     (IntegratorBase::enableSkipping): a sample in a gap, a convex combination of voxels
+///     in it, is transparent, but its value (and colour) must still be read from the tree.
+struct SkipValues
+{
+    bool zeros = true;   ///< the set {0}; otherwise [lo, hi]
+    float lo = 0.0f, hi = 0.0f;
+    bool contains(float v) const { return zeros ? v == 0.0f : (lo <= v && v <= hi); }
+};
+
 struct SkipStructure
 {
     openvdb::BoolGrid::Ptr mask;
     std::unique_ptr<Intersector> intersector;
+    SkipValues values;
 
-    SkipStructure(const openvdb::FloatGrid& grid, int reach)
+    SkipStructure(const openvdb::FloatGrid& grid, int reach, const SkipValues& skip)
+        : values(skip)
     {
         using FloatLeaf = openvdb::FloatTree::LeafNodeType;
         constexpr int kDim = int(FloatLeaf::DIM);
@@ -50,12 +68,12 @@ struct SkipStructure
                     for (int z = bLo.z(); z <= bHi.z(); z += kDim)
                         acc.addTile(1, Coord(x, y, z), true, true);
         };
-        // Voxels: the bounding box of each leaf's non-zero values (active or not)
+        // Voxels: the bounding box of each leaf's values outside the set (active or not)
         for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
             const float* v = leaf->buffer().data();
             Coord lo(kDim), hi(-1);
             for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
-                if (v[i] == 0.0f) continue;
+                if (skip.contains(v[i])) continue;
                 const Coord c = FloatLeaf::offsetToLocalCoord(i);
                 lo.minComponent(c);
                 hi.maxComponent(c);
@@ -66,7 +84,7 @@ struct SkipStructure
         auto tile = grid.tree().cbeginValueAll();
         tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
         for (; tile; ++tile) {
-            if (*tile == 0.0f) continue;
+            if (skip.contains(*tile)) continue;
             const openvdb::CoordBBox box = tile.getBoundingBox();
             mask->fill(openvdb::CoordBBox(box.min().offsetBy(-pad), box.max().offsetBy(pad)),
                        true, true);
@@ -126,11 +144,12 @@ public:
     struct AccessorTask : Task
     {
         explicit AccessorTask(const openvdb::FloatTree& tree, const SkipStructure* skip)
-            : acc(tree)
+            : acc(tree), cached(acc)
         {
             if (skip && skip->intersector) intersector = std::make_unique<Intersector>(*skip->intersector);
         }
         ConstAccessor acc;
+        LeafCacheAccessor<ConstAccessor> cached; ///< over acc: what the ray loops read
         std::vector<RaySample> buffer;
         std::unique_ptr<Intersector> intersector; ///< shallow copy, one per task
         GapList gaps;
@@ -142,15 +161,50 @@ public:
     }
 
     /// Build the skipping structure when the settings ask for it and the grid allows it.
-    void enableSkipping(const RenderSettings& settings, int reach)
+    /// @param transparentOk the integrator can skip values the transfer function makes
+    ///        transparent: regular sampling, and a sample that is transparent wherever its
+    ///        stencil's voxels are (colour interpolation, or data interpolation that stays
+    ///        inside the voxels' range: nearest, trilinear)
+    void enableSkipping(const RenderSettings& settings, int reach, bool transparentOk)
     {
-        if (!settings.skipEmpty || mVolume.grid->background() != 0.0f ||
-            !mVolume.grid->hasUniformVoxels()) {
-            return;
-        }
-        mSkip = std::make_unique<SkipStructure>(*mVolume.grid, reach);
+        const float bg = mVolume.grid->background();
+        if (!settings.skipEmpty || !mVolume.grid->hasUniformVoxels()) return;
+        std::optional<SkipValues> skip;
+        // Transparent values: only when no metric needs the values themselves (the per-ray
+        // minimum and maximum are over every sample, and skipped samples are not read)
+        if (transparentOk && !settings.integrator.valueRange) skip = transparentValues();
+        if (!skip && bg == 0.0f) skip = SkipValues{};
+        if (!skip || !skip->contains(bg)) return;
+        mSkip = std::make_unique<SkipStructure>(*mVolume.grid, reach, *skip);
         // Nothing to skip anywhere in the domain: march without gaps (the same samples)
         if (mSkip->coversAll(mVolume.isBBox)) mSkip.reset();
+    }
+
+    /// The data values around the background that the transfer function makes transparent,
+    /// [lo, hi] in value space, shrunk by a margin for the rounding of trilinear
+    /// interpolation (a few ulps of the values); nullopt if there are none beyond 0 itself.
+    std::optional<SkipValues> transparentValues() const
+    {
+        const float bg = mVolume.grid->background();
+        const auto run = mClassify.tf->transparentRun(mClassify.normalise(bg));
+        if (!run) return std::nullopt;
+        // u = (v - lo) * invRange is monotone in v: test the voxels in u, with the margin
+        const float scale = std::max({std::abs(mClassify.lo), std::abs(bg),
+                                      std::abs(mVolume.maxValue), std::abs(mVolume.minValue)});
+        const float margin =
+            16.0f * std::numeric_limits<float>::epsilon() * (1.0f + scale * mClassify.invRange);
+        const float uA = run->first + margin, uB = run->second - margin;
+        if (!(uA < uB)) return std::nullopt;
+        // Back to value space: the widest [lo, hi] whose every value normalises into [uA, uB]
+        const float inv = 1.0f / mClassify.invRange;
+        float lo = std::isinf(uA) ? -std::numeric_limits<float>::infinity()
+                                  : mClassify.lo + uA * inv;
+        float hi = std::isinf(uB) ? std::numeric_limits<float>::infinity()
+                                  : mClassify.lo + uB * inv;
+        while (std::isfinite(lo) && mClassify.normalise(lo) < uA) lo = std::nextafter(lo, hi);
+        while (std::isfinite(hi) && mClassify.normalise(hi) > uB) hi = std::nextafter(hi, lo);
+        if (!(lo < hi)) return std::nullopt;
+        return SkipValues{false, lo, hi};
     }
 
     /// The ray's gaps in [t0, t1], or null without skipping.
@@ -158,6 +212,7 @@ public:
     {
         if (!mSkip) return nullptr;
         task.gaps.clear();
+        task.gaps.setZeros(mSkip->values.zeros);
         if (task.intersector) {
             const openvdb::math::Ray<double> r(ray.eye, ray.dir, t0, t1);
             if (task.intersector->setIndexRay(r)) {
@@ -212,7 +267,12 @@ public:
                     const RenderSettings& settings, const SamplingT& sampling)
         : IntegratorBase(volume, camera, tf, settings), mSampling(sampling)
     {
-        enableSkipping(settings, stencilReach<typename EvaluatorT::Recon>());
+        using R = typename EvaluatorT::Recon;
+        constexpr bool kTransparentOk =
+            std::is_same_v<SamplingT, RegularSampling> &&
+            (EvaluatorT::kMode != ValueMode::Data || std::is_same_v<R, NearestRecon> ||
+             std::is_same_v<R, TrilinearRecon>);
+        enableSkipping(settings, stencilReach<R>(), kTransparentOk);
     }
 
     void integrate(Task& task, int x, int y, RayRecord& rec,
@@ -220,7 +280,7 @@ public:
     {
         clipAndIntegrate(task, x, y, record,
                          [&](AccessorTask& t, const IsRay& ray, double t0, double t1) {
-            integrateRay<SamplingT, EvaluatorT>(ray, t0, t1, mSampling, t.acc, mClassify,
+            integrateRay<SamplingT, EvaluatorT>(ray, t0, t1, mSampling, t.cached, mClassify,
                                                 mSettings, t.buffer, record, rec,
                                                 findGaps(t, ray, t0, t1));
         });
@@ -244,7 +304,7 @@ public:
     {
         clipAndIntegrate(task, x, y, record,
                          [&](AccessorTask& t, const IsRay& ray, double t0, double t1) {
-            integrateSplatRay(ray, t0, t1, mKernel, mVolume.isBBox, t.acc, mClassify, mSettings,
+            integrateSplatRay(ray, t0, t1, mKernel, mVolume.isBBox, t.cached, mClassify, mSettings,
                               t.buffer, record, rec);
         });
     }

@@ -40,7 +40,8 @@ struct Classifier
     const TransferFunction* tf = nullptr;
     float lo = 0.0f;
     float invRange = 1.0f;
-    VDBC_ALWAYS_INLINE Rgba operator()(float value) const { return (*tf)((value - lo) * invRange); }
+    VDBC_ALWAYS_INLINE float normalise(float value) const { return (value - lo) * invRange; }
+    VDBC_ALWAYS_INLINE Rgba operator()(float value) const { return (*tf)(normalise(value)); }
 };
 
 enum class ValueMode {
@@ -54,6 +55,7 @@ template<class ReconT, ValueMode Mode>
 struct Evaluator
 {
     using Recon = ReconT;
+    static constexpr ValueMode kMode = Mode;
 
     template<class AccT>
     VDBC_ALWAYS_INLINE static void eval(const AccT& acc, const Vec3d& isPos, const Classifier& classify,
@@ -70,7 +72,7 @@ struct Evaluator
             [[maybe_unused]] float cell[2][2][2];
             [[maybe_unused]] Coord base;
             if constexpr (std::is_same_v<ReconT, TrilinearRecon>) {
-                base = Coord::floor(isPos);
+                base = detail::floorCoord(isPos);
                 detail::fetchCell(acc, base, cell);
             }
             ReconT::stencil(isPos, [&](const openvdb::Coord& ijk, double w) {
@@ -134,8 +136,8 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
     if (gaps) gaps->rewind();
 
     // Evaluate one sample, from the tree or, inside a gap, from zeros
-    auto evaluate = [&](double t, const Vec3d& isPos, float& v, Rgba& c) {
-        if (gaps && gaps->inGap(t, gapTol)) {
+    auto evaluate = [&](double t, const Vec3d& isPos, float& v, Rgba& c) VDBC_INLINE_LAMBDA {
+        if (gaps && gaps->zeros() && gaps->inGap(t, gapTol)) {
             EvaluatorT::eval(ZeroAccessor{}, isPos, classify, v, c);
         } else {
             EvaluatorT::eval(acc, isPos, classify, v, c);
@@ -146,57 +148,95 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
         // Stream: sample, classify, composite and measure in one pass, stop when opaque
         RayAccumulator accum(s, rec, t0, true, s.stopOpacity);
         // Composite an evaluated sample (and record it)
-        auto take = [&](double t, float v, const Rgba& c) {
-            vMin = std::min(vMin, v);
-            vMax = std::max(vMax, v);
+        auto take = [&](double t, float v, const Rgba& c) VDBC_INLINE_LAMBDA {
+            if (s.valueRange) {
+                vMin = std::min(vMin, v);
+                vMax = std::max(vMax, v);
+            }
             const bool more = accum.addPoint(t, c);
             if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
             return more;
         };
-        auto visit = [&](double t, const Vec3d& isPos) {
-            float v;
-            Rgba c;
-            evaluate(t, isPos, v, c);
-            return take(t, v, c);
-        };
         if constexpr (std::is_same_v<SamplingT, RegularSampling>) {
-            if (gaps) {
-                // marchRuns() hands every regular sample inside a gap to run(): the samples it
-                // visits are read from the tree without a second gap test
-                auto visitTree = [&](double t, const Vec3d& isPos) {
-                    float v;
-                    Rgba c;
-                    EvaluatorT::eval(acc, isPos, classify, v, c);
-                    return take(t, v, c);
-                };
-                // A run of regular samples in a gap: the first closes the previous segment;
-                // if the gap is transparent, the rest add nothing but their count
-                auto run = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
-                    const double tFirst = base + double(kFirst) * dt;
-                    float v;
-                    Rgba c;
-                    EvaluatorT::eval(ZeroAccessor{}, ray.pos(tFirst), classify, v, c);
-                    bool more = take(tFirst, v, c);
-                    if (!more || kLast == kFirst) return more;
-                    if (c.a == 0.0f && !record) {
-                        const double tLast = base + double(kLast) * dt;
-                        EvaluatorT::eval(ZeroAccessor{}, ray.pos(tLast), classify, v, c);
-                        accum.addTransparentRun(uint32_t(kLast - kFirst), tLast, c);
-                        return true;
+            // The samples between two gaps (all of them without skipping), read from the tree
+            // in batches: a batch's positions, values and colours do not depend on each other,
+            // so they are evaluated together (instruction-level parallelism) before the
+            // compositing takes them one by one, in order. A ray that stops inside a batch
+            // evaluates up to kBatch - 1 samples it does not take; what it takes, and so every
+            // output, is the same as sample by sample.
+            auto treeRun = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
+                constexpr uint64_t kBatch = 8;
+                double ts[kBatch];
+                float vs[kBatch];
+                Rgba cs[kBatch];
+                for (uint64_t k = kFirst; k <= kLast; k += kBatch) {
+                    const int n = int(std::min(kBatch, kLast - k + 1));
+                    if constexpr (EvaluatorT::kMode == ValueMode::Data) {
+                        // Reconstruct the batch, then classify it (EvaluatorT::eval in two
+                        // passes: the same values and colours)
+                        for (int j = 0; j < n; ++j) {
+                            ts[j] = base + double(k + uint64_t(j)) * dt;
+                            vs[j] = EvaluatorT::Recon::sample(acc, ray.pos(ts[j]));
+                        }
+                        for (int j = 0; j < n; ++j) cs[j] = classify(vs[j]);
+                    } else {
+                        for (int j = 0; j < n; ++j) {
+                            ts[j] = base + double(k + uint64_t(j)) * dt;
+                            EvaluatorT::eval(acc, ray.pos(ts[j]), classify, vs[j], cs[j]);
+                        }
                     }
-                    for (uint64_t k = kFirst + 1; k <= kLast && more; ++k) {
-                        const double t = base + double(k) * dt;
-                        EvaluatorT::eval(ZeroAccessor{}, ray.pos(t), classify, v, c);
-                        more = take(t, v, c);
+                    for (int j = 0; j < n; ++j) {
+                        if (!take(ts[j], vs[j], cs[j])) return false;
                     }
-                    return more;
-                };
-                sampling.marchRuns(ray, t0, t1, *gaps, gapTol, visitTree, run);
-            } else {
-                sampling.march(ray, t0, t1, visit);
-            }
+                }
+                return true;
+            };
+            // A run of regular samples in a gap: the first closes the previous segment; if
+            // the gap is transparent, the rest add nothing but their count, and only the last
+            // is evaluated (its colour enters the next segment). Gaps of zeros are evaluated
+            // on zeros, gaps of transparent values (GapList::zeros() false) on the tree
+            auto evalGap = [&](double t, float& v, Rgba& c) VDBC_INLINE_LAMBDA {
+                if (gaps->zeros()) {
+                    EvaluatorT::eval(ZeroAccessor{}, ray.pos(t), classify, v, c);
+                } else {
+                    EvaluatorT::eval(acc, ray.pos(t), classify, v, c);
+                }
+            };
+            auto gapRun = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
+                const double tFirst = base + double(kFirst) * dt;
+                float v;
+                Rgba c;
+                evalGap(tFirst, v, c);
+                bool more = take(tFirst, v, c);
+                if (!more || kLast == kFirst) return more;
+                if (c.a == 0.0f && !record && (gaps->zeros() || !s.valueRange)) {
+                    const double tLast = base + double(kLast) * dt;
+                    evalGap(tLast, v, c);
+                    accum.addTransparentRun(uint32_t(kLast - kFirst), tLast, c);
+                    return true;
+                }
+                for (uint64_t k = kFirst + 1; k <= kLast && more; ++k) {
+                    const double t = base + double(k) * dt;
+                    evalGap(t, v, c);
+                    more = take(t, v, c);
+                }
+                return more;
+            };
+            // The exit sample, from the tree
+            auto visitTree = [&](double t, const Vec3d& isPos) {
+                float v;
+                Rgba c;
+                EvaluatorT::eval(acc, isPos, classify, v, c);
+                return take(t, v, c);
+            };
+            sampling.marchSpans(ray, t0, t1, gaps, gapTol, treeRun, gapRun, visitTree);
         } else {
-            sampling.march(ray, t0, t1, visit);
+            sampling.march(ray, t0, t1, [&](double t, const Vec3d& isPos) VDBC_INLINE_LAMBDA {
+                float v;
+                Rgba c;
+                evaluate(t, isPos, v, c);
+                return take(t, v, c);
+            });
         }
         accum.finishImage();
         rec.nSamples = accum.count();
@@ -224,7 +264,7 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
         rec.nSamples = uint32_t(buffer.size());
         if (record) record->assign(buffer.begin(), buffer.end());
     }
-    if (rec.nSamples > 0) {
+    if (rec.nSamples > 0 && s.valueRange) {
         rec.minValue = vMin;
         rec.maxValue = vMax;
     }

@@ -19,7 +19,7 @@
 ///
 /// | type           | stencil                 | data interpolation           | exact for           |
 /// |----------------|-------------------------|------------------------------|---------------------|
-/// | NearestRecon   | 1 voxel, std::round     | tools::PointSampler          | constants           |
+/// | NearestRecon   | 1 voxel, round half out | tools::PointSampler          | constants           |
 /// | TrilinearRecon | 2^3, cell of floor(p)   | tools::BoxSampler            | trilinear fields    |
 /// | QuadraticRecon | 3^3, centred on floor(p)| tools::QuadraticSampler      | quadratics (per axis Lagrange through -1,0,1) |
 /// | CubicRecon     | 4^3, Catmull-Rom        | own stencil                  | quadratics; C1, interpolating |
@@ -37,6 +37,7 @@
 #include <openvdb/tools/Interpolation.h>
 
 #include <cmath>
+#include <limits>
 #include <type_traits>
 #include <utility>
 
@@ -47,11 +48,29 @@ using openvdb::Coord;
 
 namespace detail {
 
+/// floor(x) and round(x) (half away from zero, std::round's rule) as int, for |x| < 2^31:
+/// exact (x - trunc(x) is exact in double), without a libm call or SSE4.1.
+VDBC_ALWAYS_INLINE int floorInt(double x)
+{
+    const int i = int(x); // truncation
+    return i - int(x < double(i));
+}
+VDBC_ALWAYS_INLINE int roundInt(double x)
+{
+    const int i = int(x);
+    const double f = x - double(i);
+    return i + int(f >= 0.5) - int(f <= -0.5);
+}
+VDBC_ALWAYS_INLINE Coord floorCoord(const Vec3d& p)
+{
+    return Coord(floorInt(p[0]), floorInt(p[1]), floorInt(p[2]));
+}
+
 /// Separable stencil: per-axis weights from a fractional offset, width N from offset Lo.
 template<int N, int Lo, class WeightsF, class F>
 inline void separableStencil(const Vec3d& isPos, WeightsF&& weights, F&& visit)
 {
-    const Coord base = Coord::floor(isPos);
+    const Coord base = floorCoord(isPos);
     double w[3][N];
     for (int a = 0; a < 3; ++a) weights(isPos[a] - double(base[a]), w[a]);
     for (int k = 0; k < N; ++k) {
@@ -75,6 +94,17 @@ struct HasLeafProbe<AccT, std::void_t<decltype(std::declval<const AccT&>().probe
 {
 };
 
+/// Accessors with a cache of leaf-sized blocks (LeafCacheAccessor).
+template<class AccT, class = void>
+struct HasLeafData : std::false_type
+{
+};
+template<class AccT>
+struct HasLeafData<AccT, std::void_t<decltype(std::declval<const AccT&>().block(
+                             std::declval<Coord>()))>> : std::true_type
+{
+};
+
 /// The eight voxel values of the cell whose lowest corner is @a ijk, as
 /// tools::BoxSampler::getValues lays them out (data[di][dj][dk]), the same values. Inside one
 /// leaf node (7 of 8 cells per axis): one probe of the accessor and eight reads of the leaf's
@@ -83,7 +113,52 @@ struct HasLeafProbe<AccT, std::void_t<decltype(std::declval<const AccT&>().probe
 template<class AccT>
 VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&data)[2][2][2])
 {
-    if constexpr (HasLeafProbe<AccT>::value) {
+    if constexpr (HasLeafData<AccT>::value) {
+        // One cache look-up inside a leaf-sized block; at its borders one per block the cell
+        // touches (the cache holds all of them at once)
+        using LeafT = typename AccT::LeafT;
+        constexpr int kMask = int(LeafT::DIM) - 1;
+        constexpr int sx = 1 << (2 * LeafT::LOG2DIM), sy = 1 << LeafT::LOG2DIM;
+        const int ex = (ijk[0] & kMask) == kMask, ey = (ijk[1] & kMask) == kMask,
+                  ez = (ijk[2] & kMask) == kMask;
+        if (!(ex | ey | ez)) {
+            const auto b = acc.block(ijk);
+            if (b.mask) {
+                const float* c = b.data + LeafT::coordToOffset(ijk);
+                data[0][0][0] = c[0];
+                data[0][0][1] = c[1];
+                data[0][1][0] = c[sy];
+                data[0][1][1] = c[sy + 1];
+                data[1][0][0] = c[sx];
+                data[1][0][1] = c[sx + 1];
+                data[1][1][0] = c[sx + sy];
+                data[1][1][1] = c[sx + sy + 1];
+            } else {
+                // A tile or the background: one value for the whole cell
+                for (int i = 0; i < 8; ++i) (&data[0][0][0])[i] = b.data[0];
+            }
+            return;
+        }
+        typename AccT::Block buf[2][2][2];
+        buf[0][0][0] = acc.block(ijk);
+        if (ex) buf[1][0][0] = acc.block(ijk.offsetBy(1, 0, 0));
+        if (ey) buf[0][1][0] = acc.block(ijk.offsetBy(0, 1, 0));
+        if (ez) buf[0][0][1] = acc.block(ijk.offsetBy(0, 0, 1));
+        if (ex & ey) buf[1][1][0] = acc.block(ijk.offsetBy(1, 1, 0));
+        if (ex & ez) buf[1][0][1] = acc.block(ijk.offsetBy(1, 0, 1));
+        if (ey & ez) buf[0][1][1] = acc.block(ijk.offsetBy(0, 1, 1));
+        if (ex & ey & ez) buf[1][1][1] = acc.block(ijk.offsetBy(1, 1, 1));
+        const int lx[2] = {ijk[0] & kMask, (ijk[0] + 1) & kMask};
+        const int ly[2] = {ijk[1] & kMask, (ijk[1] + 1) & kMask};
+        const int lz[2] = {ijk[2] & kMask, (ijk[2] + 1) & kMask};
+        for (int i = 0; i < 2; ++i)
+            for (int j = 0; j < 2; ++j)
+                for (int k = 0; k < 2; ++k) {
+                    const auto& v = buf[i & ex][j & ey][k & ez];
+                    data[i][j][k] = v.data[openvdb::Index(lx[i] * sx + ly[j] * sy + lz[k]) & v.mask];
+                }
+        return;
+    } else if constexpr (HasLeafProbe<AccT>::value) {
         using LeafT = std::remove_cv_t<std::remove_pointer_t<decltype(acc.probeConstLeaf(ijk))>>;
         constexpr int kMask = int(LeafT::DIM) - 1;
         constexpr int sx = 1 << (2 * LeafT::LOG2DIM), sy = 1 << LeafT::LOG2DIM;
@@ -128,21 +203,110 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
 
 } // namespace detail
 
+/// A tree accessor (tree::ValueAccessor over a float tree) with a direct-mapped cache of the
+/// eight leaf-sized blocks last read, indexed by the parity of the block's position along each
+/// axis: the (up to eight) blocks that one cell or a 2x2x2 neighbourhood touches never evict
+/// each other, and a ray that walks from block to block refills one entry per block. A block
+/// is a leaf node (its value buffer) or, where the tree has no leaf, one value for all its
+/// voxels (the tile above it or the background, read once). A hit costs one comparison of the
+/// block origin; a miss one probe of the underlying accessor (which keeps its own node cache).
+/// The values are the tree's, bit for bit. Like the accessor it wraps, one per thread: the
+/// cache is mutable state (and points into itself: not copyable).
+template<class AccT>
+class LeafCacheAccessor
+{
+public:
+    using ValueType = float;
+    using LeafT = typename AccT::TreeType::LeafNodeType;
+    static_assert(std::is_same_v<typename LeafT::ValueType, float>, "a float tree");
+
+    /// A block's values: voxel at leaf offset i is data[i & mask] (mask 0: one value).
+    struct Block
+    {
+        const float* data = nullptr;
+        openvdb::Index mask = 0;
+    };
+
+    explicit LeafCacheAccessor(const AccT& acc) : mAcc(&acc) {}
+    LeafCacheAccessor(const LeafCacheAccessor&) = delete;
+    LeafCacheAccessor& operator=(const LeafCacheAccessor&) = delete;
+
+    /// The values of the leaf-sized block that holds @a ijk.
+    VDBC_ALWAYS_INLINE Block block(const Coord& ijk) const { return entry(ijk).block; }
+    /// The buffer of the leaf that holds @a ijk, or null where there is no leaf.
+    VDBC_ALWAYS_INLINE const float* leafData(const Coord& ijk) const
+    {
+        const Entry& e = entry(ijk);
+        return e.block.mask ? e.block.data : nullptr;
+    }
+    VDBC_ALWAYS_INLINE float getValue(const Coord& ijk) const
+    {
+        const Block& b = entry(ijk).block;
+        return b.data[LeafT::coordToOffset(ijk) & b.mask];
+    }
+    bool probeValue(const Coord& ijk, float& value) const
+    {
+        const Entry& e = entry(ijk);
+        if (!e.leaf) return mAcc->probeValue(ijk, value);
+        const openvdb::Index i = LeafT::coordToOffset(ijk);
+        value = e.block.data[i];
+        return e.leaf->isValueOn(i);
+    }
+    const AccT& accessor() const { return *mAcc; }
+
+private:
+    struct Entry
+    {
+        // Never a block origin (origins are multiples of DIM): the entry starts empty
+        Coord origin{std::numeric_limits<int>::max()};
+        const LeafT* leaf = nullptr;
+        Block block;
+        float tile = 0.0f;
+    };
+    VDBC_ALWAYS_INLINE const Entry& entry(const Coord& ijk) const
+    {
+        constexpr int kLog2 = int(LeafT::LOG2DIM);
+        const Coord origin = ijk & ~(int(LeafT::DIM) - 1);
+        Entry& e = mEntries[((ijk[0] >> kLog2) & 1) | (((ijk[1] >> kLog2) & 1) << 1) |
+                            (((ijk[2] >> kLog2) & 1) << 2)];
+        if (e.origin != origin) refill(e, origin);
+        return e;
+    }
+    void refill(Entry& e, const Coord& origin) const
+    {
+        e.origin = origin;
+        e.leaf = mAcc->probeConstLeaf(origin);
+        if (e.leaf) {
+            e.block = Block{e.leaf->buffer().data(), LeafT::SIZE - 1};
+        } else {
+            // No leaf: every voxel of the block has the value of the tile (or background)
+            e.tile = mAcc->getValue(origin);
+            e.block = Block{&e.tile, 0};
+        }
+    }
+
+    const AccT* mAcc;
+    mutable Entry mEntries[8];
+};
+
 struct NearestRecon
 {
     static const char* name() { return "nearest"; }
+    /// tools::PointSampler::sample: the voxel nearest @a isPos, halves rounded away from zero
     template<class AccT>
-    static float sample(const AccT& acc, const Vec3d& isPos)
+    VDBC_ALWAYS_INLINE static float sample(const AccT& acc, const Vec3d& isPos)
     {
-        return openvdb::tools::PointSampler::sample(acc, isPos);
+        return acc.getValue(nearest(isPos));
     }
     template<class F>
     static void stencil(const Vec3d& isPos, F&& visit)
     {
-        // PointSampler's rule: round half away from zero
-        visit(Coord(int(std::round(isPos[0])), int(std::round(isPos[1])),
-                    int(std::round(isPos[2]))),
-              1.0);
+        visit(nearest(isPos), 1.0);
+    }
+    VDBC_ALWAYS_INLINE static Coord nearest(const Vec3d& isPos)
+    {
+        return Coord(detail::roundInt(isPos[0]), detail::roundInt(isPos[1]),
+                     detail::roundInt(isPos[2]));
     }
 };
 
@@ -154,8 +318,7 @@ struct TrilinearRecon
     template<class AccT>
     VDBC_ALWAYS_INLINE static float sample(const AccT& acc, const Vec3d& isPos)
     {
-        const Coord ijk(int(std::floor(isPos[0])), int(std::floor(isPos[1])),
-                        int(std::floor(isPos[2])));
+        const Coord ijk = detail::floorCoord(isPos);
         const Vec3d uvw = isPos - ijk.asVec3d();
         float data[2][2][2];
         detail::fetchCell(acc, ijk, data);

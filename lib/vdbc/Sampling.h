@@ -75,6 +75,10 @@ public:
         mSpans.clear();
         mNext = 0;
     }
+    /// Whether the voxels in the gaps are 0 (else: values the transfer function makes
+    /// transparent, which must still be read where a sample's value or colour is needed).
+    void setZeros(bool zeros) { mZeros = zeros; }
+    bool zeros() const { return mZeros; }
     /// Add the next span [a, b] (increasing); overlapping or touching spans merge.
     void addSpan(double a, double b)
     {
@@ -97,11 +101,14 @@ public:
         return mNext == mSpans.size() ? std::numeric_limits<double>::infinity()
                                       : mSpans[mNext].first - tol;
     }
+    /// After inGap(t) returned false: where the span holding t ends (widened).
+    double spanEnd(double tol) const { return mSpans[mNext].second + tol; }
     size_t size() const { return mSpans.size(); }
 
 private:
     std::vector<std::pair<double, double>> mSpans;
     size_t mNext = 0;
+    bool mZeros = true;
 };
 
 /// Samples at t0 + k * dt for k = 0, 1, ... while inside [t0, t1], plus t1 itself; a regular
@@ -139,11 +146,15 @@ struct RegularSampling
         visit(t1, ray.pos(t1));
     }
 
-    /// As march(), but the regular samples k = kFirst .. kLast that fall into one gap of
-    /// @a gaps are handed over as one run, run(kFirst, kLast, t0, dt), unsampled.
-    template<class F, class R>
-    void marchRuns(const IsRay& ray, double t0, double t1, GapList& gaps, double tol, F&& visit,
-                   R&& run) const
+    /// As march(), but the regular samples are handed over in runs: the samples k = kFirst ..
+    /// kLast that fall into one gap of @a gaps as gapRun(kFirst, kLast, t0, dt), unsampled, and
+    /// those between two gaps as treeRun(kFirst, kLast, t0, dt) (sample k at t0 + k dt, the
+    /// same times as march()); both return false to stop. The exit sample t1 goes to
+    /// visit(t1, isPos). Without @a gaps, every regular sample is one tree run. Gap
+    /// membership is tested exactly per sample at the run's ends (GapList::inGap's rule).
+    template<class T, class G, class F>
+    void marchSpans(const IsRay& ray, double t0, double t1, GapList* gaps, double tol,
+                    T&& treeRun, G&& gapRun, F&& visit) const
     {
         const double dt = step / ray.dir.length();
         if (!(t1 - t0 > 0.0)) {
@@ -151,25 +162,38 @@ struct RegularSampling
             return;
         }
         const uint64_t nRegular = regularCount(t0, t1, dt);
-        gaps.rewind();
+        if (!gaps) {
+            if (treeRun(uint64_t(0), nRegular - 1, t0, dt)) visit(t1, ray.pos(t1));
+            return;
+        }
+        gaps->rewind();
+        // The last regular sample k' >= k whose time satisfies before(t'), a monotone test
+        auto lastBefore = [&](uint64_t k, double end, auto&& before) {
+            uint64_t kLast = nRegular - 1;
+            if (!before(t0 + double(kLast) * dt)) {
+                const double guess = std::floor((end - t0) / dt);
+                kLast = std::min(nRegular - 1,
+                                 std::max<uint64_t>(k, uint64_t(std::max(guess, 0.0))));
+                while (kLast > k && !before(t0 + double(kLast) * dt)) --kLast;
+                while (kLast + 1 < nRegular && before(t0 + double(kLast + 1) * dt)) ++kLast;
+            }
+            return kLast;
+        };
         for (uint64_t k = 0; k < nRegular;) {
             const double t = t0 + double(k) * dt;
-            if (gaps.inGap(t, tol)) {
-                // The last regular sample before the gap ends (exact test on each candidate)
-                const double end = gaps.gapEnd(tol);
-                uint64_t kLast = nRegular - 1;
-                if (end < t0 + double(kLast) * dt) {
-                    const double guess = std::floor((end - t0) / dt);
-                    kLast = std::max<uint64_t>(k, uint64_t(std::max(guess, 0.0)));
-                    while (kLast > k && !(t0 + double(kLast) * dt < end)) --kLast;
-                    while (kLast + 1 < nRegular && t0 + double(kLast + 1) * dt < end) ++kLast;
-                }
-                if (!run(k, kLast, t0, dt)) return;
-                k = kLast + 1;
-                continue;
+            uint64_t kLast;
+            if (gaps->inGap(t, tol)) {
+                // Up to the last sample before the next span starts
+                const double end = gaps->gapEnd(tol);
+                kLast = lastBefore(k, end, [end](double x) { return x < end; });
+                if (!gapRun(k, kLast, t0, dt)) return;
+            } else {
+                // Up to the last sample inside the current span (widened)
+                const double end = gaps->spanEnd(tol);
+                kLast = lastBefore(k, end, [end](double x) { return x <= end; });
+                if (!treeRun(k, kLast, t0, dt)) return;
             }
-            if (!visit(t, ray.pos(t))) return;
-            ++k;
+            k = kLast + 1;
         }
         visit(t1, ray.pos(t1));
     }

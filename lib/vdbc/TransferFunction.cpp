@@ -5,6 +5,7 @@
 #include <cmath>
 #include <fstream>
 #include <iomanip>
+#include <limits>
 #include <map>
 #include <sstream>
 
@@ -53,6 +54,28 @@ TransferFunction::TransferFunction(std::vector<ControlPoint> points, std::string
         }
     }
     buildIndex();
+}
+
+std::optional<std::pair<float, float>> TransferFunction::transparentRun(float u) const
+{
+    // Between two points of opacity 0 operator() gives 0 + w * 0 = 0; at a point of opacity
+    // 0 reached from a neighbour of opacity a, a + 1 * (0 - a) = 0: a run of such points is
+    // transparent over its whole span
+    const size_t n = mPoints.size();
+    const float inf = std::numeric_limits<float>::infinity();
+    for (size_t i = 0; i < n;) {
+        if (mPoints[i].c.a != 0.0f) {
+            ++i;
+            continue;
+        }
+        size_t j = i;
+        while (j + 1 < n && mPoints[j + 1].c.a == 0.0f) ++j;
+        const float uA = i == 0 ? -inf : mPoints[i].u;
+        const float uB = j == n - 1 ? inf : mPoints[j].u;
+        if (uA <= u && u <= uB) return std::make_pair(uA, uB);
+        i = j + 1;
+    }
+    return std::nullopt;
 }
 
 void TransferFunction::buildIndex()

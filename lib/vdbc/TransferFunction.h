@@ -17,7 +17,9 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace vdbc {
@@ -55,6 +57,12 @@ public:
         return Rgba{p0.c.r + w * (p1.c.r - p0.c.r), p0.c.g + w * (p1.c.g - p0.c.g),
                     p0.c.b + w * (p1.c.b - p0.c.b), p0.c.a + w * (p1.c.a - p0.c.a)};
     }
+
+    /// The largest interval [uA, uB] holding @a u on which the opacity is exactly 0, as
+    /// operator() computes it (a run of points with opacity 0; -inf / +inf where the run
+    /// holds the first / last point, whose opacity continues beyond it), or nullopt if @a u
+    /// is not inside such a run.
+    std::optional<std::pair<float, float>> transparentRun(float u) const;
 
     const std::vector<ControlPoint>& points() const { return mPoints; }
     const std::string& name() const { return mName; }
