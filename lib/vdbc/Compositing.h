@@ -67,6 +67,8 @@ struct IntegratorSettings
     double stopOpacity = 0.99;            ///< front to back: stop once the opacity reaches it
     Direction direction = Direction::FrontToBack;
     double opacityUnit = 1.0;             ///< world length the TF's opacity refers to
+    bool valueRange = true;      ///< compute the per-ray min/max of the sample values
+    bool trackThresholds = true; ///< locate the thresholds (false: tau[] stays unreached)
 };
 
 struct ThresholdRecord

@@ -144,11 +144,13 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
 
     if (s.direction == Direction::FrontToBack) {
         // Stream: sample, classify, composite and measure in one pass, stop when opaque
-        RayAccumulator accum(s, rec, t0, true, s.stopOpacity);
+        RayAccumulator accum(s, rec, t0, s.trackThresholds, s.stopOpacity);
         // Composite an evaluated sample (and record it)
         auto take = [&](double t, float v, const Rgba& c) {
-            vMin = std::min(vMin, v);
-            vMax = std::max(vMax, v);
+            if (s.valueRange) {
+                vMin = std::min(vMin, v);
+                vMax = std::max(vMax, v);
+            }
             const bool more = accum.addPoint(t, c);
             if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
             return more;
@@ -208,8 +210,10 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
             float v;
             Rgba c;
             evaluate(t, isPos, v, c);
-            vMin = std::min(vMin, v);
-            vMax = std::max(vMax, v);
+            if (s.valueRange) {
+                vMin = std::min(vMin, v);
+                vMax = std::max(vMax, v);
+            }
             buffer.push_back(RaySample{t, v, c, 0.0, 0.0f});
             return true;
         });
@@ -219,12 +223,12 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
             x.accum = image.opacity();
         }
         image.finishImage();
-        RayAccumulator back(s, rec, t1, true, 2.0);
+        RayAccumulator back(s, rec, t1, s.trackThresholds, 2.0);
         for (auto it = buffer.rbegin(); it != buffer.rend(); ++it) back.addPoint(it->t, it->c);
         rec.nSamples = uint32_t(buffer.size());
         if (record) record->assign(buffer.begin(), buffer.end());
     }
-    if (rec.nSamples > 0) {
+    if (rec.nSamples > 0 && s.valueRange) {
         rec.minValue = vMin;
         rec.maxValue = vMax;
     }
@@ -338,15 +342,17 @@ void integrateSplatRay(const IsRay& ray, double t0, double t1, const SplatKernel
     // lengths add up to t1 - t0): slab i covers [t0 + W_<i, t0 + W_<=i]. Thresholds are
     // located in that layout, front to back (stopping early) or back to front
     const bool ftb = s.direction == Direction::FrontToBack;
-    RayAccumulator image(s, rec, t0, ftb, ftb ? s.stopOpacity : 2.0);
+    RayAccumulator image(s, rec, t0, ftb && s.trackThresholds, ftb ? s.stopOpacity : 2.0);
     uint32_t used = 0;
     float vMin = std::numeric_limits<float>::infinity();
     float vMax = -std::numeric_limits<float>::infinity();
     double begin = t0;
     for (RaySample& x : buffer) {
         ++used;
-        vMin = std::min(vMin, x.value);
-        vMax = std::max(vMax, x.value);
+        if (s.valueRange) {
+            vMin = std::min(vMin, x.value);
+            vMax = std::max(vMax, x.value);
+        }
         const bool more = image.addSlab(begin, begin + x.width, x.c);
         begin += x.width;
         x.accum = image.opacity();
@@ -355,7 +361,7 @@ void integrateSplatRay(const IsRay& ray, double t0, double t1, const SplatKernel
     image.finishImage();
     buffer.resize(used);
     if (!ftb) {
-        RayAccumulator back(s, rec, t1, true, 2.0);
+        RayAccumulator back(s, rec, t1, s.trackThresholds, 2.0);
         double end = t1;
         for (auto it = buffer.rbegin(); it != buffer.rend(); ++it) {
             back.addSlab(end, end - it->width, it->c);
@@ -363,7 +369,7 @@ void integrateSplatRay(const IsRay& ray, double t0, double t1, const SplatKernel
         }
     }
     rec.nSamples = used;
-    if (used > 0) {
+    if (used > 0 && s.valueRange) {
         rec.minValue = vMin;
         rec.maxValue = vMax;
     }
