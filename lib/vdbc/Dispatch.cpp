@@ -7,8 +7,11 @@ namespace vdbc {
 std::unique_ptr<SideIntegrator> makeSideIntegrator(const Volume& volume, const AlgorithmSpec& spec,
                                                    const Camera& camera,
                                                    const TransferFunction& tf,
-                                                   const RenderSettings& settings)
+                                                   const RenderSettings& given)
 {
+    // The integrator computes only what the metric selection keeps
+    RenderSettings settings = given;
+    settings.integrator = effectiveIntegratorSettings(given);
     std::unique_ptr<SideIntegrator> integrator;
     switch (spec.sampling) {
     case Sampling::Regular:

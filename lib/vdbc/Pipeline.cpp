@@ -235,8 +235,11 @@ Report runJob(const Job& job)
 
     // Stage 5: metrics
     t = Clock::now();
-    const int numTau = int(settings.integrator.thresholds.size());
-    const std::vector<std::string> names = sideChannelNames(numTau);
+    // Only the selected channels exist (Render.h, MetricSelection); the tau group carries the
+    // thresholds
+    const MetricSelection& selection = settings.metrics;
+    const int numTau = selection.tau ? int(settings.integrator.thresholds.size()) : 0;
+    const std::vector<std::string> names = sideChannelNames(numTau, selection);
     const std::vector<ChannelStats> statsA = channelStats(sideA.image);
     std::vector<ChannelStats> statsB;
     CompareResult cmp;
@@ -280,6 +283,10 @@ Report runJob(const Job& job)
     for (int i = 0; i < numTau; ++i) {
         attrs.push_back({"vdbc.tau" + std::to_string(i), fmt(settings.integrator.thresholds[size_t(i)], 17)});
     }
+    std::string groupList;
+    for (const std::string& g : selection.groups()) groupList += (groupList.empty() ? "" : ",") + g;
+    // Written for a subset only: the files of the default selection stay as they were
+    if (!selection.isAll()) attrs.push_back({"vdbc.metrics", groupList});
 
     // One image with every channel: A, then B, then B - A
     Image all;
@@ -420,6 +427,8 @@ Report runJob(const Job& job)
     summary["options"] = settingsJson;
     Json tauJson = Json::array();
     for (double x : settings.integrator.thresholds) tauJson.push_back(x);
+    Json groupsJson = Json::array();
+    for (const std::string& g : selection.groups()) groupsJson.push_back(g);
     summary["effective"] = {
         {"camera", camera.describe()},
         {"resolution", {camera.width(), camera.height()}},
@@ -427,6 +436,7 @@ Report runJob(const Job& job)
         {"opacityUnit", settings.integrator.opacityUnit},
         {"stopOpacity", settings.integrator.stopOpacity},
         {"thresholds", tauJson},
+        {"metrics", groupsJson},
         {"direction", settings.integrator.direction == Direction::FrontToBack ? "front-to-back"
                                                                               : "back-to-front"},
         {"transferFunction", {{"name", job.tf.name()}, {"points", job.tf.toText()}}},

@@ -7,9 +7,11 @@
 ///
 /// Files written into Job::outDir (each to a temporary file renamed when complete, so a failed
 /// run leaves earlier results intact):
-///   compare.exr / render.exr   every channel (A.*, B.*, diff.*, vec.*), see docs/METRICS.md
-///   metrics.vdb                every channel as a 2D grid + per side and threshold a 3D grid
-///                              in the volume's index space counting the rays that reached tau
+///   compare.exr / render.exr   every selected channel (A.*, B.*, diff.*, vec.*), see
+///                              docs/METRICS.md
+///   metrics.vdb                every channel as a 2D grid + (tau group) per side and threshold
+///                              a 3D grid in the volume's index space counting the rays that
+///                              reached tau
 ///   preview/*.png              previews of the images, the signed differences, every metric
 ///   summary.json               settings, per-channel statistics, image statistics, files
 ///   plus Job::extraFiles (the tool's run.ini)
@@ -44,7 +46,9 @@ struct Job
     TransferFunction tf;
     std::optional<std::pair<double, double>> range; ///< default: both volumes' min..max
     std::optional<double> opacityUnit;              ///< default: smallest voxel edge of A
-    RenderSettings render;          ///< range and opacity unit are filled in by runJob
+    /// range and opacity unit are filled in by runJob; render.metrics selects the metric
+    /// groups computed and written (default all)
+    RenderSettings render;
     double failAbove = std::numeric_limits<double>::infinity();
     std::vector<VectorMetricSpec> vectorMetrics;    ///< compare only; empty: none computed
     std::optional<double> vectorStop;               ///< default: the stop opacity

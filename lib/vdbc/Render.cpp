@@ -20,22 +20,43 @@ namespace {
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr int kTile = 16;
 
-// Offsets of the fixed channels within a side's channel list
+// Offsets of the fixed channels within a side's full channel list
 enum FixedChannel { kR, kG, kB, kA, kNSamples, kMinValue, kMaxValue, kEntry, kExit, kNumFixed };
 constexpr int kPerTau = 4; // samples, eyeDist, volDist, reached
+const char* const kFixedNames[kNumFixed] = {"R",        "G",        "B",
+                                            "A",        "nSamples", "minValue",
+                                            "maxValue", "entryDist", "exitDist"};
 
-/// Store one ray's record into the planes at pixel index @a p.
+/// Whether @a metrics selects the fixed channel @a c (R, G, B, A always).
+bool selected(int c, const MetricSelection& metrics)
+{
+    switch (c) {
+    case kNSamples: return metrics.samples;
+    case kMinValue:
+    case kMaxValue: return metrics.range;
+    case kEntry:
+    case kExit: return metrics.span;
+    default: return true;
+    }
+}
+
+/// Store one ray's record into the planes at pixel index @a p; a null plane is a channel
+/// that is not selected.
 void storeRecord(const RayRecord& rec, int numTau, float* const* planes, size_t p)
 {
     planes[kR][p] = rec.color.r;
     planes[kG][p] = rec.color.g;
     planes[kB][p] = rec.color.b;
     planes[kA][p] = rec.color.a;
-    planes[kNSamples][p] = float(rec.nSamples);
-    planes[kMinValue][p] = rec.hit ? rec.minValue : kNaN;
-    planes[kMaxValue][p] = rec.hit ? rec.maxValue : kNaN;
-    planes[kEntry][p] = rec.hit ? float(rec.entry) : kNaN;
-    planes[kExit][p] = rec.hit ? float(rec.exit) : kNaN;
+    if (planes[kNSamples]) planes[kNSamples][p] = float(rec.nSamples);
+    if (planes[kMinValue]) {
+        planes[kMinValue][p] = rec.hit ? rec.minValue : kNaN;
+        planes[kMaxValue][p] = rec.hit ? rec.maxValue : kNaN;
+    }
+    if (planes[kEntry]) {
+        planes[kEntry][p] = rec.hit ? float(rec.entry) : kNaN;
+        planes[kExit][p] = rec.hit ? float(rec.exit) : kNaN;
+    }
     for (int i = 0; i < numTau; ++i) {
         const ThresholdRecord& t = rec.tau[i];
         float* const* q = planes + kNumFixed + kPerTau * i;
@@ -46,12 +67,89 @@ void storeRecord(const RayRecord& rec, int numTau, float* const* planes, size_t 
     }
 }
 
+// The groups in canonical order, and what each selects
+struct GroupName
+{
+    const char* name;
+    bool MetricSelection::*flag; // null: image (always)
+};
+const GroupName kGroups[] = {{"image", nullptr},
+                             {"samples", &MetricSelection::samples},
+                             {"range", &MetricSelection::range},
+                             {"span", &MetricSelection::span},
+                             {"tau", &MetricSelection::tau}};
+
+std::string trim(const std::string& s)
+{
+    const size_t first = s.find_first_not_of(" \t\r\n");
+    if (first == std::string::npos) return std::string();
+    const size_t last = s.find_last_not_of(" \t\r\n");
+    return s.substr(first, last - first + 1);
+}
+
 } // namespace
 
-std::vector<std::string> sideChannelNames(int numThresholds)
+std::vector<std::string> MetricSelection::groups() const
 {
-    std::vector<std::string> names = {"R",        "G",        "B",         "A",       "nSamples",
-                                      "minValue", "maxValue", "entryDist", "exitDist"};
+    std::vector<std::string> out;
+    for (const GroupName& g : kGroups) {
+        if (!g.flag || this->*g.flag) out.push_back(g.name);
+    }
+    return out;
+}
+
+std::vector<std::string> metricGroupNames()
+{
+    std::vector<std::string> out;
+    for (const GroupName& g : kGroups) out.push_back(g.name);
+    out.push_back("all");
+    return out;
+}
+
+MetricSelection parseMetricSelection(const std::string& list)
+{
+    std::string valid;
+    for (const std::string& n : metricGroupNames()) valid += (valid.empty() ? "" : ", ") + n;
+    if (trim(list).empty()) {
+        throw UsageError("--metrics '" + list + "' names no metric group; valid choices: " + valid);
+    }
+    MetricSelection m = MetricSelection::imageOnly();
+    size_t start = 0;
+    for (int index = 1;; ++index) {
+        const size_t comma = list.find(',', start);
+        const std::string item =
+            trim(list.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+        if (item.empty()) {
+            throw UsageError("--metrics '" + list + "' has an empty item (number " +
+                             std::to_string(index) + "); valid choices: " + valid);
+        }
+        if (item == "all") {
+            m = MetricSelection::all();
+        } else {
+            bool known = false;
+            for (const GroupName& g : kGroups) {
+                if (item != g.name) continue;
+                known = true;
+                if (g.flag) m.*g.flag = true;
+            }
+            if (!known) {
+                throw UsageError("--metrics '" + list + "': unknown metric group '" + item +
+                                 "'; valid choices: " + valid);
+            }
+        }
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+    }
+    return m;
+}
+
+std::vector<std::string> sideChannelNames(int numThresholds, const MetricSelection& metrics)
+{
+    std::vector<std::string> names;
+    for (int c = 0; c < kNumFixed; ++c) {
+        if (selected(c, metrics)) names.push_back(kFixedNames[c]);
+    }
+    if (!metrics.tau) return names;
     for (int i = 0; i < numThresholds; ++i) {
         const std::string t = "tau" + std::to_string(i) + ".";
         for (const char* n : {"samples", "eyeDist", "volDist", "reached"}) names.push_back(t + n);
@@ -59,10 +157,22 @@ std::vector<std::string> sideChannelNames(int numThresholds)
     return names;
 }
 
+IntegratorSettings effectiveIntegratorSettings(const RenderSettings& settings)
+{
+    IntegratorSettings in = settings.integrator;
+    in.valueRange = in.valueRange && settings.metrics.range;
+    in.trackThresholds = in.trackThresholds && settings.metrics.tau;
+    return in;
+}
+
 void validateSettings(const RenderSettings& s)
 {
     const IntegratorSettings& in = s.integrator;
-    if (in.thresholds.empty() || in.thresholds.size() > size_t(kMaxThresholds)) {
+    // Without the tau group the thresholds are not tracked: whatever they are, they are unused
+    const std::vector<double> none;
+    const std::vector<double>& thresholds = s.metrics.tau ? in.thresholds : none;
+    if (s.metrics.tau &&
+        (in.thresholds.empty() || in.thresholds.size() > size_t(kMaxThresholds))) {
         throw UsageError("give between 1 and " + std::to_string(kMaxThresholds) +
                          " --threshold values");
     }
@@ -70,7 +180,7 @@ void validateSettings(const RenderSettings& s)
         throw UsageError("--stop-opacity " + std::to_string(in.stopOpacity) +
                          " is invalid: it must lie in (0, 1]");
     }
-    for (double t : in.thresholds) {
+    for (double t : thresholds) {
         if (!(t >= 0.0 && t <= 1.0)) {
             throw UsageError("--threshold " + std::to_string(t) + " must lie in [0, 1]");
         }
@@ -97,18 +207,30 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
     validateSettings(settings);
     const auto start = std::chrono::steady_clock::now();
     const int width = camera.width(), height = camera.height();
-    const int numTau = int(settings.integrator.thresholds.size());
+    const MetricSelection& metrics = settings.metrics;
+    // The thresholds are tracked (and stored) only with the tau group
+    const int numTau = metrics.tau ? int(settings.integrator.thresholds.size()) : 0;
     const int numSides = int(sides.size());
 
-    // Allocate every side's planes
+    // Allocate every side's selected planes, in the order of sideChannelNames(); the planes of
+    // unselected channels stay null
     std::vector<SideResult> results(static_cast<size_t>(numSides));
     std::vector<std::vector<float*>> planes(static_cast<size_t>(numSides));
     for (int s = 0; s < numSides; ++s) {
         SideResult& r = results[size_t(s)];
         r.image.width = width;
         r.image.height = height;
-        for (const std::string& n : sideChannelNames(numTau)) {
-            planes[size_t(s)].push_back(r.image.addChannel(prefixes[size_t(s)] + "." + n));
+        const std::string prefix = prefixes[size_t(s)] + ".";
+        for (int c = 0; c < kNumFixed; ++c) {
+            planes[size_t(s)].push_back(selected(c, metrics)
+                                            ? r.image.addChannel(prefix + kFixedNames[c])
+                                            : nullptr);
+        }
+        for (int i = 0; i < numTau; ++i) {
+            const std::string t = prefix + "tau" + std::to_string(i) + ".";
+            for (const char* n : {"samples", "eyeDist", "volDist", "reached"}) {
+                planes[size_t(s)].push_back(r.image.addChannel(t + n));
+            }
         }
         r.hitMask.assign(r.image.pixelCount(), 0);
     }

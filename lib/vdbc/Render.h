@@ -36,9 +36,39 @@
 
 namespace vdbc {
 
+/// The metric groups a render computes and writes (docs/METRICS.md, "Choosing the metrics").
+/// The image, R G B A, is always there; each flag adds its channels to every side (and to
+/// diff.*). The default is every group.
+struct MetricSelection
+{
+    bool samples = true; ///< nSamples
+    bool range = true;   ///< minValue, maxValue (the integrator's valueRange)
+    bool span = true;    ///< entryDist, exitDist
+    bool tau = true;     ///< tau<i>.samples/eyeDist/volDist/reached and the hit grids
+                         ///< (the integrator's trackThresholds)
+
+    static MetricSelection all() { return MetricSelection{}; }
+    static MetricSelection imageOnly() { return MetricSelection{false, false, false, false}; }
+    bool isAll() const { return samples && range && span && tau; }
+    /// The selected groups in canonical order: "image", then "samples", "range", "span", "tau".
+    std::vector<std::string> groups() const;
+};
+
+/// The valid group names of parseMetricSelection(), "all" last.
+std::vector<std::string> metricGroupNames();
+
+/// Parse a comma-separated list of groups: image, samples, range, span, tau, all (every
+/// group). "image" is implied; blanks around items are ignored; a group listed twice counts
+/// once. @throw UsageError for an unknown or empty item, naming it and the valid choices.
+MetricSelection parseMetricSelection(const std::string& list);
+
 struct RenderSettings
 {
     IntegratorSettings integrator;
+    /// The channels computed and written. makeSideIntegrator() switches the integrator's
+    /// valueRange and trackThresholds off for unselected range and tau (see
+    /// effectiveIntegratorSettings()).
+    MetricSelection metrics;
     float rangeLo = 0.0f;   ///< data value mapped to u = 0
     float rangeHi = 1.0f;   ///< data value mapped to u = 1
     int threads = 0;        ///< 0: all hardware threads
@@ -48,8 +78,13 @@ struct RenderSettings
     std::function<void(size_t done, size_t total)> progress;
 };
 
-/// Validate the settings shared by both sides. @throw UsageError.
+/// Validate the settings shared by both sides (the thresholds only when the tau group is
+/// selected). @throw UsageError.
 void validateSettings(const RenderSettings& settings);
+
+/// The integrator settings a render uses: settings.integrator with valueRange and
+/// trackThresholds also off where settings.metrics does not select range or tau.
+IntegratorSettings effectiveIntegratorSettings(const RenderSettings& settings);
 
 /// One algorithm bound to a volume, a camera and a transfer function.
 class SideIntegrator
@@ -98,8 +133,10 @@ public:
 };
 
 /// The names of a side's channels, without the "A." prefix, in output order, for
-/// @a numThresholds thresholds. docs/METRICS.md defines each.
-std::vector<std::string> sideChannelNames(int numThresholds);
+/// @a numThresholds thresholds and the groups of @a metrics (the order of the full list with
+/// the unselected channels left out). docs/METRICS.md defines each.
+std::vector<std::string> sideChannelNames(int numThresholds,
+                                          const MetricSelection& metrics = MetricSelection{});
 
 struct SideResult
 {
@@ -107,6 +144,7 @@ struct SideResult
     std::vector<uint8_t> hitMask;  ///< 1 where the ray met the volume domain
     /// Per threshold: in the volume's index space (its transform), the number of rays that
     /// reached tau inside each voxel (the voxel nearest the point where tau was reached).
+    /// Empty when the tau group is not selected.
     std::vector<openvdb::FloatGrid::Ptr> hitGrids;
     double seconds = 0.0;          ///< wall time of the render
 };

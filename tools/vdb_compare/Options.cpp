@@ -109,6 +109,9 @@ po::options_description optionsDescription()
          "threshold accumulation: front-to-back | back-to-front")
         ("stop-opacity", po::value<double>()->default_value(0.99),
          "end a ray once its opacity reaches this (front to back)")
+        ("metrics", po::value<std::string>()->default_value("all"),
+         "metric groups to compute and write, comma-separated: image (R G B A, always), "
+         "samples, range, span, tau, all (docs/METRICS.md); e.g. --metrics image")
         ("fail-above", po::value<double>(),
          "exit 1 when any pixel's |B-A| in R, G, B or A exceeds this")
         ("vector-metrics", po::value<std::string>(),
@@ -427,6 +430,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
                                            {{"front-to-back", vdbc::Direction::FrontToBack},
                                             {"back-to-front", vdbc::Direction::BackToFront}});
     in.stopOpacity = vm["stop-opacity"].as<double>();
+    job.render.metrics = vdbc::parseMetricSelection(vm["metrics"].as<std::string>());
     if (vm.count("fail-above")) {
         job.failAbove = vm["fail-above"].as<double>();
         if (!(job.failAbove >= 0.0)) throw UsageError("--fail-above must be >= 0");
@@ -488,6 +492,11 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     if (cam.orthoWidth) put("ortho-width", num(*cam.orthoWidth));
     for (double t : in.thresholds) put("threshold", num(t));
     put("stop-opacity", num(in.stopOpacity));
+    {
+        std::string groups;
+        for (const std::string& g : job.render.metrics.groups()) groups += (groups.empty() ? "" : ",") + g;
+        put("metrics", groups);
+    }
     if (vm.count("fail-above")) put("fail-above", num(job.failAbove));
     if (!job.vectorMetrics.empty()) {
         std::string list;
