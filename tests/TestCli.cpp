@@ -7,6 +7,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <openvdb/openvdb.h>
+
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -279,4 +282,252 @@ TEST(Cli, BenchWritesCsvJsonAndReportsErrors)
     const auto badReach = runTool("bench --scene box --reach 0.01,-1 -o " + dir.path());
     EXPECT_EQ(badReach.exitCode, 2);
     EXPECT_EQ(contains(badReach.output, "--reach"), "");
+}
+
+namespace {
+
+// EXR files, io::File's grid names and parsed JSON objects all list their names sorted, so
+// the lists below are compared sorted (the order of the channels in memory is tested in
+// TestRayIntegrator.cpp, Integrator.MetricSelectionKeepsOnlyItsChannels)
+
+std::vector<std::string> sorted(std::vector<std::string> v)
+{
+    std::sort(v.begin(), v.end());
+    return v;
+}
+
+/// The channel names of @a img, sorted.
+std::vector<std::string> channelNames(const vdbc::Image& img)
+{
+    std::vector<std::string> names;
+    for (const vdbc::Channel& c : img.channels) names.push_back(c.name);
+    return sorted(names);
+}
+
+/// @a names for each prefix ("A." + name, "B." + name, ...), sorted; @a sep joins them.
+std::vector<std::string> prefixed(const std::vector<std::string>& prefixes,
+                                  const std::vector<std::string>& names, char sep = '.')
+{
+    std::vector<std::string> out;
+    for (const std::string& p : prefixes) {
+        for (const std::string& n : names) {
+            std::string s = p + sep + n;
+            if (sep != '.') std::replace(s.begin(), s.end(), '.', sep);
+            out.push_back(s);
+        }
+    }
+    return sorted(out);
+}
+
+/// The names of the grids in a .vdb file, sorted.
+std::vector<std::string> gridNames(const std::string& path)
+{
+    openvdb::initialize();
+    openvdb::io::File file(path);
+    file.open(false);
+    std::vector<std::string> names;
+    for (auto it = file.beginName(); it != file.endName(); ++it) names.push_back(*it);
+    file.close();
+    return sorted(names);
+}
+
+/// The keys of a JSON object, sorted.
+std::vector<std::string> keysOf(const nlohmann::json& j)
+{
+    std::vector<std::string> keys;
+    for (auto it = j.begin(); it != j.end(); ++it) keys.push_back(it.key());
+    return sorted(keys);
+}
+
+/// The voxels of grid @a name of @a a and of @a b are the same (coordinates and values).
+std::string sameGrid(const std::string& a, const std::string& b, const std::string& name)
+{
+    openvdb::initialize();
+    openvdb::FloatGrid::Ptr g[2];
+    const std::string paths[2] = {a, b};
+    for (int i = 0; i < 2; ++i) {
+        openvdb::io::File file(paths[i]);
+        file.open(false);
+        g[i] = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid(name));
+        file.close();
+        if (!g[i]) return "no float grid " + name + " in " + paths[i];
+    }
+    if (g[0]->activeVoxelCount() != g[1]->activeVoxelCount()) return name + ": voxel counts differ";
+    auto acc = g[1]->getConstAccessor();
+    for (auto it = g[0]->cbeginValueOn(); it; ++it) {
+        if (!acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it) {
+            return name + " differs at a voxel";
+        }
+    }
+    return "";
+}
+
+/// Every channel of @a subset equals, bit for bit, the channel of the same name in @a full.
+std::string sameBits(const vdbc::Image& subset, const vdbc::Image& full)
+{
+    for (const vdbc::Channel& c : subset.channels) {
+        const vdbc::Channel* f = full.find(c.name);
+        if (!f) return "channel " + c.name + " missing in the full run";
+        if (f->data.size() != c.data.size() ||
+            std::memcmp(f->data.data(), c.data.data(), c.data.size() * sizeof(float)) != 0) {
+            return "channel " + c.name + " differs from the full run";
+        }
+    }
+    return "";
+}
+
+const std::vector<std::string> kRgba = {"R", "G", "B", "A"};
+
+} // namespace
+
+TEST(Cli, MetricsDefaultIsEveryChannelInTheDocumentedOrder)
+{
+    TempDir dir;
+    ASSERT_EQ(runTool("compare " + kHipip + " --b cellface --res 12x10 --threshold 0.1,0.5 -q -o " +
+                      dir.path()).exitCode, 0);
+    const std::vector<std::string> side = {
+        "R", "G", "B", "A", "nSamples", "minValue", "maxValue", "entryDist", "exitDist",
+        "tau0.samples", "tau0.eyeDist", "tau0.volDist", "tau0.reached",
+        "tau1.samples", "tau1.eyeDist", "tau1.volDist", "tau1.reached"};
+    EXPECT_EQ(channelNames(vdbc::readExr(dir.path() + "/compare.exr")),
+              prefixed({"A", "B", "diff"}, side));
+    const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
+    EXPECT_EQ(summary["effective"]["metrics"],
+              nlohmann::json({"image", "samples", "range", "span", "tau"}));
+    EXPECT_NE(readFile(dir.path() + "/run.ini").find("metrics = image,samples,range,span,tau\n"),
+              std::string::npos);
+}
+
+TEST(Cli, MetricsImageWritesOnlyRgbaWithTheSamePixels)
+{
+    TempDir full, image;
+    for (const std::string& cmd : {std::string("compare ") + kHipip + " --b cellface",
+                                   std::string("render ") + kHipip + " --algo splat"}) {
+        const std::string args = cmd + " --res 28x24 --view-dir 1,0.6,-0.8 -q";
+        ASSERT_EQ(runTool(args + " -o " + full.path()).exitCode, 0);
+        const auto r = runTool(args + " --metrics image -o " + image.path());
+        ASSERT_EQ(r.exitCode, 0) << r.output;
+        const bool compare = cmd.rfind("compare", 0) == 0;
+        const std::string exr = compare ? "/compare.exr" : "/render.exr";
+        const std::vector<std::string> prefixes =
+            compare ? std::vector<std::string>{"A", "B", "diff"} : std::vector<std::string>{"A"};
+        const vdbc::Image img = vdbc::readExr(image.path() + exr);
+        EXPECT_EQ(channelNames(img), prefixed(prefixes, kRgba)) << cmd;
+        EXPECT_EQ(sameBits(img, vdbc::readExr(full.path() + exr)), "") << cmd;
+        // metrics.vdb: the same channels, and no hit grids
+        EXPECT_EQ(gridNames(image.path() + "/metrics.vdb"), prefixed(prefixes, kRgba, '_')) << cmd;
+        // Previews: no metric preview
+        EXPECT_TRUE(fs::exists(image.path() + "/preview/A.png"));
+        EXPECT_TRUE(fs::exists(image.path() + "/preview/A.A.png"));
+        EXPECT_FALSE(fs::exists(image.path() + "/preview/A.nSamples.png"));
+        EXPECT_FALSE(fs::exists(image.path() + "/preview/A.tau0.volDist.png"));
+        // summary.json: the selection, and statistics of R, G, B, A only
+        const auto summary = nlohmann::json::parse(readFile(image.path() + "/summary.json"));
+        EXPECT_EQ(summary["effective"]["metrics"], nlohmann::json({"image"}));
+        EXPECT_EQ(keysOf(summary["sides"]["A"]["metrics"]), sorted(kRgba)) << cmd;
+        if (compare) {
+            EXPECT_EQ(keysOf(summary["sides"]["B"]["metrics"]), sorted(kRgba)) << cmd;
+            EXPECT_EQ(keysOf(summary["difference"]["metrics"]), sorted(kRgba)) << cmd;
+            const auto fullSummary = nlohmann::json::parse(readFile(full.path() + "/summary.json"));
+            EXPECT_EQ(summary["difference"]["image"], fullSummary["difference"]["image"]);
+        }
+        // run.ini repeats the selection
+        EXPECT_NE(readFile(image.path() + "/run.ini").find("metrics = image\n"), std::string::npos);
+    }
+}
+
+TEST(Cli, MetricsEachGroupAloneGivesExactlyItsChannelsWithTheSameValues)
+{
+    // Each group alone against the full run, on the paths the selection touches: front to
+    // back (regular, cellface) and back to front with splatting (integrateSplatRay)
+    const std::vector<std::pair<std::string, std::vector<std::string>>> groups = {
+        {"samples", {"nSamples"}},
+        {"range", {"minValue", "maxValue"}},
+        {"span", {"entryDist", "exitDist"}},
+        {"tau", {"tau0.samples", "tau0.eyeDist", "tau0.volDist", "tau0.reached",
+                 "tau1.samples", "tau1.eyeDist", "tau1.volDist", "tau1.reached"}},
+    };
+    for (const std::string& sides : {std::string("--a regular:step=0.7 --b cellface"),
+                                     std::string("--a regular --b splat --direction back-to-front")}) {
+        TempDir full;
+        const std::string args = "compare " + kHipip + " " + sides +
+                                 " --res 20x18 --view-dir 0.3,1,-0.5 --threshold 0.1,0.5 -q";
+        ASSERT_EQ(runTool(args + " -o " + full.path()).exitCode, 0);
+        const vdbc::Image all = vdbc::readExr(full.path() + "/compare.exr");
+        for (const auto& [group, channels] : groups) {
+            TempDir dir;
+            const auto r = runTool(args + " --metrics " + group + " -o " + dir.path());
+            ASSERT_EQ(r.exitCode, 0) << r.output;
+            std::vector<std::string> side = kRgba;
+            side.insert(side.end(), channels.begin(), channels.end());
+            const vdbc::Image img = vdbc::readExr(dir.path() + "/compare.exr");
+            EXPECT_EQ(channelNames(img), prefixed({"A", "B", "diff"}, side)) << group << " " << sides;
+            EXPECT_EQ(sameBits(img, all), "") << group << " " << sides;
+            std::vector<std::string> grids = prefixed({"A", "B", "diff"}, side, '_');
+            if (group == "tau") {
+                for (const char* g : {"A_tau0_hits", "A_tau1_hits", "B_tau0_hits", "B_tau1_hits"}) {
+                    grids.push_back(g);
+                }
+            }
+            EXPECT_EQ(gridNames(dir.path() + "/metrics.vdb"), sorted(grids)) << group;
+            if (group == "tau") {
+                for (const char* g : {"A_tau0_hits", "A_tau1_hits", "B_tau0_hits", "B_tau1_hits"}) {
+                    EXPECT_EQ(sameGrid(dir.path() + "/metrics.vdb", full.path() + "/metrics.vdb", g),
+                              "") << sides;
+                }
+            }
+            const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
+            EXPECT_EQ(summary["effective"]["metrics"], nlohmann::json({"image", group}));
+            EXPECT_EQ(keysOf(summary["sides"]["B"]["metrics"]), sorted(side)) << group;
+            EXPECT_EQ(keysOf(summary["difference"]["metrics"]), sorted(side)) << group;
+        }
+        // Two groups, given in any order: their union
+        TempDir two;
+        ASSERT_EQ(runTool(args + " --metrics 'tau,samples' -o " + two.path()).exitCode, 0);
+        std::vector<std::string> side = kRgba;
+        side.push_back("nSamples");
+        side.insert(side.end(), groups[3].second.begin(), groups[3].second.end());
+        const vdbc::Image img = vdbc::readExr(two.path() + "/compare.exr");
+        EXPECT_EQ(channelNames(img), prefixed({"A", "B", "diff"}, side));
+        EXPECT_EQ(sameBits(img, all), "");
+        const auto summary = nlohmann::json::parse(readFile(two.path() + "/summary.json"));
+        EXPECT_EQ(summary["effective"]["metrics"], nlohmann::json({"image", "samples", "tau"}));
+    }
+}
+
+TEST(Cli, MetricsImageKeepsTheVectorMetrics)
+{
+    TempDir full, image;
+    const std::string args = "compare " + kHipip + " --b regular:value=color --tf step --res 24x24 "
+                             "--vector-metrics dot:opacity,corr:data:resample-short,dot:accum -q";
+    ASSERT_EQ(runTool(args + " -o " + full.path()).exitCode, 0);
+    const auto r = runTool(args + " --metrics image -o " + image.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const vdbc::Image img = vdbc::readExr(image.path() + "/compare.exr");
+    std::vector<std::string> expected = prefixed({"A", "B", "diff"}, kRgba);
+    for (const char* v : {"vec.dot.opacity.index", "vec.mask.dot.opacity.index",
+                          "vec.corr.data.resample-short", "vec.mask.corr.data.resample-short",
+                          "vec.dot.accum.index", "vec.mask.dot.accum.index"}) {
+        expected.push_back(v);
+    }
+    EXPECT_EQ(channelNames(img), sorted(expected));
+    EXPECT_EQ(sameBits(img, vdbc::readExr(full.path() + "/compare.exr")), "");
+}
+
+TEST(Cli, MetricsUnknownGroupIsAUsageError)
+{
+    TempDir dir;
+    const std::string choices = "valid choices: image, samples, range, span, tau, all";
+    for (const std::string list : {"samples,bogus", "Image", "taus", "image,,tau", "''"}) {
+        const auto r = runTool("compare " + kCube + " --b cellface --metrics " + list + " -o " +
+                               dir.path() + "/out");
+        EXPECT_EQ(r.exitCode, 2) << list << "\n" << r.output;
+        EXPECT_EQ(contains(r.output, "usage error: --metrics"), "") << list;
+        EXPECT_EQ(contains(r.output, choices), "") << list;
+        EXPECT_FALSE(fs::exists(dir.path() + "/out/compare.exr")) << list;
+    }
+    EXPECT_EQ(contains(runTool("render " + kCube + " --metrics samples,bogus -o " + dir.path()).output,
+                       "unknown metric group 'bogus'"), "");
+    EXPECT_EQ(contains(runTool("render " + kCube + " --metrics taus -o " + dir.path()).output,
+                       "'taus'"), "");
 }

@@ -2,6 +2,7 @@
 #include "support/Crossings.h"
 #include "support/Scenes.h"
 
+#include <vdbc/Exceptions.h>
 #include <vdbc/RayIntegrator.h>
 #include <vdbc/Render.h>
 
@@ -348,4 +349,150 @@ TEST(Integrator, HitGridCountsEveryRayThatReachedTau)
     EXPECT_EQ(total, 64.0);
     // tau = 0.11 at d = ln 0.89 / ln 0.7 = 0.327 below the face z = 8: voxel z = 8 (round)
     for (auto it = r.hitGrids[0]->cbeginValueOn(); it; ++it) EXPECT_EQ(it.getCoord().z(), 8);
+}
+
+namespace {
+
+/// A side channel ("A." + @a name) of @a r, or an empty vector.
+const std::vector<float>& plane(const SideResult& r, const std::string& name)
+{
+    static const std::vector<float> none;
+    const Channel* c = r.image.find("A." + name);
+    return c ? c->data : none;
+}
+
+bool sameBits(const std::vector<float>& a, const std::vector<float>& b)
+{
+    return !a.empty() && a.size() == b.size() &&
+           std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+} // namespace
+
+TEST(Integrator, ValueRangeAndThresholdTrackingCanBeSwitchedOff)
+{
+    // IntegratorSettings::valueRange = false leaves minValue/maxValue NaN, trackThresholds =
+    // false leaves every threshold unreached; everything else is the same bit for bit, on
+    // every path of the integrators (front to back, back to front, splatting)
+    const Volume vol = vdbc::test::denseVolume(14, 12, 16, [](int i, int j, int k) {
+        return float((i * 7 + j * 13 + k * 3) % 11) / 10.0f;
+    });
+    CameraSpec spec;
+    spec.width = 23;
+    spec.height = 19;
+    spec.viewDir = Vec3d(0.3, -0.5, -1.0);
+    const Camera cam = makeCamera(spec, Vec3d(0.0), Vec3d(13, 11, 15));
+    for (const char* specText : {"regular:step=0.37", "cellface", "splat"}) {
+        for (Direction dir : {Direction::FrontToBack, Direction::BackToFront}) {
+            RenderSettings s = linearSettings({0.1, 0.6});
+            s.integrator.stopOpacity = 0.95;
+            s.integrator.direction = dir;
+            const AlgorithmSpec algo = parseAlgorithmSpec(specText);
+            const SideResult full = renderSide(vol, algo, cam, linearTf(), s, "A");
+            s.integrator.valueRange = false;
+            s.integrator.trackThresholds = false;
+            const SideResult off = renderSide(vol, algo, cam, linearTf(), s, "A");
+            const std::string where = std::string(specText) +
+                                      (dir == Direction::FrontToBack ? " ftb" : " btf");
+            ASSERT_EQ(off.image.channels.size(), full.image.channels.size()) << where;
+            for (const char* n : {"R", "G", "B", "A", "nSamples", "entryDist", "exitDist"}) {
+                EXPECT_TRUE(sameBits(plane(off, n), plane(full, n))) << n << " " << where;
+            }
+            // The full run has values and reached thresholds: the checks below are not vacuous
+            size_t finite = 0, reached = 0;
+            for (float v : plane(full, "minValue")) finite += std::isfinite(v) ? 1 : 0;
+            for (float v : plane(full, "tau1.reached")) reached += v == 1.0f ? 1 : 0;
+            EXPECT_GT(finite, 0u) << where;
+            EXPECT_GT(reached, 0u) << where;
+            for (const char* n : {"minValue", "maxValue", "tau0.samples", "tau0.eyeDist",
+                                  "tau0.volDist", "tau1.samples", "tau1.eyeDist", "tau1.volDist"}) {
+                for (float v : plane(off, n)) ASSERT_TRUE(std::isnan(v)) << n << " " << where;
+            }
+            for (const char* n : {"tau0.reached", "tau1.reached"}) {
+                for (float v : plane(off, n)) ASSERT_EQ(v, 0.0f) << n << " " << where;
+            }
+            ASSERT_EQ(off.hitGrids.size(), 2u);
+            for (const auto& g : off.hitGrids) EXPECT_EQ(g->activeVoxelCount(), 0u) << where;
+        }
+    }
+}
+
+TEST(Integrator, MetricSelectionKeepsOnlyItsChannels)
+{
+    const Volume vol = vdbc::test::denseVolume(10, 9, 11, [](int i, int j, int k) {
+        return float((i * 5 + j * 3 + k * 7) % 9) / 8.0f;
+    });
+    const Camera cam = downZ(10, 12);
+    const AlgorithmSpec algo = parseAlgorithmSpec("regular:step=0.5");
+    RenderSettings s = linearSettings({0.1, 0.5});
+    const SideResult full = renderSide(vol, algo, cam, linearTf(), s, "A");
+    struct Case
+    {
+        MetricSelection metrics;
+        std::vector<std::string> names; // written by hand, in order
+    };
+    MetricSelection samples = MetricSelection::imageOnly(), range = samples, span = samples,
+                    tau = samples;
+    samples.samples = true;
+    range.range = true;
+    span.span = true;
+    tau.tau = true;
+    const std::vector<Case> cases = {
+        {MetricSelection::imageOnly(), {"R", "G", "B", "A"}},
+        {samples, {"R", "G", "B", "A", "nSamples"}},
+        {range, {"R", "G", "B", "A", "minValue", "maxValue"}},
+        {span, {"R", "G", "B", "A", "entryDist", "exitDist"}},
+        {tau, {"R", "G", "B", "A", "tau0.samples", "tau0.eyeDist", "tau0.volDist", "tau0.reached",
+               "tau1.samples", "tau1.eyeDist", "tau1.volDist", "tau1.reached"}},
+    };
+    for (const Case& c : cases) {
+        s.metrics = c.metrics;
+        EXPECT_EQ(sideChannelNames(2, c.metrics), c.names);
+        const SideResult r = renderSide(vol, algo, cam, linearTf(), s, "A");
+        ASSERT_EQ(r.image.channels.size(), c.names.size());
+        for (size_t i = 0; i < c.names.size(); ++i) {
+            EXPECT_EQ(r.image.channels[i].name, "A." + c.names[i]);
+            EXPECT_TRUE(sameBits(r.image.channels[i].data, plane(full, c.names[i]))) << c.names[i];
+        }
+        EXPECT_EQ(r.hitGrids.size(), c.metrics.tau ? 2u : 0u);
+        // The integrator is told what not to compute
+        const IntegratorSettings in = effectiveIntegratorSettings(s);
+        EXPECT_EQ(in.valueRange, c.metrics.range);
+        EXPECT_EQ(in.trackThresholds, c.metrics.tau);
+    }
+    // Without tau the thresholds are not checked: they are not used
+    s.metrics = MetricSelection::imageOnly();
+    s.integrator.thresholds = {1.5};
+    EXPECT_NO_THROW(validateSettings(s));
+    s.metrics.tau = true;
+    EXPECT_THROW(validateSettings(s), UsageError);
+}
+
+TEST(MetricSelection, ParsesGroupsAndNamesTheBadOne)
+{
+    using Groups = std::vector<std::string>;
+    EXPECT_EQ(parseMetricSelection("image").groups(), Groups({"image"}));
+    EXPECT_EQ(parseMetricSelection("tau, samples").groups(), Groups({"image", "samples", "tau"}));
+    EXPECT_EQ(parseMetricSelection("span,span").groups(), Groups({"image", "span"}));
+    EXPECT_TRUE(parseMetricSelection("all").isAll());
+    EXPECT_TRUE(parseMetricSelection("image,all").isAll());
+    EXPECT_EQ(parseMetricSelection("all").groups(),
+              Groups({"image", "samples", "range", "span", "tau"}));
+    EXPECT_TRUE(MetricSelection{}.isAll());
+    for (const char* bad : {"bogus", "samples,bogus", "Tau", "", " ", "image,,tau"}) {
+        try {
+            parseMetricSelection(bad);
+            ADD_FAILURE() << "'" << bad << "' was accepted";
+        } catch (const UsageError& e) {
+            const std::string m = e.what();
+            EXPECT_NE(m.find("--metrics '" + std::string(bad) + "'"), std::string::npos) << m;
+            EXPECT_NE(m.find("valid choices: image, samples, range, span, tau, all"),
+                      std::string::npos) << m;
+        }
+    }
+    try {
+        parseMetricSelection("samples,bogus");
+    } catch (const UsageError& e) {
+        EXPECT_NE(std::string(e.what()).find("unknown metric group 'bogus'"), std::string::npos);
+    }
 }
