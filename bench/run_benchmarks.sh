@@ -407,25 +407,28 @@ def target_5():
     log("target 5: compare vs render (embryo)")
     T = new_target(5, "`compare` with two algorithms against `render` of each side (embryo, 512^2)",
                    "compare <= 2.2x one render of the slower side; render with metrics <= 1.15x the image alone")
-    out_c, out_r, out_f = (os.path.join(WORK, n) for n in ("t5_compare", "t5_regular", "t5_cellface"))
+    out_c, out_r, out_f, out_i = (os.path.join(WORK, n) for n in ("t5_compare", "t5_regular", "t5_cellface",
+                                                                  "t5_regular_image"))
     base = [EMBRYO_RAW] + RAW256 + ["--no-previews", "-q", "--timings", "--res", "512x512", "--tf", TF,
                                      "--threads", str(THREADS)]
     c_cmd = [VC, "compare"] + base + ["--a", "regular", "--b", "cellface", "-o", out_c]
     r_cmd = [VC, "render"] + base + ["--algo", "regular", "-o", out_r]
     f_cmd = [VC, "render"] + base + ["--algo", "cellface", "-o", out_f]
-    W = {"c": [], "r": [], "f": []}; TT = {"c": [], "r": [], "f": []}; RA = {"c": [], "r": [], "f": []}
-    stage = {"r": [], "f": []}
+    i_cmd = [VC, "render"] + base + ["--algo", "regular", "--metrics", "image", "-o", out_i]
+    W = {"c": [], "r": [], "f": [], "i": []}; TT = {"c": [], "r": [], "f": [], "i": []}
+    RA = {"c": [], "r": [], "f": [], "i": []}
     for i in range(RUNS):
-        seq = [("c", c_cmd, out_c), ("r", r_cmd, out_r), ("f", f_cmd, out_f)]
+        seq = [("c", c_cmd, out_c), ("r", r_cmd, out_r), ("f", f_cmd, out_f), ("i", i_cmd, out_i)]
         for who, c, o in (seq if i % 2 == 0 else seq[::-1]):
             w, _, _ = run(c)
             s = summary(o)
             W[who].append(w); TT[who].append(s["timings"]["total"]); RA[who].append(s["timings"].get("renderA", s["timings"]["render"]))
             LOADS.append(s["timings"]["load"])
-            if who != "c":
-                stage[who].append(s["timings"]["total"] / s["timings"]["renderA"])
     wall_ratio = [c / max(r, f) for c, r, f in zip(W["c"], W["r"], W["f"])]
     tot_ratio = [c / max(r, f) for c, r, f in zip(TT["c"], TT["r"], TT["f"])]
+    # Render with every metric against the image alone (--metrics image), the same regular render
+    img_ra = [r / i for r, i in zip(RA["r"], RA["i"])]
+    img_tot = [r / i for r, i in zip(TT["r"], TT["i"])]
     T["header"] = "| measure | compare | render regular | render cellface | ratio min / **median** / max | target | result |"
     add_row(T, "compare / slower render, wall", "| whole-process wall s | %.3g | %.3g | %.3g | %s | <= 2.2x | %s |" % (
         statistics.median(W["c"]), statistics.median(W["r"]), statistics.median(W["f"]), fmt3(wall_ratio, "x"),
@@ -433,13 +436,18 @@ def target_5():
     add_row(T, "compare / slower render, timings.total", "| `timings.total` s | %.3g | %.3g | %.3g | %s | <= 2.2x | %s |" % (
         statistics.median(TT["c"]), statistics.median(TT["r"]), statistics.median(TT["f"]), fmt3(tot_ratio, "x"),
         pass_fail(statistics.median(tot_ratio) <= 2.2)))
-    add_row(T, "render with metrics / image alone", "| render `timings.total / timings.renderA` (stages after the rays: statistics, writing) | - | %s | %s | - | (proxy for <= 1.15x) | not measurable yet |" % (
-        fmt3(stage["r"], "x"), fmt3(stage["f"], "x")))
-    T["commands"] += [cmdline(c_cmd), cmdline(r_cmd), cmdline(f_cmd)]
-    T["notes"].append("The ratio is compare / max(render regular, render cellface), per run. `render` has no "
-                      "image-only mode yet (the metrics are computed inside the ray loop), so \"render with metrics "
-                      "against the image alone\" cannot be measured on vdb_compare itself; target 3's dense_loop "
-                      "(image only, dense array) bounds it from the other side. Default specs: `regular` is step 0.5.")
+    add_row(T, "render with metrics / image alone, timings.renderA", "| render regular, all metrics / `--metrics image`: `timings.renderA` s | - | %.3g / %.3g | - | %s | <= 1.15x | %s |" % (
+        statistics.median(RA["r"]), statistics.median(RA["i"]), fmt3(img_ra, "x"),
+        pass_fail(statistics.median(img_ra) <= 1.15)))
+    add_row(T, "render with metrics / image alone, timings.total", "| render regular, all metrics / `--metrics image`: `timings.total` s | - | %.3g / %.3g | - | %s | <= 1.15x | %s |" % (
+        statistics.median(TT["r"]), statistics.median(TT["i"]), fmt3(img_tot, "x"),
+        pass_fail(statistics.median(img_tot) <= 1.15)))
+    T["commands"] += [cmdline(c_cmd), cmdline(r_cmd), cmdline(f_cmd), cmdline(i_cmd)]
+    T["notes"].append("The compare ratio is compare / max(render regular, render cellface), per run. \"Render with "
+                      "metrics / image alone\" is `render --algo regular` with the default metrics (all 13 channels) "
+                      "against the same command with `--metrics image` (R G B A only: no per-ray min/max, no "
+                      "thresholds, 4 channels written), per run; the four commands alternate, forward on even runs "
+                      "and reversed on odd runs. Default specs: `regular` is step 0.5.")
 
 # ------------------------------------------------------------------------------------------
 # Target 6: peak memory of compare at 1024^2
