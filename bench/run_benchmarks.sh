@@ -363,14 +363,17 @@ def target_4():
                 "0 1 1 1 0\n0.3 1 1 1 0\n0.3001 1 1 1 0.0285\n1 1 1 1 0.0952\n")
     T["header"] = ("| scene | samples/ray | vdb_compare renderA s | `--no-skip` renderA s | no-skip / skip min / **median** / max "
                    "| outputs identical | target | result |")
-    for name, vol, raw, extra, target in (
-            ("blobs 1024^3 box, 512^2, step 1", BLOBS_VDB, None, [], 20.0),
-            ("embryo 256^3, TF transparent below 30 %, 512^2, step 1", EMBRYO_RAW, RAW256, ["--tf", tf30], None)):
+    NORANGE = ["--metrics", "image,samples,span,tau"]
+    for name, vol, raw, extra, target, mextra in (
+            ("blobs 1024^3 box, 512^2, step 1", BLOBS_VDB, None, [], 20.0, []),
+            ("embryo 256^3, TF transparent below 30 %, 512^2, step 1", EMBRYO_RAW, RAW256, ["--tf", tf30], None, []),
+            ("embryo 256^3, TF transparent below 30 %, `--metrics image,samples,span,tau`, 512^2, step 1",
+             EMBRYO_RAW, RAW256, ["--tf", tf30], None, NORANGE)):
         out_s, out_n = os.path.join(WORK, "t4_skip"), os.path.join(WORK, "t4_noskip")
         def with_tf(c):  # the scene's transfer function in place of bench_tf.txt
             return [extra[1] if x == TF and extra else x for x in c]
-        cmd = with_tf(vdbc_render(vol, out_s, [], raw=raw))
-        cmd_ns = with_tf(vdbc_render(vol, out_n, ["--no-skip"], raw=raw))
+        cmd = with_tf(vdbc_render(vol, out_s, mextra, raw=raw))
+        cmd_ns = with_tf(vdbc_render(vol, out_n, mextra + ["--no-skip"], raw=raw))
         t_skip, t_noskip = [], []
         for i in range(RUNS):
             seq = [("s", cmd, out_s), ("n", cmd_ns, out_n)]
@@ -396,9 +399,11 @@ def target_4():
                       "%s active voxels, active bbox %s, grid memory %.1f MB. Each `--no-skip` run is the same command "
                       "with `--no-skip` added; \"outputs identical\" compares the two `render.exr` files byte for byte "
                       "(every channel: image and metrics). `bench_tf_30.txt` (written by the script) is transparent up "
-                      "to 30 %% of the value range: vdb_compare skips only where the voxels are 0, not where the "
-                      "transfer function makes them transparent, so on embryo that ratio is the zero-voxel skipping "
-                      "alone." % (info["blobs"]["activeVoxels"], info["blobs"]["bbox"], float(info["blobs"]["memUsage"]) / 1e6))
+                      "to 30 %% of the value range. With every metric (the default), vdb_compare skips only where the "
+                      "voxels are 0: the per-ray minValue/maxValue are over every sample, so samples whose value the "
+                      "TF makes transparent must still be read. Without the `range` group (`--metrics "
+                      "image,samples,span,tau`) it also skips the spans whose voxels all lie in the TF's transparent "
+                      "interval (docs/METRICS.md): the third row." % (info["blobs"]["activeVoxels"], info["blobs"]["bbox"], float(info["blobs"]["memUsage"]) / 1e6))
 
 # ------------------------------------------------------------------------------------------
 # Targets 5 and 7: compare against render; load time

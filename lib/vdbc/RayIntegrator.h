@@ -117,8 +117,10 @@ struct ZeroAccessor
 /// Integrate one ray already clipped to [t0, t1] (t0 <= t1) in a volume's index space.
 /// @param buffer per-thread scratch (back to front), reused, never shrunk
 /// @param record if not null, receives every sample taken (with its accumulated opacity)
-/// @param gaps if not null, the ray's empty gaps (empty-space skipping): samples there are
-///        evaluated on ZeroAccessor, and regular runs of transparent ones are skipped whole
+/// @param gaps if not null, the ray's gaps (empty-space skipping): gaps of zeros are
+///        evaluated on ZeroAccessor, gaps of TF-transparent values (GapList::zeros() false,
+///        regular sampling only) on the tree; regular runs of transparent samples in a gap are
+///        counted, only their first and last sample evaluated
 template<class SamplingT, class EvaluatorT, class AccT>
 void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampling,
                   const AccT& acc, const Classifier& classify, const IntegratorSettings& s,

@@ -16,7 +16,10 @@
 /// of transparent samples are counted, not sampled: sample counts, distances, every metric and
 /// the image are identical with skipping on and off. Skipping is used when the grid's
 /// background is 0 and its voxels are uniform (VolumeRayIntersector's requirement), and not
-/// for splatting (which visits voxels, not positions).
+/// for splatting (which visits voxels, not positions). Without the `range` metrics
+/// (IntegratorSettings::valueRange false), regular sampling also skips the blocks whose voxels
+/// all lie in the value interval the transfer function makes transparent (docs/METRICS.md,
+/// "Empty-space skipping"; IntegratorImpl.h SkipValues).
 #pragma once
 
 #include "Algorithm.h"
