@@ -8,6 +8,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <string>
+#include <utility>
+#include <vector>
 
 using namespace vdbc;
 
@@ -128,6 +132,134 @@ TEST(TransferFunction, ErrorsNameTheLine)
     EXPECT_NE(message("# nothing\n").find("no points"), std::string::npos);
     EXPECT_THROW(TransferFunction::fromPresetOrFile("no-such-preset"), InputError);
     EXPECT_NO_THROW(TransferFunction::fromPresetOrFile("step"));
+}
+
+namespace {
+
+/// Opacity exactly 0 over the whole of @a run (sampled densely, both ends and their inner
+/// neighbours), and positive just outside each finite end: the run is transparent and no
+/// larger run of points is.
+void expectTransparentRun(const TransferFunction& tf, std::pair<float, float> run,
+                          const std::string& what)
+{
+    const float inf = std::numeric_limits<float>::infinity();
+    // The finite part that operator() can tell apart: below / above the points it is constant
+    const float lo = std::isinf(run.first) ? -0.5f : run.first;
+    const float hi = std::isinf(run.second) ? 1.5f : run.second;
+    ASSERT_LE(lo, hi) << what;
+    for (float u : {lo, hi, std::nextafter(lo, hi), std::nextafter(hi, lo), run.first, run.second}) {
+        EXPECT_EQ(tf(u).a, 0.0f) << what << " u=" << u;
+    }
+    for (int n = 0; n <= 20000; ++n) {
+        const float u = lo + (hi - lo) * (float(n) / 20000.0f);
+        if (!(u >= lo && u <= hi)) continue;
+        ASSERT_EQ(tf(u).a, 0.0f) << what << " u=" << u;
+        // Every u inside reports the same run
+        const auto again = tf.transparentRun(u);
+        ASSERT_TRUE(again.has_value()) << what << " u=" << u;
+        ASSERT_EQ(again->first, run.first) << what << " u=" << u;
+        ASSERT_EQ(again->second, run.second) << what << " u=" << u;
+    }
+    // Maximal: just outside a finite end the opacity rises (the neighbours are opaque)
+    if (run.first != -inf) {
+        EXPECT_GT(tf(run.first - 1e-3f).a, 0.0f) << what;
+        EXPECT_FALSE(tf.transparentRun(run.first - 1e-3f).has_value()) << what;
+    }
+    if (run.second != inf) {
+        EXPECT_GT(tf(run.second + 1e-3f).a, 0.0f) << what;
+        EXPECT_FALSE(tf.transparentRun(run.second + 1e-3f).has_value()) << what;
+    }
+}
+
+ControlPoint point(float u, float a) { return ControlPoint{u, Rgba{0.2f, 0.5f, 0.7f, a}}; }
+
+} // namespace
+
+TEST(TransferFunction, TransparentRunOfTheDefaultPreset)
+{
+    // default: points 0 and 0.1 have opacity 0, 0.35 has 0.02: [-inf, 0.1] from u = 0
+    const TransferFunction tf = TransferFunction::fromPresetOrFile("default");
+    const float inf = std::numeric_limits<float>::infinity();
+    for (float u : {0.0f, 0.05f, 0.1f, -1.0f}) {
+        const auto run = tf.transparentRun(u);
+        ASSERT_TRUE(run.has_value()) << u;
+        EXPECT_EQ(run->first, -inf);
+        EXPECT_EQ(run->second, 0.1f);
+    }
+    expectTransparentRun(tf, {-inf, 0.1f}, "default");
+    for (float u : {std::nextafter(0.1f, 1.0f), 0.2f, 0.35f, 0.9f, 1.0f, 2.0f}) {
+        EXPECT_FALSE(tf.transparentRun(u).has_value()) << u;
+        EXPECT_GT(tf(u).a, 0.0f) << u;
+    }
+}
+
+TEST(TransferFunction, TransparentRunInTheMiddleAtTheEndAndIsolated)
+{
+    const float inf = std::numeric_limits<float>::infinity();
+    struct Case
+    {
+        std::vector<ControlPoint> points;
+        float u;
+        std::pair<float, float> run;
+    };
+    const std::vector<Case> cases = {
+        // A run of three zero points in the middle
+        {{point(0.0f, 0.5f), point(0.3f, 0.0f), point(0.4f, 0.0f), point(0.45f, 0.0f),
+          point(0.7f, 0.6f), point(1.0f, 1.0f)}, 0.35f, {0.3f, 0.45f}},
+        {{point(0.0f, 0.5f), point(0.3f, 0.0f), point(0.4f, 0.0f), point(0.45f, 0.0f),
+          point(0.7f, 0.6f), point(1.0f, 1.0f)}, 0.3f, {0.3f, 0.45f}},
+        {{point(0.0f, 0.5f), point(0.3f, 0.0f), point(0.4f, 0.0f), point(0.45f, 0.0f),
+          point(0.7f, 0.6f), point(1.0f, 1.0f)}, 0.45f, {0.3f, 0.45f}},
+        // The last points transparent: the run continues to +inf
+        {{point(0.0f, 0.4f), point(0.6f, 0.0f), point(1.0f, 0.0f)}, 0.8f, {0.6f, inf}},
+        {{point(0.0f, 0.4f), point(0.8f, 0.0f)}, 0.9f, {0.8f, inf}},
+        {{point(0.0f, 0.4f), point(0.8f, 0.0f)}, 0.8f, {0.8f, inf}},
+        // Transparent everywhere: one point, or every point
+        {{point(0.5f, 0.0f)}, 0.2f, {-inf, inf}},
+        {{point(0.1f, 0.0f), point(0.9f, 0.0f)}, 0.95f, {-inf, inf}},
+        // A single zero point between opaque ones: the degenerate run [u, u]
+        {{point(0.0f, 0.5f), point(0.5f, 0.0f), point(1.0f, 0.7f)}, 0.5f, {0.5f, 0.5f}},
+        {{point(0.0f, 0.5f), point(0.25f, 0.0f), point(0.5f, 0.3f), point(0.75f, 0.0f),
+          point(1.0f, 0.7f)}, 0.75f, {0.75f, 0.75f}},
+        // Two runs: the one holding u
+        {{point(0.0f, 0.0f), point(0.2f, 0.0f), point(0.5f, 0.3f), point(0.7f, 0.0f),
+          point(0.8f, 0.0f), point(1.0f, 0.9f)}, 0.75f, {0.7f, 0.8f}},
+        {{point(0.0f, 0.0f), point(0.2f, 0.0f), point(0.5f, 0.3f), point(0.7f, 0.0f),
+          point(0.8f, 0.0f), point(1.0f, 0.9f)}, 0.1f, {-inf, 0.2f}},
+    };
+    for (const Case& c : cases) {
+        const TransferFunction tf(c.points);
+        const std::string what = tf.toText() + " u=" + std::to_string(c.u);
+        const auto run = tf.transparentRun(c.u);
+        ASSERT_TRUE(run.has_value()) << what;
+        EXPECT_EQ(run->first, c.run.first) << what;
+        EXPECT_EQ(run->second, c.run.second) << what;
+        expectTransparentRun(tf, *run, what);
+    }
+}
+
+TEST(TransferFunction, NoTransparentRunWhereTheOpacityIsPositive)
+{
+    const TransferFunction mid({point(0.0f, 0.5f), point(0.3f, 0.0f), point(0.45f, 0.0f),
+                                point(0.7f, 0.6f), point(1.0f, 1.0f)});
+    for (float u : {0.0f, -1.0f, 0.1f, std::nextafter(0.3f, 0.0f) - 1e-4f, 0.46f, 0.7f, 1.0f, 3.0f}) {
+        EXPECT_FALSE(mid.transparentRun(u).has_value()) << u;
+        EXPECT_GT(mid(u).a, 0.0f) << u;
+    }
+    const TransferFunction isolated({point(0.0f, 0.5f), point(0.5f, 0.0f), point(1.0f, 0.7f)});
+    for (float u : {0.25f, std::nextafter(0.5f, 0.0f), std::nextafter(0.5f, 1.0f), 0.75f}) {
+        EXPECT_FALSE(isolated.transparentRun(u).has_value()) << u;
+        EXPECT_GT(isolated(u).a, 0.0f) << u;
+    }
+    // Opaque everywhere, and the linear preset above 0
+    const TransferFunction opaque({point(0.0f, 0.1f), point(1.0f, 0.2f)});
+    for (float u : {-1.0f, 0.0f, 0.5f, 1.0f, 2.0f}) EXPECT_FALSE(opaque.transparentRun(u).has_value()) << u;
+    const TransferFunction linear = TransferFunction::fromPresetOrFile("linear");
+    EXPECT_TRUE(linear.transparentRun(0.0f).has_value());
+    EXPECT_EQ(linear.transparentRun(0.0f)->second, 0.0f);
+    EXPECT_FALSE(linear.transparentRun(1e-6f).has_value());
+    // NaN lies in no interval
+    EXPECT_FALSE(mid.transparentRun(NAN).has_value());
 }
 
 TEST(AlgorithmSpec, ParsesNamesKeysAndBothSeparators)
