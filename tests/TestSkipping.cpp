@@ -2,6 +2,7 @@
 // for every algorithm, both directions, early stops and the sample vectors, on real volumes.
 #include "support/Scenes.h"
 
+#include <vdbc/IntegratorImpl.h>
 #include <vdbc/Render.h>
 #include <vdbc/SampleVectors.h>
 #include <vdbc/VolumeLoader.h>
@@ -9,7 +10,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <limits>
 
 using namespace vdbc;
 
@@ -85,6 +88,187 @@ void checkScene(const Scene& scene, const std::vector<std::string>& specs, bool 
     }
 }
 
+/// Transparent below 30 % of the value range (two points of opacity 0), then rising.
+TransferFunction transparentBelow30()
+{
+    return TransferFunction({ControlPoint{0.0f, Rgba{0.0f, 0.0f, 0.0f, 0.0f}},
+                             ControlPoint{0.3f, Rgba{0.1f, 0.2f, 0.9f, 0.0f}},
+                             ControlPoint{0.5f, Rgba{0.2f, 0.8f, 0.5f, 0.05f}},
+                             ControlPoint{0.8f, Rgba{0.9f, 0.8f, 0.2f, 0.2f}},
+                             ControlPoint{1.0f, Rgba{1.0f, 0.2f, 0.1f, 0.5f}}},
+                            "transparent-below-0.3");
+}
+
+/// How much of the rays' length in the domain lies in the gaps the integrator found, and
+/// whether any of those gaps were of TF-transparent values (GapList::zeros() false). Read from
+/// the integrator's per-task scratch (detail::IntegratorBase::AccessorTask): before each ray
+/// the gap list is set to one span over the whole line, which findGaps() replaces only when
+/// the integrator skips.
+struct GapUse
+{
+    double gapFraction = 0.0;
+    int transparentRays = 0;
+    int zeroRays = 0;
+};
+
+GapUse gapUse(const SideIntegrator& side, const Camera& cam)
+{
+    const auto task = side.makeTask();
+    auto* t = dynamic_cast<detail::IntegratorBase::AccessorTask*>(task.get());
+    if (!t) throw std::runtime_error("not a ray-casting integrator task");
+    GapUse use;
+    long inGap = 0, total = 0;
+    for (int y = 0; y < cam.height(); ++y) {
+        for (int x = 0; x < cam.width(); ++x) {
+            t->gaps.clear();
+            t->gaps.setZeros(true);
+            t->gaps.addSpan(-std::numeric_limits<double>::infinity(),
+                            std::numeric_limits<double>::infinity());
+            RayRecord rec;
+            side.integrate(*task, x, y, rec, nullptr);
+            if (!rec.hit || !(rec.exit > rec.entry)) continue;
+            bool any = false;
+            t->gaps.rewind();
+            for (int i = 0; i < 64; ++i) {
+                const double tt = rec.entry + (i + 0.5) / 64.0 * (rec.exit - rec.entry);
+                const bool g = t->gaps.inGap(tt, 0.0);
+                inGap += g;
+                any = any || g;
+                ++total;
+            }
+            if (any) (t->gaps.zeros() ? use.zeroRays : use.transparentRays) += 1;
+        }
+    }
+    use.gapFraction = total ? double(inGap) / double(total) : 0.0;
+    return use;
+}
+
+struct TransparentSpec
+{
+    std::string spec;
+    bool tfSkipped; ///< regular sampling with nearest/trilinear data or colour interpolation
+};
+
+/// TF-transparent skipping (IntegratorSettings::valueRange false) changes nothing: every
+/// channel bit for bit with skipping on and off, with the range group left out of --metrics
+/// (the CLI's way) and with valueRange switched off directly; the image and the other metrics
+/// also equal those of a full-metrics run without skipping. Where the volume allows it,
+/// checks that the integrator really skips transparent values (more of the rays in gaps than
+/// with zero-skipping alone) for the specs that may, and never for the others.
+void checkTransparentScene(const Scene& scene, const std::vector<TransparentSpec>& specs,
+                           bool uniformVoxels)
+{
+    const Volume vol = loadVolume(std::string(VDBC_SOURCE_DIR) + "/" + scene.path, LoadOptions{});
+    ASSERT_EQ(vol.grid->hasUniformVoxels(), uniformVoxels) << scene.path;
+    const TransferFunction tf = transparentBelow30();
+    // The background (0) is in the transparent run [-inf, 0.3] of the range min..max
+    ASSERT_LT((vol.grid->background() - vol.minValue) / (vol.maxValue - vol.minValue), 0.3f);
+    Vec3d lo(1e300), hi(-1e300);
+    expandWorldBounds(vol, lo, hi);
+    const MetricSelection noRange = parseMetricSelection("image,samples,span,tau");
+    ASSERT_FALSE(noRange.range);
+    for (Projection proj : {Projection::Orthographic, Projection::Perspective}) {
+        CameraSpec cs;
+        cs.width = 48;
+        cs.height = 40;
+        cs.viewDir = scene.view;
+        cs.projection = proj;
+        const Camera cam = makeCamera(cs, lo, hi);
+        for (const TransparentSpec& ts : specs) {
+            const AlgorithmSpec spec = parseAlgorithmSpec(ts.spec);
+            for (Direction dir : {Direction::FrontToBack, Direction::BackToFront}) {
+                for (double stop : {0.95, 1.0}) {
+                    RenderSettings s;
+                    s.rangeLo = vol.minValue;
+                    s.rangeHi = vol.maxValue;
+                    s.integrator.thresholds = {0.05, 0.5, 0.9};
+                    s.integrator.stopOpacity = stop;
+                    s.integrator.direction = dir;
+                    s.integrator.opacityUnit = vol.grid->voxelSize()[0];
+                    s.threads = 2;
+                    const std::string what =
+                        scene.path + " " + ts.spec + (proj == Projection::Perspective ? " persp" : " ortho") +
+                        (dir == Direction::BackToFront ? " btf" : " ftb") + " stop " + std::to_string(stop);
+                    // The reference: every metric, no skipping
+                    s.skipEmpty = false;
+                    const auto full = makeSideIntegrator(vol, spec, cam, tf, s);
+                    const auto ref = renderSides({full.get()}, {"A"}, cam, s, nullptr);
+                    for (int mode = 0; mode < 2; ++mode) {
+                        RenderSettings m = s;
+                        if (mode == 0) {
+                            m.metrics = noRange; // as --metrics image,samples,span,tau
+                        } else {
+                            m.integrator.valueRange = false; // directly, every channel kept
+                        }
+                        const std::string w = what + (mode == 0 ? " (metrics without range)"
+                                                                : " (valueRange false)");
+                        m.skipEmpty = true;
+                        const auto aOn = makeSideIntegrator(vol, spec, cam, tf, m);
+                        const auto on = renderSides({aOn.get()}, {"A"}, cam, m, nullptr);
+                        m.skipEmpty = false;
+                        const auto aOff = makeSideIntegrator(vol, spec, cam, tf, m);
+                        const auto off = renderSides({aOff.get()}, {"A"}, cam, m, nullptr);
+                        expectIdentical(on[0].image, off[0].image, w);
+                        // Every channel but the range equals the full run's
+                        for (const Channel& c : on[0].image.channels) {
+                            if (c.name == "A.minValue" || c.name == "A.maxValue") continue;
+                            const Channel* r = ref[0].image.find(c.name);
+                            ASSERT_NE(r, nullptr) << w << " " << c.name;
+                            EXPECT_EQ(0, std::memcmp(c.data.data(), r->data.data(),
+                                                     c.data.size() * sizeof(float)))
+                                << w << ": channel " << c.name << " differs from the full run";
+                        }
+                        if (mode == 0) {
+                            EXPECT_EQ(on[0].image.find("A.minValue"), nullptr) << w;
+                            EXPECT_EQ(on[0].image.channels.size() + 2, ref[0].image.channels.size()) << w;
+                        }
+                    }
+                    if (proj != Projection::Orthographic || dir != Direction::FrontToBack || stop != 1.0) {
+                        continue;
+                    }
+                    // Does skipping engage? Zero-skipping only (valueRange on) against
+                    // TF-transparent skipping (valueRange off), and no skipping at all
+                    RenderSettings m = s;
+                    m.skipEmpty = true;
+                    const GapUse zerosOnly = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
+                    m.metrics = noRange;
+                    const GapUse transparent = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
+                    m.skipEmpty = false;
+                    const GapUse none = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
+                    EXPECT_EQ(none.gapFraction, 0.0) << what;
+                    EXPECT_EQ(zerosOnly.transparentRays, 0) << what;
+                    if (ts.tfSkipped && uniformVoxels) {
+                        EXPECT_GT(transparent.transparentRays, 0) << what;
+                        EXPECT_EQ(transparent.zeroRays, 0) << what;
+                        EXPECT_GT(transparent.gapFraction, zerosOnly.gapFraction) << what;
+                    } else {
+                        EXPECT_EQ(transparent.transparentRays, 0) << what;
+                        EXPECT_EQ(transparent.gapFraction, zerosOnly.gapFraction) << what;
+                    }
+                    if (!uniformVoxels) {
+                        EXPECT_EQ(transparent.gapFraction, 0.0) << what;
+                    }
+                    std::printf("[ gaps     ] %s: zero-skipping %.3f, transparent %.3f of the rays' length\n",
+                                what.c_str(), zerosOnly.gapFraction, transparent.gapFraction);
+                }
+            }
+        }
+    }
+}
+
+const std::vector<TransparentSpec> kTransparentSpecs = {
+    {"regular", true},
+    {"regular:step=1", true},
+    {"regular:step=0.3,recon=nearest", true},
+    {"regular:value=color", true},
+    {"regular:recon=cubic,value=color", true},
+    // Data interpolation that can overshoot the voxels' range: not TF-skipped, still identical
+    {"regular:recon=quadratic", false},
+    {"regular:recon=cubic", false},
+    // Not regular sampling: zero-skipping only
+    {"cellface", false},
+};
+
 } // namespace
 
 TEST(Skipping, SparseSmokeCacheIsBitIdentical)
@@ -109,4 +293,30 @@ TEST(Skipping, CtHeadWithAnisotropicSpacingIsBitIdentical)
     // output must still be the same
     checkScene({"volumes/headsq_quarter_64x64x93_uint16le.nhdr", Vec3d(0.2, 1.0, -0.3)},
                {"regular", "cellface"}, false);
+}
+
+TEST(Skipping, TransparentValuesOnHipipAreBitIdentical)
+{
+    checkTransparentScene({"volumes/hipip_ironProt_64x64x64_uint8.nhdr", Vec3d(1.0, 0.6, -0.8)},
+                          kTransparentSpecs, true);
+}
+
+TEST(Skipping, TransparentValuesOnSmokeAreBitIdentical)
+{
+    checkTransparentScene({"volumes/cortex_smoke_fog.vdb", Vec3d(0.3, -0.4, -1.0)},
+                          kTransparentSpecs, true);
+}
+
+TEST(Skipping, TransparentValuesOnMrHeadAreBitIdentical)
+{
+    checkTransparentScene({"volumes/HeadMRVolume_48x62x42_uint8.mhd", Vec3d(-0.4, 1.0, 0.3)},
+                          kTransparentSpecs, true);
+}
+
+TEST(Skipping, TransparentValuesOnAnisotropicCtHeadAreBitIdentical)
+{
+    // Non-uniform voxels: no skipping at all, the same output
+    checkTransparentScene({"volumes/headsq_quarter_64x64x93_uint16le.nhdr", Vec3d(0.2, 1.0, -0.3)},
+                          {{"regular", true}, {"regular:value=color", true}, {"regular:recon=quadratic", false}},
+                          false);
 }
