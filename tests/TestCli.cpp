@@ -531,3 +531,39 @@ TEST(Cli, MetricsUnknownGroupIsAUsageError)
     EXPECT_EQ(contains(runTool("render " + kCube + " --metrics taus -o " + dir.path()).output,
                        "'taus'"), "");
 }
+
+TEST(Cli, TransparentSkippingWithoutRangeGivesTheSameRenderExr)
+{
+    // --metrics without range lets regular sampling skip the values the transfer function
+    // makes transparent (here below 30 % of the range); --no-skip must give the same file
+    TempDir dir;
+    const std::string tf = dir.file("low.tf");
+    vdbc::test::writeFile(tf, "0 0 0 0 0\n0.3 0.1 0.2 0.9 0\n0.5 0.2 0.8 0.5 0.05\n"
+                              "0.8 0.9 0.8 0.2 0.2\n1 1 0.2 0.1 0.5\n");
+    const std::vector<std::string> runs = {
+        "--algo regular",
+        "--algo regular:step=0.3,recon=nearest --projection perspective",
+        "--algo regular:recon=cubic,value=color --direction back-to-front",
+        "--algo regular:recon=quadratic --stop-opacity 1",
+    };
+    for (const std::string& run : runs) {
+        for (const std::string& vol : {kHipip, std::string("volumes/cortex_smoke_fog.vdb")}) {
+            const std::string args = "render " + vol + " " + run + " --tf " + tf +
+                                     " --res 40x32 --view-dir 1,0.6,-0.8 --threshold 0.05 "
+                                     "--threshold 0.5 --metrics image,samples,span,tau -q --no-previews";
+            TempDir skip, noSkip;
+            auto r = runTool(args + " -o " + skip.path());
+            ASSERT_EQ(r.exitCode, 0) << args << "\n" << r.output;
+            r = runTool(args + " --no-skip -o " + noSkip.path());
+            ASSERT_EQ(r.exitCode, 0) << args << "\n" << r.output;
+            const std::string a = readFile(skip.path() + "/render.exr");
+            EXPECT_FALSE(a.empty()) << args;
+            EXPECT_TRUE(a == readFile(noSkip.path() + "/render.exr")) << args;
+            // The range is not computed, the other groups are
+            const vdbc::Image img = vdbc::readExr(skip.path() + "/render.exr");
+            EXPECT_EQ(img.find("A.minValue"), nullptr) << args;
+            EXPECT_NE(img.find("A.nSamples"), nullptr) << args;
+            EXPECT_NE(img.find("A.tau1.volDist"), nullptr) << args;
+        }
+    }
+}
