@@ -1,6 +1,7 @@
 // Empty-space skipping changes nothing: every channel bit for bit, with skipping on and off,
 // for every algorithm, both directions, early stops and the sample vectors, on real volumes.
 #include "support/Scenes.h"
+#include "support/TempDir.h"
 
 #include <vdbc/IntegratorImpl.h>
 #include <vdbc/Render.h>
@@ -319,4 +320,70 @@ TEST(Skipping, TransparentValuesOnAnisotropicCtHeadAreBitIdentical)
     checkTransparentScene({"volumes/headsq_quarter_64x64x93_uint16le.nhdr", Vec3d(0.2, 1.0, -0.3)},
                           {{"regular", true}, {"regular:value=color", true}, {"regular:recon=quadratic", false}},
                           false);
+}
+
+TEST(Skipping, TransparentValuesNextToHugeInactiveValuesAreBitIdentical)
+{
+    // A .vdb whose inactive voxels hold a huge transparent value (-1e7, below the TF's
+    // transparent run [-inf, 0.9]) next to active voxels of 0.8 (also transparent). The
+    // volume's min/max (and so the skipping margin) see only the active 0.8, but trilinear
+    // interpolation between -1e7 and 0.8 rounds: b - a = 10000000.8 is 10000001 in float, so
+    // at w > 1 - 5e-8 the sample is -1e7 + 10000001 = 1, opaque. A single orthographic ray
+    // (1x1 image: the pixel centre is the eye) drifts in x from w = 1 - 3e-7 (value 0,
+    // transparent: the gap's first sample) to w = 1 - 1e-9 (value 1) through the cells x = 2..3.
+    //
+    // KNOWN BUG (reported, not fixed here): the outputs differ. Without skipping the ray meets
+    // the opaque samples (regular: nSamples 28, tau0.volDist 13, R 0.8828); with skipping the
+    // gap's first sample is transparent, the rest of the run is skipped unevaluated and the ray
+    // goes on (nSamples 31, tau0.volDist 14.5, R 1). IntegratorBase::transparentValues() scales
+    // its rounding margin by Volume::minValue/maxValue (active voxels in isBBox only), while
+    // SkipStructure admits every leaf value, active or not, into the gaps. Remove the skip once
+    // the margin (or the skip set) accounts for every value a stencil can read.
+    GTEST_SKIP() << "known bug: TF-transparent skipping ignores inactive voxel values in its "
+                    "rounding margin (see the comment above)";
+    vdbc::test::TempDir dir;
+    {
+        openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
+        auto acc = grid->getAccessor();
+        for (int k = 0; k < 16; ++k)
+            for (int j = 0; j < 16; ++j)
+                for (int i = 0; i < 16; ++i) {
+                    if (i % 2) {
+                        acc.setValue(Coord(i, j, k), 0.8f);
+                    } else {
+                        acc.setValueOff(Coord(i, j, k), -1e7f);
+                    }
+                }
+        grid->setName("density");
+        grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+        openvdb::io::File(dir.file("huge.vdb")).write({grid});
+    }
+    const Volume vol = loadVolume(dir.file("huge.vdb"), LoadOptions{});
+    ASSERT_EQ(vol.maxValue, 0.8f);
+    const TransferFunction tf({ControlPoint{0.0f, Rgba{0.2f, 0.2f, 0.2f, 0.0f}},
+                               ControlPoint{0.9f, Rgba{0.5f, 0.5f, 0.5f, 0.0f}},
+                               ControlPoint{1.0f, Rgba{1.0f, 1.0f, 1.0f, 1.0f}}});
+    // The ray: z from 50 down, x = 3 - 3e-7 at z = 15 and 3 - 1e-9 at z = 0
+    const double slope = (3e-7 - 1e-9) / 15.0;
+    const Vec3d eye(3.0 - 3e-7 - 35.0 * slope, 4.5, 50.0);
+    const Camera cam(Projection::Orthographic, 1, 1, eye, Vec3d(slope, 0.0, -1.0).unit(),
+                     Vec3d(0, 1, 0), 1.0);
+    RenderSettings s;
+    s.rangeLo = 0.0f;
+    s.rangeHi = 1.0f;
+    s.integrator.thresholds = {0.5};
+    s.integrator.stopOpacity = 1.0;
+    s.metrics = parseMetricSelection("image,samples,span,tau");
+    s.threads = 1;
+    for (const char* spec : {"regular", "regular:step=0.25"}) {
+        s.skipEmpty = false;
+        const auto off = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+        const auto a = renderSides({off.get()}, {"A"}, cam, s, nullptr);
+        s.skipEmpty = true;
+        const auto on = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+        const auto b = renderSides({on.get()}, {"A"}, cam, s, nullptr);
+        // The reference sees the opaque overshoot
+        EXPECT_GT(a[0].image.find("A.A")->data[0], 0.0f) << spec;
+        expectIdentical(b[0].image, a[0].image, std::string("huge inactive values ") + spec);
+    }
 }
