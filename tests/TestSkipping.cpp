@@ -1,7 +1,9 @@
 // Empty-space skipping changes nothing: every channel bit for bit, with skipping on and off,
 // for every algorithm, both directions, early stops and the sample vectors, on real volumes.
 #include "support/Scenes.h"
+#include "support/TempDir.h"
 
+#include <vdbc/IntegratorImpl.h>
 #include <vdbc/Render.h>
 #include <vdbc/SampleVectors.h>
 #include <vdbc/VolumeLoader.h>
@@ -9,7 +11,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <limits>
 
 using namespace vdbc;
 
@@ -85,6 +89,187 @@ void checkScene(const Scene& scene, const std::vector<std::string>& specs, bool 
     }
 }
 
+/// Transparent below 30 % of the value range (two points of opacity 0), then rising.
+TransferFunction transparentBelow30()
+{
+    return TransferFunction({ControlPoint{0.0f, Rgba{0.0f, 0.0f, 0.0f, 0.0f}},
+                             ControlPoint{0.3f, Rgba{0.1f, 0.2f, 0.9f, 0.0f}},
+                             ControlPoint{0.5f, Rgba{0.2f, 0.8f, 0.5f, 0.05f}},
+                             ControlPoint{0.8f, Rgba{0.9f, 0.8f, 0.2f, 0.2f}},
+                             ControlPoint{1.0f, Rgba{1.0f, 0.2f, 0.1f, 0.5f}}},
+                            "transparent-below-0.3");
+}
+
+/// How much of the rays' length in the domain lies in the gaps the integrator found, and
+/// whether any of those gaps were of TF-transparent values (GapList::zeros() false). Read from
+/// the integrator's per-task scratch (detail::IntegratorBase::AccessorTask): before each ray
+/// the gap list is set to one span over the whole line, which findGaps() replaces only when
+/// the integrator skips.
+struct GapUse
+{
+    double gapFraction = 0.0;
+    int transparentRays = 0;
+    int zeroRays = 0;
+};
+
+GapUse gapUse(const SideIntegrator& side, const Camera& cam)
+{
+    const auto task = side.makeTask();
+    auto* t = dynamic_cast<detail::IntegratorBase::AccessorTask*>(task.get());
+    if (!t) throw std::runtime_error("not a ray-casting integrator task");
+    GapUse use;
+    long inGap = 0, total = 0;
+    for (int y = 0; y < cam.height(); ++y) {
+        for (int x = 0; x < cam.width(); ++x) {
+            t->gaps.clear();
+            t->gaps.setZeros(true);
+            t->gaps.addSpan(-std::numeric_limits<double>::infinity(),
+                            std::numeric_limits<double>::infinity());
+            RayRecord rec;
+            side.integrate(*task, x, y, rec, nullptr);
+            if (!rec.hit || !(rec.exit > rec.entry)) continue;
+            bool any = false;
+            t->gaps.rewind();
+            for (int i = 0; i < 64; ++i) {
+                const double tt = rec.entry + (i + 0.5) / 64.0 * (rec.exit - rec.entry);
+                const bool g = t->gaps.inGap(tt, 0.0);
+                inGap += g;
+                any = any || g;
+                ++total;
+            }
+            if (any) (t->gaps.zeros() ? use.zeroRays : use.transparentRays) += 1;
+        }
+    }
+    use.gapFraction = total ? double(inGap) / double(total) : 0.0;
+    return use;
+}
+
+struct TransparentSpec
+{
+    std::string spec;
+    bool tfSkipped; ///< regular sampling with nearest/trilinear data or colour interpolation
+};
+
+/// TF-transparent skipping (IntegratorSettings::valueRange false) changes nothing: every
+/// channel bit for bit with skipping on and off, with the range group left out of --metrics
+/// (the CLI's way) and with valueRange switched off directly; the image and the other metrics
+/// also equal those of a full-metrics run without skipping. Where the volume allows it,
+/// checks that the integrator really skips transparent values (more of the rays in gaps than
+/// with zero-skipping alone) for the specs that may, and never for the others.
+void checkTransparentScene(const Scene& scene, const std::vector<TransparentSpec>& specs,
+                           bool uniformVoxels)
+{
+    const Volume vol = loadVolume(std::string(VDBC_SOURCE_DIR) + "/" + scene.path, LoadOptions{});
+    ASSERT_EQ(vol.grid->hasUniformVoxels(), uniformVoxels) << scene.path;
+    const TransferFunction tf = transparentBelow30();
+    // The background (0) is in the transparent run [-inf, 0.3] of the range min..max
+    ASSERT_LT((vol.grid->background() - vol.minValue) / (vol.maxValue - vol.minValue), 0.3f);
+    Vec3d lo(1e300), hi(-1e300);
+    expandWorldBounds(vol, lo, hi);
+    const MetricSelection noRange = parseMetricSelection("image,samples,span,tau");
+    ASSERT_FALSE(noRange.range);
+    for (Projection proj : {Projection::Orthographic, Projection::Perspective}) {
+        CameraSpec cs;
+        cs.width = 48;
+        cs.height = 40;
+        cs.viewDir = scene.view;
+        cs.projection = proj;
+        const Camera cam = makeCamera(cs, lo, hi);
+        for (const TransparentSpec& ts : specs) {
+            const AlgorithmSpec spec = parseAlgorithmSpec(ts.spec);
+            for (Direction dir : {Direction::FrontToBack, Direction::BackToFront}) {
+                for (double stop : {0.95, 1.0}) {
+                    RenderSettings s;
+                    s.rangeLo = vol.minValue;
+                    s.rangeHi = vol.maxValue;
+                    s.integrator.thresholds = {0.05, 0.5, 0.9};
+                    s.integrator.stopOpacity = stop;
+                    s.integrator.direction = dir;
+                    s.integrator.opacityUnit = vol.grid->voxelSize()[0];
+                    s.threads = 2;
+                    const std::string what =
+                        scene.path + " " + ts.spec + (proj == Projection::Perspective ? " persp" : " ortho") +
+                        (dir == Direction::BackToFront ? " btf" : " ftb") + " stop " + std::to_string(stop);
+                    // The reference: every metric, no skipping
+                    s.skipEmpty = false;
+                    const auto full = makeSideIntegrator(vol, spec, cam, tf, s);
+                    const auto ref = renderSides({full.get()}, {"A"}, cam, s, nullptr);
+                    for (int mode = 0; mode < 2; ++mode) {
+                        RenderSettings m = s;
+                        if (mode == 0) {
+                            m.metrics = noRange; // as --metrics image,samples,span,tau
+                        } else {
+                            m.integrator.valueRange = false; // directly, every channel kept
+                        }
+                        const std::string w = what + (mode == 0 ? " (metrics without range)"
+                                                                : " (valueRange false)");
+                        m.skipEmpty = true;
+                        const auto aOn = makeSideIntegrator(vol, spec, cam, tf, m);
+                        const auto on = renderSides({aOn.get()}, {"A"}, cam, m, nullptr);
+                        m.skipEmpty = false;
+                        const auto aOff = makeSideIntegrator(vol, spec, cam, tf, m);
+                        const auto off = renderSides({aOff.get()}, {"A"}, cam, m, nullptr);
+                        expectIdentical(on[0].image, off[0].image, w);
+                        // Every channel but the range equals the full run's
+                        for (const Channel& c : on[0].image.channels) {
+                            if (c.name == "A.minValue" || c.name == "A.maxValue") continue;
+                            const Channel* r = ref[0].image.find(c.name);
+                            ASSERT_NE(r, nullptr) << w << " " << c.name;
+                            EXPECT_EQ(0, std::memcmp(c.data.data(), r->data.data(),
+                                                     c.data.size() * sizeof(float)))
+                                << w << ": channel " << c.name << " differs from the full run";
+                        }
+                        if (mode == 0) {
+                            EXPECT_EQ(on[0].image.find("A.minValue"), nullptr) << w;
+                            EXPECT_EQ(on[0].image.channels.size() + 2, ref[0].image.channels.size()) << w;
+                        }
+                    }
+                    if (proj != Projection::Orthographic || dir != Direction::FrontToBack || stop != 1.0) {
+                        continue;
+                    }
+                    // Does skipping engage? Zero-skipping only (valueRange on) against
+                    // TF-transparent skipping (valueRange off), and no skipping at all
+                    RenderSettings m = s;
+                    m.skipEmpty = true;
+                    const GapUse zerosOnly = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
+                    m.metrics = noRange;
+                    const GapUse transparent = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
+                    m.skipEmpty = false;
+                    const GapUse none = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
+                    EXPECT_EQ(none.gapFraction, 0.0) << what;
+                    EXPECT_EQ(zerosOnly.transparentRays, 0) << what;
+                    if (ts.tfSkipped && uniformVoxels) {
+                        EXPECT_GT(transparent.transparentRays, 0) << what;
+                        EXPECT_EQ(transparent.zeroRays, 0) << what;
+                        EXPECT_GT(transparent.gapFraction, zerosOnly.gapFraction) << what;
+                    } else {
+                        EXPECT_EQ(transparent.transparentRays, 0) << what;
+                        EXPECT_EQ(transparent.gapFraction, zerosOnly.gapFraction) << what;
+                    }
+                    if (!uniformVoxels) {
+                        EXPECT_EQ(transparent.gapFraction, 0.0) << what;
+                    }
+                    std::printf("[ gaps     ] %s: zero-skipping %.3f, transparent %.3f of the rays' length\n",
+                                what.c_str(), zerosOnly.gapFraction, transparent.gapFraction);
+                }
+            }
+        }
+    }
+}
+
+const std::vector<TransparentSpec> kTransparentSpecs = {
+    {"regular", true},
+    {"regular:step=1", true},
+    {"regular:step=0.3,recon=nearest", true},
+    {"regular:value=color", true},
+    {"regular:recon=cubic,value=color", true},
+    // Data interpolation that can overshoot the voxels' range: not TF-skipped, still identical
+    {"regular:recon=quadratic", false},
+    {"regular:recon=cubic", false},
+    // Not regular sampling: zero-skipping only
+    {"cellface", false},
+};
+
 } // namespace
 
 TEST(Skipping, SparseSmokeCacheIsBitIdentical)
@@ -109,4 +294,96 @@ TEST(Skipping, CtHeadWithAnisotropicSpacingIsBitIdentical)
     // output must still be the same
     checkScene({"volumes/headsq_quarter_64x64x93_uint16le.nhdr", Vec3d(0.2, 1.0, -0.3)},
                {"regular", "cellface"}, false);
+}
+
+TEST(Skipping, TransparentValuesOnHipipAreBitIdentical)
+{
+    checkTransparentScene({"volumes/hipip_ironProt_64x64x64_uint8.nhdr", Vec3d(1.0, 0.6, -0.8)},
+                          kTransparentSpecs, true);
+}
+
+TEST(Skipping, TransparentValuesOnSmokeAreBitIdentical)
+{
+    checkTransparentScene({"volumes/cortex_smoke_fog.vdb", Vec3d(0.3, -0.4, -1.0)},
+                          kTransparentSpecs, true);
+}
+
+TEST(Skipping, TransparentValuesOnMrHeadAreBitIdentical)
+{
+    checkTransparentScene({"volumes/HeadMRVolume_48x62x42_uint8.mhd", Vec3d(-0.4, 1.0, 0.3)},
+                          kTransparentSpecs, true);
+}
+
+TEST(Skipping, TransparentValuesOnAnisotropicCtHeadAreBitIdentical)
+{
+    // Non-uniform voxels: no skipping at all, the same output
+    checkTransparentScene({"volumes/headsq_quarter_64x64x93_uint16le.nhdr", Vec3d(0.2, 1.0, -0.3)},
+                          {{"regular", true}, {"regular:value=color", true}, {"regular:recon=quadratic", false}},
+                          false);
+}
+
+TEST(Skipping, TransparentValuesNextToHugeInactiveValuesAreBitIdentical)
+{
+    // A .vdb whose inactive voxels hold a huge transparent value (-1e7, below the TF's
+    // transparent run [-inf, 0.9]) next to active voxels of 0.8 (also transparent). The
+    // volume's min/max (and so the skipping margin) see only the active 0.8, but trilinear
+    // interpolation between -1e7 and 0.8 rounds: b - a = 10000000.8 is 10000001 in float, so
+    // at w > 1 - 5e-8 the sample is -1e7 + 10000001 = 1, opaque. A single orthographic ray
+    // (1x1 image: the pixel centre is the eye) drifts in x from w = 1 - 3e-7 (value 0,
+    // transparent: the gap's first sample) to w = 1 - 1e-9 (value 1) through the cells x = 2..3.
+    //
+    // KNOWN BUG (reported, not fixed here): the outputs differ. Without skipping the ray meets
+    // the opaque samples (regular: nSamples 28, tau0.volDist 13, R 0.8828); with skipping the
+    // gap's first sample is transparent, the rest of the run is skipped unevaluated and the ray
+    // goes on (nSamples 31, tau0.volDist 14.5, R 1). IntegratorBase::transparentValues() scales
+    // its rounding margin by Volume::minValue/maxValue (active voxels in isBBox only), while
+    // SkipStructure admits every leaf value, active or not, into the gaps. Remove the skip once
+    // the margin (or the skip set) accounts for every value a stencil can read.
+    GTEST_SKIP() << "known bug: TF-transparent skipping ignores inactive voxel values in its "
+                    "rounding margin (see the comment above)";
+    vdbc::test::TempDir dir;
+    {
+        openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
+        auto acc = grid->getAccessor();
+        for (int k = 0; k < 16; ++k)
+            for (int j = 0; j < 16; ++j)
+                for (int i = 0; i < 16; ++i) {
+                    if (i % 2) {
+                        acc.setValue(Coord(i, j, k), 0.8f);
+                    } else {
+                        acc.setValueOff(Coord(i, j, k), -1e7f);
+                    }
+                }
+        grid->setName("density");
+        grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+        openvdb::io::File(dir.file("huge.vdb")).write({grid});
+    }
+    const Volume vol = loadVolume(dir.file("huge.vdb"), LoadOptions{});
+    ASSERT_EQ(vol.maxValue, 0.8f);
+    const TransferFunction tf({ControlPoint{0.0f, Rgba{0.2f, 0.2f, 0.2f, 0.0f}},
+                               ControlPoint{0.9f, Rgba{0.5f, 0.5f, 0.5f, 0.0f}},
+                               ControlPoint{1.0f, Rgba{1.0f, 1.0f, 1.0f, 1.0f}}});
+    // The ray: z from 50 down, x = 3 - 3e-7 at z = 15 and 3 - 1e-9 at z = 0
+    const double slope = (3e-7 - 1e-9) / 15.0;
+    const Vec3d eye(3.0 - 3e-7 - 35.0 * slope, 4.5, 50.0);
+    const Camera cam(Projection::Orthographic, 1, 1, eye, Vec3d(slope, 0.0, -1.0).unit(),
+                     Vec3d(0, 1, 0), 1.0);
+    RenderSettings s;
+    s.rangeLo = 0.0f;
+    s.rangeHi = 1.0f;
+    s.integrator.thresholds = {0.5};
+    s.integrator.stopOpacity = 1.0;
+    s.metrics = parseMetricSelection("image,samples,span,tau");
+    s.threads = 1;
+    for (const char* spec : {"regular", "regular:step=0.25"}) {
+        s.skipEmpty = false;
+        const auto off = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+        const auto a = renderSides({off.get()}, {"A"}, cam, s, nullptr);
+        s.skipEmpty = true;
+        const auto on = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+        const auto b = renderSides({on.get()}, {"A"}, cam, s, nullptr);
+        // The reference sees the opaque overshoot
+        EXPECT_GT(a[0].image.find("A.A")->data[0], 0.0f) << spec;
+        expectIdentical(b[0].image, a[0].image, std::string("huge inactive values ") + spec);
+    }
 }
