@@ -202,7 +202,8 @@ def target_1():
     T = new_target(1, "vdb_render (OpenVDB's renderer) against `vdb_compare render`",
                    "vdb_compare >= 10x faster (render time and whole-process wall time)")
     T["header"] = ("| scene | res | rays x samples/ray (vdb_compare) | vdb_render render s | vdb_compare renderA s "
-                   "| render ratio min / **median** / max | wall ratio min / **median** / max | image: mean / max abs dRGB | result |")
+                   "(all metrics / image only) | render ratio, all metrics | wall ratio, all metrics "
+                   "| render ratio, image only | wall ratio, image only | image: mean / max abs dRGB | result |")
     scenes = [("dense", "dense 256^3 (every voxel active)", DENSE_VDB),
               ("embryo", "embryo 256^3 (12.6 % non-zero)", EMBRYO_VDB),
               ("cortex", "cortex_smoke_fog (real sparse VDB)", CORTEX)]
@@ -213,12 +214,17 @@ def target_1():
             exr = out + "_vdb_render.exr"
             vr_env = {"OPENVDB_DISABLE_DELAYED_LOAD": "1"}
             vc_cmd = vdbc_render(vol, out, [], res=res)
-            vc_r, vc_w, vr_r, vr_w = [], [], [], []
+            out_i = out + "_image"
+            vi_cmd = vdbc_render(vol, out_i, ["--metrics", "image"], res=res)
+            vc_r, vc_w, vr_r, vr_w, vi_r, vi_w = [], [], [], [], [], []
             vr_cmd = None
             for i in range(RUNS):
-                order = ("vc", "vr") if (i % 2 == 0 or vr_cmd is None) else ("vr", "vc")
+                order = ("vc", "vi", "vr") if (i % 2 == 0 or vr_cmd is None) else ("vr", "vi", "vc")
                 for who in order:
-                    if who == "vc":
+                    if who == "vi":
+                        w, _, _ = run(vi_cmd)
+                        vi_w.append(w); vi_r.append(summary(out_i)["timings"]["renderA"])
+                    elif who == "vc":
                         w, _, _ = run(vc_cmd)
                         s = summary(out)
                         vc_w.append(w); vc_r.append(s["timings"]["renderA"])
@@ -240,12 +246,16 @@ def target_1():
                         vr_w.append(w); vr_r.append(float(m.group(1)))
             rr = [a / b for a, b in zip(vr_r, vc_r)]
             wr = [a / b for a, b in zip(vr_w, vc_w)]
+            ri = [a / b for a, b in zip(vr_r, vi_r)]
+            wi = [a / b for a, b in zip(vr_w, vi_w)]
             mean_d, max_d = oiio_diff([os.path.join(out, "render.exr"), "--ch", "R=A.R,G=A.G,B=A.B"],
                                       [exr, "--ch", "R,G,B"])
-            ok = statistics.median(rr) >= 10 and statistics.median(wr) >= 10
-            add_row(T, "%s %d^2" % (key, res), "| %s | %d^2 | %d^2 x %.1f | %s | %s | %s | %s | %.4f / %.3f | %s |" % (
+            # The same work as vdb_render (one image): judged on the image-only run
+            ok = statistics.median(ri) >= 10 and statistics.median(wi) >= 10
+            add_row(T, "%s %d^2" % (key, res), "| %s | %d^2 | %d^2 x %.1f | %s | %s / %s | %s | %s | %s | %s | %.4f / %.3f | %s |" % (
                 label, res, res, samples, "%.3g" % statistics.median(vr_r), "%.3g" % statistics.median(vc_r),
-                fmt3(rr, "x"), fmt3(wr, "x"), mean_d, max_d, pass_fail(ok)))
+                "%.3g" % statistics.median(vi_r), fmt3(rr, "x"), fmt3(wr, "x"), fmt3(ri, "x"), fmt3(wi, "x"),
+                mean_d, max_d, pass_fail(ok)))
             if res == 512:
                 a, b = os.path.join(WORK, "t1_%s_vc.png" % key), os.path.join(WORK, "t1_%s_vr.png" % key)
                 exr_to_png(os.path.join(out, "render.exr"), "R=A.R,G=A.G,B=A.B", a)
@@ -254,11 +264,14 @@ def target_1():
                 side_by_side([a, b], os.path.join(IMAGES, img))
                 T["images"].append((img, "%s, 512^2: vdb_compare (left), vdb_render (right)" % label))
             if key == "cortex" and res == 512:
-                T["commands"] += [cmdline(vc_cmd), cmdline(vr_cmd, vr_env)]
+                T["commands"] += [cmdline(vc_cmd), cmdline(vi_cmd), cmdline(vr_cmd, vr_env)]
     T["notes"].append("render ratio = vdb_render's own ray-tracing time (its `-v` line) / vdb_compare's "
                       "`timings.renderA`; wall ratio = whole process against whole process (vdb_render: "
                       "read, trace, write a .exr; vdb_compare: load, render, statistics, render.exr, "
-                      "metrics.vdb, summary.json). Threads: %d on both sides." % THREADS)
+                      "metrics.vdb, summary.json). \"all metrics\" is the default `render` (13 channels), "
+                      "\"image only\" is `--metrics image` (R G B A: the work vdb_render does); PASS/FAIL "
+                      "is judged on the image-only run, both are shown. The three commands alternate, "
+                      "their order reversed every other run. Threads: %d on both sides." % THREADS)
 
 # ------------------------------------------------------------------------------------------
 # Target 2: VTK fixed-point ray caster

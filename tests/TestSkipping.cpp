@@ -332,15 +332,11 @@ TEST(Skipping, TransparentValuesNextToHugeInactiveValuesAreBitIdentical)
     // (1x1 image: the pixel centre is the eye) drifts in x from w = 1 - 3e-7 (value 0,
     // transparent: the gap's first sample) to w = 1 - 1e-9 (value 1) through the cells x = 2..3.
     //
-    // KNOWN BUG (reported, not fixed here): the outputs differ. Without skipping the ray meets
-    // the opaque samples (regular: nSamples 28, tau0.volDist 13, R 0.8828); with skipping the
-    // gap's first sample is transparent, the rest of the run is skipped unevaluated and the ray
-    // goes on (nSamples 31, tau0.volDist 14.5, R 1). IntegratorBase::transparentValues() scales
-    // its rounding margin by Volume::minValue/maxValue (active voxels in isBBox only), while
-    // SkipStructure admits every leaf value, active or not, into the gaps. Remove the skip once
-    // the margin (or the skip set) accounts for every value a stencil can read.
-    GTEST_SKIP() << "known bug: TF-transparent skipping ignores inactive voxel values in its "
-                    "rounding margin (see the comment above)";
+    // This was a bug found by this test: the skipping margin was scaled by
+    // Volume::minValue/maxValue (active voxels of the domain only), while the gaps admit every
+    // leaf value. The margin is now scaled by the largest magnitude of every value the tree
+    // holds (IntegratorBase::largestMagnitude()): with -1e7 in the tree, the 0.8 voxels lie
+    // outside the shrunk transparent interval and their cells are sampled.
     vdbc::test::TempDir dir;
     {
         openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);

@@ -180,17 +180,45 @@ public:
         if (mSkip->coversAll(mVolume.isBBox)) mSkip.reset();
     }
 
+    /// The largest magnitude of any value a stencil can read: every leaf value, active or
+    /// not, every tile and the background (Volume::minValue/maxValue see only the active
+    /// voxels of the domain). Infinite if any value is not finite.
+    float largestMagnitude() const
+    {
+        const openvdb::FloatTree& tree = mVolume.grid->tree();
+        float m = std::abs(tree.background());
+        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+            const float* v = leaf->buffer().data();
+            for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
+                // (NaN compares false: counted as infinite below)
+                const float a = std::abs(v[i]);
+                m = a > m ? a : (a == a ? m : std::numeric_limits<float>::infinity());
+            }
+        }
+        auto tile = tree.cbeginValueAll();
+        tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
+        for (; tile; ++tile) {
+            const float a = std::abs(*tile);
+            m = a > m ? a : (a == a ? m : std::numeric_limits<float>::infinity());
+        }
+        return m;
+    }
+
     /// The data values around the background that the transfer function makes transparent,
     /// [lo, hi] in value space, shrunk by a margin for the rounding of trilinear
-    /// interpolation (a few ulps of the values); nullopt if there are none beyond 0 itself.
+    /// interpolation; nullopt if there are none beyond 0 itself.
     std::optional<SkipValues> transparentValues() const
     {
         const float bg = mVolume.grid->background();
         const auto run = mClassify.tf->transparentRun(mClassify.normalise(bg));
         if (!run) return std::nullopt;
-        // u = (v - lo) * invRange is monotone in v: test the voxels in u, with the margin
-        const float scale = std::max({std::abs(mClassify.lo), std::abs(bg),
-                                      std::abs(mVolume.maxValue), std::abs(mVolume.minValue)});
+        // u = (v - lo) * invRange is monotone in v: test the voxels in u, with the margin.
+        // Each of the 7 lerps a + float(double(b - a) * w) of a trilinear sample rounds three
+        // times, by at most half an ulp of a value no larger than the largest magnitude M the
+        // cell holds: the sample lies within ~10 eps M of its voxels' range. The margin is
+        // 16 eps (1 + (M + |lo|) / range), in u, with M over every value the tree holds.
+        const float scale = std::max(std::abs(mClassify.lo), largestMagnitude());
+        if (!std::isfinite(scale)) return std::nullopt;
         const float margin =
             16.0f * std::numeric_limits<float>::epsilon() * (1.0f + scale * mClassify.invRange);
         const float uA = run->first + margin, uB = run->second - margin;
