@@ -144,6 +144,40 @@ GapUse gapUse(const SideIntegrator& side, const Camera& cam)
     return use;
 }
 
+} // namespace
+
+TEST(Skipping, ZerosAreSkippedWhenTheTransparentIntervalIsOnlyTheBackground)
+{
+    // The "linear" preset is transparent at u = 0 only: its transparent interval, shrunk by
+    // the rounding margin, no longer holds the background 0. Without the range metrics (the
+    // image-only mode) the integrator must then fall back to skipping the zeros, as with every
+    // metric, not skip nothing. Found by the benchmark: --metrics image was slower than the
+    // default on embryo.
+    const Volume vol =
+        loadVolume(std::string(VDBC_SOURCE_DIR) + "/volumes/cortex_smoke_fog.vdb", LoadOptions{});
+    const TransferFunction tf = TransferFunction::fromPresetOrFile("linear");
+    Vec3d lo(1e300), hi(-1e300);
+    expandWorldBounds(vol, lo, hi);
+    CameraSpec cs;
+    cs.width = 24;
+    cs.height = 20;
+    cs.viewDir = Vec3d(0.3, -0.4, -1.0);
+    const Camera cam = makeCamera(cs, lo, hi);
+    RenderSettings s;
+    s.rangeLo = vol.minValue;
+    s.rangeHi = vol.maxValue;
+    const GapUse all = gapUse(*makeSideIntegrator(vol, parseAlgorithmSpec("regular"), cam, tf, s), cam);
+    s.metrics = parseMetricSelection("image");
+    const GapUse image = gapUse(*makeSideIntegrator(vol, parseAlgorithmSpec("regular"), cam, tf, s), cam);
+    EXPECT_GT(all.zeroRays, 0);
+    EXPECT_EQ(all.transparentRays, 0);
+    EXPECT_EQ(image.zeroRays, all.zeroRays);
+    EXPECT_EQ(image.transparentRays, 0);
+    EXPECT_EQ(image.gapFraction, all.gapFraction);
+}
+
+namespace {
+
 struct TransparentSpec
 {
     std::string spec;

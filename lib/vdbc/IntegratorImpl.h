@@ -173,8 +173,12 @@ public:
         // Transparent values: only when no metric needs the values themselves (the per-ray
         // minimum and maximum are over every sample, and skipped samples are not read)
         if (transparentOk && !settings.integrator.valueRange) skip = transparentValues();
+        // The skippable set must hold the background (the value of everything outside the
+        // tree's leaves and tiles); when the transparent interval, shrunk by its margin, does
+        // not (a TF transparent only at the background's value itself), skip the zeros
+        if (skip && !skip->contains(bg)) skip.reset();
         if (!skip && bg == 0.0f) skip = SkipValues{};
-        if (!skip || !skip->contains(bg)) return;
+        if (!skip) return;
         mSkip = std::make_unique<SkipStructure>(*mVolume.grid, reach, *skip);
         // Nothing to skip anywhere in the domain: march without gaps (the same samples)
         if (mSkip->coversAll(mVolume.isBBox)) mSkip.reset();
