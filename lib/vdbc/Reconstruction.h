@@ -105,6 +105,22 @@ struct HasLeafData<AccT, std::void_t<decltype(std::declval<const AccT&>().block(
 {
 };
 
+/// The eight values of a cell that lies inside one leaf, from the leaf buffer at the cell's
+/// lowest corner @a c, in BoxSampler's layout data[di][dj][dk] (z fastest in the buffer).
+template<class LeafT>
+VDBC_ALWAYS_INLINE void readCellInLeaf(const float* c, float (&data)[2][2][2])
+{
+    constexpr int sx = 1 << (2 * LeafT::LOG2DIM), sy = 1 << LeafT::LOG2DIM;
+    data[0][0][0] = c[0];
+    data[0][0][1] = c[1];
+    data[0][1][0] = c[sy];
+    data[0][1][1] = c[sy + 1];
+    data[1][0][0] = c[sx];
+    data[1][0][1] = c[sx + 1];
+    data[1][1][0] = c[sx + sy];
+    data[1][1][1] = c[sx + sy + 1];
+}
+
 /// The eight voxel values of the cell whose lowest corner is @a ijk, as
 /// tools::BoxSampler::getValues lays them out (data[di][dj][dk]), the same values. Inside one
 /// leaf node (7 of 8 cells per axis): one probe of the accessor and eight reads of the leaf's
@@ -124,15 +140,7 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
         if (!(ex | ey | ez)) {
             const auto b = acc.block(ijk);
             if (b.mask) {
-                const float* c = b.data + LeafT::coordToOffset(ijk);
-                data[0][0][0] = c[0];
-                data[0][0][1] = c[1];
-                data[0][1][0] = c[sy];
-                data[0][1][1] = c[sy + 1];
-                data[1][0][0] = c[sx];
-                data[1][0][1] = c[sx + 1];
-                data[1][1][0] = c[sx + sy];
-                data[1][1][1] = c[sx + sy + 1];
+                readCellInLeaf<LeafT>(b.data + LeafT::coordToOffset(ijk), data);
             } else {
                 // A tile or the background: one value for the whole cell
                 for (int i = 0; i < 8; ++i) (&data[0][0][0])[i] = b.data[0];
@@ -161,21 +169,12 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
     } else if constexpr (HasLeafProbe<AccT>::value) {
         using LeafT = std::remove_cv_t<std::remove_pointer_t<decltype(acc.probeConstLeaf(ijk))>>;
         constexpr int kMask = int(LeafT::DIM) - 1;
-        constexpr int sx = 1 << (2 * LeafT::LOG2DIM), sy = 1 << LeafT::LOG2DIM;
         const int ex = (ijk[0] & kMask) == kMask, ey = (ijk[1] & kMask) == kMask,
                   ez = (ijk[2] & kMask) == kMask;
         if (!(ex | ey | ez)) {
             if (const LeafT* leaf = acc.probeConstLeaf(ijk)) {
                 if (const float* v = leaf->buffer().data()) {
-                    const float* c = v + LeafT::coordToOffset(ijk);
-                    data[0][0][0] = c[0];
-                    data[0][0][1] = c[1];
-                    data[0][1][0] = c[sy];
-                    data[0][1][1] = c[sy + 1];
-                    data[1][0][0] = c[sx];
-                    data[1][0][1] = c[sx + 1];
-                    data[1][1][0] = c[sx + sy];
-                    data[1][1][1] = c[sx + sy + 1];
+                    readCellInLeaf<LeafT>(v + LeafT::coordToOffset(ijk), data);
                     return;
                 }
             }
