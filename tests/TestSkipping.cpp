@@ -37,6 +37,30 @@ struct Scene
     Vec3d view;
 };
 
+/// The 48x40 camera of a scene, framing the world bounds [lo, hi].
+Camera sceneCamera(const Scene& scene, Projection proj, const Vec3d& lo, const Vec3d& hi)
+{
+    CameraSpec cs;
+    cs.width = 48;
+    cs.height = 40;
+    cs.viewDir = scene.view;
+    cs.projection = proj;
+    return makeCamera(cs, lo, hi);
+}
+
+/// The settings of a scene: the volume's value range, three thresholds, one voxel per unit.
+RenderSettings sceneSettings(const Volume& vol, Direction dir, double stop)
+{
+    RenderSettings s;
+    s.rangeLo = vol.minValue;
+    s.rangeHi = vol.maxValue;
+    s.integrator.thresholds = {0.05, 0.5, 0.9};
+    s.integrator.stopOpacity = stop;
+    s.integrator.direction = dir;
+    s.integrator.opacityUnit = vol.grid->voxelSize()[0];
+    return s;
+}
+
 void checkScene(const Scene& scene, const std::vector<std::string>& specs, bool vectors)
 {
     const Volume vol = loadVolume(std::string(VDBC_SOURCE_DIR) + "/" + scene.path, LoadOptions{});
@@ -44,28 +68,17 @@ void checkScene(const Scene& scene, const std::vector<std::string>& specs, bool 
     Vec3d lo(1e300), hi(-1e300);
     expandWorldBounds(vol, lo, hi);
     for (Projection proj : {Projection::Orthographic, Projection::Perspective}) {
-        CameraSpec cs;
-        cs.width = 48;
-        cs.height = 40;
-        cs.viewDir = scene.view;
-        cs.projection = proj;
-        const Camera cam = makeCamera(cs, lo, hi);
+        const Camera cam = sceneCamera(scene, proj, lo, hi);
         for (const std::string& spec : specs) {
             for (Direction dir : {Direction::FrontToBack, Direction::BackToFront}) {
                 for (double stop : {0.95, 1.0}) {
-                    RenderSettings s;
-                    s.rangeLo = vol.minValue;
-                    s.rangeHi = vol.maxValue;
-                    s.integrator.thresholds = {0.05, 0.5, 0.9};
-                    s.integrator.stopOpacity = stop;
-                    s.integrator.direction = dir;
-                    s.integrator.opacityUnit = vol.grid->voxelSize()[0];
+                    RenderSettings s = sceneSettings(vol, dir, stop);
                     const std::string what = scene.path + " " + spec +
                                              (dir == Direction::BackToFront ? " btf" : " ftb") +
                                              " stop " + std::to_string(stop);
                     Image vecOn, vecOff;
-                    vecOn.width = vecOff.width = cs.width;
-                    vecOn.height = vecOff.height = cs.height;
+                    vecOn.width = vecOff.width = cam.width();
+                    vecOn.height = vecOff.height = cam.height();
                     std::unique_ptr<VectorMetricsObserver> obsOn, obsOff;
                     if (vectors) {
                         const auto m = parseVectorMetrics("dot:opacity,corr:data:resample-short");
@@ -203,23 +216,12 @@ void checkTransparentScene(const Scene& scene, const std::vector<TransparentSpec
     const MetricSelection noRange = parseMetricSelection("image,samples,span,tau");
     ASSERT_FALSE(noRange.range);
     for (Projection proj : {Projection::Orthographic, Projection::Perspective}) {
-        CameraSpec cs;
-        cs.width = 48;
-        cs.height = 40;
-        cs.viewDir = scene.view;
-        cs.projection = proj;
-        const Camera cam = makeCamera(cs, lo, hi);
+        const Camera cam = sceneCamera(scene, proj, lo, hi);
         for (const TransparentSpec& ts : specs) {
             const AlgorithmSpec spec = parseAlgorithmSpec(ts.spec);
             for (Direction dir : {Direction::FrontToBack, Direction::BackToFront}) {
                 for (double stop : {0.95, 1.0}) {
-                    RenderSettings s;
-                    s.rangeLo = vol.minValue;
-                    s.rangeHi = vol.maxValue;
-                    s.integrator.thresholds = {0.05, 0.5, 0.9};
-                    s.integrator.stopOpacity = stop;
-                    s.integrator.direction = dir;
-                    s.integrator.opacityUnit = vol.grid->voxelSize()[0];
+                    RenderSettings s = sceneSettings(vol, dir, stop);
                     s.threads = 2;
                     const std::string what =
                         scene.path + " " + ts.spec + (proj == Projection::Perspective ? " persp" : " ortho") +

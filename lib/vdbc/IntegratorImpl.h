@@ -189,22 +189,21 @@ public:
     /// voxels of the domain). Infinite if any value is not finite.
     float largestMagnitude() const
     {
+        // (tools::minMax sees active values only.) A NaN counts as infinite
+        float m = 0.0f;
+        auto fold = [&m](float v) {
+            const float a = std::abs(v);
+            m = a > m ? a : (a == a ? m : std::numeric_limits<float>::infinity());
+        };
         const openvdb::FloatTree& tree = mVolume.grid->tree();
-        float m = std::abs(tree.background());
+        fold(tree.background());
         for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
             const float* v = leaf->buffer().data();
-            for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
-                // (NaN compares false: counted as infinite below)
-                const float a = std::abs(v[i]);
-                m = a > m ? a : (a == a ? m : std::numeric_limits<float>::infinity());
-            }
+            for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) fold(v[i]);
         }
         auto tile = tree.cbeginValueAll();
         tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
-        for (; tile; ++tile) {
-            const float a = std::abs(*tile);
-            m = a > m ? a : (a == a ? m : std::numeric_limits<float>::infinity());
-        }
+        for (; tile; ++tile) fold(*tile);
         return m;
     }
 

@@ -211,7 +211,7 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                 evalGap(tFirst, v, c);
                 bool more = take(tFirst, v, c);
                 if (!more || kLast == kFirst) return more;
-                if (c.a == 0.0f && !record && (gaps->zeros() || !s.valueRange)) {
+                if (c.a == 0.0f && !record) {
                     const double tLast = base + double(kLast) * dt;
                     evalGap(tLast, v, c);
                     accum.addTransparentRun(uint32_t(kLast - kFirst), tLast, c);

@@ -83,24 +83,13 @@ inline void separableStencil(const Vec3d& isPos, WeightsF&& weights, F&& visit)
     }
 }
 
-/// Accessors that can hand out a leaf (tree::ValueAccessor); ZeroAccessor cannot.
-template<class AccT, class = void>
-struct HasLeafProbe : std::false_type
-{
-};
-template<class AccT>
-struct HasLeafProbe<AccT, std::void_t<decltype(std::declval<const AccT&>().probeConstLeaf(
-                              std::declval<Coord>()))>> : std::true_type
-{
-};
-
 /// Accessors with a cache of leaf-sized blocks (LeafCacheAccessor).
 template<class AccT, class = void>
-struct HasLeafData : std::false_type
+struct HasBlockCache : std::false_type
 {
 };
 template<class AccT>
-struct HasLeafData<AccT, std::void_t<decltype(std::declval<const AccT&>().block(
+struct HasBlockCache<AccT, std::void_t<decltype(std::declval<const AccT&>().block(
                              std::declval<Coord>()))>> : std::true_type
 {
 };
@@ -122,14 +111,14 @@ VDBC_ALWAYS_INLINE void readCellInLeaf(const float* c, float (&data)[2][2][2])
 }
 
 /// The eight voxel values of the cell whose lowest corner is @a ijk, as
-/// tools::BoxSampler::getValues lays them out (data[di][dj][dk]), the same values. Inside one
-/// leaf node (7 of 8 cells per axis): one probe of the accessor and eight reads of the leaf's
-/// buffer instead of eight tree look-ups. Across leaf borders: one probe per leaf the cell
-/// touches (2, 4 or 8); voxels outside any leaf (tiles, background) through the accessor.
+/// tools::BoxSampler::getValues lays them out (data[di][dj][dk]), the same values. Through a
+/// LeafCacheAccessor: inside one leaf-sized block (7 of 8 cells per axis) one cache look-up and
+/// eight reads of the block; across block borders one look-up per block the cell touches (2, 4
+/// or 8). Any other accessor (a plain tree accessor, ZeroAccessor): BoxSampler::getValues.
 template<class AccT>
 VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&data)[2][2][2])
 {
-    if constexpr (HasLeafData<AccT>::value) {
+    if constexpr (HasBlockCache<AccT>::value) {
         // One cache look-up inside a leaf-sized block; at its borders one per block the cell
         // touches (the cache holds all of them at once)
         using LeafT = typename AccT::LeafT;
@@ -166,36 +155,6 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
                     data[i][j][k] = v.data[openvdb::Index(lx[i] * sx + ly[j] * sy + lz[k]) & v.mask];
                 }
         return;
-    } else if constexpr (HasLeafProbe<AccT>::value) {
-        using LeafT = std::remove_cv_t<std::remove_pointer_t<decltype(acc.probeConstLeaf(ijk))>>;
-        constexpr int kMask = int(LeafT::DIM) - 1;
-        const int ex = (ijk[0] & kMask) == kMask, ey = (ijk[1] & kMask) == kMask,
-                  ez = (ijk[2] & kMask) == kMask;
-        if (!(ex | ey | ez)) {
-            if (const LeafT* leaf = acc.probeConstLeaf(ijk)) {
-                if (const float* v = leaf->buffer().data()) {
-                    readCellInLeaf<LeafT>(v + LeafT::coordToOffset(ijk), data);
-                    return;
-                }
-            }
-        } else {
-            // The leaves the cell touches, by (di & ex, dj & ey, dk & ez)
-            const float* buf[2][2][2] = {};
-            for (int i = 0; i <= ex; ++i)
-                for (int j = 0; j <= ey; ++j)
-                    for (int k = 0; k <= ez; ++k) {
-                        const LeafT* leaf = acc.probeConstLeaf(ijk.offsetBy(i, j, k));
-                        buf[i][j][k] = leaf ? leaf->buffer().data() : nullptr;
-                    }
-            for (int i = 0; i < 2; ++i)
-                for (int j = 0; j < 2; ++j)
-                    for (int k = 0; k < 2; ++k) {
-                        const Coord c = ijk.offsetBy(i, j, k);
-                        const float* v = buf[i & ex][j & ey][k & ez];
-                        data[i][j][k] = v ? v[LeafT::coordToOffset(c)] : acc.getValue(c);
-                    }
-            return;
-        }
     }
     openvdb::tools::BoxSampler::getValues(data, acc, ijk);
 }
@@ -313,7 +272,7 @@ struct TrilinearRecon
 {
     static const char* name() { return "trilinear"; }
     /// tools::BoxSampler::sample, bit for bit; the eight values come from the leaf buffer in
-    /// one probe when the cell lies inside one leaf (fetchCell()).
+    /// one cache look-up when the cell lies inside one leaf (fetchCell()).
     template<class AccT>
     VDBC_ALWAYS_INLINE static float sample(const AccT& acc, const Vec3d& isPos)
     {
