@@ -278,20 +278,27 @@ def target_1():
 def target_2():
     T = new_target(2, "VTK `vtkFixedPointVolumeRayCastMapper` against `vdb_compare render`",
                    "vdb_compare faster (ratio VTK / vdb_compare > 1) at 512^2, step 1 and 0.5, 1 thread and all threads")
-    T["header"] = ("| scene | step | threads | VTK s/frame | vdb_compare renderA s | VTK / vdb_compare min / **median** / max "
+    T["header"] = ("| scene | step | threads | VTK s/frame | vdb_compare renderA s (all metrics / image only) "
+                   "| VTK / vdb_compare, all metrics | VTK / vdb_compare, image only min / **median** / max "
                    "| image: mean / max abs dRGB (8 bit) | result |")
     out = os.path.join(WORK, "t2")
+    out_i = os.path.join(WORK, "t2_image")
     png_vtk = os.path.join(WORK, "t2_vtk.png")
     for step in ("1", "0.5"):
         for thr in (1, THREADS):
             log("target 2: step %s, %d thread(s)" % (step, thr))
             vc_cmd = vdbc_render(DENSE_RAW, out, [], algo="regular:step=" + step, threads=thr, raw=RAW256)
+            vi_cmd = vdbc_render(DENSE_RAW, out_i, ["--metrics", "image"], algo="regular:step=" + step,
+                                 threads=thr, raw=RAW256)
             vt_cmd = None
-            vc_r, vt_r = [], []
+            vc_r, vi_r, vt_r = [], [], []
             for i in range(RUNS):
-                order = ("vc", "vt") if (i % 2 == 0 or vt_cmd is None) else ("vt", "vc")
+                order = ("vc", "vi", "vt") if (i % 2 == 0 or vt_cmd is None) else ("vt", "vi", "vc")
                 for who in order:
-                    if who == "vc":
+                    if who == "vi":
+                        run(vi_cmd)
+                        vi_r.append(summary(out_i)["timings"]["renderA"])
+                    elif who == "vc":
                         run(vc_cmd)
                         s = summary(out)
                         vc_r.append(s["timings"]["renderA"])
@@ -307,27 +314,33 @@ def target_2():
                         _, o, _ = run(vt_cmd)
                         vt_r.append(float(kv(o)["frame_seconds_median"]))
             ratio = [a / b for a, b in zip(vt_r, vc_r)]
+            ratio_i = [a / b for a, b in zip(vt_r, vi_r)]
             a = os.path.join(WORK, "t2_vc.png")
             exr_to_png(os.path.join(out, "render.exr"), "R=A.R,G=A.G,B=A.B", a)
             mean_d, max_d = oiio_diff([a], [png_vtk])
-            ok = statistics.median(ratio) > 1
-            add_row(T, "dense 256^3, step %s, %d thread(s)" % (step, thr), "| dense 256^3 | %s | %d | %.3g | %.3g | %s | %.4f / %.3f | %s |" % (
-                step, thr, statistics.median(vt_r), statistics.median(vc_r), fmt3(ratio, "x"), mean_d, max_d,
-                pass_fail(ok)))
+            ok = statistics.median(ratio_i) > 1
+            add_row(T, "dense 256^3, step %s, %d thread(s)" % (step, thr),
+                    "| dense 256^3 | %s | %d | %.3g | %.3g / %.3g | %.3gx | %s | %.4f / %.3f | %s |" % (
+                step, thr, statistics.median(vt_r), statistics.median(vc_r), statistics.median(vi_r),
+                statistics.median(ratio), fmt3(ratio_i, "x"), mean_d, max_d, pass_fail(ok)))
             if step == "1" and thr == 1:
-                T["commands"] += [cmdline(vc_cmd), cmdline(vt_cmd)]
+                T["commands"] += [cmdline(vc_cmd), cmdline(vi_cmd), cmdline(vt_cmd)]
                 img = "bench_vtk_dense.png"
                 side_by_side([a, png_vtk], os.path.join(IMAGES, img))
                 T["images"].append((img, "dense 256^3, 512^2, step 1: vdb_compare (left), VTK fixed-point (right)"))
     T["notes"].append("VTK time = median of the frames after the first of one process (`--frames 3`); "
-                      "vdb_compare time = `timings.renderA` of the same frame.")
+                      "vdb_compare time = `timings.renderA` of the same frame. \"all metrics\" is the default "
+                      "`render` (13 channels), \"image only\" `--metrics image` (R G B A: what VTK computes); "
+                      "PASS/FAIL is judged on the image-only run, as in target 1. The three commands alternate, "
+                      "their order reversed every other run.")
 
 # ------------------------------------------------------------------------------------------
 # Target 3: the dense-array limit loop
 def target_3():
     T = new_target(3, "`bench/dense_loop` (hand-written dense-array limit) against `vdb_compare render --algo regular`",
                    "vdb_compare <= 1.5x the limit on the dense volume; faster than it (< 1x) on embryo and the sparse scene")
-    T["header"] = ("| scene | samples/ray | dense_loop s | vdb_compare renderA s | vdb_compare / dense_loop min / **median** / max "
+    T["header"] = ("| scene | samples/ray | dense_loop s | vdb_compare renderA s (all metrics / image only) "
+                   "| vdb_compare / dense_loop, all metrics | vdb_compare / dense_loop, image only min / **median** / max "
                    "| max abs dA (dense_loop vs render.exr) | target | result |")
     cases = [("dense 256^3", DENSE_RAW, RAW256, 1.5), ("embryo 256^3", EMBRYO_RAW, RAW256, 1.0),
              ("cortex_smoke_fog (sparse)", CORTEX, [], 1.0)]
@@ -335,13 +348,18 @@ def target_3():
     for label, vol, raw, limit in cases:
         log("target 3: " + label)
         out = os.path.join(WORK, "t3")
+        out_i = os.path.join(WORK, "t3_image")
         vc_cmd = vdbc_render(vol, out, [], algo="regular:step=" + step, raw=raw)
+        vi_cmd = vdbc_render(vol, out_i, ["--metrics", "image"], algo="regular:step=" + step, raw=raw)
         dl_cmd = [DENSE, vol] + raw + ["--step", step, "--tf", TF, "--res", "512x512", "--threads", str(THREADS),
-                                       "--check", os.path.join(out, "render.exr")]
-        vc_r, dl_r, dA = [], [], []
+                                       "--check", os.path.join(out_i, "render.exr")]
+        vc_r, vi_r, dl_r, dA = [], [], [], []
         for i in range(RUNS):
-            for who in (("vc", "dl") if i % 2 == 0 else ("dl", "vc")):
-                if who == "vc":
+            for who in (("vc", "vi", "dl") if i % 2 == 0 else ("dl", "vi", "vc")):
+                if who == "vi":
+                    run(vi_cmd)
+                    vi_r.append(summary(out_i)["timings"]["renderA"])
+                elif who == "vc":
                     run(vc_cmd)
                     s = summary(out)
                     vc_r.append(s["timings"]["renderA"])
@@ -351,14 +369,18 @@ def target_3():
                     d = kv(o)
                     dl_r.append(float(d["render_seconds"])); dA.append(float(d["max_abs_dA"]))
         ratio = [a / b for a, b in zip(vc_r, dl_r)]
-        ok = statistics.median(ratio) <= limit if limit > 1 else statistics.median(ratio) < 1
-        add_row(T, label, "| %s | %.1f | %.3g | %.3g | %s | %.3g | %s | %s |" % (
-            label, samples, statistics.median(dl_r), statistics.median(vc_r), fmt3(ratio, "x"), max(dA),
+        ratio_i = [a / b for a, b in zip(vi_r, dl_r)]
+        ok = statistics.median(ratio_i) <= limit if limit > 1 else statistics.median(ratio_i) < 1
+        add_row(T, label, "| %s | %.1f | %.3g | %.3g / %.3g | %.3gx | %s | %.3g | %s | %s |" % (
+            label, samples, statistics.median(dl_r), statistics.median(vc_r), statistics.median(vi_r),
+            statistics.median(ratio), fmt3(ratio_i, "x"), max(dA),
             ("<= %.1fx" % limit) if limit > 1 else "< 1x", pass_fail(ok)))
         if label.startswith("dense"):
-            T["commands"] += [cmdline(vc_cmd), cmdline(dl_cmd)]
+            T["commands"] += [cmdline(vc_cmd), cmdline(vi_cmd), cmdline(dl_cmd)]
     T["notes"].append("512^2, step %s, %d threads, orthographic view along -z. dense_loop's time is its render "
                       "loop only (after loading and the dense copy), vdb_compare's is `timings.renderA`. "
+                      "dense_loop computes the image alone, so PASS/FAIL is judged on `--metrics image` (the same "
+                      "work); the default run with every metric is shown beside it. "
                       "max abs dA = 0 means the two images are identical bit for bit: the comparison is fair."
                       % (step, THREADS))
 

@@ -567,3 +567,36 @@ TEST(Cli, TransparentSkippingWithoutRangeGivesTheSameRenderExr)
         }
     }
 }
+
+TEST(Cli, BrickMbZeroGivesTheSameRenderExrAndBadValuesAreUsageErrors)
+{
+    // --brick-mb 0 reads the tree instead of the voxel copy: the same file, and summary.json
+    // says which was used; a budget below the copy's need is the same as 0
+    const std::string args = "render " + kHipip + " --algo regular:recon=cubic --res 24x20 --view-dir 1,0.6,-0.8 -q "
+                             "--no-previews";
+    TempDir copy, tree, small;
+    auto r = runTool(args + " -o " + copy.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    r = runTool(args + " --brick-mb 0 -o " + tree.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    r = runTool(args + " --brick-mb 0.01 -o " + small.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const std::string a = readFile(copy.path() + "/render.exr");
+    EXPECT_FALSE(a.empty());
+    EXPECT_TRUE(a == readFile(tree.path() + "/render.exr"));
+    EXPECT_TRUE(a == readFile(small.path() + "/render.exr"));
+    const auto accel = [](const TempDir& d) {
+        return nlohmann::json::parse(readFile(d.path() + "/summary.json"))["sides"]["A"]["acceleration"]["bricks"];
+    };
+    EXPECT_EQ(accel(copy)["storage"], "u8") << accel(copy);
+    EXPECT_EQ(accel(tree), "none");
+    EXPECT_EQ(accel(small), "none"); // hipip's copy takes 0.3 MB
+    EXPECT_EQ(contains(readFile(tree.path() + "/run.ini"), "brick-mb"), "");
+    for (const char* bad : {"-1", "nan", "2e9", "lots"}) {
+        TempDir out;
+        r = runTool(args + " --brick-mb " + bad + " -o " + out.path() + "/out");
+        EXPECT_EQ(r.exitCode, 2) << bad << "\n" << r.output;
+        EXPECT_EQ(contains(r.output, "brick-mb"), "") << bad;
+        EXPECT_FALSE(fs::exists(out.path() + "/out/render.exr")) << bad;
+    }
+}

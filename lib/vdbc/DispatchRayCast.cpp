@@ -8,12 +8,13 @@ std::unique_ptr<SideIntegrator> makeRayCastIntegrator(const Volume& volume,
                                                       const AlgorithmSpec& spec,
                                                       const Camera& camera,
                                                       const TransferFunction& tf,
-                                                      const RenderSettings& settings)
+                                                      const RenderSettings& settings,
+                                                      const SharedBricks& shared)
 {
     if (spec.sampling == Sampling::Regular) {
-        return makeForSampling(volume, spec, camera, tf, settings, RegularSampling{spec.step});
+        return makeForSampling(volume, spec, camera, tf, settings, shared, RegularSampling{spec.step});
     }
-    return makeForSampling(volume, spec, camera, tf, settings, CellFaceSampling{});
+    return makeForSampling(volume, spec, camera, tf, settings, shared, CellFaceSampling{});
 }
 
 } // namespace detail

@@ -10,7 +10,8 @@ std::unique_ptr<SideIntegrator> makeSliceIntegrator(const Volume& volume,
                                                     const AlgorithmSpec& spec,
                                                     const Camera& camera,
                                                     const TransferFunction& tf,
-                                                    const RenderSettings& settings)
+                                                    const RenderSettings& settings,
+                                                    const SharedBricks& shared)
 {
     const openvdb::math::MapBase& map = *volume.grid->transform().baseMap();
     // The view direction in index space
@@ -21,7 +22,7 @@ std::unique_ptr<SideIntegrator> makeSliceIntegrator(const Volume& volume,
         for (int a = 1; a < 3; ++a) {
             if (std::abs(isForward[a]) > std::abs(isForward[axis])) axis = a;
         }
-        return makeForSampling(volume, spec, camera, tf, settings, AxisSliceSampling{axis});
+        return makeForSampling(volume, spec, camera, tf, settings, shared, AxisSliceSampling{axis});
     }
 
     // View-aligned planes: world plane forward . x = c, in index space n . x = c - forward . b
@@ -41,7 +42,7 @@ std::unique_ptr<SideIntegrator> makeSliceIntegrator(const Volume& volume,
     }
     // Spacing: `step` voxels along the view direction, in world units
     const double spacing = spec.step / isForward.length();
-    return makeForSampling(volume, spec, camera, tf, settings,
+    return makeForSampling(volume, spec, camera, tf, settings, shared,
                            ViewSliceSampling{n, c0, spacing});
 }
 

@@ -7,6 +7,7 @@
 /// and must never be shared between threads.
 #pragma once
 
+#include "BrickMap.h"
 #include "Render.h"
 #include "RayIntegrator.h"
 
@@ -24,6 +25,9 @@ namespace detail {
 using ConstAccessor = openvdb::tree::ValueAccessor<const openvdb::FloatTree, /*IsSafe=*/false>;
 
 using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::BoolGrid>;
+
+/// Bricks lent by the other side of a comparison on the same volume (null: build them).
+using SharedBricks = std::shared_ptr<const BrickMap>;
 
 /// The empty-space skipping structure of one volume: a mask of 8^3 blocks (active tiles at
 /// the leaf level of a BoolGrid) that covers every voxel within @a reach + 1 voxels
@@ -80,16 +84,49 @@ struct SkipStructure
             }
             if (hi.x() >= 0) markBlocks(leaf->origin() + lo, leaf->origin() + hi);
         }
-        // Tiles above the leaf level
-        auto tile = grid.tree().cbeginValueAll();
-        tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
-        for (; tile; ++tile) {
-            if (skip.contains(*tile)) continue;
-            const openvdb::CoordBBox box = tile.getBoundingBox();
+        // Tiles above the leaf level (those of the background's value are in the set: the
+        // integrator skips only sets that hold the background)
+        const bool bgInSet = skip.contains(grid.background());
+        auto markTile = [&](const openvdb::CoordBBox& box, float v) {
+            if (skip.contains(v)) return;
             mask->fill(openvdb::CoordBBox(box.min().offsetBy(-pad), box.max().offsetBy(pad)),
                        true, true);
+        };
+        if (bgInSet) {
+            forEachNonBackgroundTile(grid.tree(), markTile);
+        } else {
+            auto tile = grid.tree().cbeginValueAll();
+            tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
+            for (; tile; ++tile) markTile(tile.getBoundingBox(), *tile);
         }
         if (!mask->empty()) intersector = std::make_unique<Intersector>(*mask);
+    }
+
+    /// A quick sufficient test for coversAll() before the structure is built: every block of
+    /// @a domain holds a value outside @a skip (a leaf voxel, or a tile), so its own voxel
+    /// marks it. Stops at the first block without one; in a dense volume it reads one value
+    /// per block.
+    static bool everyBlockHoldsData(const openvdb::FloatGrid& grid, const openvdb::CoordBBox& domain,
+                                    const SkipValues& skip)
+    {
+        using FloatLeaf = openvdb::FloatTree::LeafNodeType;
+        constexpr int kDim = int(FloatLeaf::DIM);
+        const Coord lo = domain.min() & ~(kDim - 1), hi = domain.max() & ~(kDim - 1);
+        const auto acc = grid.getConstUnsafeAccessor();
+        for (int x = lo.x(); x <= hi.x(); x += kDim)
+            for (int y = lo.y(); y <= hi.y(); y += kDim)
+                for (int z = lo.z(); z <= hi.z(); z += kDim) {
+                    const Coord c(x, y, z);
+                    if (const FloatLeaf* leaf = acc.probeConstLeaf(c)) {
+                        const float* v = leaf->buffer().data();
+                        openvdb::Index i = 0;
+                        while (i < FloatLeaf::SIZE && skip.contains(v[i])) ++i;
+                        if (i == FloatLeaf::SIZE) return false;
+                    } else if (skip.contains(acc.getValue(c))) {
+                        return false;
+                    }
+                }
+        return true;
     }
 
     /// True when the mask covers every block of @a domain: no ray can have a gap there, and
@@ -130,7 +167,7 @@ class IntegratorBase : public SideIntegrator
 {
 public:
     IntegratorBase(const Volume& volume, const Camera& camera, const TransferFunction& tf,
-                   const RenderSettings& settings)
+                   const RenderSettings& settings, const SharedBricks& shared)
         : mVolume(volume)
         , mCamera(camera)
         , mMap(volume.grid->transform().baseMap())
@@ -139,17 +176,26 @@ public:
         , mIsLo(volume.isBBox.min().asVec3d())
         , mIsHi(volume.isBBox.max().asVec3d())
     {
+        // Bricks over every voxel a stencil can read (cubic: floor(p) - 1 .. floor(p) + 2)
+        const openvdb::CoordBBox& box = volume.isBBox;
+        mBricks = shared ? shared
+                         : SharedBricks(BrickMap::build(
+                               volume.grid->tree(),
+                               openvdb::CoordBBox(box.min().offsetBy(-1), box.max().offsetBy(2)),
+                               settings.brickBudget));
     }
 
     struct AccessorTask : Task
     {
-        explicit AccessorTask(const openvdb::FloatTree& tree, const SkipStructure* skip)
-            : acc(tree), cached(acc)
+        AccessorTask(const openvdb::FloatTree& tree, const SkipStructure* skip,
+                     const BrickMap* bricks)
+            : acc(tree), cached(acc), bricked(bricks, cached)
         {
             if (skip && skip->intersector) intersector = std::make_unique<Intersector>(*skip->intersector);
         }
         ConstAccessor acc;
-        LeafCacheAccessor<ConstAccessor> cached; ///< over acc: what the ray loops read
+        LeafCacheAccessor<ConstAccessor> cached; ///< over acc
+        BrickAccessor<LeafCacheAccessor<ConstAccessor>> bricked; ///< what the ray loops read
         std::vector<RaySample> buffer;
         std::unique_ptr<Intersector> intersector; ///< shallow copy, one per task
         GapList gaps;
@@ -157,7 +203,7 @@ public:
 
     std::unique_ptr<Task> makeTask() const override
     {
-        return std::make_unique<AccessorTask>(mVolume.grid->tree(), mSkip.get());
+        return std::make_unique<AccessorTask>(mVolume.grid->tree(), mSkip.get(), mBricks.get());
     }
 
     /// Build the skipping structure when the settings ask for it and the grid allows it.
@@ -179,6 +225,8 @@ public:
         if (skip && !skip->contains(bg)) skip.reset();
         if (!skip && bg == 0.0f) skip = SkipValues{};
         if (!skip) return;
+        // Nothing to skip anywhere in the domain (a dense volume): march without gaps
+        if (SkipStructure::everyBlockHoldsData(*mVolume.grid, mVolume.isBBox, *skip)) return;
         mSkip = std::make_unique<SkipStructure>(*mVolume.grid, reach, *skip);
         // Nothing to skip anywhere in the domain: march without gaps (the same samples)
         if (mSkip->coversAll(mVolume.isBBox)) mSkip.reset();
@@ -198,8 +246,16 @@ public:
         const openvdb::FloatTree& tree = mVolume.grid->tree();
         fold(tree.background());
         for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+            // The same fold per leaf, in a loop the compiler vectorises
             const float* v = leaf->buffer().data();
-            for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) fold(v[i]);
+            float mx = 0.0f;
+            int nan = 0;
+            for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
+                const float a = std::fabs(v[i]);
+                mx = a > mx ? a : mx;
+                nan |= int(a != a);
+            }
+            fold(nan ? std::numeric_limits<float>::quiet_NaN() : mx);
         }
         auto tile = tree.cbeginValueAll();
         tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
@@ -256,6 +312,23 @@ public:
 
     const Volume& volume() const override { return mVolume; }
 
+    std::shared_ptr<const BrickMap> bricks() const override { return mBricks; }
+
+    AccelerationInfo acceleration() const override
+    {
+        AccelerationInfo a;
+        a.skipping = mSkip != nullptr;
+        a.skipsTransparent = mSkip && !mSkip->values.zeros;
+        if (mBricks) {
+            const BrickMap::Storage st = mBricks->storage();
+            a.bricks = st == BrickMap::Storage::U8 ? "u8" : st == BrickMap::Storage::U16 ? "u16" : "f32";
+            a.brickLayout = mBricks->layout() == BrickMap::Layout::Dense ? "dense" : "bricks";
+            a.brickCount = mBricks->brickCount();
+            a.brickBytes = mBricks->bytes();
+        }
+        return a;
+    }
+
     /// The ray through pixel (x, y) in index space, same t as in world space.
     IsRay isRay(int x, int y) const
     {
@@ -288,6 +361,7 @@ protected:
     IntegratorSettings mSettings;
     Vec3d mIsLo, mIsHi;
     std::unique_ptr<SkipStructure> mSkip;
+    SharedBricks mBricks; ///< null: the ray loops read the tree
 };
 
 template<class SamplingT, class EvaluatorT>
@@ -295,8 +369,9 @@ class TypedIntegrator final : public IntegratorBase
 {
 public:
     TypedIntegrator(const Volume& volume, const Camera& camera, const TransferFunction& tf,
-                    const RenderSettings& settings, const SamplingT& sampling)
-        : IntegratorBase(volume, camera, tf, settings), mSampling(sampling)
+                    const RenderSettings& settings, const SharedBricks& shared,
+                    const SamplingT& sampling)
+        : IntegratorBase(volume, camera, tf, settings, shared), mSampling(sampling)
     {
         using R = typename EvaluatorT::Recon;
         constexpr bool kTransparentOk =
@@ -311,7 +386,7 @@ public:
     {
         clipAndIntegrate(task, x, y, record,
                          [&](AccessorTask& t, const IsRay& ray, double t0, double t1) {
-            integrateRay<SamplingT, EvaluatorT>(ray, t0, t1, mSampling, t.cached, mClassify,
+            integrateRay<SamplingT, EvaluatorT>(ray, t0, t1, mSampling, t.bricked, mClassify,
                                                 mSettings, t.buffer, record, rec,
                                                 findGaps(t, ray, t0, t1));
         });
@@ -325,8 +400,9 @@ class SplatIntegrator final : public IntegratorBase
 {
 public:
     SplatIntegrator(const Volume& volume, const Camera& camera, const TransferFunction& tf,
-                    const RenderSettings& settings, const SplatKernel& kernel)
-        : IntegratorBase(volume, camera, tf, settings), mKernel(kernel)
+                    const RenderSettings& settings, const SharedBricks& shared,
+                    const SplatKernel& kernel)
+        : IntegratorBase(volume, camera, tf, settings, shared), mKernel(kernel)
     {
     }
 
@@ -335,7 +411,7 @@ public:
     {
         clipAndIntegrate(task, x, y, record,
                          [&](AccessorTask& t, const IsRay& ray, double t0, double t1) {
-            integrateSplatRay(ray, t0, t1, mKernel, mVolume.isBBox, t.cached, mClassify, mSettings,
+            integrateSplatRay(ray, t0, t1, mKernel, mVolume.isBBox, t.bricked, mClassify, mSettings,
                               t.buffer, record, rec);
         });
     }
@@ -349,21 +425,22 @@ template<class SamplingT>
 std::unique_ptr<SideIntegrator> makeForSampling(const Volume& volume, const AlgorithmSpec& spec,
                                                 const Camera& camera, const TransferFunction& tf,
                                                 const RenderSettings& settings,
+                                                const SharedBricks& shared,
                                                 const SamplingT& sampling)
 {
     auto make = [&](auto recon) -> std::unique_ptr<SideIntegrator> {
         using R = decltype(recon);
         if (spec.value == ValueInterp::Data) {
             return std::make_unique<TypedIntegrator<SamplingT, Evaluator<R, ValueMode::Data>>>(
-                volume, camera, tf, settings, sampling);
+                volume, camera, tf, settings, shared, sampling);
         }
         if (spec.opacityWeighted) {
             return std::make_unique<
                 TypedIntegrator<SamplingT, Evaluator<R, ValueMode::ColorWeighted>>>(
-                volume, camera, tf, settings, sampling);
+                volume, camera, tf, settings, shared, sampling);
         }
         return std::make_unique<TypedIntegrator<SamplingT, Evaluator<R, ValueMode::Color>>>(
-            volume, camera, tf, settings, sampling);
+            volume, camera, tf, settings, shared, sampling);
     };
     switch (spec.recon) {
     case Reconstruction::Nearest: return make(NearestRecon{});
@@ -383,10 +460,10 @@ std::unique_ptr<SideIntegrator> makeForSampling(const Volume& volume, const Algo
 // One translation unit per group of samplings keeps compile times and memory bounded
 std::unique_ptr<SideIntegrator> makeRayCastIntegrator(const Volume&, const AlgorithmSpec&,
                                                       const Camera&, const TransferFunction&,
-                                                      const RenderSettings&);
+                                                      const RenderSettings&, const SharedBricks&);
 std::unique_ptr<SideIntegrator> makeSliceIntegrator(const Volume&, const AlgorithmSpec&,
                                                     const Camera&, const TransferFunction&,
-                                                    const RenderSettings&);
+                                                    const RenderSettings&, const SharedBricks&);
 
 } // namespace detail
 } // namespace vdbc

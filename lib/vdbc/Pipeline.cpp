@@ -189,11 +189,24 @@ Report runJob(const Job& job)
     // Stages 2-4: render both sides in one pass over the pixels (A against A on the same
     // volume with the same spec renders once)
     t = Clock::now();
-    const auto integratorA = makeSideIntegrator(volA, job.specA, camera, job.tf, settings);
+    auto integratorA = makeSideIntegrator(volA, job.specA, camera, job.tf, settings);
     const bool once = !compare || (sameVolume && job.specA.canonical() == job.specB.canonical());
     std::unique_ptr<SideIntegrator> integratorB;
-    if (!once) integratorB = makeSideIntegrator(volB, job.specB, camera, job.tf, settings);
+    if (!once) {
+        integratorB = makeSideIntegrator(volB, job.specB, camera, job.tf, settings, integratorA.get());
+    }
     timings["accel"] = secondsSince(t); // the integrators' acceleration structures
+    auto logAccel = [&](const char* side, const SideIntegrator& in) {
+        const AccelerationInfo a = in.acceleration();
+        log(std::string(side) + ": " +
+            (a.bricks.empty() ? std::string("reads the tree (no voxel copy)")
+                              : "voxel copy " + a.brickLayout + " " + a.bricks + ", " +
+                                    (a.brickLayout == "bricks" ? std::to_string(a.brickCount) + " bricks, " : "") +
+                                    fmt(double(a.brickBytes) / 1048576.0, 3) + " MB") +
+            "; skipping " + (a.skipping ? (a.skipsTransparent ? "zeros and transparent values" : "zeros") : "off"));
+    };
+    logAccel("A", *integratorA);
+    if (integratorB) logAccel("B", *integratorB);
     // Sample-vector metrics are computed pixel by pixel while both sides render
     Image vectors;
     vectors.width = camera.width();
@@ -228,6 +241,12 @@ Report runJob(const Job& job)
     } else if (compare) {
         sideB = std::move(rendered[1]);
     }
+    // What the integrators built to run faster, for the summary; then their memory is freed
+    // (the bricks and skipping masks are not needed past the render)
+    const AccelerationInfo accelA = integratorA->acceleration();
+    const AccelerationInfo accelB = integratorB ? integratorB->acceleration() : accelA;
+    integratorA.reset();
+    integratorB.reset();
     timings["render"] = secondsSince(t);
     if (!compare) timings["renderA"] = sideA.seconds;
     log("rendered " + std::string(compare ? "A and B" : "A") + " in " +
@@ -460,6 +479,19 @@ Report runJob(const Job& job)
               {"failAbove", num(im.failAbove)},
               {"pixelsOverFail", im.pixelsOverFail}}}};
     }
+    auto accelJson = [](const AccelerationInfo& a) {
+        Json j = {{"skipping", a.skipping ? (a.skipsTransparent ? "zeros+transparent" : "zeros")
+                                          : "none"}};
+        if (a.bricks.empty()) {
+            j["bricks"] = "none";
+        } else {
+            j["bricks"] = {{"layout", a.brickLayout}, {"storage", a.bricks},
+                           {"count", a.brickCount}, {"bytes", a.brickBytes}};
+        }
+        return j;
+    };
+    sides["A"]["acceleration"] = accelJson(accelA);
+    if (compare) sides["B"]["acceleration"] = accelJson(accelB);
     summary["sides"] = sides;
     if (!job.vectorMetrics.empty()) {
         Json vec = Json::object();

@@ -94,6 +94,18 @@ struct HasBlockCache<AccT, std::void_t<decltype(std::declval<const AccT&>().bloc
 {
 };
 
+/// Accessors that fetch a whole cell themselves (BrickAccessor).
+template<class AccT, class = void>
+struct HasCellFetch : std::false_type
+{
+};
+template<class AccT>
+struct HasCellFetch<AccT, std::void_t<decltype(std::declval<const AccT&>().fetchCell(
+                            std::declval<Coord>(), std::declval<float (&)[2][2][2]>()))>>
+    : std::true_type
+{
+};
+
 /// The eight values of a cell that lies inside one leaf, from the leaf buffer at the cell's
 /// lowest corner @a c, in BoxSampler's layout data[di][dj][dk] (z fastest in the buffer).
 template<class LeafT>
@@ -114,11 +126,14 @@ VDBC_ALWAYS_INLINE void readCellInLeaf(const float* c, float (&data)[2][2][2])
 /// tools::BoxSampler::getValues lays them out (data[di][dj][dk]), the same values. Through a
 /// LeafCacheAccessor: inside one leaf-sized block (7 of 8 cells per axis) one cache look-up and
 /// eight reads of the block; across block borders one look-up per block the cell touches (2, 4
-/// or 8). Any other accessor (a plain tree accessor, ZeroAccessor): BoxSampler::getValues.
+/// or 8). An accessor with its own fetchCell() (BrickAccessor): that. Any other accessor (a
+/// plain tree accessor, ZeroAccessor): BoxSampler::getValues.
 template<class AccT>
 VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&data)[2][2][2])
 {
-    if constexpr (HasBlockCache<AccT>::value) {
+    if constexpr (HasCellFetch<AccT>::value) {
+        acc.fetchCell(ijk, data);
+    } else if constexpr (HasBlockCache<AccT>::value) {
         // One cache look-up inside a leaf-sized block; at its borders one per block the cell
         // touches (the cache holds all of them at once)
         using LeafT = typename AccT::LeafT;
@@ -154,9 +169,9 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
                     const auto& v = buf[i & ex][j & ey][k & ez];
                     data[i][j][k] = v.data[openvdb::Index(lx[i] * sx + ly[j] * sy + lz[k]) & v.mask];
                 }
-        return;
+    } else {
+        openvdb::tools::BoxSampler::getValues(data, acc, ijk);
     }
-    openvdb::tools::BoxSampler::getValues(data, acc, ijk);
 }
 
 } // namespace detail

@@ -20,6 +20,11 @@
 /// (IntegratorSettings::valueRange false), regular sampling also skips the blocks whose voxels
 /// all lie in the value interval the transfer function makes transparent (docs/METRICS.md,
 /// "Empty-space skipping"; IntegratorImpl.h SkipValues).
+///
+/// The voxel copy (RenderSettings::brickBudget): each integrator also copies the voxels its
+/// stencils can read into a dense array or padded bricks (BrickMap.h) when that is small
+/// enough, and the ray loops read it instead of the tree; the values are the tree's, bit for
+/// bit. Two sides on the same Volume share one copy (makeSideIntegrator's sibling).
 #pragma once
 
 #include "Algorithm.h"
@@ -38,6 +43,8 @@
 #include <vector>
 
 namespace vdbc {
+
+class BrickMap;
 
 /// The metric groups a render computes and writes (docs/METRICS.md, "Choosing the metrics").
 /// The image, R G B A, is always there; each flag adds its channels to every side (and to
@@ -77,6 +84,9 @@ struct RenderSettings
     int threads = 0;        ///< 0: all hardware threads
     /// Empty-space skipping (Render.h @file); the output is the same bit for bit either way.
     bool skipEmpty = true;
+    /// Memory the padded bricks (BrickMap.h) of one side may take, in bytes; above it, or 0,
+    /// the ray loops read the tree. The output is the same bit for bit either way.
+    size_t brickBudget = size_t(2048) << 20;
     /// Called after each finished tile (from worker threads, serialised by the renderer).
     std::function<void(size_t done, size_t total)> progress;
 };
@@ -88,6 +98,18 @@ void validateSettings(const RenderSettings& settings);
 /// The integrator settings a render uses: settings.integrator with valueRange and
 /// trackThresholds also off where settings.metrics does not select range or tau.
 IntegratorSettings effectiveIntegratorSettings(const RenderSettings& settings);
+
+/// What an integrator built to run faster (summary.json, sides.*.acceleration). None of it
+/// changes an output bit.
+struct AccelerationInfo
+{
+    bool skipping = false;   ///< an empty-space skipping structure is in use
+    bool skipsTransparent = false; ///< it skips TF-transparent values, not only zeros
+    std::string bricks;      ///< voxel copy storage (BrickMap.h): "u8", "u16", "f32"; empty: none
+    std::string brickLayout; ///< "bricks" (9^3 per block) or "dense" (one array of the box)
+    size_t brickCount = 0;   ///< bricks (layout "bricks")
+    size_t brickBytes = 0;   ///< memory of the copy
+};
 
 /// One algorithm bound to a volume, a camera and a transfer function.
 class SideIntegrator
@@ -111,13 +133,21 @@ public:
     virtual Vec3d isPosition(int x, int y, double t) const = 0;
 
     virtual const Volume& volume() const = 0;
+
+    virtual AccelerationInfo acceleration() const { return {}; }
+    /// The voxel bricks the ray loops read (BrickMap.h), or null.
+    virtual std::shared_ptr<const BrickMap> bricks() const { return nullptr; }
 };
 
-/// Make the integrator of @a spec. @throw UsageError for unsupported combinations.
+/// Make the integrator of @a spec. @a sibling, if given and bound to the same Volume object
+/// (and made with the same settings.brickBudget), lends its voxel bricks instead of building a
+/// second copy (compare with two algorithms on one volume). @throw UsageError for unsupported
+/// combinations.
 std::unique_ptr<SideIntegrator> makeSideIntegrator(const Volume& volume, const AlgorithmSpec& spec,
                                                    const Camera& camera,
                                                    const TransferFunction& tf,
-                                                   const RenderSettings& settings);
+                                                   const RenderSettings& settings,
+                                                   const SideIntegrator* sibling = nullptr);
 
 /// Consumer of the samples of every side along each ray (the sample-vector metrics).
 class PixelObserver

@@ -122,7 +122,10 @@ po::options_description optionsDescription()
          "(default: --stop-opacity)")
         ("threads", po::value<int>()->default_value(0), "worker threads (0: all)")
         ("no-skip", po::bool_switch(),
-         "no empty-space skipping (the output is identical; for timing comparisons)");
+         "no empty-space skipping (the output is identical; for timing comparisons)")
+        ("brick-mb", po::value<double>()->default_value(2048.0),
+         "memory per side for the padded voxel bricks of the ray loops, MB (0: read the tree; "
+         "the output is identical)");
 
     po::options_description output("Output");
     output.add_options()
@@ -442,6 +445,14 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     if (vm.count("vector-stop")) job.vectorStop = vm["vector-stop"].as<double>();
     job.render.threads = vm["threads"].as<int>();
     job.render.skipEmpty = !vm["no-skip"].as<bool>();
+    {
+        const double mb = vm["brick-mb"].as<double>();
+        if (!(mb >= 0.0 && mb <= 1e9)) {
+            throw UsageError("--brick-mb must be a size in MB between 0 and 1e9, got " +
+                             std::to_string(mb));
+        }
+        job.render.brickBudget = size_t(mb * 1048576.0);
+    }
     if (job.render.threads < 0) throw UsageError("--threads must be 0 (all) or positive");
 
     // Output
@@ -508,6 +519,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     put("output", job.outDir);
     if (!job.writePreviews) put("no-previews", "true");
     if (!job.render.skipEmpty) put("no-skip", "true");
+    if (vm.count("brick-mb") && !vm["brick-mb"].defaulted()) put("brick-mb", num(vm["brick-mb"].as<double>()));
     if (job.timings) put("timings", "true");
     pc.runIni = ini.str();
     job.extraFiles.emplace_back("run.ini", pc.runIni);

@@ -13,6 +13,9 @@
 #include <cstdio>
 #include <iostream>
 #include <unistd.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 namespace {
 
@@ -36,6 +39,15 @@ int fail(int code, const std::string& kind, const std::string& msg, int argc, ch
 
 int main(int argc, char** argv)
 {
+#if defined(__GLIBC__)
+    // Keep freed memory for the next allocation instead of returning it to the kernel: the
+    // stages allocate and free buffers of megabytes one after the other (the file's bytes, the
+    // bricks, the image planes), and a page the kernel hands out anew costs a fault and a
+    // zero-fill (about 15 us per 4 KiB page on the virtual machines of docs/BENCHMARKS.md).
+    // 32 MiB is glibc's largest mmap threshold; larger blocks are still mapped and unmapped.
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+#endif
     try {
         vdbc_cli::ParsedCommand pc = vdbc_cli::parseCommandLine(argc, argv);
         switch (pc.command) {

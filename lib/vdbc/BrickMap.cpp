@@ -1,0 +1,472 @@
+#include "BrickMap.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <unordered_map>
+
+namespace vdbc {
+
+namespace {
+
+using FloatTree = openvdb::FloatTree;
+using FloatLeaf = FloatTree::LeafNodeType;
+
+static_assert(int(FloatLeaf::DIM) == BrickMap::kDim, "bricks are the float tree's leaves");
+
+/// One block of the tree: its leaf, or the one value of all its voxels.
+struct BlockInfo
+{
+    const float* leaf = nullptr; ///< the leaf's buffer, z fastest
+    float value = 0.0f;          ///< without a leaf: the tile's or the background's value
+};
+
+/// What the values of a set of blocks allow as storage.
+struct ValueScan
+{
+    bool integers = true;
+    float lo = std::numeric_limits<float>::infinity();
+    float hi = -std::numeric_limits<float>::infinity();
+
+    /// A leaf's values, in loops the compiler vectorises (no early exit).
+    void addLeaf(const float* v)
+    {
+        float l = lo, h = hi;
+        int bad = 0;
+        for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
+            const float x = v[i];
+            uint32_t b;
+            std::memcpy(&b, &x, 4);
+            // NaN or |x| > 2^24, or -0.0
+            bad |= int(!(std::fabs(x) <= 16777216.0f)) | int(b == 0x80000000u);
+            l = x < l ? x : l;
+            h = x > h ? x : h;
+        }
+        if (!bad) {
+            // Every |v| <= 2^24: the conversions are defined
+            for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
+                bad |= int(float(int32_t(v[i])) != v[i]);
+            }
+        }
+        integers = integers && !bad;
+        lo = l;
+        hi = h;
+    }
+
+    void add(float v)
+    {
+        // An integer of magnitude <= 2^24 (exact in float, and so is every offset and sum
+        // below), and not -0.0 (offset + smallest would give +0.0)
+        if (!(std::abs(v) <= 16777216.0f) || float(int32_t(v)) != v ||
+            (v == 0.0f && std::signbit(v))) {
+            integers = false;
+            return;
+        }
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+    }
+    void join(const ValueScan& o)
+    {
+        integers = integers && o.integers;
+        lo = std::min(lo, o.lo);
+        hi = std::max(hi, o.hi);
+    }
+};
+
+} // namespace
+
+struct BrickMapBuilder
+{
+    template<class T>
+    static void fillDense(BrickMap& map, std::unique_ptr<T[]>& store,
+                          const std::vector<BlockInfo>& info, const uint32_t (&ext)[3],
+                          const int (&blockLo)[3]);
+
+    template<class T>
+    static void fill(BrickMap& map, std::unique_ptr<T[]>& store, const std::vector<BlockInfo>& info,
+                     const uint32_t (&ext)[3], const std::vector<uint32_t>& brickBlocks,
+                     const std::vector<float>& constants)
+    {
+        constexpr int S = BrickMap::kSide, D = BrickMap::kDim;
+        const float bias = map.mBias;
+        auto encode = [bias](float v) -> T {
+            if constexpr (std::is_same_v<T, float>) {
+                return v;
+            } else {
+                return T(int32_t(v) - int32_t(bias));
+            }
+        };
+        // Every element is written below: no zero-fill first
+        store.reset(new T[size_t(map.mBrickCount) * BrickMap::kBrick + constants.size()]);
+        const size_t constBase = size_t(map.mBrickCount) * BrickMap::kBrick;
+        for (size_t i = 0; i < constants.size(); ++i) store[constBase + i] = encode(constants[i]);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, brickBlocks.size(), 64),
+                          [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t n = r.begin(); n != r.end(); ++n) {
+                const uint32_t b = brickBlocks[n];
+                const uint32_t bz = b % map.mDim[2], by = (b / map.mDim[2]) % map.mDim[1],
+                               bx = b / (map.mDim[2] * map.mDim[1]);
+                T* out = store.get() + map.mTable[b];
+                // The 9^3 voxels come from the block and its 7 upper neighbours
+                const BlockInfo* nbr[2][2][2];
+                for (int i = 0; i < 2; ++i)
+                    for (int j = 0; j < 2; ++j)
+                        for (int k = 0; k < 2; ++k)
+                            nbr[i][j][k] = &info[(size_t(bx + i) * ext[1] + (by + j)) * ext[2] + (bz + k)];
+                for (int x = 0; x < S; ++x) {
+                    for (int y = 0; y < S; ++y) {
+                        T* row = out + (x * S + y) * S;
+                        for (int k = 0; k < 2; ++k) {
+                            const BlockInfo& bi = *nbr[x >> 3][y >> 3][k];
+                            const int z0 = k * D, z1 = k ? S : D; // z in [z0, z1)
+                            if (bi.leaf) {
+                                const float* src = bi.leaf + ((x & 7) << 6) + ((y & 7) << 3);
+                                for (int z = z0; z < z1; ++z) row[z] = encode(src[z & 7]);
+                            } else {
+                                const T v = encode(bi.value);
+                                for (int z = z0; z < z1; ++z) row[z] = v;
+                            }
+                        }
+                    }
+                }
+            }
+        });
+    }
+};
+
+/// The dense layout: every voxel of [org, org + n - 1], x slowest, z fastest, from the blocks
+/// of the extended table.
+template<class T>
+void BrickMapBuilder::fillDense(BrickMap& map, std::unique_ptr<T[]>& store, const std::vector<BlockInfo>& info,
+               const uint32_t (&ext)[3], const int (&blockLo)[3])
+{
+    const uint32_t n0 = map.mN[0], n1 = map.mN[1], n2 = map.mN[2];
+    store.reset(new T[size_t(n0) * n1 * n2]);
+    const float bias = map.mBias;
+    tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n0), [&](const tbb::blocked_range<uint32_t>& r) {
+        for (uint32_t x = r.begin(); x != r.end(); ++x) {
+            const int ax = map.mOrg[0] + int(x);
+            const size_t bx = size_t((ax >> BrickMap::kLog2) - blockLo[0]);
+            for (uint32_t y = 0; y < n1; ++y) {
+                const int ay = map.mOrg[1] + int(y);
+                const size_t by = size_t((ay >> BrickMap::kLog2) - blockLo[1]);
+                T* row = store.get() + (size_t(x) * n1 + y) * n2;
+                const int local = ((ax & 7) << 6) | ((ay & 7) << 3);
+                uint32_t z = 0;
+                while (z < n2) {
+                    const int az = map.mOrg[2] + int(z);
+                    const BlockInfo& bi =
+                        info[(bx * ext[1] + by) * ext[2] + size_t((az >> BrickMap::kLog2) - blockLo[2])];
+                    // The run of z inside this block
+                    const uint32_t end = std::min(n2, z + uint32_t(8 - (az & 7)));
+                    auto encode = [bias](float v) -> T {
+                        if constexpr (std::is_same_v<T, float>) {
+                            return v;
+                        } else {
+                            return T(int32_t(v) - int32_t(bias));
+                        }
+                    };
+                    if (bi.leaf) {
+                        const float* src = bi.leaf + (local | (az & 7)) - z;
+                        for (; z < end; ++z) row[z] = encode(src[z]);
+                    } else {
+                        const T v = encode(bi.value);
+                        for (; z < end; ++z) row[z] = v;
+                    }
+                }
+            }
+        }
+    });
+}
+
+namespace detail {
+
+void forEachNonBackgroundTile(const openvdb::FloatTree& tree,
+                              const std::function<void(const openvdb::CoordBBox&, float)>& visit)
+{
+    const float bg = tree.background();
+    uint32_t bgBits;
+    std::memcpy(&bgBits, &bg, 4);
+    auto differs = [bgBits](float v) {
+        uint32_t b;
+        std::memcpy(&b, &v, 4);
+        return b != bgBits;
+    };
+    using Root = FloatTree::RootNodeType;
+    using Upper = Root::ChildNodeType;  // 4096^3
+    using Lower = Upper::ChildNodeType; // 128^3
+    const Root& root = tree.root();
+    for (auto it = root.cbeginValueAll(); it; ++it) { // (the root's tiles)
+        const float v = it.getValue();
+        if (differs(v)) visit(openvdb::CoordBBox::createCube(it.getCoord(), Upper::DIM), v);
+    }
+    std::vector<const Upper*> uppers;
+    tree.getNodes(uppers);
+    for (const Upper* u : uppers) {
+        for (auto it = u->cbeginChildOff(); it; ++it) {
+            if (differs(*it)) visit(openvdb::CoordBBox::createCube(it.getCoord(), Lower::DIM), *it);
+        }
+    }
+    std::vector<const Lower*> lowers;
+    tree.getNodes(lowers);
+    for (const Lower* l : lowers) {
+        for (auto it = l->cbeginChildOff(); it; ++it) {
+            if (differs(*it)) visit(openvdb::CoordBBox::createCube(it.getCoord(), FloatLeaf::DIM), *it);
+        }
+    }
+}
+
+} // namespace detail
+
+size_t BrickMap::bytes() const
+{
+    const size_t elem = mStorage == Storage::U8 ? 1 : mStorage == Storage::U16 ? 2 : 4;
+    return mTable.size() * sizeof(uint32_t) + mElements * elem;
+}
+
+std::unique_ptr<BrickMap> BrickMap::build(const openvdb::FloatTree& tree,
+                                          const openvdb::CoordBBox& box, size_t maxBytes,
+                                          LayoutChoice choice)
+{
+    if (box.empty() || maxBytes == 0) return nullptr;
+    std::unique_ptr<BrickMap> map(new BrickMap);
+    uint64_t nb = 1, next = 1;
+    uint32_t ext[3]; // the table plus one block per axis (the upper neighbours)
+    for (int a = 0; a < 3; ++a) {
+        map->mLo[a] = box.min()[a] >> kLog2;
+        const int hi = box.max()[a] >> kLog2;
+        map->mDim[a] = uint32_t(hi - map->mLo[a] + 1);
+        ext[a] = map->mDim[a] + 1;
+        nb *= map->mDim[a];
+        next *= ext[a];
+    }
+    // The table alone must fit (and offsets must fit in 31 bits)
+    if (nb * sizeof(uint32_t) > maxBytes || next > (uint64_t(1) << 31)) return nullptr;
+
+    // 1. The leaves and tiles that meet the extended table, and the scan of their values (and
+    //    of the background: every other block). Visits the leaves and tiles, not every block
+    //    of the box (a large sparse box has millions of empty blocks)
+    const float background = tree.background();
+    auto blockIndex = [&](const Coord& origin, size_t& n) {
+        uint32_t b[3];
+        for (int a = 0; a < 3; ++a) {
+            b[a] = uint32_t((origin[a] >> kLog2) - map->mLo[a]);
+            if (b[a] >= ext[a]) return false;
+        }
+        n = (size_t(b[0]) * ext[1] + b[1]) * ext[2] + b[2];
+        return true;
+    };
+    ValueScan scan;
+    scan.add(background);
+    struct TileBlocks
+    {
+        int lo[3], hi[3]; ///< blocks, clamped to the extended table
+        float value;
+    };
+    std::vector<TileBlocks> tiles;
+    detail::forEachNonBackgroundTile(tree, [&](const openvdb::CoordBBox& tb, float value) {
+        TileBlocks t;
+        for (int a = 0; a < 3; ++a) {
+            t.lo[a] = std::max(tb.min()[a] >> kLog2, map->mLo[a]);
+            t.hi[a] = std::min(tb.max()[a] >> kLog2, map->mLo[a] + int(ext[a]) - 1);
+            if (t.lo[a] > t.hi[a]) return;
+        }
+        t.value = value;
+        scan.add(value);
+        tiles.push_back(t);
+    });
+    std::vector<std::pair<size_t, const FloatLeaf*>> leaves; // (block index, leaf)
+    uint64_t leavesInTable = 0; // leaves of the table's own blocks (not the upper layer)
+    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+        size_t n;
+        if (!blockIndex(leaf->origin(), n)) continue;
+        leaves.emplace_back(n, leaf.getLeaf());
+        bool inside = true;
+        for (int a = 0; a < 3; ++a) {
+            inside = inside && uint32_t((leaf->origin()[a] >> kLog2) - map->mLo[a]) < map->mDim[a];
+        }
+        leavesInTable += inside ? 1 : 0;
+    }
+    scan.join(tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, leaves.size(), 64), ValueScan{},
+        [&](const tbb::blocked_range<size_t>& r, ValueScan s) {
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                if (s.integers) s.addLeaf(leaves[i].second->buffer().data());
+            }
+            return s;
+        },
+        [](ValueScan a, const ValueScan& b) {
+            a.join(b);
+            return a;
+        }));
+
+    // 2. The storage
+    size_t elemSize = 4;
+    if (scan.integers && scan.hi >= scan.lo) {
+        const double span = double(scan.hi) - double(scan.lo);
+        if (span <= 255.0) {
+            map->mStorage = Storage::U8;
+            elemSize = 1;
+        } else if (span <= 65535.0) {
+            map->mStorage = Storage::U16;
+            elemSize = 2;
+        }
+        if (elemSize < 4) map->mBias = scan.lo;
+        for (int i = 0; i < 256; ++i) map->mLut[i] = float(i) + map->mBias;
+    }
+
+    // 2b. Decline early, before the per-block arrays are allocated, when no layout can be
+    //     chosen: each leaf's block and at most its 7 lower neighbours hold a brick, so the
+    //     bricks take at most min(blocks, 8 leaves) * 729 values (without tiles); Auto takes the dense layout
+    //     only within 1.25x of the bricks, and bricks only below the leaves' memory
+    uint64_t nDense = 1;
+    for (int a = 0; a < 3; ++a) nDense *= uint64_t(box.max()[a] - box.min()[a]) + 2;
+    const uint64_t denseBytes = nDense * elemSize;
+    const bool denseFits = nDense < (uint64_t(1) << 31) && denseBytes <= maxBytes;
+    if (choice == LayoutChoice::Auto) {
+        // (Tiles of differing values add bricks at their borders: no bound then)
+        const uint64_t maxBricks =
+            tiles.empty() ? std::min<uint64_t>(nb, 8 * uint64_t(leaves.size())) : nb;
+        const uint64_t maxBrickBytes = nb * sizeof(uint32_t) + maxBricks * kBrick * elemSize;
+        // (every leaf of the table's own blocks has a brick; the one-value slots are left out)
+        const uint64_t minBrickBytes = nb * sizeof(uint32_t) + leavesInTable * kBrick * elemSize;
+        const bool denseMay = denseFits && 4 * denseBytes <= 5 * (maxBrickBytes + 4 * nb);
+        const bool bricksMay = minBrickBytes <= maxBytes &&
+                               minBrickBytes <= uint64_t(leaves.size()) * FloatLeaf::SIZE * sizeof(float);
+        if (!denseMay && !bricksMay) return nullptr;
+    }
+
+    // 1b. Every block of the extended table: its leaf or its value
+    std::vector<BlockInfo> info(next, BlockInfo{nullptr, background});
+    for (const TileBlocks& t : tiles) {
+        for (int x = t.lo[0]; x <= t.hi[0]; ++x)
+            for (int y = t.lo[1]; y <= t.hi[1]; ++y)
+                for (int z = t.lo[2]; z <= t.hi[2]; ++z) {
+                    info[(size_t(x - map->mLo[0]) * ext[1] + size_t(y - map->mLo[1])) * ext[2] +
+                         size_t(z - map->mLo[2])].value = t.value;
+                }
+    }
+    for (const auto& [n, leaf] : leaves) info[n].leaf = leaf->buffer().data();
+
+    // 3. Which blocks need a brick: those whose 9^3 voxels are not one value
+    map->mTable.assign(nb, 0);
+    std::vector<uint32_t> brickBlocks;
+    std::vector<float> constants;
+    std::unordered_map<uint32_t, uint32_t> constSlot; // value bits -> index in constants
+    std::vector<uint8_t> needs(nb, 0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, nb, 256), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t n = r.begin(); n != r.end(); ++n) {
+            const uint32_t bz = uint32_t(n % map->mDim[2]),
+                           by = uint32_t((n / map->mDim[2]) % map->mDim[1]),
+                           bx = uint32_t(n / (size_t(map->mDim[2]) * map->mDim[1]));
+            const BlockInfo& self = info[(size_t(bx) * ext[1] + by) * ext[2] + bz];
+            bool one = !self.leaf;
+            for (int c = 1; c < 8 && one; ++c) {
+                const BlockInfo& o =
+                    info[(size_t(bx + (c & 1)) * ext[1] + by + ((c >> 1) & 1)) * ext[2] + bz + (c >> 2)];
+                // One value: no leaf, and the same bits (so -0.0 and +0.0 differ, and NaNs
+                // agree only with the same payload)
+                uint32_t p, q;
+                std::memcpy(&p, &self.value, 4);
+                std::memcpy(&q, &o.value, 4);
+                one = !o.leaf && p == q;
+            }
+            needs[n] = one ? 0 : 1;
+        }
+    });
+    size_t bricks = 0;
+    for (uint64_t n = 0; n < nb; ++n) bricks += needs[n];
+    // The one-value blocks: one slot per distinct value, after the bricks
+    const uint64_t constBase = uint64_t(bricks) * kBrick;
+    for (uint64_t n = 0; n < nb; ++n) {
+        if (needs[n]) continue;
+        const uint32_t bz = uint32_t(n % map->mDim[2]), by = uint32_t((n / map->mDim[2]) % map->mDim[1]),
+                       bx = uint32_t(n / (uint64_t(map->mDim[2]) * map->mDim[1]));
+        const float v = info[(size_t(bx) * ext[1] + by) * ext[2] + bz].value;
+        uint32_t key;
+        std::memcpy(&key, &v, 4);
+        auto it = constSlot.find(key);
+        if (it == constSlot.end()) {
+            it = constSlot.emplace(key, uint32_t(constants.size())).first;
+            constants.push_back(v);
+        }
+        map->mTable[n] = uint32_t(constBase + it->second) | 0x80000000u;
+    }
+    const uint64_t brickBytes =
+        nb * sizeof(uint32_t) + (constBase + uint64_t(constants.size())) * elemSize;
+
+    // 3b. The layout: one dense array of the box's voxels and their upper neighbours when it
+    //     takes at most 1.25x the memory of the bricks (its reads need no table look-up, and a
+    //     volume whose blocks all hold data is smaller dense: 512 against 729 values a block),
+    //     the bricks otherwise
+    if (denseFits && (choice == LayoutChoice::Dense ||
+                      (choice == LayoutChoice::Auto && 4 * denseBytes <= 5 * brickBytes))) {
+        map->mLayout = Layout::Dense;
+        for (int a = 0; a < 3; ++a) {
+            map->mOrg[a] = box.min()[a];
+            map->mN[a] = uint32_t(box.max()[a] - box.min()[a]) + 2;
+        }
+        map->mSx = map->mN[1] * map->mN[2];
+        map->mElements = size_t(nDense);
+        map->mTable.clear();
+        map->mTable.shrink_to_fit();
+        switch (map->mStorage) {
+        case Storage::U8:
+            BrickMapBuilder::fillDense(*map, map->mU8Store, info, ext, map->mLo);
+            map->mU8 = map->mU8Store.get();
+            break;
+        case Storage::U16:
+            BrickMapBuilder::fillDense(*map, map->mU16Store, info, ext, map->mLo);
+            map->mU16 = map->mU16Store.get();
+            break;
+        case Storage::F32:
+            BrickMapBuilder::fillDense(*map, map->mF32Store, info, ext, map->mLo);
+            map->mF32 = map->mF32Store.get();
+            break;
+        }
+        return map;
+    }
+    if (brickBytes > maxBytes || choice == LayoutChoice::Dense) return nullptr;
+    if (choice == LayoutChoice::Auto) {
+        // Bricks only where they are smaller than the leaves they copy (8- and 16-bit values:
+        // 729 or 1458 bytes against 2048 a leaf). Float bricks of a large sparse volume take
+        // about twice its leaves' memory, and measured slower than the tree's leaf cache
+        // (docs/BENCHMARKS.md): the first touch of that much memory and the cache misses of
+        // the table cost more than the block changes they save
+        if (brickBytes > uint64_t(leaves.size()) * FloatLeaf::SIZE * sizeof(float)) return nullptr;
+    }
+    brickBlocks.reserve(bricks);
+    for (uint64_t n = 0; n < nb; ++n) {
+        if (needs[n]) {
+            map->mTable[n] = uint32_t(brickBlocks.size() * kBrick);
+            brickBlocks.push_back(uint32_t(n));
+        }
+    }
+    map->mBrickCount = bricks;
+    if (constBase + constants.size() >= (uint64_t(1) << 31)) return nullptr;
+
+    // 4. The bricks
+    map->mElements = size_t(constBase) + constants.size();
+    switch (map->mStorage) {
+    case Storage::U8:
+        BrickMapBuilder::fill(*map, map->mU8Store, info, ext, brickBlocks, constants);
+        map->mU8 = map->mU8Store.get();
+        break;
+    case Storage::U16:
+        BrickMapBuilder::fill(*map, map->mU16Store, info, ext, brickBlocks, constants);
+        map->mU16 = map->mU16Store.get();
+        break;
+    case Storage::F32:
+        BrickMapBuilder::fill(*map, map->mF32Store, info, ext, brickBlocks, constants);
+        map->mF32 = map->mF32Store.get();
+        break;
+    }
+    return map;
+}
+
+} // namespace vdbc

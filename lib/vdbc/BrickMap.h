@@ -1,0 +1,233 @@
+/// @file BrickMap.h
+/// @brief Stage 2, reconstruct, the fast path: a read-only copy of the voxels the ray loops
+/// read, laid out so that every trilinear cell is read from one contiguous array.
+///
+/// The tree stores 8^3 leaf blocks; a trilinear cell whose lowest corner lies on a block's
+/// upper face, edge or corner (a third of all cells) reads 2 to 8 blocks, and every block
+/// change costs a tree probe. BrickMap copies the voxels of a box (the integrator's domain plus
+/// its stencil's reach) in one of two layouts:
+///   - Bricks: per 8^3 block at origin o, the 9^3 voxels [o, o + 8]^3 (its own plus the first
+///     layer of its upper neighbours), so the cell of any corner in the block lies in the
+///     brick; a block whose 9^3 voxels hold no leaf voxel and have one value (empty space, the
+///     inside of a tile) keeps that one value instead; a table over the box's blocks names each block's brick or
+///     value. Memory: the blocks near data, 729 values each.
+///   - Dense: one array of the box's voxels and their upper neighbours, x slowest, z fastest,
+///     as a dense-array renderer reads them (no table look-up). Memory: every voxel of the box.
+/// build() takes the dense layout when it needs at most 1.25x the memory of the bricks (a
+/// volume whose blocks nearly all hold data: 512 voxels a block against 729); otherwise the
+/// bricks if they take less memory than the tree's leaves they copy (8- and 16-bit values),
+/// and no copy at all for sparse float volumes (float bricks take twice their leaves' memory
+/// and measured slower than the tree's leaf cache on a large sparse scene).
+///
+/// Values are the tree's, bit for bit: a volume whose every value (leaf voxels active or not
+/// and tiles within the box's blocks and their upper neighbours, and the background) is an integer of
+/// magnitude at most 2^24 spanning at most 256 (or 65536) consecutive values is stored as
+/// 8-bit (16-bit) offsets from its smallest value (exact: float(offset) + smallest is the
+/// integer again, and -0.0 counts as not an integer; 8-bit offsets are read through a table of
+/// the 256 floats); any other volume as float. So a raw 8-bit scan costs a quarter of its
+/// float leaves. build() declines (returns null) when the copy would take more than the given
+/// budget (RenderSettings::brickBudget, `--brick-mb`); the integrator then reads the tree
+/// through LeafCacheAccessor.
+///
+/// BrickAccessor is the accessor the ray loops read through: getValue() and fetchCell() from
+/// the copy where it holds the voxels, from the fallback accessor elsewhere (or without a
+/// map). It keeps no state besides two pointers; the fallback is one per thread.
+#pragma once
+
+#include "Inline.h"
+#include "Reconstruction.h"
+
+#include <openvdb/openvdb.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <vector>
+
+namespace vdbc {
+
+class BrickMap
+{
+public:
+    enum class Storage { U8, U16, F32 };
+    enum class Layout { Bricks, Dense };
+    static constexpr int kLog2 = 3;             ///< blocks of 8^3 (the float tree's leaves)
+    static constexpr int kDim = 1 << kLog2;
+    static constexpr int kSide = kDim + 1;      ///< bricks of 9^3
+    static constexpr int kBrick = kSide * kSide * kSide;
+
+    /// Which layout build() may choose: the smaller (Auto, see the file comment), or only one.
+    enum class LayoutChoice { Auto, Bricks, Dense };
+
+    /// A copy of every voxel that a stencil inside @a box (index space, inclusive) reads, or
+    /// null when it would take more than @a maxBytes (or the box is empty). Runs in parallel
+    /// (TBB).
+    static std::unique_ptr<BrickMap> build(const openvdb::FloatTree& tree,
+                                           const openvdb::CoordBBox& box, size_t maxBytes,
+                                           LayoutChoice choice = LayoutChoice::Auto);
+
+    Storage storage() const { return mStorage; }
+    Layout layout() const { return mLayout; }
+    /// Bricks (Layout::Bricks; 0 for the dense layout).
+    size_t brickCount() const { return mBrickCount; }
+    /// Memory of the values and the table.
+    size_t bytes() const;
+
+    /// Voxel @a ijk into @a v; false where the map does not hold it.
+    VDBC_ALWAYS_INLINE bool tryValue(const Coord& ijk, float& v) const
+    {
+        uint32_t base, i, mask, sx, sy;
+        if (!locate(ijk, 0, base, i, mask, sx, sy)) return false;
+        switch (mStorage) {
+        case Storage::U8: v = mLut[mU8[base + (i & mask)]]; return true;
+        case Storage::U16: v = float(mU16[base + (i & mask)]) + mBias; return true;
+        case Storage::F32: break;
+        }
+        v = mF32[base + (i & mask)];
+        return true;
+    }
+
+    /// The eight values of the cell whose lowest corner is @a ijk into @a data, in
+    /// BoxSampler's layout data[di][dj][dk]; false where the map does not hold the cell.
+    VDBC_ALWAYS_INLINE bool tryCell(const Coord& ijk, float (&data)[2][2][2]) const
+    {
+        uint32_t base, i, mask, sx, sy;
+        if (!locate(ijk, 1, base, i, mask, sx, sy)) return false;
+        switch (mStorage) {
+        case Storage::U8: readCell(mU8, base, i, mask, sx, sy, data); return true;
+        case Storage::U16: readCell(mU16, base, i, mask, sx, sy, data); return true;
+        case Storage::F32: break;
+        }
+        readCell(mF32, base, i, mask, sx, sy, data);
+        return true;
+    }
+
+private:
+    BrickMap() = default;
+
+    /// Where voxel @a ijk (and, with @a reach 1, its cell's upper corners) is stored: element
+    /// base + ((i + d) & mask) for the offset d = dx sx + dy sy + dz.
+    VDBC_ALWAYS_INLINE bool locate(const Coord& ijk, uint32_t reach, uint32_t& base, uint32_t& i,
+                                   uint32_t& mask, uint32_t& sx, uint32_t& sy) const
+    {
+        if (mLayout == Layout::Dense) {
+            const uint32_t x = uint32_t(ijk[0] - mOrg[0]), y = uint32_t(ijk[1] - mOrg[1]),
+                           z = uint32_t(ijk[2] - mOrg[2]);
+            // (A coordinate below the origin wraps to a huge unsigned value: outside too)
+            if ((x >= mN[0] - reach) | (y >= mN[1] - reach) | (z >= mN[2] - reach)) return false;
+            base = 0;
+            i = (x * mN[1] + y) * mN[2] + z;
+            mask = ~0u;
+            sx = mSx;
+            sy = mN[2];
+            return true;
+        }
+        const uint32_t bx = uint32_t((ijk[0] >> kLog2) - mLo[0]);
+        const uint32_t by = uint32_t((ijk[1] >> kLog2) - mLo[1]);
+        const uint32_t bz = uint32_t((ijk[2] >> kLog2) - mLo[2]);
+        if ((bx >= mDim[0]) | (by >= mDim[1]) | (bz >= mDim[2])) return false;
+        // Bit 31 marks a block of one value (every voxel reads its one element), bits 0-30
+        // the element offset of the block's brick or value
+        const uint32_t e = mTable[(size_t(bx) * mDim[1] + by) * mDim[2] + bz];
+        constexpr int m = kDim - 1;
+        base = e & 0x7fffffffu;
+        mask = (e >> 31) - 1u;
+        i = uint32_t((ijk[0] & m) * kSide * kSide + (ijk[1] & m) * kSide + (ijk[2] & m));
+        sx = kSide * kSide;
+        sy = kSide;
+        return true;
+    }
+
+    template<class T>
+    VDBC_ALWAYS_INLINE void readCell(const T* s, uint32_t base, uint32_t i, uint32_t mask,
+                                     uint32_t sx, uint32_t sy, float (&data)[2][2][2]) const
+    {
+        auto at = [&](uint32_t d) VDBC_INLINE_LAMBDA {
+            if constexpr (std::is_same_v<T, float>) {
+                return s[base + ((i + d) & mask)];
+            } else if constexpr (std::is_same_v<T, uint8_t>) {
+                return mLut[s[base + ((i + d) & mask)]];
+            } else {
+                return float(s[base + ((i + d) & mask)]) + mBias;
+            }
+        };
+        data[0][0][0] = at(0);
+        data[0][0][1] = at(1);
+        data[0][1][0] = at(sy);
+        data[0][1][1] = at(sy + 1);
+        data[1][0][0] = at(sx);
+        data[1][0][1] = at(sx + 1);
+        data[1][1][0] = at(sx + sy);
+        data[1][1][1] = at(sx + sy + 1);
+    }
+
+    Storage mStorage = Storage::F32;
+    Layout mLayout = Layout::Bricks;
+    float mBias = 0.0f;            ///< integer storage: the value of offset 0
+    float mLut[256] = {};          ///< 8-bit storage: offset -> value (float(offset) + bias)
+    // Layout::Bricks
+    int mLo[3] = {0, 0, 0};        ///< the table's first block (block coordinates)
+    uint32_t mDim[3] = {0, 0, 0};  ///< the table's size in blocks
+    std::vector<uint32_t> mTable;  ///< per block: bit 31 one value, bits 0-30 element offset
+    size_t mBrickCount = 0;
+    // Layout::Dense: voxels mOrg .. mOrg + mN - 1, x slowest, z fastest
+    int mOrg[3] = {0, 0, 0};
+    uint32_t mN[3] = {0, 0, 0};
+    uint32_t mSx = 0;              ///< mN[1] * mN[2]
+    size_t mElements = 0;          ///< elements of the store
+    std::unique_ptr<uint8_t[]> mU8Store;
+    std::unique_ptr<uint16_t[]> mU16Store;
+    std::unique_ptr<float[]> mF32Store;
+    const uint8_t* mU8 = nullptr;
+    const uint16_t* mU16 = nullptr;
+    const float* mF32 = nullptr;
+
+    friend struct BrickMapBuilder;
+};
+
+namespace detail {
+
+/// Calls @a visit(box, value) for every tile of @a tree above the leaf level (root, and both
+/// internal levels, active or not) whose value differs (bitwise) from the background: the
+/// voxels outside leaves and such tiles have the background's value. Walks the nodes' child
+/// masks, which is much cheaper than a tree-level value iterator over millions of background
+/// tiles.
+void forEachNonBackgroundTile(const openvdb::FloatTree& tree,
+                              const std::function<void(const openvdb::CoordBBox&, float)>& visit);
+
+} // namespace detail
+
+/// Reads a volume through a BrickMap where it has one, else through @a FallbackT (a
+/// LeafCacheAccessor). The values are the tree's, bit for bit.
+template<class FallbackT>
+class BrickAccessor
+{
+public:
+    using ValueType = float;
+
+    BrickAccessor(const BrickMap* map, const FallbackT& fallback) : mMap(map), mFallback(&fallback)
+    {
+    }
+
+    VDBC_ALWAYS_INLINE float getValue(const Coord& ijk) const
+    {
+        float v;
+        if (mMap && mMap->tryValue(ijk, v)) return v;
+        return mFallback->getValue(ijk);
+    }
+
+    /// The eight values of the cell whose lowest corner is @a ijk (BoxSampler's layout).
+    VDBC_ALWAYS_INLINE void fetchCell(const Coord& ijk, float (&data)[2][2][2]) const
+    {
+        if (!(mMap && mMap->tryCell(ijk, data))) detail::fetchCell(*mFallback, ijk, data);
+    }
+
+    const BrickMap* map() const { return mMap; }
+
+private:
+    const BrickMap* mMap;
+    const FallbackT* mFallback;
+};
+
+} // namespace vdbc
