@@ -29,6 +29,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 using namespace vdbc;
@@ -1170,4 +1171,44 @@ TEST(BrickMapRender, SparseU8VolumeInBricksIsBitIdentical)
     checkRenders(vol, Storage::U8, Vec3d(0.3, 0.5, -1.0), "sparse u8",
                  {"regular", "regular:recon=nearest", "regular:recon=quadratic", "regular:value=color", "cellface",
                   "texture", "shearwarp", "projection", "splat"});
+}
+
+TEST(BrickMap, TileWalkVisitsExactlyTheTilesThatDifferFromTheBackground)
+{
+    // detail::forEachNonBackgroundTile against OpenVDB's tree-level iterator over every tile
+    // above the leaf level: the same boxes and values, those equal (bitwise) to the background
+    // left out. Tiles at all three levels: the structured grid's level-1 tiles, a level-2 tile
+    // (128^3) and a root tile (4096^3), one of each equal to the background
+    for (float background : {0.0f, 0.25f}) {
+        const auto grid = structuredGrid(background, u8Value, 200.0f, 17.0f, 77.0f);
+        auto& tree = grid->tree();
+        tree.addTile(2, Coord(256, 0, 0), 5.0f, false);
+        tree.addTile(2, Coord(384, 0, 0), background, true);
+        tree.addTile(3, Coord(8192, 0, 0), 6.0f, true);
+        tree.addTile(3, Coord(-8192, 0, 0), background, false);
+        tree.addTile(1, Coord(40, 40, 40), background, true);
+        std::vector<std::pair<CoordBBox, uint32_t>> expected, got;
+        auto tile = tree.cbeginValueAll();
+        tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
+        for (; tile; ++tile) {
+            if (bits(*tile) != bits(background)) expected.emplace_back(tile.getBoundingBox(), bits(*tile));
+        }
+        detail::forEachNonBackgroundTile(tree, [&](const CoordBBox& b, float v) {
+            got.emplace_back(b, bits(v));
+        });
+        auto less = [](const std::pair<CoordBBox, uint32_t>& a, const std::pair<CoordBBox, uint32_t>& b) {
+            return std::make_tuple(a.first.min().x(), a.first.min().y(), a.first.min().z(), a.first.max().x()) <
+                   std::make_tuple(b.first.min().x(), b.first.min().y(), b.first.min().z(), b.first.max().x());
+        };
+        std::sort(expected.begin(), expected.end(), less);
+        std::sort(got.begin(), got.end(), less);
+        // By hand: the 4 level-1 tiles of addTile, the 8 of the fill (a 16^3 box of whole
+        // blocks), the level-2 and the root tile
+        EXPECT_EQ(expected.size(), 14u) << background;
+        ASSERT_EQ(got.size(), expected.size()) << background;
+        for (size_t i = 0; i < got.size(); ++i) {
+            EXPECT_EQ(got[i].first, expected[i].first) << i;
+            EXPECT_EQ(got[i].second, expected[i].second) << i;
+        }
+    }
 }

@@ -164,14 +164,18 @@ TEST(ExrIO, OutputIsDeterministic)
     Imf::setGlobalThreadCount(0);
     vdbc::writeExr(dir.file("a.exr"), img, attrs);
     vdbc::writeExr(dir.file("b.exr"), img, attrs);
+    // Line blocks compressed by 2 workers, and by one per hardware thread (writeExr's
+    // threads; the global pool has the workers): written in order, the same bytes
     Imf::setGlobalThreadCount(2);
-    vdbc::writeExr(dir.file("c.exr"), img, attrs);
+    vdbc::writeExr(dir.file("c.exr"), img, attrs, 2);
+    vdbc::writeExr(dir.file("d.exr"), img, attrs, 0);
     Imf::setGlobalThreadCount(savedThreads);
 
     const std::string a = vdbc::test::readFile(dir.file("a.exr"));
     ASSERT_FALSE(a.empty());
     EXPECT_EQ(a, vdbc::test::readFile(dir.file("b.exr")));
     EXPECT_EQ(a, vdbc::test::readFile(dir.file("c.exr")));
+    EXPECT_EQ(a, vdbc::test::readFile(dir.file("d.exr")));
 }
 
 TEST(ExrIO, MissingFolderThrowsNamingItAndLeavesNothing)

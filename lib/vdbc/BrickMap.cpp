@@ -6,9 +6,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <new>
 #include <cstring>
 #include <limits>
 #include <unordered_map>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 namespace vdbc {
 
@@ -82,13 +88,36 @@ struct ValueScan
 
 struct BrickMapBuilder
 {
+    /// Storage for @a n elements of T, uninitialised. Blocks of megabytes are aligned to 2 MiB
+    /// and marked for transparent huge pages (Linux): a fresh 4 KiB page costs a fault on
+    /// first touch (about 15 us on the virtual machines of docs/BENCHMARKS.md), a huge page one
+    /// fault per 2 MiB.
     template<class T>
-    static void fillDense(BrickMap& map, std::unique_ptr<T[]>& store,
+    static T* allocate(BrickMap& map, size_t n)
+    {
+        constexpr size_t kHuge = size_t(2) << 20;
+        const size_t bytes = std::max<size_t>(n * sizeof(T), 1);
+        void* p = nullptr;
+        if (bytes >= 2 * kHuge) {
+            p = std::aligned_alloc(kHuge, (bytes + kHuge - 1) / kHuge * kHuge);
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+            if (p) ::madvise(p, (bytes + kHuge - 1) / kHuge * kHuge, MADV_HUGEPAGE);
+#endif
+        } else {
+            p = std::malloc(bytes);
+        }
+        if (!p) throw std::bad_alloc();
+        map.mStore.reset(p);
+        return static_cast<T*>(p);
+    }
+
+    template<class T>
+    static void fillDense(BrickMap& map, T*& store,
                           const std::vector<BlockInfo>& info, const uint32_t (&ext)[3],
                           const int (&blockLo)[3]);
 
     template<class T>
-    static void fill(BrickMap& map, std::unique_ptr<T[]>& store, const std::vector<BlockInfo>& info,
+    static void fill(BrickMap& map, T*& store, const std::vector<BlockInfo>& info,
                      const uint32_t (&ext)[3], const std::vector<uint32_t>& brickBlocks,
                      const std::vector<float>& constants)
     {
@@ -102,7 +131,7 @@ struct BrickMapBuilder
             }
         };
         // Every element is written below: no zero-fill first
-        store.reset(new T[size_t(map.mBrickCount) * BrickMap::kBrick + constants.size()]);
+        store = allocate<T>(map, size_t(map.mBrickCount) * BrickMap::kBrick + constants.size());
         const size_t constBase = size_t(map.mBrickCount) * BrickMap::kBrick;
         for (size_t i = 0; i < constants.size(); ++i) store[constBase + i] = encode(constants[i]);
         tbb::parallel_for(tbb::blocked_range<size_t>(0, brickBlocks.size(), 64),
@@ -111,7 +140,7 @@ struct BrickMapBuilder
                 const uint32_t b = brickBlocks[n];
                 const uint32_t bz = b % map.mDim[2], by = (b / map.mDim[2]) % map.mDim[1],
                                bx = b / (map.mDim[2] * map.mDim[1]);
-                T* out = store.get() + map.mTable[b];
+                T* out = store + map.mTable[b];
                 // The 9^3 voxels come from the block and its 7 upper neighbours
                 const BlockInfo* nbr[2][2][2];
                 for (int i = 0; i < 2; ++i)
@@ -142,11 +171,11 @@ struct BrickMapBuilder
 /// The dense layout: every voxel of [org, org + n - 1], x slowest, z fastest, from the blocks
 /// of the extended table.
 template<class T>
-void BrickMapBuilder::fillDense(BrickMap& map, std::unique_ptr<T[]>& store, const std::vector<BlockInfo>& info,
+void BrickMapBuilder::fillDense(BrickMap& map, T*& store, const std::vector<BlockInfo>& info,
                const uint32_t (&ext)[3], const int (&blockLo)[3])
 {
     const uint32_t n0 = map.mN[0], n1 = map.mN[1], n2 = map.mN[2];
-    store.reset(new T[size_t(n0) * n1 * n2]);
+    store = allocate<T>(map, size_t(n0) * n1 * n2);
     const float bias = map.mBias;
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n0), [&](const tbb::blocked_range<uint32_t>& r) {
         for (uint32_t x = r.begin(); x != r.end(); ++x) {
@@ -155,7 +184,7 @@ void BrickMapBuilder::fillDense(BrickMap& map, std::unique_ptr<T[]>& store, cons
             for (uint32_t y = 0; y < n1; ++y) {
                 const int ay = map.mOrg[1] + int(y);
                 const size_t by = size_t((ay >> BrickMap::kLog2) - blockLo[1]);
-                T* row = store.get() + (size_t(x) * n1 + y) * n2;
+                T* row = store + (size_t(x) * n1 + y) * n2;
                 const int local = ((ax & 7) << 6) | ((ay & 7) << 3);
                 uint32_t z = 0;
                 while (z < n2) {
@@ -222,6 +251,8 @@ void forEachNonBackgroundTile(const openvdb::FloatTree& tree,
 }
 
 } // namespace detail
+
+void BrickMap::FreeStore::operator()(void* p) const { std::free(p); }
 
 size_t BrickMap::bytes() const
 {
@@ -417,16 +448,13 @@ std::unique_ptr<BrickMap> BrickMap::build(const openvdb::FloatTree& tree,
         map->mTable.shrink_to_fit();
         switch (map->mStorage) {
         case Storage::U8:
-            BrickMapBuilder::fillDense(*map, map->mU8Store, info, ext, map->mLo);
-            map->mU8 = map->mU8Store.get();
+            BrickMapBuilder::fillDense(*map, map->mU8, info, ext, map->mLo);
             break;
         case Storage::U16:
-            BrickMapBuilder::fillDense(*map, map->mU16Store, info, ext, map->mLo);
-            map->mU16 = map->mU16Store.get();
+            BrickMapBuilder::fillDense(*map, map->mU16, info, ext, map->mLo);
             break;
         case Storage::F32:
-            BrickMapBuilder::fillDense(*map, map->mF32Store, info, ext, map->mLo);
-            map->mF32 = map->mF32Store.get();
+            BrickMapBuilder::fillDense(*map, map->mF32, info, ext, map->mLo);
             break;
         }
         return map;
@@ -454,16 +482,13 @@ std::unique_ptr<BrickMap> BrickMap::build(const openvdb::FloatTree& tree,
     map->mElements = size_t(constBase) + constants.size();
     switch (map->mStorage) {
     case Storage::U8:
-        BrickMapBuilder::fill(*map, map->mU8Store, info, ext, brickBlocks, constants);
-        map->mU8 = map->mU8Store.get();
+        BrickMapBuilder::fill(*map, map->mU8, info, ext, brickBlocks, constants);
         break;
     case Storage::U16:
-        BrickMapBuilder::fill(*map, map->mU16Store, info, ext, brickBlocks, constants);
-        map->mU16 = map->mU16Store.get();
+        BrickMapBuilder::fill(*map, map->mU16, info, ext, brickBlocks, constants);
         break;
     case Storage::F32:
-        BrickMapBuilder::fill(*map, map->mF32Store, info, ext, brickBlocks, constants);
-        map->mF32 = map->mF32Store.get();
+        BrickMapBuilder::fill(*map, map->mF32, info, ext, brickBlocks, constants);
         break;
     }
     return map;

@@ -176,12 +176,14 @@ private:
     uint32_t mN[3] = {0, 0, 0};
     uint32_t mSx = 0;              ///< mN[1] * mN[2]
     size_t mElements = 0;          ///< elements of the store
-    std::unique_ptr<uint8_t[]> mU8Store;
-    std::unique_ptr<uint16_t[]> mU16Store;
-    std::unique_ptr<float[]> mF32Store;
-    const uint8_t* mU8 = nullptr;
-    const uint16_t* mU16 = nullptr;
-    const float* mF32 = nullptr;
+    struct FreeStore
+    {
+        void operator()(void* p) const;
+    };
+    std::unique_ptr<void, FreeStore> mStore; ///< the elements (BrickMapBuilder::allocate)
+    uint8_t* mU8 = nullptr; // typed views of mStore
+    uint16_t* mU16 = nullptr;
+    float* mF32 = nullptr;
 
     friend struct BrickMapBuilder;
 };

@@ -3,6 +3,8 @@
 
 #include "ExrIO.h"
 
+#include <thread>
+
 #include "AtomicFile.h"
 #include "Exceptions.h"
 
@@ -46,7 +48,8 @@ void validate(const Image& image)
 
 } // namespace
 
-void writeExr(const std::string& path, const Image& image, const StringAttributes& attributes)
+void writeExr(const std::string& path, const Image& image, const StringAttributes& attributes,
+              int threads)
 {
     validate(image);
 
@@ -90,7 +93,10 @@ void writeExr(const std::string& path, const Image& image, const StringAttribute
         if (!os) throw OutputError("cannot write '" + path + "': " + std::strerror(errno));
         {
             Imf::StdOFStream stream(os, tmp.path().c_str());
-            Imf::OutputFile out(stream, header);
+            // OpenEXR's worker threads beside the caller (0: the caller alone), from its global
+            // pool, which the application sizes (Imf::setGlobalThreadCount; the tool's main)
+            const int n = threads > 0 ? threads : int(std::max(1u, std::thread::hardware_concurrency()));
+            Imf::OutputFile out(stream, header, n > 1 ? n : 0);
             out.setFrameBuffer(frameBuffer);
             out.writePixels(image.height);
         } // the OutputFile destructor writes the line offset table: errors show on the stream

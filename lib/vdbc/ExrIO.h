@@ -18,12 +18,17 @@ namespace vdbc {
 using StringAttributes = std::vector<std::pair<std::string, std::string>>;
 
 /// Write atomically (TempFile). The same Image and attributes give byte-identical files (no
-/// time, host or thread-dependent content).
+/// time, host or thread-dependent content). @a threads compress line blocks in parallel
+/// (0: one per hardware thread, 1: in the calling thread), as far as OpenEXR's global thread
+/// pool has workers (Imf::setGlobalThreadCount, which the application sets: the tool's main;
+/// without it everything runs in the caller); the blocks are written in order, so the bytes do
+/// not depend on it.
 /// @throw OutputError naming the file (also for an attribute name used twice or reserved by
 /// OpenEXR, such as "compression").
 /// @throw std::invalid_argument if the Image is empty, a channel has the wrong number of
 /// values or two channels share a name (a programming error; nothing is written).
-void writeExr(const std::string& path, const Image& image, const StringAttributes& attributes);
+void writeExr(const std::string& path, const Image& image, const StringAttributes& attributes,
+              int threads = 1);
 
 /// Read every channel as float (channels sorted by name, as EXR stores them). Pixel (0,0) is
 /// the data window's minimum corner. @a attributes receives the string attributes in name

@@ -316,7 +316,7 @@ Report runJob(const Job& job)
         img->channels.clear();
     }
     const fs::path exrPath = out / (compare ? "compare.exr" : "render.exr");
-    writeExr(exrPath.string(), all, attrs);
+    writeExr(exrPath.string(), all, attrs, settings.threads);
     record(exrPath);
 
     // metrics.vdb: 2D metric grids (active where the ray met the volume) + 3D hit grids. The 2D

@@ -9,9 +9,13 @@
 
 #include <vdbc/Exceptions.h>
 
+#include <OpenEXR/ImfThreading.h>
+
 #include <chrono>
 #include <cstdio>
+#include <algorithm>
 #include <iostream>
+#include <thread>
 #include <unistd.h>
 #if defined(__GLIBC__)
 #include <malloc.h>
@@ -62,6 +66,13 @@ int main(int argc, char** argv)
             const vdbc::BenchReport report = vdbc::runBench(pc.bench);
             if (!pc.quiet) std::cout << report.table;
             return kOk;
+        }
+
+        // OpenEXR's worker pool (compression of the EXR's line blocks): the --threads count
+        {
+            const int n = pc.job.render.threads > 0 ? pc.job.render.threads
+                                                    : int(std::thread::hardware_concurrency());
+            Imf::setGlobalThreadCount(std::max(n, 1));
         }
 
         // Progress on stderr for long work, when stderr is a terminal
