@@ -88,6 +88,17 @@ struct ValueScan
 
 struct BrickMapBuilder
 {
+    /// @a f(store) with the typed view of the map's storage (uint8_t*, uint16_t* or float*).
+    template<class F>
+    static void withStore(BrickMap& map, F&& f)
+    {
+        switch (map.mStorage) {
+        case BrickMap::Storage::U8: f(map.mU8); return;
+        case BrickMap::Storage::U16: f(map.mU16); return;
+        case BrickMap::Storage::F32: f(map.mF32); return;
+        }
+    }
+
     /// Storage for @a n elements of T, uninitialised. Blocks of megabytes are aligned to 2 MiB
     /// and marked for transparent huge pages (Linux): a fresh 4 KiB page costs a fault on
     /// first touch (about 15 us on the virtual machines of docs/BENCHMARKS.md), a huge page one
@@ -446,17 +457,9 @@ std::unique_ptr<BrickMap> BrickMap::build(const openvdb::FloatTree& tree,
         map->mElements = size_t(nDense);
         map->mTable.clear();
         map->mTable.shrink_to_fit();
-        switch (map->mStorage) {
-        case Storage::U8:
-            BrickMapBuilder::fillDense(*map, map->mU8, info, ext, map->mLo);
-            break;
-        case Storage::U16:
-            BrickMapBuilder::fillDense(*map, map->mU16, info, ext, map->mLo);
-            break;
-        case Storage::F32:
-            BrickMapBuilder::fillDense(*map, map->mF32, info, ext, map->mLo);
-            break;
-        }
+        BrickMapBuilder::withStore(*map, [&](auto*& store) {
+            BrickMapBuilder::fillDense(*map, store, info, ext, map->mLo);
+        });
         return map;
     }
     if (brickBytes > maxBytes || choice == LayoutChoice::Dense) return nullptr;
@@ -480,17 +483,9 @@ std::unique_ptr<BrickMap> BrickMap::build(const openvdb::FloatTree& tree,
 
     // 4. The bricks
     map->mElements = size_t(constBase) + constants.size();
-    switch (map->mStorage) {
-    case Storage::U8:
-        BrickMapBuilder::fill(*map, map->mU8, info, ext, brickBlocks, constants);
-        break;
-    case Storage::U16:
-        BrickMapBuilder::fill(*map, map->mU16, info, ext, brickBlocks, constants);
-        break;
-    case Storage::F32:
-        BrickMapBuilder::fill(*map, map->mF32, info, ext, brickBlocks, constants);
-        break;
-    }
+    BrickMapBuilder::withStore(*map, [&](auto*& store) {
+        BrickMapBuilder::fill(*map, store, info, ext, brickBlocks, constants);
+    });
     return map;
 }
 

@@ -54,6 +54,8 @@ struct SkipStructure
     std::unique_ptr<Intersector> intersector;
     SkipValues values;
 
+    /// @a skip must hold the grid's background (the value of everything outside the leaves
+    /// and tiles; IntegratorBase::enableSkipping ensures it).
     SkipStructure(const openvdb::FloatGrid& grid, int reach, const SkipValues& skip)
         : values(skip)
     {
@@ -84,21 +86,12 @@ struct SkipStructure
             }
             if (hi.x() >= 0) markBlocks(leaf->origin() + lo, leaf->origin() + hi);
         }
-        // Tiles above the leaf level (those of the background's value are in the set: the
-        // integrator skips only sets that hold the background)
-        const bool bgInSet = skip.contains(grid.background());
-        auto markTile = [&](const openvdb::CoordBBox& box, float v) {
+        // Tiles above the leaf level; those of the background's value are in the set
+        forEachNonBackgroundTile(grid.tree(), [&](const openvdb::CoordBBox& box, float v) {
             if (skip.contains(v)) return;
             mask->fill(openvdb::CoordBBox(box.min().offsetBy(-pad), box.max().offsetBy(pad)),
                        true, true);
-        };
-        if (bgInSet) {
-            forEachNonBackgroundTile(grid.tree(), markTile);
-        } else {
-            auto tile = grid.tree().cbeginValueAll();
-            tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
-            for (; tile; ++tile) markTile(tile.getBoundingBox(), *tile);
-        }
+        });
         if (!mask->empty()) intersector = std::make_unique<Intersector>(*mask);
     }
 
