@@ -4,6 +4,7 @@
 // it (the fallback), for the three storage kinds and both layouts; the storage each kind of
 // volume selects; the memory budget; the blocks that need a brick (counted by hand); and whole
 // renders with and without the copy.
+#include "support/Bits.h"
 #include "support/Scenes.h"
 
 #include <vdbc/Algorithm.h>
@@ -45,19 +46,8 @@ using Storage = BrickMap::Storage;
 
 constexpr size_t kHuge = std::numeric_limits<size_t>::max();
 
-uint32_t bits(float v)
-{
-    uint32_t b;
-    std::memcpy(&b, &v, sizeof b);
-    return b;
-}
-
-float fromBits(uint32_t b)
-{
-    float v;
-    std::memcpy(&v, &b, sizeof v);
-    return v;
-}
+using vdbc::test::bits;
+using vdbc::test::fromBits;
 
 const char* storageName(Storage s)
 {

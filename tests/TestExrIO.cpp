@@ -10,6 +10,7 @@
 #include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfThreading.h>
 
+#include "support/Bits.h"
 #include "support/TempDir.h"
 
 #include <gtest/gtest.h>
@@ -35,19 +36,8 @@ std::vector<std::string> entries(const TempDir& dir)
     return names;
 }
 
-float fromBits(uint32_t bits)
-{
-    float f;
-    std::memcpy(&f, &bits, sizeof f);
-    return f;
-}
-
-uint32_t toBits(float f)
-{
-    uint32_t bits;
-    std::memcpy(&bits, &f, sizeof bits);
-    return bits;
-}
+using vdbc::test::fromBits;
+using vdbc::test::bits;
 
 /// A 5x3 image with three layers, given out of name order. "A.R" holds special values:
 /// NaNs with distinct payloads and signs, infinities, -0 and a denormal.
@@ -110,11 +100,11 @@ TEST(ExrIO, RoundTripIsBitExact)
         const vdbc::Channel& got = channelOf(back, name);
         ASSERT_EQ(got.data.size(), 15u) << name;
         for (size_t i = 0; i < 15; ++i) {
-            EXPECT_EQ(toBits(got.data[i]), toBits(want.data[i])) << name << " [" << i << "]";
+            EXPECT_EQ(bits(got.data[i]), bits(want.data[i])) << name << " [" << i << "]";
         }
     }
-    EXPECT_EQ(toBits(channelOf(back, "A.R").data[1]), 0x7fc00123u);
-    EXPECT_EQ(toBits(channelOf(back, "A.R").data[4]), 0xffc00001u);
+    EXPECT_EQ(bits(channelOf(back, "A.R").data[1]), 0x7fc00123u);
+    EXPECT_EQ(bits(channelOf(back, "A.R").data[4]), 0xffc00001u);
     EXPECT_EQ(channelOf(back, "A.tau0.volDist").data[14], 149.0f); // 100 + 3.5 * 14
 
     // String attributes, in name order (the header holds no other string attributes)

@@ -3,6 +3,8 @@
 // with leaves, tiles and background, including negative coordinates and leaf borders.
 #include <vdbc/Reconstruction.h>
 
+#include "support/Bits.h"
+
 #include <gtest/gtest.h>
 
 #include <openvdb/openvdb.h>
@@ -23,12 +25,7 @@ namespace {
 using PlainAccessor = openvdb::tree::ValueAccessor<const openvdb::FloatTree, false>;
 using CachedAccessor = LeafCacheAccessor<PlainAccessor>;
 
-uint32_t bits(float v)
-{
-    uint32_t b;
-    std::memcpy(&b, &v, sizeof b);
-    return b;
-}
+using vdbc::test::bits;
 
 /// Doubles on which floor and round are easy to get wrong, all with |x| < 2^31.
 std::vector<double> trickyDoubles()
