@@ -250,9 +250,8 @@ public:
             }
             fold(nan ? std::numeric_limits<float>::quiet_NaN() : mx);
         }
-        auto tile = tree.cbeginValueAll();
-        tile.setMaxDepth(openvdb::FloatTree::ValueAllCIter::LEAF_DEPTH - 1);
-        for (; tile; ++tile) fold(*tile);
+        // Tiles of the background's value are folded with it
+        forEachNonBackgroundTile(tree, [&](const openvdb::CoordBBox&, float v) { fold(v); });
         return m;
     }
 
