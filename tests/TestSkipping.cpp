@@ -14,6 +14,7 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <random>
 
 using namespace vdbc;
 
@@ -274,16 +275,13 @@ void checkTransparentScene(const Scene& scene, const std::vector<TransparentSpec
                     const GapUse none = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
                     EXPECT_EQ(none.gapFraction, 0.0) << what;
                     EXPECT_EQ(zerosOnly.transparentRays, 0) << what;
-                    if (ts.tfSkipped && uniformVoxels) {
+                    if (ts.tfSkipped) {
                         EXPECT_GT(transparent.transparentRays, 0) << what;
                         EXPECT_EQ(transparent.zeroRays, 0) << what;
                         EXPECT_GT(transparent.gapFraction, zerosOnly.gapFraction) << what;
                     } else {
                         EXPECT_EQ(transparent.transparentRays, 0) << what;
                         EXPECT_EQ(transparent.gapFraction, zerosOnly.gapFraction) << what;
-                    }
-                    if (!uniformVoxels) {
-                        EXPECT_EQ(transparent.gapFraction, 0.0) << what;
                     }
                     std::printf("[ gaps     ] %s: zero-skipping %.3f, transparent %.3f of the rays' length\n",
                                 what.c_str(), zerosOnly.gapFraction, transparent.gapFraction);
@@ -326,8 +324,8 @@ TEST(Skipping, HipipIsBitIdentical)
 
 TEST(Skipping, CtHeadWithAnisotropicSpacingIsBitIdentical)
 {
-    // Non-uniform voxels: skipping is off (VolumeRayIntersector needs uniform voxels); the
-    // output must still be the same
+    // Non-uniform voxels: the block traversal works in index space, so skipping is on as for
+    // any other volume; the output must be the same
     checkScene({"volumes/headsq_quarter_64x64x93_uint16le.nhdr", Vec3d(0.2, 1.0, -0.3)},
                {"regular", "cellface"}, false);
 }
@@ -352,7 +350,8 @@ TEST(Skipping, TransparentValuesOnMrHeadAreBitIdentical)
 
 TEST(Skipping, TransparentValuesOnAnisotropicCtHeadAreBitIdentical)
 {
-    // Non-uniform voxels: no skipping at all, the same output
+    // Non-uniform voxels (index-space skipping, as for uniform ones): the same output, and
+    // the transparent values are skipped
     checkTransparentScene({"volumes/headsq_quarter_64x64x93_uint16le.nhdr", Vec3d(0.2, 1.0, -0.3)},
                           {{"regular", true}, {"regular:value=color", true}, {"regular:recon=quadratic", false}},
                           false);
@@ -417,5 +416,66 @@ TEST(Skipping, TransparentValuesNextToHugeInactiveValuesAreBitIdentical)
         // The reference sees the opaque overshoot
         EXPECT_GT(a[0].image.find("A.A")->data[0], 0.0f) << spec;
         expectIdentical(b[0].image, a[0].image, std::string("huge inactive values ") + spec);
+    }
+}
+
+TEST(Skipping, BothTraversalsCoverEverySampleThatReadsData)
+{
+    // The flat block traversal (BlockOccupancy) and the fallback for huge domains (a sparse
+    // mask and VolumeRayIntersector, forced here with maxGroups 0) on the real smoke cache:
+    // along random rays through the domain, every position whose stencil (trilinear: reach 1;
+    // cubic: reach 2) reads a non-zero voxel lies outside the gaps of both, and the flat one's
+    // finer blocks leave at least as much of the rays in gaps
+    const Volume vol = loadVolume(std::string(VDBC_SOURCE_DIR) + "/volumes/cortex_smoke_fog.vdb",
+                                  LoadOptions{});
+    const openvdb::FloatGrid& grid = *vol.grid;
+    const auto acc = grid.getConstAccessor();
+    for (int reach : {1, 2}) {
+        const detail::SkipStructure flat(grid, vol.isBBox, reach, detail::SkipValues{});
+        const detail::SkipStructure sparse(grid, vol.isBBox, reach, detail::SkipValues{}, 0);
+        ASSERT_TRUE(flat.blocks);
+        ASSERT_FALSE(sparse.blocks);
+        ASSERT_TRUE(sparse.intersector);
+        std::unique_ptr<detail::Intersector> rayIntersector =
+            std::make_unique<detail::Intersector>(*sparse.intersector);
+        std::mt19937_64 rng(uint64_t(11 + reach));
+        std::uniform_real_distribution<double> u01(0.0, 1.0);
+        const Vec3d lo = vol.isBBox.min().asVec3d(), hi = vol.isBBox.max().asVec3d();
+        long inGapFlat = 0, inGapSparse = 0, dataSamples = 0;
+        for (int r = 0; r < 300; ++r) {
+            const Vec3d target = lo + (hi - lo) * Vec3d(u01(rng), u01(rng), u01(rng));
+            Vec3d dir(u01(rng) - 0.5, u01(rng) - 0.5, u01(rng) - 0.5);
+            if (r % 4 == 1) dir = Vec3d(0.0, 0.0, r % 8 == 1 ? 1.0 : -1.0);
+            const IsRay ray{target - dir * 400.0, dir};
+            double t0, t1;
+            if (!clipToBox(ray, lo, hi, t0, t1)) continue;
+            GapList gFlat, gSparse;
+            flat.findSpans(ray, t0, t1, nullptr, gFlat);
+            sparse.findSpans(ray, t0, t1, rayIntersector.get(), gSparse);
+            const double tol = 1e-9 / ray.dir.length();
+            for (int k = 0; k <= 2000; ++k) {
+                const double t = t0 + (t1 - t0) * k / 2000.0;
+                const Vec3d p = ray.pos(t);
+                const Coord base(int(std::floor(p[0])), int(std::floor(p[1])), int(std::floor(p[2])));
+                bool data = false;
+                for (int i = 1 - reach; i <= reach && !data; ++i)
+                    for (int j = 1 - reach; j <= reach && !data; ++j)
+                        for (int l = 1 - reach; l <= reach && !data; ++l)
+                            data = acc.getValue(base.offsetBy(i, j, l)) != 0.0f;
+                const bool gf = gFlat.inGap(t, tol), gs = gSparse.inGap(t, tol);
+                inGapFlat += gf;
+                inGapSparse += gs;
+                if (data) {
+                    ++dataSamples;
+                    ASSERT_FALSE(gf) << "flat, reach " << reach << ", ray " << r << ", p " << p;
+                    ASSERT_FALSE(gs) << "sparse, reach " << reach << ", ray " << r << ", p " << p;
+                }
+            }
+        }
+        EXPECT_GT(dataSamples, 10000);
+        EXPECT_GE(inGapFlat, inGapSparse) << "reach " << reach;
+        EXPECT_GT(inGapSparse, 0) << "reach " << reach;
+        std::printf("[ gaps     ] reach %d: flat %ld, sparse %ld positions in gaps\n", reach,
+                    inGapFlat, inGapSparse);
     }
 }

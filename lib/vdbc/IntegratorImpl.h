@@ -7,6 +7,7 @@
 /// and must never be shared between threads.
 #pragma once
 
+#include "BlockOccupancy.h"
 #include "BrickMap.h"
 #include "Render.h"
 #include "RayIntegrator.h"
@@ -29,13 +30,19 @@ using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::BoolGrid>;
 /// Bricks lent by the other side of a comparison on the same volume (null: build them).
 using SharedBricks = std::shared_ptr<const BrickMap>;
 
-/// The empty-space skipping structure of one volume: a mask of 8^3 blocks (active tiles at
-/// the leaf level of a BoolGrid) that covers every voxel within @a reach + 1 voxels
-/// (Chebyshev distance) of a voxel outside the skippable value set, and an intersector over
-/// it (null when the mask is empty: every sample then lies in a gap). VolumeRayIntersector
-/// reports spans at the granularity of leaf nodes and tiles anyway (math::VolumeHDDA), so a
-/// voxel-exact mask would give the same spans; blocks are built per leaf of the volume
-/// without a morphology pass. Outside the mask every voxel a stencil can read is in the set.
+/// The empty-space skipping structure of one volume: the blocks that hold every voxel
+/// within @a reach + 1 voxels (Chebyshev distance) of a voxel outside the skippable value set,
+/// and the traversal that turns them into a ray's spans. Blocks are marked per leaf of the
+/// volume (the bounding box of its values outside the set, padded) and per tile, without a
+/// morphology pass. Outside the marked blocks every voxel a stencil can read is in the set;
+/// the extra voxel of padding absorbs the rounding of the traversal's block boundaries. Two
+/// traversals, the same blocks:
+///   - BlockOccupancy (4^3 blocks, a flat two-level DDA) over the domain, for domains of up to
+///     @a maxGroups 64^3 groups (BlockOccupancy::kDefaultMaxGroups: 64 MB of table, a
+///     16384^3 domain);
+///   - beyond that, OpenVDB's VolumeRayIntersector over a sparse BoolGrid mask of 8^3 blocks
+///     (active tiles at the leaf level); it reports spans at the granularity of leaf nodes
+///     and tiles (math::VolumeHDDA). Null when no block is marked.
 /// Two sets (SkipValues):
 ///   - zeros: the value 0. A sample in a gap is exact on zeros (ZeroAccessor);
 ///   - an interval [lo, hi] of values that the transfer function makes transparent
@@ -50,29 +57,43 @@ struct SkipValues
 
 struct SkipStructure
 {
-    openvdb::BoolGrid::Ptr mask;
-    std::unique_ptr<Intersector> intersector;
+    std::optional<BlockOccupancy> blocks;       ///< the flat traversal, or
+    openvdb::BoolGrid::Ptr mask;                ///< the sparse mask (huge domains) ...
+    std::unique_ptr<Intersector> intersector;   ///< ... and its intersector (null: empty)
     SkipValues values;
 
     /// @a skip must hold the grid's background (the value of everything outside the leaves
-    /// and tiles; IntegratorBase::enableSkipping ensures it).
-    SkipStructure(const openvdb::FloatGrid& grid, int reach, const SkipValues& skip)
-        : values(skip)
+    /// and tiles; IntegratorBase::enableSkipping ensures it). @a domain: the voxels rays are
+    /// clipped to.
+    SkipStructure(const openvdb::FloatGrid& grid, const openvdb::CoordBBox& domain, int reach,
+                  const SkipValues& skip,
+                  size_t maxGroups = BlockOccupancy::kDefaultMaxGroups)
+        : blocks(BlockOccupancy::make(domain, maxGroups))
+        , values(skip)
     {
         using FloatLeaf = openvdb::FloatTree::LeafNodeType;
         constexpr int kDim = int(FloatLeaf::DIM);
-        mask = openvdb::BoolGrid::create(false);
-        mask->setTransform(grid.transform().copy());
-        auto acc = mask->getAccessor();
         const int pad = reach + 1;
+        openvdb::BoolGrid::Accessor* acc = nullptr;
+        std::optional<openvdb::BoolGrid::Accessor> sparseAcc;
+        if (!blocks) {
+            mask = openvdb::BoolGrid::create(false);
+            mask->setTransform(grid.transform().copy());
+            sparseAcc.emplace(mask->getAccessor());
+            acc = &*sparseAcc;
+        }
         auto markBlocks = [&](const Coord& lo, const Coord& hi) {
             // Every block that meets [lo - pad, hi + pad]
+            if (blocks) {
+                blocks->markVoxels(openvdb::CoordBBox(lo.offsetBy(-pad), hi.offsetBy(pad)));
+                return;
+            }
             const Coord bLo = (lo.offsetBy(-pad)) & ~(kDim - 1);
             const Coord bHi = (hi.offsetBy(pad)) & ~(kDim - 1);
             for (int x = bLo.x(); x <= bHi.x(); x += kDim)
                 for (int y = bLo.y(); y <= bHi.y(); y += kDim)
                     for (int z = bLo.z(); z <= bHi.z(); z += kDim)
-                        acc.addTile(1, Coord(x, y, z), true, true);
+                        acc->addTile(1, Coord(x, y, z), true, true);
         };
         // Voxels: the bounding box of each leaf's values outside the set (active or not)
         for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
@@ -89,10 +110,35 @@ struct SkipStructure
         // Tiles above the leaf level; those of the background's value are in the set
         forEachNonBackgroundTile(grid.tree(), [&](const openvdb::CoordBBox& box, float v) {
             if (skip.contains(v)) return;
+            if (blocks) {
+                markBlocks(box.min(), box.max());
+                return;
+            }
             mask->fill(openvdb::CoordBBox(box.min().offsetBy(-pad), box.max().offsetBy(pad)),
                        true, true);
         });
-        if (!mask->empty()) intersector = std::make_unique<Intersector>(*mask);
+        if (blocks) {
+            blocks->finish();
+        } else if (!mask->empty()) {
+            intersector = std::make_unique<Intersector>(*mask);
+        }
+    }
+
+    /// The ray's spans in [t0, t1] (inside @a domain) into @a gaps.
+    template<class GapsT>
+    void findSpans(const IsRay& ray, double t0, double t1, Intersector* rayIntersector,
+                   GapsT& gaps) const
+    {
+        if (blocks) {
+            blocks->spans(ray.eye, ray.dir, t0, t1,
+                          [&](double a, double b) { gaps.addSpan(a, b); });
+        } else if (rayIntersector) {
+            const openvdb::math::Ray<double> r(ray.eye, ray.dir, t0, t1);
+            if (rayIntersector->setIndexRay(r)) {
+                double a, b;
+                while (rayIntersector->march(a, b)) gaps.addSpan(a, b);
+            }
+        }
     }
 
     /// A quick sufficient test for coversAll() before the structure is built: every block of
@@ -126,6 +172,7 @@ struct SkipStructure
     /// skipping would only cost time (a dense volume).
     bool coversAll(const openvdb::CoordBBox& domain) const
     {
+        if (blocks) return blocks->coversAll();
         constexpr int kDim = int(openvdb::BoolTree::LeafNodeType::DIM);
         const Coord lo = domain.min() & ~(kDim - 1), hi = domain.max() & ~(kDim - 1);
         const auto acc = mask->getConstAccessor();
@@ -207,7 +254,10 @@ public:
     void enableSkipping(const RenderSettings& settings, int reach, bool transparentOk)
     {
         const float bg = mVolume.grid->background();
-        if (!settings.skipEmpty || !mVolume.grid->hasUniformVoxels()) return;
+        if (!settings.skipEmpty) return;
+        // VolumeRayIntersector, the traversal of domains too large for the flat one, needs
+        // uniform voxels; BlockOccupancy works in index space, whatever the voxels' shape
+        if (!mVolume.grid->hasUniformVoxels() && !BlockOccupancy::fits(mVolume.isBBox)) return;
         std::optional<SkipValues> skip;
         // Transparent values: only when no metric needs the values themselves (the per-ray
         // minimum and maximum are over every sample, and skipped samples are not read)
@@ -220,7 +270,7 @@ public:
         if (!skip) return;
         // Nothing to skip anywhere in the domain (a dense volume): march without gaps
         if (SkipStructure::everyBlockHoldsData(*mVolume.grid, mVolume.isBBox, *skip)) return;
-        mSkip = std::make_unique<SkipStructure>(*mVolume.grid, reach, *skip);
+        mSkip = std::make_unique<SkipStructure>(*mVolume.grid, mVolume.isBBox, reach, *skip);
         // Nothing to skip anywhere in the domain: march without gaps (the same samples)
         if (mSkip->coversAll(mVolume.isBBox)) mSkip.reset();
     }
@@ -292,13 +342,7 @@ public:
         if (!mSkip) return nullptr;
         task.gaps.clear();
         task.gaps.setZeros(mSkip->values.zeros);
-        if (task.intersector) {
-            const openvdb::math::Ray<double> r(ray.eye, ray.dir, t0, t1);
-            if (task.intersector->setIndexRay(r)) {
-                double a, b;
-                while (task.intersector->march(a, b)) task.gaps.addSpan(a, b);
-            }
-        }
+        mSkip->findSpans(ray, t0, t1, task.intersector.get(), task.gaps);
         return &task.gaps;
     }
 

@@ -205,7 +205,6 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
                                     const RenderSettings& settings, const PixelObserver* observer)
 {
     validateSettings(settings);
-    const auto start = std::chrono::steady_clock::now();
     const int width = camera.width(), height = camera.height();
     const MetricSelection& metrics = settings.metrics;
     // The thresholds are tracked (and stored) only with the tau group
@@ -234,6 +233,8 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
         }
         r.hitMask.assign(r.image.pixelCount(), 0);
     }
+    // The ray loop's clock starts once the film exists (SideResult::seconds)
+    const auto start = std::chrono::steady_clock::now();
 
     // Per-thread lists of the voxels where each threshold was reached, per side
     using VoxelLists = std::vector<std::vector<openvdb::Coord>>;

@@ -9,13 +9,15 @@
 /// shared mutable state. Every pixel is computed independently and the hit grids sum integer
 /// counts, so the output is identical bit for bit for any thread count.
 ///
-/// Empty-space skipping (RenderSettings::skipEmpty): each integrator builds, once, a mask of
-/// the 8^3 blocks within the reconstruction's reach plus one voxel of a value that is not 0, and
-/// a tools::VolumeRayIntersector over it; per ray, its spans give the ray's gaps (GapList).
+/// Empty-space skipping (RenderSettings::skipEmpty): each integrator marks, once, the 4^3
+/// blocks within the reconstruction's reach plus one voxel of a value that is not 0
+/// (BlockOccupancy.h: flat, two levels); per ray, a DDA through them gives the ray's gaps
+/// (GapList). (Domains too large for the flat table use a sparse mask of 8^3 blocks and
+/// tools::VolumeRayIntersector.)
 /// Samples in a gap read only zeros, so they are evaluated without the tree, and regular runs
 /// of transparent samples are counted, not sampled: sample counts, distances, every metric and
 /// the image are identical with skipping on and off. Skipping is used when the grid's
-/// background is 0 and its voxels are uniform (VolumeRayIntersector's requirement), and not
+/// background is 0 and its voxels are uniform (one index space for every axis), and not
 /// for splatting (which visits voxels, not positions). Without the `range` metrics
 /// (IntegratorSettings::valueRange false), regular sampling also skips the blocks whose voxels
 /// all lie in the value interval the transfer function makes transparent (docs/METRICS.md,
@@ -179,7 +181,10 @@ struct SideResult
     /// reached tau inside each voxel (the voxel nearest the point where tau was reached).
     /// Empty when the tau group is not selected.
     std::vector<openvdb::FloatGrid::Ptr> hitGrids;
-    double seconds = 0.0;          ///< wall time of the render
+    /// Wall time of the render: the ray loop over every pixel and the hit grids, from after
+    /// the output planes are allocated (as peers time their ray loops once the film exists;
+    /// the allocation, mostly page faults, is in the pipeline's "render" stage)
+    double seconds = 0.0;
 };
 
 /// Render every side in one pass over the pixels (each pixel's rays of all sides together,

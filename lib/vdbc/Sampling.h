@@ -63,8 +63,8 @@ inline bool clipToBox(const IsRay& ray, const Vec3d& lo, const Vec3d& hi, double
 }
 
 /// The empty stretches of one ray: the complement, inside [t0, t1], of the spans where the
-/// volume has non-zero voxels within the reconstruction's reach (from VolumeRayIntersector on
-/// the mask of 8^3 blocks of Render's empty-space skipping). A sample inside a gap reads only zeros, so
+/// volume has non-zero voxels within the reconstruction's reach (the marked blocks of Render's
+/// empty-space skipping, BlockOccupancy.h). A sample inside a gap reads only zeros, so
 /// the integrator evaluates it without touching the tree (same result, bit for bit), and
 /// regular sampling jumps over whole runs of such samples. Queries must come in increasing t.
 class GapList

@@ -1,0 +1,178 @@
+/// @file BlockOccupancy.h
+/// @brief Which 4^3-voxel blocks of a domain are marked, stored flat in two levels, and the
+/// spans of a ray through the marked ones: the ray traversal of empty-space skipping.
+///
+/// Contract:
+///   - Block b (integer coordinates) covers the index-space points p with floor(p / 4) = b,
+///     the half-open cube [4b, 4b + 4)^3; voxel v lies in block floor(v / 4). A *group* is 16^3
+///     blocks (64^3 voxels), the coarse level. (Measured on the cortex smoke, embryo and the
+///     blob scene of docs/BENCHMARKS.md: 4^3 blocks gave 7-10 % faster renders than 8^3, whose
+///     spans hold more empty samples, and than 2^3, whose walk takes more steps.)
+///   - The structure covers the blocks of a domain (a voxel box, the integrator's clip box);
+///     markVoxels() marks every block of the domain that meets a voxel box. Nothing outside the
+///     domain is stored, so rays must be clipped to the domain first.
+///   - spans(eye, dir, t0, t1, f) calls f(ta, tb) for increasing, non-overlapping pieces
+///     [ta, tb] of [t0, t1] whose union holds every t at which eye + t dir lies in a marked
+///     block, up to the rounding of the block boundaries' ray times (a few ulps); pieces of
+///     consecutive marked blocks touch (tb of one is exactly ta of the next). It is a DDA
+///     (Amanatides & Woo) over the groups, and inside each partly marked group over its blocks:
+///     no tree, no allocation, no virtual call.
+///   - Callers keep a margin of at least one voxel between marked data and what a gap may
+///     read (Render's skipping pads its blocks by the stencil reach + 1): a position that
+///     rounding puts in the unmarked neighbour of a marked block is then still exact.
+///
+/// Memory: 4 bytes per group of the domain (a 1024^3 domain: 16 KiB) plus 512 bytes per
+/// partly marked group. make() declines domains of more than @a maxGroups groups (the caller then
+/// uses OpenVDB's VolumeRayIntersector over a sparse mask instead).
+#pragma once
+
+#include "Inline.h"
+
+#include <openvdb/openvdb.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <vector>
+
+namespace vdbc {
+
+class BlockOccupancy
+{
+public:
+    static constexpr int kLog2Block = 2; ///< a block is 4 voxels wide
+    static constexpr int kLog2Group = 4; ///< a group is 16 blocks wide
+    static constexpr size_t kDefaultMaxGroups = size_t(1) << 24; ///< 64 MB of group table
+
+    /// An empty structure over the blocks of @a domain (voxels, inclusive), or nullopt when the
+    /// domain has more than @a maxGroups groups or is empty.
+    static std::optional<BlockOccupancy> make(const openvdb::CoordBBox& domain,
+                                              size_t maxGroups = kDefaultMaxGroups);
+    /// Whether make() would accept @a domain (without allocating).
+    static bool fits(const openvdb::CoordBBox& domain, size_t maxGroups = kDefaultMaxGroups);
+
+    /// Mark every block of the domain that meets @a voxels (inclusive box; may reach outside
+    /// the domain, the part outside is ignored).
+    void markVoxels(const openvdb::CoordBBox& voxels);
+    /// After the marking: groups whose every block in the domain is marked become full (the
+    /// walk then needs no block level there). spans() is right before it too, only slower.
+    void finish();
+
+    /// No block is marked.
+    bool empty() const;
+    /// Every block of the domain is marked (after finish()).
+    bool coversAll() const;
+    /// Whether block @a b (block coordinates, inside the domain's blocks) is marked.
+    bool isMarked(const openvdb::Coord& b) const;
+    /// The blocks of the domain, inclusive (block coordinates).
+    const openvdb::CoordBBox& blocks() const { return mBlocks; }
+
+    /// The pieces of [t0, t1] (t0 <= t1, a ray already clipped to the domain) in marked blocks,
+    /// as f(ta, tb) in increasing order (see the file's contract). @a dir must not be zero.
+    template<class F>
+    void spans(const openvdb::Vec3d& eye, const openvdb::Vec3d& dir, double t0, double t1,
+               F&& f) const
+    {
+        openvdb::Vec3d inv;
+        for (int a = 0; a < 3; ++a) {
+            inv[a] = dir[a] != 0.0 ? 1.0 / dir[a] : std::numeric_limits<double>::infinity();
+        }
+        const openvdb::Coord gLo = mBlocks.min() >> kLog2Group, gHi = mBlocks.max() >> kLog2Group;
+        walk<kLog2Block + kLog2Group>(eye, dir, inv, t0, t1, gLo, gHi,
+                                      [&](const openvdb::Coord& g, double ta, double tb) {
+            const int32_t e = mGroups[groupIndex(g)];
+            if (e == kEmpty) return;
+            if (e == kFull) {
+                f(ta, tb);
+                return;
+            }
+            const Mask& m = mMasks[size_t(e)];
+            const openvdb::Coord g0 = firstBlock(g);
+            const openvdb::Coord lo = openvdb::Coord::maxComponent(g0, mBlocks.min());
+            const openvdb::Coord hi =
+                openvdb::Coord::minComponent(g0.offsetBy((1 << kLog2Group) - 1), mBlocks.max());
+            walk<kLog2Block>(eye, dir, inv, ta, tb, lo, hi,
+                             [&](const openvdb::Coord& b, double sa, double sb) {
+                if (testBit(m, b - g0)) f(sa, sb);
+            });
+        });
+    }
+
+private:
+    static constexpr int32_t kEmpty = -1, kFull = -2;
+    static constexpr int kGroupBlocks = 1 << (3 * kLog2Group); ///< 4096
+    using Mask = std::array<uint64_t, kGroupBlocks / 64>; ///< bit (i * 16 + j) * 16 + k
+
+    /// The first block of group @a g (g * 16, written without shifting a negative value).
+    static openvdb::Coord firstBlock(const openvdb::Coord& g)
+    {
+        constexpr int n = 1 << kLog2Group;
+        return openvdb::Coord(g[0] * n, g[1] * n, g[2] * n);
+    }
+
+    static VDBC_ALWAYS_INLINE bool testBit(const Mask& m, const openvdb::Coord& l)
+    {
+        const int bit = (((l[0] << kLog2Group) | l[1]) << kLog2Group) | l[2];
+        return (m[size_t(bit >> 6)] >> (bit & 63)) & 1u;
+    }
+
+    size_t groupIndex(const openvdb::Coord& g) const
+    {
+        const openvdb::Coord l = g - (mBlocks.min() >> kLog2Group);
+        return (size_t(l[0]) * size_t(mGroupDim[1]) + size_t(l[1])) * size_t(mGroupDim[2]) +
+               size_t(l[2]);
+    }
+
+    /// A DDA over cells 2^Log2Size voxels wide, limited to the cells [lo, hi] (inclusive):
+    /// visit(cell, ta, tb) for each cell the ray crosses in [t0, t1], in order, with
+    /// consecutive cells sharing their boundary time. The start cell is where eye + t0 dir
+    /// rounds to, clamped into [lo, hi]; the walk ends at t1 or on leaving [lo, hi].
+    template<int Log2Size, class V>
+    static VDBC_ALWAYS_INLINE void walk(const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
+                                        const openvdb::Vec3d& inv, double t0, double t1,
+                                        const openvdb::Coord& lo, const openvdb::Coord& hi,
+                                        V&& visit)
+    {
+        constexpr double kSize = double(1 << Log2Size), kInvSize = 1.0 / kSize;
+        openvdb::Coord c;
+        int step[3];
+        double tMax[3];
+        for (int a = 0; a < 3; ++a) {
+            const double p = eye[a] + dir[a] * t0;
+            const double cell = std::floor(p * kInvSize); // exact: kSize is a power of 2
+            c[a] = cell < double(lo[a]) ? lo[a] : (cell > double(hi[a]) ? hi[a] : int(cell));
+            if (dir[a] > 0.0) {
+                step[a] = 1;
+                tMax[a] = (double(c[a] + 1) * kSize - eye[a]) * inv[a];
+            } else if (dir[a] < 0.0) {
+                step[a] = -1;
+                tMax[a] = (double(c[a]) * kSize - eye[a]) * inv[a];
+            } else {
+                step[a] = 0;
+                tMax[a] = std::numeric_limits<double>::infinity();
+            }
+        }
+        double t = t0;
+        for (;;) {
+            const int m = tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2)
+                                            : (tMax[1] < tMax[2] ? 1 : 2);
+            const double tn = std::max(t, std::min(tMax[m], t1));
+            visit(c, t, tn);
+            if (tn >= t1) return;
+            c[m] += step[m];
+            if (c[m] < lo[m] || c[m] > hi[m]) return;
+            t = tn;
+            tMax[m] = (double(step[m] > 0 ? c[m] + 1 : c[m]) * kSize - eye[m]) * inv[m];
+        }
+    }
+
+    openvdb::CoordBBox mBlocks;          ///< the domain's blocks
+    openvdb::Coord mGroupDim;            ///< groups per axis
+    std::vector<int32_t> mGroups;        ///< per group: kEmpty, kFull or an index into mMasks
+    std::vector<Mask> mMasks;            ///< the blocks of partly marked groups
+};
+
+} // namespace vdbc
