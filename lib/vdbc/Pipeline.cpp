@@ -12,11 +12,13 @@
 
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <memory>
 #include <sstream>
+#include <thread>
 
 namespace vdbc {
 
@@ -315,13 +317,19 @@ Report runJob(const Job& job)
         for (Channel& c : img->channels) all.channels.push_back(std::move(c));
         img->channels.clear();
     }
+    // render.exr and metrics.vdb are independent (both only read the channels): with more
+    // than one thread they are written at the same time, each still atomically. metrics.vdb,
+    // whose writer is serial and the longer, stays on this thread: its grids' leaves then come
+    // from the memory earlier stages freed in this thread's malloc arena (a new thread's arena
+    // would page-fault on every one of them, about 15 us per 4 KiB here); the EXR goes to a
+    // second thread, its line blocks compressed on OpenEXR's workers
     const fs::path exrPath = out / (compare ? "compare.exr" : "render.exr");
-    writeExr(exrPath.string(), all, attrs, settings.threads);
-    record(exrPath);
-
+    const fs::path vdbPath = out / "metrics.vdb";
     // metrics.vdb: 2D metric grids (active where the ray met the volume) + 3D hit grids. The 2D
     // grids are built one at a time while the file is written (lazyImageGrid): all at once
     // they would take about 8x the memory of the images
+    openvdb::GridPtrVec grids;
+    openvdb::MetaMap meta;
     {
         using Mask = std::vector<uint8_t>;
         auto maskA = std::make_shared<const Mask>(sideA.hitMask);
@@ -331,7 +339,6 @@ Report runJob(const Job& job)
             for (size_t p = 0; p < any.size(); ++p) any[p] |= sideB.hitMask[p];
         }
         auto maskAny = std::make_shared<const Mask>(std::move(any));
-        openvdb::GridPtrVec grids;
         for (const Channel& c : all.channels) {
             if (c.name.rfind("vec.", 0) == 0) {
                 // Active where the metric is defined (its mask channel), the mask where a ray hit
@@ -351,12 +358,31 @@ Report runJob(const Job& job)
         if (compare) {
             for (auto& g : sideB.hitGrids) grids.push_back(g);
         }
-        openvdb::MetaMap meta;
         for (const auto& kv : attrs) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
-        const fs::path vdbPath = out / "metrics.vdb";
-        writeVdb(vdbPath.string(), grids, meta);
-        record(vdbPath);
     }
+    if (settings.threads == 1) {
+        writeExr(exrPath.string(), all, attrs, settings.threads);
+        writeVdb(vdbPath.string(), grids, meta);
+    } else {
+        std::exception_ptr exrError;
+        std::thread exrWriter([&] {
+            try {
+                writeExr(exrPath.string(), all, attrs, settings.threads);
+            } catch (...) {
+                exrError = std::current_exception();
+            }
+        });
+        try {
+            writeVdb(vdbPath.string(), grids, meta);
+        } catch (...) {
+            exrWriter.join();
+            throw;
+        }
+        exrWriter.join();
+        if (exrError) std::rethrow_exception(exrError);
+    }
+    record(exrPath);
+    record(vdbPath);
 
     // PNG previews
     if (job.writePreviews) {
