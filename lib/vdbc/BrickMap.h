@@ -103,8 +103,65 @@ public:
         return true;
     }
 
+    /// The N^3 values of the box whose lowest corner is @a lo into @a data[dx][dy][dz] (the
+    /// stencils of quadratic, N = 3, and cubic, N = 4, reconstruction); false where the map
+    /// does not hold the whole box in one piece (dense: inside the array; bricks: inside one
+    /// 9^3 brick).
+    template<int N>
+    VDBC_ALWAYS_INLINE bool tryBox(const Coord& lo, float (&data)[N][N][N]) const
+    {
+        uint32_t base, i, mask, sx, sy;
+        if (!locateBox(lo, N - 1, base, i, mask, sx, sy)) return false;
+        switch (mStorage) {
+        case Storage::U8: readBox(mU8, base, i, mask, sx, sy, data); return true;
+        case Storage::U16: readBox(mU16, base, i, mask, sx, sy, data); return true;
+        case Storage::F32: break;
+        }
+        readBox(mF32, base, i, mask, sx, sy, data);
+        return true;
+    }
+
 private:
     BrickMap() = default;
+
+    /// locate() for the box [lo, lo + extent]^3.
+    VDBC_ALWAYS_INLINE bool locateBox(const Coord& lo, uint32_t extent, uint32_t& base,
+                                      uint32_t& i, uint32_t& mask, uint32_t& sx,
+                                      uint32_t& sy) const
+    {
+        if (mLayout == Layout::Dense) {
+            // (A coordinate below the origin wraps to a huge unsigned value: outside too)
+            for (int a = 0; a < 3; ++a) {
+                if (uint64_t(uint32_t(lo[a] - mOrg[a])) + extent >= mN[a]) return false;
+            }
+            return locate(lo, 0, base, i, mask, sx, sy);
+        }
+        constexpr int m = kDim - 1;
+        if ((uint32_t(lo[0] & m) + extent > uint32_t(kDim)) |
+            (uint32_t(lo[1] & m) + extent > uint32_t(kDim)) |
+            (uint32_t(lo[2] & m) + extent > uint32_t(kDim))) {
+            return false;
+        }
+        return locate(lo, 0, base, i, mask, sx, sy);
+    }
+
+    template<class T, int N>
+    VDBC_ALWAYS_INLINE void readBox(const T* s, uint32_t base, uint32_t i, uint32_t mask,
+                                    uint32_t sx, uint32_t sy, float (&data)[N][N][N]) const
+    {
+        for (int dx = 0; dx < N; ++dx)
+            for (int dy = 0; dy < N; ++dy)
+                for (int dz = 0; dz < N; ++dz) {
+                    const T x = s[base + ((i + uint32_t(dx) * sx + uint32_t(dy) * sy + uint32_t(dz)) & mask)];
+                    if constexpr (std::is_same_v<T, float>) {
+                        data[dx][dy][dz] = x;
+                    } else if constexpr (std::is_same_v<T, uint8_t>) {
+                        data[dx][dy][dz] = mLut[x];
+                    } else {
+                        data[dx][dy][dz] = float(x) + mBias;
+                    }
+                }
+    }
 
     /// Where voxel @a ijk (and, with @a reach 1, its cell's upper corners) is stored: element
     /// base + ((i + d) & mask) for the offset d = dx sx + dy sy + dz.
@@ -223,6 +280,16 @@ public:
     VDBC_ALWAYS_INLINE void fetchCell(const Coord& ijk, float (&data)[2][2][2]) const
     {
         if (!(mMap && mMap->tryCell(ijk, data))) detail::fetchCell(*mFallback, ijk, data);
+    }
+
+    /// The N^3 voxels from @a lo, data[dx][dy][dz] = value at lo + (dx, dy, dz).
+    template<int N>
+    VDBC_ALWAYS_INLINE void fetchBox(const Coord& lo, float (&data)[N][N][N]) const
+    {
+        if (mMap && mMap->tryBox(lo, data)) return;
+        for (int dx = 0; dx < N; ++dx)
+            for (int dy = 0; dy < N; ++dy)
+                for (int dz = 0; dz < N; ++dz) data[dx][dy][dz] = mFallback->getValue(lo.offsetBy(dx, dy, dz));
     }
 
     const BrickMap* map() const { return mMap; }

@@ -106,6 +106,18 @@ struct HasCellFetch<AccT, std::void_t<decltype(std::declval<const AccT&>().fetch
 {
 };
 
+/// Accessors that fetch an N^3 box of voxels themselves (BrickAccessor::fetchBox).
+template<class AccT, class = void>
+struct HasBoxFetch : std::false_type
+{
+};
+template<class AccT>
+struct HasBoxFetch<AccT, std::void_t<decltype(std::declval<const AccT&>().template fetchBox<3>(
+                           std::declval<Coord>(), std::declval<float (&)[3][3][3]>()))>>
+    : std::true_type
+{
+};
+
 /// The eight values of a cell that lies inside one leaf, from the leaf buffer at the cell's
 /// lowest corner @a c, in BoxSampler's layout data[di][dj][dk] (z fastest in the buffer).
 template<class LeafT>
@@ -322,7 +334,17 @@ struct QuadraticRecon
     template<class AccT>
     static float sample(const AccT& acc, const Vec3d& isPos)
     {
-        return openvdb::tools::QuadraticSampler::sample(acc, isPos);
+        if constexpr (detail::HasBoxFetch<AccT>::value) {
+            // QuadraticSampler::sample with its 27 values in one fetch: the same index, offsets
+            // and values, and its own arithmetic
+            const openvdb::Vec3i inIdx = openvdb::tools::local_util::floorVec3(isPos);
+            const Vec3d uvw = isPos - inIdx;
+            float data[3][3][3];
+            acc.template fetchBox<3>(Coord(inIdx.x() - 1, inIdx.y() - 1, inIdx.z() - 1), data);
+            return openvdb::tools::QuadraticSampler::triquadraticInterpolation(data, uvw);
+        } else {
+            return openvdb::tools::QuadraticSampler::sample(acc, isPos);
+        }
     }
     /// The weights of OpenVDB's triquadraticInterpolation: the Lagrange quadratic through the
     /// voxels at floor(p) - 1, floor(p), floor(p) + 1, evaluated at t = p - floor(p).
@@ -361,7 +383,23 @@ struct CubicRecon
     static float sample(const AccT& acc, const Vec3d& isPos)
     {
         double v = 0.0;
-        stencil(isPos, [&](const Coord& ijk, double w) { v += w * double(acc.getValue(ijk)); });
+        if constexpr (detail::HasBoxFetch<AccT>::value) {
+            // The stencil's 64 values in one fetch, summed in separableStencil's order (z, y,
+            // then x innermost) with its weight products: the same sum, term by term
+            const Coord base = detail::floorCoord(isPos);
+            double w[3][4];
+            for (int a = 0; a < 3; ++a) weights(isPos[a] - double(base[a]), w[a]);
+            float data[4][4][4];
+            acc.template fetchBox<4>(base.offsetBy(-1), data);
+            for (int k = 0; k < 4; ++k) {
+                for (int j = 0; j < 4; ++j) {
+                    const double wjk = w[1][j] * w[2][k];
+                    for (int i = 0; i < 4; ++i) v += (w[0][i] * wjk) * double(data[i][j][k]);
+                }
+            }
+        } else {
+            stencil(isPos, [&](const Coord& ijk, double w) { v += w * double(acc.getValue(ijk)); });
+        }
         return float(v);
     }
 };
