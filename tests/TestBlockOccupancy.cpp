@@ -1,6 +1,7 @@
 // BlockOccupancy: the flat two-level block marks of empty-space skipping and the DDA that turns
 // them into a ray's spans, against hand-computed spans and a brute-force walk along the ray.
 #include <vdbc/BlockOccupancy.h>
+#include <vdbc/Sampling.h>
 
 #include <gtest/gtest.h>
 
@@ -31,19 +32,7 @@ Spans spansOf(const BlockOccupancy& o, const Vec3d& eye, const Vec3d& dir, doubl
 bool clip(const Vec3d& eye, const Vec3d& dir, const Vec3d& lo, const Vec3d& hi, double& t0,
           double& t1)
 {
-    t0 = 0.0;
-    t1 = std::numeric_limits<double>::infinity();
-    for (int a = 0; a < 3; ++a) {
-        if (dir[a] == 0.0) {
-            if (eye[a] < lo[a] || eye[a] > hi[a]) return false;
-            continue;
-        }
-        double ta = (lo[a] - eye[a]) / dir[a], tb = (hi[a] - eye[a]) / dir[a];
-        if (ta > tb) std::swap(ta, tb);
-        t0 = std::max(t0, ta);
-        t1 = std::min(t1, tb);
-    }
-    return t0 <= t1;
+    return clipToBox(IsRay{eye, dir}, lo, hi, t0, t1);
 }
 
 int floorDiv(double p) { return int(std::floor(p / double(kB))); }

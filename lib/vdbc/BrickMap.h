@@ -79,12 +79,7 @@ public:
     {
         uint32_t base, i, mask, sx, sy;
         if (!locate(ijk, 0, base, i, mask, sx, sy)) return false;
-        switch (mStorage) {
-        case Storage::U8: v = mLut[mU8[base + (i & mask)]]; return true;
-        case Storage::U16: v = float(mU16[base + (i & mask)]) + mBias; return true;
-        case Storage::F32: break;
-        }
-        v = mF32[base + (i & mask)];
+        withStore([&](const auto* s) VDBC_INLINE_LAMBDA { v = element(s, base + (i & mask)); });
         return true;
     }
 
@@ -94,12 +89,7 @@ public:
     {
         uint32_t base, i, mask, sx, sy;
         if (!locate(ijk, 1, base, i, mask, sx, sy)) return false;
-        switch (mStorage) {
-        case Storage::U8: readCell(mU8, base, i, mask, sx, sy, data); return true;
-        case Storage::U16: readCell(mU16, base, i, mask, sx, sy, data); return true;
-        case Storage::F32: break;
-        }
-        readCell(mF32, base, i, mask, sx, sy, data);
+        withStore([&](const auto* s) VDBC_INLINE_LAMBDA { readCell(s, base, i, mask, sx, sy, data); });
         return true;
     }
 
@@ -112,17 +102,38 @@ public:
     {
         uint32_t base, i, mask, sx, sy;
         if (!locateBox(lo, N - 1, base, i, mask, sx, sy)) return false;
-        switch (mStorage) {
-        case Storage::U8: readBox(mU8, base, i, mask, sx, sy, data); return true;
-        case Storage::U16: readBox(mU16, base, i, mask, sx, sy, data); return true;
-        case Storage::F32: break;
-        }
-        readBox(mF32, base, i, mask, sx, sy, data);
+        withStore([&](const auto* s) VDBC_INLINE_LAMBDA { readBox(s, base, i, mask, sx, sy, data); });
         return true;
     }
 
 private:
     BrickMap() = default;
+
+    /// f(the store as its element type): the storage chosen once per read.
+    template<class F>
+    VDBC_ALWAYS_INLINE void withStore(F&& f) const
+    {
+        switch (mStorage) {
+        case Storage::U8: f(static_cast<const uint8_t*>(mU8)); return;
+        case Storage::U16: f(static_cast<const uint16_t*>(mU16)); return;
+        case Storage::F32: break;
+        }
+        f(static_cast<const float*>(mF32));
+    }
+
+    /// Element @a k of the store @a s as a value (8-bit offsets through the table, 16-bit ones
+    /// plus the bias).
+    template<class T>
+    VDBC_ALWAYS_INLINE float element(const T* s, uint32_t k) const
+    {
+        if constexpr (std::is_same_v<T, float>) {
+            return s[k];
+        } else if constexpr (std::is_same_v<T, uint8_t>) {
+            return mLut[s[k]];
+        } else {
+            return float(s[k]) + mBias;
+        }
+    }
 
     /// locate() for the box [lo, lo + extent]^3.
     VDBC_ALWAYS_INLINE bool locateBox(const Coord& lo, uint32_t extent, uint32_t& base,
@@ -152,14 +163,8 @@ private:
         for (int dx = 0; dx < N; ++dx)
             for (int dy = 0; dy < N; ++dy)
                 for (int dz = 0; dz < N; ++dz) {
-                    const T x = s[base + ((i + uint32_t(dx) * sx + uint32_t(dy) * sy + uint32_t(dz)) & mask)];
-                    if constexpr (std::is_same_v<T, float>) {
-                        data[dx][dy][dz] = x;
-                    } else if constexpr (std::is_same_v<T, uint8_t>) {
-                        data[dx][dy][dz] = mLut[x];
-                    } else {
-                        data[dx][dy][dz] = float(x) + mBias;
-                    }
+                    data[dx][dy][dz] =
+                        element(s, base + ((i + uint32_t(dx) * sx + uint32_t(dy) * sy + uint32_t(dz)) & mask));
                 }
     }
 
@@ -200,15 +205,7 @@ private:
     VDBC_ALWAYS_INLINE void readCell(const T* s, uint32_t base, uint32_t i, uint32_t mask,
                                      uint32_t sx, uint32_t sy, float (&data)[2][2][2]) const
     {
-        auto at = [&](uint32_t d) VDBC_INLINE_LAMBDA {
-            if constexpr (std::is_same_v<T, float>) {
-                return s[base + ((i + d) & mask)];
-            } else if constexpr (std::is_same_v<T, uint8_t>) {
-                return mLut[s[base + ((i + d) & mask)]];
-            } else {
-                return float(s[base + ((i + d) & mask)]) + mBias;
-            }
-        };
+        auto at = [&](uint32_t d) VDBC_INLINE_LAMBDA { return element(s, base + ((i + d) & mask)); };
         data[0][0][0] = at(0);
         data[0][0][1] = at(1);
         data[0][1][0] = at(sy);
