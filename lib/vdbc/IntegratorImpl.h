@@ -74,13 +74,11 @@ struct SkipStructure
         using FloatLeaf = openvdb::FloatTree::LeafNodeType;
         constexpr int kDim = int(FloatLeaf::DIM);
         const int pad = reach + 1;
-        openvdb::BoolGrid::Accessor* acc = nullptr;
-        std::optional<openvdb::BoolGrid::Accessor> sparseAcc;
+        std::optional<openvdb::BoolGrid::Accessor> sparseAcc; // the sparse mask's, if any
         if (!blocks) {
             mask = openvdb::BoolGrid::create(false);
             mask->setTransform(grid.transform().copy());
             sparseAcc.emplace(mask->getAccessor());
-            acc = &*sparseAcc;
         }
         auto markBlocks = [&](const Coord& lo, const Coord& hi) {
             // Every block that meets [lo - pad, hi + pad]
@@ -93,7 +91,7 @@ struct SkipStructure
             for (int x = bLo.x(); x <= bHi.x(); x += kDim)
                 for (int y = bLo.y(); y <= bHi.y(); y += kDim)
                     for (int z = bLo.z(); z <= bHi.z(); z += kDim)
-                        acc->addTile(1, Coord(x, y, z), true, true);
+                        sparseAcc->addTile(1, Coord(x, y, z), true, true);
         };
         // Voxels: the bounding box of each leaf's values outside the set (active or not)
         for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
@@ -112,10 +110,10 @@ struct SkipStructure
             if (skip.contains(v)) return;
             if (blocks) {
                 markBlocks(box.min(), box.max());
-                return;
+            } else {
+                mask->fill(openvdb::CoordBBox(box.min().offsetBy(-pad), box.max().offsetBy(pad)),
+                           true, true);
             }
-            mask->fill(openvdb::CoordBBox(box.min().offsetBy(-pad), box.max().offsetBy(pad)),
-                       true, true);
         });
         if (blocks) {
             blocks->finish();

@@ -384,19 +384,15 @@ struct CubicRecon
     {
         double v = 0.0;
         if constexpr (detail::HasBoxFetch<AccT>::value) {
-            // The stencil's 64 values in one fetch, summed in separableStencil's order (z, y,
-            // then x innermost) with its weight products: the same sum, term by term
-            const Coord base = detail::floorCoord(isPos);
-            double w[3][4];
-            for (int a = 0; a < 3; ++a) weights(isPos[a] - double(base[a]), w[a]);
+            // The stencil's 64 values in one fetch (the stencil starts at floor(p) - 1), then
+            // the same stencil walk: the same terms in the same order
+            const Coord lo = detail::floorCoord(isPos).offsetBy(-1);
             float data[4][4][4];
-            acc.template fetchBox<4>(base.offsetBy(-1), data);
-            for (int k = 0; k < 4; ++k) {
-                for (int j = 0; j < 4; ++j) {
-                    const double wjk = w[1][j] * w[2][k];
-                    for (int i = 0; i < 4; ++i) v += (w[0][i] * wjk) * double(data[i][j][k]);
-                }
-            }
+            acc.template fetchBox<4>(lo, data);
+            stencil(isPos, [&](const Coord& ijk, double w) {
+                const Coord d = ijk - lo;
+                v += w * double(data[d[0]][d[1]][d[2]]);
+            });
         } else {
             stencil(isPos, [&](const Coord& ijk, double w) { v += w * double(acc.getValue(ijk)); });
         }
