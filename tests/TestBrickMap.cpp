@@ -5,6 +5,7 @@
 // volume selects; the memory budget; the blocks that need a brick (counted by hand); and whole
 // renders with and without the copy.
 #include "support/Bits.h"
+#include "support/HitGrids.h"
 #include "support/Scenes.h"
 
 #include <vdbc/Algorithm.h>
@@ -958,11 +959,12 @@ void expectIdenticalResults(const SideResult& a, const SideResult& b, const std:
         }
     }
     EXPECT_EQ(a.hitMask, b.hitMask) << what;
-    ASSERT_EQ(a.hitGrids.size(), b.hitGrids.size()) << what;
-    for (size_t g = 0; g < a.hitGrids.size(); ++g) {
-        EXPECT_EQ(a.hitGrids[g]->activeVoxelCount(), b.hitGrids[g]->activeVoxelCount()) << what;
-        auto acc = b.hitGrids[g]->getConstAccessor();
-        for (auto it = a.hitGrids[g]->cbeginValueOn(); it; ++it) {
+    const auto gridsA = vdbc::test::hitGrids(a), gridsB = vdbc::test::hitGrids(b);
+    ASSERT_EQ(gridsA.size(), gridsB.size()) << what;
+    for (size_t g = 0; g < gridsA.size(); ++g) {
+        EXPECT_EQ(gridsA[g]->activeVoxelCount(), gridsB[g]->activeVoxelCount()) << what;
+        auto acc = gridsB[g]->getConstAccessor();
+        for (auto it = gridsA[g]->cbeginValueOn(); it; ++it) {
             ASSERT_EQ(bits(*it), bits(acc.getValue(it.getCoord()))) << what << " hit grid " << g;
         }
     }

@@ -1,5 +1,6 @@
 /// @file TestGridIO.cpp
-/// @brief Image -> 2D FloatGrid conversion (y-flip, mask, name, metadata) and .vdb round trip.
+/// @brief Image -> 2D FloatGrid conversion (y-flip, mask, name, metadata), hit-count grids and
+/// .vdb round trip.
 
 #include <vdbc/Exceptions.h>
 #include <vdbc/GridIO.h>
@@ -12,6 +13,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -171,6 +173,80 @@ TEST(GridIO, LazyGridsWriteTheSameFileAndReleaseTheirTrees)
     }
     expectMaskedVoxels(*openvdb::gridPtrCast<openvdb::FloatGrid>(a.readGrid("A_tau0_volDist")));
     EXPECT_THROW(vdbc::lazyImageGrid(dist, 2, 2, nullptr), std::invalid_argument);
+}
+
+TEST(GridIO, HitCountGridCountsEveryEntry)
+{
+    // Hand-made lists: repeats, negative coordinates, both sides of leaf borders (7|8, -1|0,
+    // -8|-9), and a far voxel in its own internal node
+    const std::vector<Coord> voxels = {Coord(7, 0, 0),  Coord(8, 0, 0),   Coord(7, 0, 0),
+                                       Coord(-1, 0, 0), Coord(0, -1, 0),  Coord(0, 0, -1),
+                                       Coord(-8, 3, 5), Coord(-9, 3, 5),  Coord(-1, 0, 0),
+                                       Coord(7, 0, 0),  Coord(5000, -7000, 123)};
+    auto xform = openvdb::math::Transform::createLinearTransform(0.5);
+    const auto g = vdbc::hitCountGrid(voxels, *xform, "B_tau1_hits");
+    EXPECT_EQ(g->getName(), "B_tau1_hits");
+    EXPECT_EQ(g->background(), 0.0f);
+    EXPECT_EQ(g->transform(), *xform);
+    EXPECT_EQ(g->activeVoxelCount(), openvdb::Index64(8));
+    const std::vector<std::pair<Coord, float>> expected = {
+        {Coord(7, 0, 0), 3.f},  {Coord(8, 0, 0), 1.f},  {Coord(-1, 0, 0), 2.f},
+        {Coord(0, -1, 0), 1.f}, {Coord(0, 0, -1), 1.f}, {Coord(-8, 3, 5), 1.f},
+        {Coord(-9, 3, 5), 1.f}, {Coord(5000, -7000, 123), 1.f}};
+    for (const auto& [c, n] : expected) {
+        EXPECT_TRUE(g->tree().isValueOn(c)) << c;
+        EXPECT_EQ(g->tree().getValue(c), n) << c;
+    }
+    // Leaves of origins (0,0,0), (8,0,0), (-8,0,0) (for (-1,0,0) and (-8,3,5)), (0,-8,0),
+    // (0,0,-8), (-16,0,0) and the far voxel's
+    EXPECT_EQ(g->tree().leafCount(), openvdb::Index32(7));
+    EXPECT_EQ(vdbc::hitCountGrid({}, *xform, "x")->activeVoxelCount(), openvdb::Index64(0));
+
+    // The same tree as counting through an accessor, on 20000 random entries
+    std::mt19937 rng(7);
+    std::uniform_int_distribution<int> d(-40, 40);
+    std::vector<Coord> many;
+    openvdb::FloatGrid::Ptr ref = openvdb::FloatGrid::create(0.0f);
+    auto acc = ref->getAccessor();
+    for (int i = 0; i < 20000; ++i) {
+        many.emplace_back(d(rng), d(rng), d(rng) * 20);
+        acc.setValueOn(many.back(), acc.getValue(many.back()) + 1.0f);
+    }
+    const auto h = vdbc::hitCountGrid(many, *xform, "A_tau0_hits");
+    EXPECT_EQ(h->activeVoxelCount(), ref->activeVoxelCount());
+    EXPECT_EQ(h->tree().leafCount(), ref->tree().leafCount());
+    double total = 0.0;
+    for (auto it = h->cbeginValueOn(); it; ++it) {
+        total += *it;
+        EXPECT_EQ(*it, ref->tree().getValue(it.getCoord())) << it.getCoord();
+    }
+    EXPECT_EQ(total, 20000.0);
+}
+
+TEST(GridIO, LazyHitCountGridWritesTheSameGrid)
+{
+    TempDir dir("vdbc_grid_");
+    const std::vector<Coord> voxels = {Coord(1, 2, 3), Coord(1, 2, 3), Coord(-20, 9, 0)};
+    auto xform = openvdb::math::Transform::createLinearTransform(2.0);
+    openvdb::GridPtrVec lazy{vdbc::lazyHitCountGrid(voxels, *xform, "A_tau0_hits")};
+    EXPECT_EQ(lazy[0]->activeVoxelCount(), openvdb::Index64(0)); // nothing built yet
+    vdbc::writeVdb(dir.file("lazy.vdb"), lazy, openvdb::MetaMap());
+    EXPECT_EQ(lazy[0]->activeVoxelCount(), openvdb::Index64(0)); // released
+    vdbc::writeVdb(dir.file("eager.vdb"), {vdbc::hitCountGrid(voxels, *xform, "A_tau0_hits")},
+                   openvdb::MetaMap());
+    openvdb::io::File a(dir.file("lazy.vdb")), b(dir.file("eager.vdb"));
+    a.open();
+    b.open();
+    for (openvdb::io::File* f : {&a, &b}) {
+        const auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(f->readGrid("A_tau0_hits"));
+        ASSERT_TRUE(g);
+        EXPECT_EQ(g->tree().getValue(Coord(1, 2, 3)), 2.0f);
+        EXPECT_EQ(g->tree().getValue(Coord(-20, 9, 0)), 1.0f);
+        EXPECT_EQ(g->activeVoxelCount(), openvdb::Index64(2));
+        EXPECT_EQ(g->voxelSize(), openvdb::Vec3d(2.0));
+        EXPECT_EQ(g->metaValue<openvdb::Vec3i>("file_bbox_min"), openvdb::Vec3i(-20, 2, 0));
+        EXPECT_EQ(g->metaValue<openvdb::Vec3i>("file_bbox_max"), openvdb::Vec3i(1, 9, 3));
+    }
 }
 
 TEST(GridIO, MissingFolderThrowsNamingIt)

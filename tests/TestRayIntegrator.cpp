@@ -1,5 +1,6 @@
 // Closed-form checks of the one ray integrator: sampling positions, compositing, thresholds.
 #include "support/Crossings.h"
+#include "support/HitGrids.h"
 #include "support/Scenes.h"
 
 #include <vdbc/Exceptions.h>
@@ -15,6 +16,7 @@
 using namespace vdbc;
 
 using vdbc::test::downZ;
+using vdbc::test::hitGrids;
 using vdbc::test::linearTf;
 
 namespace {
@@ -335,7 +337,7 @@ TEST(Integrator, ThreadCountDoesNotChangeABit)
             EXPECT_EQ(0, std::memcmp(x.data(), y.data(), x.size() * sizeof(float)))
                 << one.image.channels[c].name;
         }
-        EXPECT_EQ(one.hitGrids[0]->activeVoxelCount(), many.hitGrids[0]->activeVoxelCount());
+        EXPECT_EQ(hitGrids(one)[0]->activeVoxelCount(), hitGrids(many)[0]->activeVoxelCount());
     }
 }
 
@@ -344,11 +346,16 @@ TEST(Integrator, HitGridCountsEveryRayThatReachedTau)
     const Volume vol = vdbc::test::constantBox(9, 0.3f);
     const SideResult r = renderSide(vol, parseAlgorithmSpec("regular"), downZ(9, 8), linearTf(),
                                     linearSettings(), "A");
+    ASSERT_EQ(r.hitVoxels.size(), 1u);
+    EXPECT_EQ(r.hitVoxels[0].size(), 64u); // one entry per ray (8 x 8)
+    const openvdb::FloatGrid::Ptr grid = hitGrids(r)[0];
+    EXPECT_EQ(grid->getName(), "A_tau0_hits");
+    EXPECT_EQ(grid->transform(), vol.grid->transform());
     double total = 0.0;
-    for (auto it = r.hitGrids[0]->cbeginValueOn(); it; ++it) total += *it;
+    for (auto it = grid->cbeginValueOn(); it; ++it) total += *it;
     EXPECT_EQ(total, 64.0);
     // tau = 0.11 at d = ln 0.89 / ln 0.7 = 0.327 below the face z = 8: voxel z = 8 (round)
-    for (auto it = r.hitGrids[0]->cbeginValueOn(); it; ++it) EXPECT_EQ(it.getCoord().z(), 8);
+    for (auto it = grid->cbeginValueOn(); it; ++it) EXPECT_EQ(it.getCoord().z(), 8);
 }
 
 namespace {
@@ -411,8 +418,8 @@ TEST(Integrator, ValueRangeAndThresholdTrackingCanBeSwitchedOff)
             for (const char* n : {"tau0.reached", "tau1.reached"}) {
                 for (float v : plane(off, n)) ASSERT_EQ(v, 0.0f) << n << " " << where;
             }
-            ASSERT_EQ(off.hitGrids.size(), 2u);
-            for (const auto& g : off.hitGrids) EXPECT_EQ(g->activeVoxelCount(), 0u) << where;
+            ASSERT_EQ(off.hitVoxels.size(), 2u);
+            for (const auto& v : off.hitVoxels) EXPECT_TRUE(v.empty()) << where;
         }
     }
 }
@@ -454,7 +461,7 @@ TEST(Integrator, MetricSelectionKeepsOnlyItsChannels)
             EXPECT_EQ(r.image.channels[i].name, "A." + c.names[i]);
             EXPECT_TRUE(sameBits(r.image.channels[i].data, plane(full, c.names[i]))) << c.names[i];
         }
-        EXPECT_EQ(r.hitGrids.size(), c.metrics.tau ? 2u : 0u);
+        EXPECT_EQ(r.hitVoxels.size(), c.metrics.tau ? 2u : 0u);
         // The integrator is told what not to compute
         const IntegratorSettings in = effectiveIntegratorSettings(s);
         EXPECT_EQ(in.valueRange, c.metrics.range);

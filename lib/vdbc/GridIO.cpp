@@ -1,5 +1,5 @@
 /// @file GridIO.cpp
-/// @brief Metric images as 2D OpenVDB FloatGrids, and atomic .vdb output.
+/// @brief Metric images as 2D OpenVDB FloatGrids, hit counts as 3D ones, and atomic .vdb output.
 
 #include "GridIO.h"
 
@@ -8,8 +8,14 @@
 
 #include <openvdb/io/File.h>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
 #include <algorithm>
 #include <filesystem>
+#include <functional>
+#include <memory>
 #include <stdexcept>
 #include <system_error>
 
@@ -58,18 +64,51 @@ void fillTree(openvdb::FloatTree& tree, const Channel& channel, int width, int h
     }
 }
 
-/// A FloatGrid whose tree is filled from an image on the first of copyGrid() (io::Archive's
+/// Count @a voxels into @a tree: each voxel's value is the number of times it occurs, and it
+/// is active. The same tree as incrementing them one by one through an accessor (integer
+/// counts: order-independent), built a leaf at a time: the voxels are sorted by leaf, each
+/// leaf is filled on its own (in parallel), then added to the tree.
+void fillCounts(openvdb::FloatTree& tree, const std::vector<openvdb::Coord>& voxels)
+{
+    using LeafT = openvdb::FloatTree::LeafNodeType;
+    if (voxels.empty()) return;
+    auto origin = [](const openvdb::Coord& c) { return c & ~int(LeafT::DIM - 1); };
+    std::vector<openvdb::Coord> sorted(voxels);
+    tbb::parallel_sort(sorted.begin(), sorted.end(),
+                       [&](const openvdb::Coord& a, const openvdb::Coord& b) {
+                           const openvdb::Coord oa = origin(a), ob = origin(b);
+                           if (oa != ob) return oa < ob;
+                           return LeafT::coordToOffset(a) < LeafT::coordToOffset(b);
+                       });
+    std::vector<size_t> runs; // where each leaf's voxels begin, and the end
+    for (size_t i = 0; i < sorted.size(); ++i) {
+        if (i == 0 || origin(sorted[i]) != origin(sorted[i - 1])) runs.push_back(i);
+    }
+    runs.push_back(sorted.size());
+    std::vector<std::unique_ptr<LeafT>> leaves(runs.size() - 1);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                          for (size_t j = r.begin(); j != r.end(); ++j) {
+                              auto leaf = std::make_unique<LeafT>(origin(sorted[runs[j]]), 0.0f);
+                              for (size_t k = runs[j]; k != runs[j + 1]; ++k) {
+                                  const openvdb::Index n = LeafT::coordToOffset(sorted[k]);
+                                  leaf->setValueOn(n, leaf->getValue(n) + 1.0f);
+                              }
+                              leaves[j] = std::move(leaf);
+                          }
+                      });
+    for (std::unique_ptr<LeafT>& leaf : leaves) tree.addLeaf(leaf.release());
+}
+
+/// A FloatGrid whose tree is filled (by @a fill) on the first of copyGrid() (io::Archive's
 /// shallow copy for the statistics metadata) and writeTopology(), and emptied after
 /// writeBuffers(): the order in which io::Archive::writeGrid calls them, once per grid.
-class LazyImageGrid final : public openvdb::FloatGrid
+class LazyGrid final : public openvdb::FloatGrid
 {
 public:
-    LazyImageGrid(const Channel& channel, int width, int height,
-                  std::shared_ptr<const std::vector<uint8_t>> mask)
-        : openvdb::FloatGrid(0.0f), mChannel(channel), mWidth(width), mHeight(height),
-          mMask(std::move(mask))
+    explicit LazyGrid(std::function<void(openvdb::FloatTree&)> fill)
+        : openvdb::FloatGrid(0.0f), mFill(std::move(fill))
     {
-        describe(*this, channel);
     }
 
     using openvdb::FloatGrid::copyGrid;
@@ -95,13 +134,11 @@ private:
     void build() const
     {
         if (mBuilt) return;
-        fillTree(const_cast<openvdb::FloatTree&>(constTree()), mChannel, mWidth, mHeight, *mMask);
+        mFill(const_cast<openvdb::FloatTree&>(constTree()));
         mBuilt = true;
     }
 
-    const Channel& mChannel;
-    int mWidth, mHeight;
-    std::shared_ptr<const std::vector<uint8_t>> mMask;
+    std::function<void(openvdb::FloatTree&)> mFill;
     mutable bool mBuilt = false;
 };
 
@@ -122,7 +159,33 @@ openvdb::GridBase::Ptr lazyImageGrid(const Channel& channel, int width, int heig
 {
     if (!mask) mask = std::make_shared<const std::vector<uint8_t>>();
     checkSizes(channel, width, height, *mask);
-    return std::make_shared<LazyImageGrid>(channel, width, height, std::move(mask));
+    auto grid = std::make_shared<LazyGrid>([&channel, width, height, mask](openvdb::FloatTree& tree) {
+        fillTree(tree, channel, width, height, *mask);
+    });
+    describe(*grid, channel);
+    return grid;
+}
+
+openvdb::FloatGrid::Ptr hitCountGrid(const std::vector<openvdb::Coord>& voxels,
+                                     const openvdb::math::Transform& transform,
+                                     const std::string& name)
+{
+    openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
+    grid->setTransform(transform.copy());
+    grid->setName(name);
+    fillCounts(grid->tree(), voxels);
+    return grid;
+}
+
+openvdb::GridBase::Ptr lazyHitCountGrid(const std::vector<openvdb::Coord>& voxels,
+                                        const openvdb::math::Transform& transform,
+                                        const std::string& name)
+{
+    auto grid = std::make_shared<LazyGrid>(
+        [&voxels](openvdb::FloatTree& tree) { fillCounts(tree, voxels); });
+    grid->setTransform(transform.copy());
+    grid->setName(name);
+    return grid;
 }
 
 void writeVdb(const std::string& path, const openvdb::GridPtrVec& grids,

@@ -6,6 +6,8 @@
 /// the volume). Grid transform: unit voxel size, identity. The grid's name is the channel name
 /// with '.' replaced by '_' ("A_tau0_volDist"); its class is GRID_UNKNOWN and its string
 /// metadata "vdbc_channel" holds the original channel name. Background 0: inactive voxels read 0.
+/// A hit grid counts, per voxel of a volume's index space, the rays that reached a threshold
+/// there (hitCountGrid()).
 #pragma once
 
 #include "Image.h"
@@ -32,6 +34,19 @@ openvdb::FloatGrid::Ptr imageToGrid(const Channel& channel, int width, int heigh
 /// @throw std::invalid_argument as imageToGrid().
 openvdb::GridBase::Ptr lazyImageGrid(const Channel& channel, int width, int height,
                                      std::shared_ptr<const std::vector<uint8_t>> mask);
+
+/// The hit grid of one threshold: in the index space of @a transform (the volume's), each
+/// voxel of @a voxels (SideResult::hitVoxels, one entry per ray) active with the number of
+/// times it occurs; background 0. Named @a name ("A_tau0_hits"), no other metadata.
+openvdb::FloatGrid::Ptr hitCountGrid(const std::vector<openvdb::Coord>& voxels,
+                                     const openvdb::math::Transform& transform,
+                                     const std::string& name);
+
+/// The same grid as hitCountGrid(), built only while it is written (as lazyImageGrid()): the
+/// counting happens in the write, and the peak is one grid. @a voxels must outlive the grid.
+openvdb::GridBase::Ptr lazyHitCountGrid(const std::vector<openvdb::Coord>& voxels,
+                                        const openvdb::math::Transform& transform,
+                                        const std::string& name);
 
 /// Write @a grids with @a fileMetadata atomically (TempFile). Not thread-safe (OpenVDB #218):
 /// call from one thread. @throw OutputError naming the file.

@@ -233,12 +233,6 @@ Report runJob(const Job& job)
     if (compare && once) {
         sideB = sideA;
         for (Channel& c : sideB.image.channels) c.name[0] = 'B';
-        for (auto& g : sideB.hitGrids) {
-            g = g->deepCopy();
-            std::string n = g->getName();
-            n[0] = 'B';
-            g->setName(n);
-        }
         log("B equals A (same volume, same spec): rendered once");
     } else if (compare) {
         sideB = std::move(rendered[1]);
@@ -325,9 +319,9 @@ Report runJob(const Job& job)
     // second thread, its line blocks compressed on OpenEXR's workers
     const fs::path exrPath = out / (compare ? "compare.exr" : "render.exr");
     const fs::path vdbPath = out / "metrics.vdb";
-    // metrics.vdb: 2D metric grids (active where the ray met the volume) + 3D hit grids. The 2D
-    // grids are built one at a time while the file is written (lazyImageGrid): all at once
-    // they would take about 8x the memory of the images
+    // metrics.vdb: 2D metric grids (active where the ray met the volume) + 3D hit grids. Every
+    // grid is built one at a time while the file is written (lazyImageGrid, lazyHitCountGrid):
+    // all at once the 2D grids would take about 8x the memory of the images
     openvdb::GridPtrVec grids;
     openvdb::MetaMap meta;
     {
@@ -354,9 +348,15 @@ Report runJob(const Job& job)
                                           c.name[0] == 'A' ? maskA
                                                            : (c.name[0] == 'B' ? maskB : maskAny)));
         }
-        for (auto& g : sideA.hitGrids) grids.push_back(g);
-        if (compare) {
-            for (auto& g : sideB.hitGrids) grids.push_back(g);
+        // The hit grids are counted from the voxel lists while they are written, too
+        for (const auto& [prefix, side] : {std::pair<const char*, const SideResult*>{"A", &sideA},
+                                           {"B", compare ? &sideB : nullptr}}) {
+            if (!side) continue;
+            for (size_t i = 0; i < side->hitVoxels.size(); ++i) {
+                grids.push_back(lazyHitCountGrid(side->hitVoxels[i], *side->hitTransform,
+                                                 std::string(prefix) + "_tau" +
+                                                     std::to_string(i) + "_hits"));
+            }
         }
         for (const auto& kv : attrs) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
     }

@@ -289,19 +289,21 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
                           tbb::simple_partitioner());
     });
 
-    // Merge the per-thread voxel lists into count grids (integer sums: order-independent)
+    // The per-thread voxel lists, joined per side and threshold (counted into grids later:
+    // GridIO.h, hitCountGrid())
     for (int s = 0; s < numSides; ++s) {
+        SideResult& r = results[size_t(s)];
+        r.hitTransform = sides[size_t(s)]->volume().grid->transform().copy();
+        r.hitVoxels.resize(size_t(numTau));
         for (int i = 0; i < numTau; ++i) {
-            auto grid = openvdb::FloatGrid::create(0.0f);
-            grid->setTransform(sides[size_t(s)]->volume().grid->transform().copy());
-            grid->setName(prefixes[size_t(s)] + "_tau" + std::to_string(i) + "_hits");
-            auto acc = grid->getAccessor();
+            std::vector<openvdb::Coord>& all = r.hitVoxels[size_t(i)];
+            size_t n = 0;
+            voxels.combine_each([&](const VoxelLists& lists) { n += lists[size_t(s * numTau + i)].size(); });
+            all.reserve(n);
             voxels.combine_each([&](const VoxelLists& lists) {
-                for (const openvdb::Coord& c : lists[size_t(s * numTau + i)]) {
-                    acc.setValueOn(c, acc.getValue(c) + 1.0f);
-                }
+                const std::vector<openvdb::Coord>& l = lists[size_t(s * numTau + i)];
+                all.insert(all.end(), l.begin(), l.end());
             });
-            results[size_t(s)].hitGrids.push_back(grid);
         }
     }
     const double seconds =

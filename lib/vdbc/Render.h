@@ -177,13 +177,16 @@ struct SideResult
 {
     Image image;                   ///< channels "<prefix>.<name>" for sideChannelNames()
     std::vector<uint8_t> hitMask;  ///< 1 where the ray met the volume domain
-    /// Per threshold: in the volume's index space (its transform), the number of rays that
-    /// reached tau inside each voxel (the voxel nearest the point where tau was reached).
-    /// Empty when the tau group is not selected.
-    std::vector<openvdb::FloatGrid::Ptr> hitGrids;
-    /// Wall time of the render: the ray loop over every pixel and the hit grids, from after
-    /// the output planes are allocated (as peers time their ray loops once the film exists;
-    /// the allocation, mostly page faults, is in the pipeline's "render" stage)
+    /// Per threshold: where each ray that reached tau did, as the voxel of the volume's index
+    /// space nearest the point (one entry per ray, in no particular order). Empty when the tau
+    /// group is not selected. hitCountGrid() (GridIO.h) counts them into a grid, the
+    /// "<prefix>_tau<i>_hits" of metrics.vdb, in the volume's transform (hitTransform).
+    std::vector<std::vector<openvdb::Coord>> hitVoxels;
+    openvdb::math::Transform::ConstPtr hitTransform; ///< the volume's (with hitVoxels)
+    /// Wall time of the ray loop over every pixel, from after the output planes are allocated
+    /// (as peers time their ray loops once the film exists; the allocation, mostly page
+    /// faults, is in the pipeline's "render" stage). The hit grids are built later, from
+    /// hitVoxels, while metrics.vdb is written.
     double seconds = 0.0;
 };
 
