@@ -732,6 +732,63 @@ TEST(VolumeLoader, ShippedCube4)
 // ------------------------------------------------------------------------------------------------
 // .vdb files written here
 
+TEST(VolumeLoader, VdbLeavesAreReadInFullAndAsAnEagerReadReadsThem)
+{
+    // The loader opens with delayed loading and then reads every leaf itself: none may be
+    // left out of core (bound to the file), and every value must be what an eager read gives:
+    // the shipped smoke (zip-compressed leaves), a half-float grid and a double grid (then
+    // converted) written here, with leaves of many values and a second grid after the first
+    TempDir dir;
+    openvdb::initialize();
+    auto wavy = [](openvdb::Coord c) {
+        return float(std::sin(0.37 * c.x()) * std::cos(0.21 * c.y()) + 0.01 * c.z());
+    };
+    auto half = openvdb::FloatGrid::create(0.0f);
+    half->setName("half");
+    half->setSaveFloatAsHalf(true);
+    auto dbl = openvdb::DoubleGrid::create(0.0);
+    dbl->setName("dbl");
+    for (int x = -20; x < 20; ++x)
+        for (int y = 0; y < 30; ++y)
+            for (int z = 0; z < 17; z += 2) {
+                half->tree().setValueOn(Coord(x, y, z), wavy(Coord(x, y, z)));
+                dbl->tree().setValueOn(Coord(x, y, z), double(wavy(Coord(x, y, z))) / 3.0);
+            }
+    const std::string written = writeVdb(dir, "two.vdb", {half, dbl});
+    const std::vector<std::pair<std::string, std::string>> cases = {
+        {kVolumes + "cortex_smoke_fog.vdb", ""}, {written, "half"}, {written, "dbl"}};
+    for (const auto& [path, gridName] : cases) {
+        SCOPED_TRACE(path + " " + gridName);
+        vdbc::LoadOptions o;
+        o.gridName = gridName;
+        const vdbc::Volume vol = vdbc::loadVolume(path, o);
+        openvdb::io::File f(path);
+        f.open(/*delayLoad=*/false);
+        const openvdb::GridBase::Ptr eagerBase =
+            f.readGrid(gridName.empty() ? f.beginName().gridName() : gridName);
+        openvdb::FloatGrid::Ptr eager = openvdb::gridPtrCast<openvdb::FloatGrid>(eagerBase);
+        if (auto d = openvdb::gridPtrCast<openvdb::DoubleGrid>(eagerBase)) {
+            eager = openvdb::FloatGrid::create(float(d->background()));
+            for (auto it = d->cbeginValueOn(); it; ++it) eager->tree().setValueOn(it.getCoord(), float(*it));
+        }
+        ASSERT_TRUE(eager);
+        EXPECT_EQ(vol.grid->activeVoxelCount(), eager->activeVoxelCount());
+        size_t leaves = 0;
+        for (auto it = vol.grid->constTree().cbeginLeaf(); it; ++it) {
+            EXPECT_FALSE(it->buffer().isOutOfCore()) << it->origin();
+            ++leaves;
+        }
+        EXPECT_GT(leaves, 10u);
+        auto acc = vol.grid->getConstAccessor();
+        size_t differ = 0;
+        for (auto it = eager->cbeginValueOn(); it; ++it) {
+            const float v = acc.getValue(it.getCoord());
+            differ += std::memcmp(&v, &*it, sizeof v) != 0 || !acc.isValueOn(it.getCoord());
+        }
+        EXPECT_EQ(differ, 0u);
+    }
+}
+
 TEST(VolumeLoader, VdbScalarGridsConvertedToFloat)
 {
     TempDir dir;

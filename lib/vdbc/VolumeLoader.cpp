@@ -1172,6 +1172,32 @@ std::vector<std::string> readVdbDirectory(const std::string& path)
     return names;
 }
 
+/// Read every leaf buffer of a grid opened with delayed loading now, on every core. readGrid()
+/// then only reads the topology and notes where each leaf's values lie in the memory-mapped
+/// file; OpenVDB loads a leaf on its first access, thread-safely. Loading them all here, in
+/// parallel, decompresses and allocates the leaves on every core instead of one, and reads
+/// the file through its mapping instead of a seek and small reads per leaf (a 256^3 float
+/// grid: 0.47 -> 0.26 s on the 2-core machine of docs/BENCHMARKS.md). The values are the
+/// same: the same decoder reads the same bytes. Afterwards the tree holds no reference to the
+/// file, so the mapping is released and later changes to the file cannot reach the grid.
+template<class GridT>
+bool loadLeavesOf(const openvdb::GridBase& base)
+{
+    const GridT* grid = dynamic_cast<const GridT*>(&base);
+    if (!grid) return false;
+    openvdb::tree::LeafManager<const typename GridT::TreeType> leaves(grid->constTree());
+    leaves.foreach([](const typename GridT::TreeType::LeafNodeType& leaf, size_t) {
+        leaf.buffer().data(); // loads an out-of-core buffer
+    });
+    return true;
+}
+
+void loadAllLeaves(const openvdb::GridBase& base)
+{
+    loadLeavesOf<openvdb::FloatGrid>(base) || loadLeavesOf<openvdb::DoubleGrid>(base) ||
+        loadLeavesOf<openvdb::Int32Grid>(base) || loadLeavesOf<openvdb::Int64Grid>(base);
+}
+
 Volume loadVdb(const std::string& path, const LoadOptions& options)
 {
     // Check the structure ourselves first, then open and list the grids in file order
@@ -1180,7 +1206,10 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
     openvdb::io::File file(path);
     openvdb::GridPtrVec metas;
     try {
-        file.open(/*delayLoad=*/false);
+        // Delayed loading (loadAllLeaves() reads the voxels right after the grid), on the file
+        // itself: OpenVDB's private copy of the file for delayed loading is not needed
+        file.setCopyMaxBytes(0);
+        file.open(/*delayLoad=*/true);
         if (names.empty()) {
             metas = *file.readAllGridMetadata();
         } else {
@@ -1238,6 +1267,7 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
     try {
         base = file.readGrid(name);
         file.close();
+        loadAllLeaves(*base);
     } catch (const std::exception& e) {
         throw notVdb(path, e.what());
     }
