@@ -479,3 +479,58 @@ TEST(Skipping, BothTraversalsCoverEverySampleThatReadsData)
                     inGapFlat, inGapSparse);
     }
 }
+
+TEST(Skipping, HugeDomainFallbackRendersBitIdentical)
+{
+    // A domain of 17001^3 voxels (266^3 groups of 64^3, more than BlockOccupancy's 2^24):
+    // skipping falls back to the sparse mask and OpenVDB's VolumeRayIntersector. Two small
+    // boxes 16000 voxels apart on the same rays, a far voxel that makes the domain huge; the
+    // whole render, with skipping and without, must be the same bit for bit
+    openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
+    auto acc = grid->getAccessor();
+    for (int x = 0; x < 6; ++x)
+        for (int y = 0; y < 6; ++y)
+            for (int z = 0; z < 6; ++z) {
+                acc.setValueOn(Coord(x, y, z), 0.2f + 0.1f * float((x + 2 * y + 3 * z) % 7));
+                acc.setValueOn(Coord(x, y, 16000 + z), 0.9f - 0.1f * float((x * y + z) % 5));
+            }
+    acc.setValueOn(Coord(17000, 17000, 17000), 0.5f);
+    Volume vol;
+    vol.grid = grid;
+    vol.isBBox = grid->evalActiveVoxelBoundingBox();
+    vol.minValue = 0.2f;
+    vol.maxValue = 0.9f;
+    ASSERT_EQ(vol.isBBox, openvdb::CoordBBox(Coord(0), Coord(17000)));
+    ASSERT_FALSE(BlockOccupancy::fits(vol.isBBox));
+
+    CameraSpec cs;
+    cs.width = cs.height = 12;
+    cs.eye = Vec3d(2.5, 2.5, 17100.0);
+    cs.lookat = Vec3d(2.5, 2.5, 0.0);
+    cs.orthoWidth = 7.0;
+    Vec3d lo(1e300), hi(-1e300);
+    expandWorldBounds(vol, lo, hi);
+    const Camera cam = makeCamera(cs, lo, hi);
+    const TransferFunction tf = vdbc::test::linearTf();
+    for (const char* spec : {"regular", "regular:recon=cubic", "cellface"}) {
+        RenderSettings s;
+        s.integrator.thresholds = {0.05, 0.5};
+        s.integrator.stopOpacity = 1.0; // every ray runs through both boxes
+        s.skipEmpty = true;
+        const auto on = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+        EXPECT_TRUE(on->acceleration().skipping) << spec;
+        const SideResult a = renderSides({on.get()}, {"A"}, cam, s).front();
+        s.skipEmpty = false;
+        const auto off = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+        EXPECT_FALSE(off->acceleration().skipping) << spec;
+        const SideResult b = renderSides({off.get()}, {"A"}, cam, s).front();
+        expectIdentical(a.image, b.image, spec);
+        // Not a vacuous comparison: rays through both boxes, opacity from both
+        const Channel* alpha = a.image.find("A.A");
+        const Channel* samples = a.image.find("A.nSamples");
+        ASSERT_TRUE(alpha && samples);
+        int both = 0;
+        for (size_t p = 0; p < alpha->data.size(); ++p) both += alpha->data[p] > 0.5f && samples->data[p] > 16000.0f;
+        EXPECT_GT(both, 20) << spec;
+    }
+}
