@@ -159,9 +159,10 @@ openvdb::GridBase::Ptr lazyImageGrid(const Channel& channel, int width, int heig
 {
     if (!mask) mask = std::make_shared<const std::vector<uint8_t>>();
     checkSizes(channel, width, height, *mask);
-    auto grid = std::make_shared<LazyGrid>([&channel, width, height, mask](openvdb::FloatTree& tree) {
-        fillTree(tree, channel, width, height, *mask);
-    });
+    auto grid = std::make_shared<LazyGrid>(
+        [&channel, width, height, mask](openvdb::FloatTree& tree) {
+            fillTree(tree, channel, width, height, *mask);
+        });
     describe(*grid, channel);
     return grid;
 }

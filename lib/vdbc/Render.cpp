@@ -298,7 +298,8 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
         for (int i = 0; i < numTau; ++i) {
             std::vector<openvdb::Coord>& all = r.hitVoxels[size_t(i)];
             size_t n = 0;
-            voxels.combine_each([&](const VoxelLists& lists) { n += lists[size_t(s * numTau + i)].size(); });
+            voxels.combine_each(
+                [&](const VoxelLists& lists) { n += lists[size_t(s * numTau + i)].size(); });
             all.reserve(n);
             voxels.combine_each([&](const VoxelLists& lists) {
                 const std::vector<openvdb::Coord>& l = lists[size_t(s * numTau + i)];

@@ -1176,10 +1176,12 @@ std::vector<std::string> readVdbDirectory(const std::string& path)
 /// then only reads the topology and notes where each leaf's values lie in the memory-mapped
 /// file; OpenVDB loads a leaf on its first access, thread-safely. Loading them all here, in
 /// parallel, decompresses and allocates the leaves on every core instead of one, and reads
-/// the file through its mapping instead of a seek and small reads per leaf (a 256^3 float
-/// grid: 0.47 -> 0.26 s on the 2-core machine of docs/BENCHMARKS.md). The values are the
-/// same: the same decoder reads the same bytes. Afterwards the tree holds no reference to the
-/// file, so the mapping is released and later changes to the file cannot reach the grid.
+/// the file through its mapping instead of a seek and small reads per leaf (reading a 256^3
+/// float grid: 0.47 -> 0.26 s on the 2-core machine of docs/BENCHMARKS.md). The values are
+/// the same: the same decoder reads the same bytes. Afterwards the tree holds no reference to
+/// the file, so the mapping is released and later changes to the file cannot reach the grid
+/// (until then, as with any memory-mapped read, a file truncated by another process would
+/// fault).
 template<class GridT>
 bool loadLeavesOf(const openvdb::GridBase& base)
 {
