@@ -3,9 +3,12 @@
 #include "support/TempDir.h"
 
 #include <vdbc/ExrIO.h>
+#include <vdbc/Pipeline.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
 
 #include <openvdb/openvdb.h>
 
@@ -14,6 +17,9 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <set>
+#include <thread>
 
 using vdbc::test::readFile;
 using vdbc::test::runTool;
@@ -599,4 +605,39 @@ TEST(Cli, BrickMbZeroGivesTheSameRenderExrAndBadValuesAreUsageErrors)
         EXPECT_EQ(contains(r.output, "brick-mb"), "") << bad;
         EXPECT_FALSE(fs::exists(out.path() + "/out/render.exr")) << bad;
     }
+}
+
+TEST(Cli, ThreadsBoundEveryStageOfTheJob)
+{
+    // runJob with --threads 1: while the job runs, TBB may use one thread in every stage
+    // (checked at each progress line, between the stages, with a parallel loop), and the
+    // limit ends with the job
+    TempDir dir;
+    vdbc::Job job;
+    job.mode = vdbc::JobMode::Render;
+    job.pathA = std::string(VDBC_SOURCE_DIR) + "/volumes/cortex_smoke_fog.vdb";
+    job.specA = vdbc::parseAlgorithmSpec("regular");
+    job.camera.width = job.camera.height = 16;
+    job.outDir = dir.file("out");
+    job.writePreviews = false;
+    job.render.threads = 1;
+    std::vector<size_t> limits, threadsSeen;
+    job.log = [&](const std::string&) {
+        limits.push_back(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+        std::mutex m;
+        std::set<std::thread::id> ids;
+        tbb::parallel_for(0, 2000, [&](int) {
+            volatile double x = 0.0;
+            for (int k = 0; k < 2000; ++k) x = x + std::sqrt(double(k));
+            std::lock_guard<std::mutex> lock(m);
+            ids.insert(std::this_thread::get_id());
+        });
+        threadsSeen.push_back(ids.size());
+    };
+    const size_t before = tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism);
+    vdbc::runJob(job);
+    ASSERT_GE(limits.size(), 3u);
+    for (size_t v : limits) EXPECT_EQ(v, 1u);
+    for (size_t n : threadsSeen) EXPECT_EQ(n, 1u);
+    EXPECT_EQ(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism), before);
 }

@@ -9,6 +9,7 @@
 #include "SampleVectors.h"
 
 #include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
 
 #include <chrono>
 #include <cmath>
@@ -110,6 +111,13 @@ std::string makeTable(const std::vector<std::string>& names, const std::vector<C
 Report runJob(const Job& job)
 {
     const auto tStart = Clock::now();
+    // --threads bounds every stage's TBB work while the job runs (loading, the voxel copy, the
+    // skipping structures, the render, the hit grids), not only the ray loop: a batch of jobs
+    // with --threads 1 each runs one thread per job
+    std::optional<tbb::global_control> threadLimit;
+    if (job.render.threads > 0) {
+        threadLimit.emplace(tbb::global_control::max_allowed_parallelism, size_t(job.render.threads));
+    }
     Json timings = Json::object();
     auto log = [&](const std::string& m) {
         if (job.log) job.log(m);
