@@ -357,15 +357,14 @@ Report runJob(const Job& job)
                                                            : (c.name[0] == 'B' ? maskB : maskAny)));
         }
         // The hit grids are counted from the voxel lists while they are written, too
-        for (const auto& [prefix, side] : {std::pair<const char*, const SideResult*>{"A", &sideA},
-                                           {"B", compare ? &sideB : nullptr}}) {
-            if (!side) continue;
-            for (size_t i = 0; i < side->hitVoxels.size(); ++i) {
-                grids.push_back(lazyHitCountGrid(side->hitVoxels[i], *side->hitTransform,
-                                                 std::string(prefix) + "_tau" +
-                                                     std::to_string(i) + "_hits"));
+        auto addHitGrids = [&](const std::string& prefix, const SideResult& side) {
+            for (size_t i = 0; i < side.hitVoxels.size(); ++i) {
+                grids.push_back(lazyHitCountGrid(side.hitVoxels[i], *side.hitTransform,
+                                                 prefix + "_tau" + std::to_string(i) + "_hits"));
             }
-        }
+        };
+        addHitGrids("A", sideA);
+        if (compare) addHitGrids("B", sideB);
         for (const auto& kv : attrs) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
     }
     if (settings.threads == 1) {

@@ -1031,10 +1031,13 @@ Volume loadMetaImage(const std::string& path, const LoadOptions& options)
 // ------------------------------------------------------------------------------------------------
 // OpenVDB files
 
+/// The grid types read from a .vdb (then converted to float).
+using ScalarGrids = openvdb::TypeList<openvdb::FloatGrid, openvdb::DoubleGrid, openvdb::Int32Grid,
+                                      openvdb::Int64Grid>;
+
 bool isScalarGrid(const openvdb::GridBase& g)
 {
-    return g.isType<openvdb::FloatGrid>() || g.isType<openvdb::DoubleGrid>() ||
-           g.isType<openvdb::Int32Grid>() || g.isType<openvdb::Int64Grid>();
+    return g.apply<ScalarGrids>([](const auto&) {});
 }
 
 /// "density (float, fog volume), v (vec3s)": the grids of a file for messages.
@@ -1182,22 +1185,15 @@ std::vector<std::string> readVdbDirectory(const std::string& path)
 /// the file, so the mapping is released and later changes to the file cannot reach the grid
 /// (until then, as with any memory-mapped read, a file truncated by another process would
 /// fault).
-template<class GridT>
-bool loadLeavesOf(const openvdb::GridBase& base)
-{
-    const GridT* grid = dynamic_cast<const GridT*>(&base);
-    if (!grid) return false;
-    openvdb::tree::LeafManager<const typename GridT::TreeType> leaves(grid->constTree());
-    leaves.foreach([](const typename GridT::TreeType::LeafNodeType& leaf, size_t) {
-        leaf.buffer().data(); // loads an out-of-core buffer
-    });
-    return true;
-}
-
 void loadAllLeaves(const openvdb::GridBase& base)
 {
-    loadLeavesOf<openvdb::FloatGrid>(base) || loadLeavesOf<openvdb::DoubleGrid>(base) ||
-        loadLeavesOf<openvdb::Int32Grid>(base) || loadLeavesOf<openvdb::Int64Grid>(base);
+    base.apply<ScalarGrids>([](const auto& grid) {
+        using TreeT = typename std::decay_t<decltype(grid)>::TreeType;
+        openvdb::tree::LeafManager<const TreeT> leaves(grid.constTree());
+        leaves.foreach([](const typename TreeT::LeafNodeType& leaf, size_t) {
+            leaf.buffer().data(); // loads an out-of-core buffer
+        });
+    });
 }
 
 Volume loadVdb(const std::string& path, const LoadOptions& options)
