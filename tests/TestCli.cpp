@@ -607,6 +607,26 @@ TEST(Cli, BrickMbZeroGivesTheSameRenderExrAndBadValuesAreUsageErrors)
     }
 }
 
+TEST(Cli, NoSimdGivesTheSameFiles)
+{
+    // --no-simd samples one by one: the same render.exr (every metric channel; the hit grids of
+    // metrics.vdb are compared in TestSimd.cpp, the file records the options), and run.ini
+    // says so
+    for (const char* algo : {"regular", "regular:step=1"}) {
+        const std::string args = "render " + kHipip + " --algo " + algo + " --res 24x20 --view-dir 1,0.6,-0.8 -q "
+                                 "--no-previews";
+        TempDir simd, scalar;
+        auto r = runTool(args + " -o " + simd.path());
+        ASSERT_EQ(r.exitCode, 0) << r.output;
+        r = runTool(args + " --no-simd -o " + scalar.path());
+        ASSERT_EQ(r.exitCode, 0) << r.output;
+        const std::string a = readFile(simd.path() + "/render.exr");
+        EXPECT_FALSE(a.empty()) << algo;
+        EXPECT_TRUE(a == readFile(scalar.path() + "/render.exr")) << algo;
+        EXPECT_EQ(contains(readFile(scalar.path() + "/run.ini"), "no-simd"), "") << algo;
+    }
+}
+
 TEST(Cli, ThreadsBoundEveryStageOfTheJob)
 {
     // runJob with --threads 1: while the job runs, TBB may use one thread in every stage

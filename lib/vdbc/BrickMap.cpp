@@ -16,6 +16,11 @@
 #include <sys/mman.h>
 #endif
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define VDBC_SIMD_AVX2 1
+#endif
+
 namespace vdbc {
 
 namespace {
@@ -84,6 +89,176 @@ struct ValueScan
     }
 };
 
+/// Whether this CPU runs the AVX2 batch of BrickMap::trilinearRun8().
+bool simdAvailable()
+{
+#ifdef VDBC_SIMD_AVX2
+    return __builtin_cpu_supports("avx2");
+#else
+    return false;
+#endif
+}
+
+#ifdef VDBC_SIMD_AVX2
+
+/// The dense copy as the SIMD batch reads it.
+struct DenseView
+{
+    const void* store;
+    int org[3];
+    uint32_t last[3]; ///< the largest offset from org of a cell's lowest corner (n - 2)
+    uint32_t n1, n2, sx, sy;
+    float bias;
+};
+
+/// lerp(a, b, w) = a + float(double(b - a) * w) in eight lanes, w in two halves of four:
+/// TrilinearRecon's (and tools::BoxSampler's) arithmetic, one rounding per operation.
+__attribute__((target("avx2"))) inline __m256 lerp8(__m256 a, __m256 b, __m256d wLo,
+                                                     __m256d wHi)
+{
+    const __m256 d = _mm256_sub_ps(b, a);
+    const __m128 lo = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_cvtps_pd(_mm256_castps256_ps128(d)), wLo));
+    const __m128 hi = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_cvtps_pd(_mm256_extractf128_ps(d, 1)), wHi));
+    return _mm256_add_ps(a, _mm256_set_m128(hi, lo));
+}
+
+/// The 2 (8-bit storage) or 4 (16-bit) bytes at @a p, as an int.
+template<class PairT>
+inline int loadPair(const void* p)
+{
+    PairT q;
+    std::memcpy(&q, p, sizeof(PairT));
+    return int(q);
+}
+
+/// [a0 a1 b0 b1]: the two floats at @a a and the two at @a b.
+inline __m128 twoPairs(const float* a, const float* b)
+{
+    const __m128 lo = _mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(a)));
+    return _mm_loadh_pi(lo, reinterpret_cast<const __m64*>(b));
+}
+
+/// The two values at z and z + 1 of every lane's cell row, which starts at element
+/// ix[j] + off. Scalar loads of each lane's pair put together in registers: on the machines
+/// of docs/BENCHMARKS.md the AVX2 gather instructions measured slower than these.
+template<class T>
+__attribute__((target("avx2"))) inline void rowPair(const DenseView& v, const uint32_t (&ix)[8],
+                                                    uint32_t off, __m256& z0, __m256& z1)
+{
+    const T* s = static_cast<const T*>(v.store) + off;
+    if constexpr (std::is_same_v<T, float>) {
+        // [z0 z1] of lanes j and j + 1 in one register, then the evens and the odds
+        const __m128 p01 = twoPairs(s + ix[0], s + ix[1]), p23 = twoPairs(s + ix[2], s + ix[3]),
+                     p45 = twoPairs(s + ix[4], s + ix[5]), p67 = twoPairs(s + ix[6], s + ix[7]);
+        z0 = _mm256_set_m128(_mm_shuffle_ps(p45, p67, _MM_SHUFFLE(2, 0, 2, 0)),
+                             _mm_shuffle_ps(p01, p23, _MM_SHUFFLE(2, 0, 2, 0)));
+        z1 = _mm256_set_m128(_mm_shuffle_ps(p45, p67, _MM_SHUFFLE(3, 1, 3, 1)),
+                             _mm_shuffle_ps(p01, p23, _MM_SHUFFLE(3, 1, 3, 1)));
+    } else {
+        // Each lane's pair in one load of 2 (8-bit) or 4 (16-bit) bytes, little-endian,
+        // inserted straight into a register (no store and reload)
+        __m256i lo, hi;
+        if constexpr (std::is_same_v<T, uint8_t>) {
+            __m128i w = _mm_cvtsi32_si128(loadPair<uint16_t>(s + ix[0]));
+            w = _mm_insert_epi16(w, loadPair<uint16_t>(s + ix[1]), 1);
+            w = _mm_insert_epi16(w, loadPair<uint16_t>(s + ix[2]), 2);
+            w = _mm_insert_epi16(w, loadPair<uint16_t>(s + ix[3]), 3);
+            w = _mm_insert_epi16(w, loadPair<uint16_t>(s + ix[4]), 4);
+            w = _mm_insert_epi16(w, loadPair<uint16_t>(s + ix[5]), 5);
+            w = _mm_insert_epi16(w, loadPair<uint16_t>(s + ix[6]), 6);
+            w = _mm_insert_epi16(w, loadPair<uint16_t>(s + ix[7]), 7);
+            lo = _mm256_cvtepu16_epi32(_mm_and_si128(w, _mm_set1_epi16(0xff)));
+            hi = _mm256_cvtepu16_epi32(_mm_srli_epi16(w, 8));
+        } else {
+            __m128i a = _mm_cvtsi32_si128(loadPair<uint32_t>(s + ix[0]));
+            a = _mm_insert_epi32(a, loadPair<uint32_t>(s + ix[1]), 1);
+            a = _mm_insert_epi32(a, loadPair<uint32_t>(s + ix[2]), 2);
+            a = _mm_insert_epi32(a, loadPair<uint32_t>(s + ix[3]), 3);
+            __m128i b = _mm_cvtsi32_si128(loadPair<uint32_t>(s + ix[4]));
+            b = _mm_insert_epi32(b, loadPair<uint32_t>(s + ix[5]), 1);
+            b = _mm_insert_epi32(b, loadPair<uint32_t>(s + ix[6]), 2);
+            b = _mm_insert_epi32(b, loadPair<uint32_t>(s + ix[7]), 3);
+            const __m256i w = _mm256_set_m128i(b, a);
+            lo = _mm256_and_si256(w, _mm256_set1_epi32(0xffff));
+            hi = _mm256_srli_epi32(w, 16);
+        }
+        // BrickMap::element(): float(offset) + bias, as the table holds it for 8 bits
+        const __m256 bias = _mm256_set1_ps(v.bias);
+        z0 = _mm256_add_ps(_mm256_cvtepi32_ps(lo), bias);
+        z1 = _mm256_add_ps(_mm256_cvtepi32_ps(hi), bias);
+    }
+}
+
+/// BrickMap::trilinearRun8 on the dense copy, stored as T.
+template<class T>
+__attribute__((target("avx2"))) bool denseTrilinear8(const DenseView& v, const Vec3d& eye,
+                                                     const Vec3d& dir, double base, uint64_t k,
+                                                     double dt, int n, double* ts, float* vs)
+{
+    // Times: base + double(k + j) * dt (k + j is exact in double below 2^53)
+    if (k >= (uint64_t(1) << 52)) return false;
+    const __m256d kd = _mm256_set1_pd(double(k)), dtv = _mm256_set1_pd(dt),
+                  basev = _mm256_set1_pd(base);
+    __m256d t[2];
+    t[0] = _mm256_add_pd(basev, _mm256_mul_pd(_mm256_add_pd(kd, _mm256_setr_pd(0, 1, 2, 3)), dtv));
+    t[1] = _mm256_add_pd(basev, _mm256_mul_pd(_mm256_add_pd(kd, _mm256_setr_pd(4, 5, 6, 7)), dtv));
+    // Positions eye + dir * t; the cell floor(p) (detail::floorInt: truncate, then one less
+    // where that rounded up) and the weights p - floor(p)
+    const __m256d one = _mm256_set1_pd(1.0);
+    const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m256i valid = _mm256_cmpgt_epi32(_mm256_set1_epi32(n), lanes);
+    __m256d w[3][2];
+    __m256i rel[3];
+    __m256i inside = valid;
+    for (int a = 0; a < 3; ++a) {
+        __m128i cell[2];
+        for (int h = 0; h < 2; ++h) {
+            const __m256d p = _mm256_add_pd(_mm256_set1_pd(eye[a]),
+                                            _mm256_mul_pd(_mm256_set1_pd(dir[a]), t[h]));
+            const __m256d tr = _mm256_cvtepi32_pd(_mm256_cvttpd_epi32(p));
+            const __m256d fl = _mm256_sub_pd(tr, _mm256_and_pd(_mm256_cmp_pd(p, tr, _CMP_LT_OQ), one));
+            w[a][h] = _mm256_sub_pd(p, fl);
+            cell[h] = _mm256_cvttpd_epi32(fl);
+        }
+        // Offsets from the copy's origin, as unsigned (below it: huge, outside)
+        const __m256i r = _mm256_sub_epi32(_mm256_set_m128i(cell[1], cell[0]),
+                                           _mm256_set1_epi32(v.org[a]));
+        const __m256i lim = _mm256_set1_epi32(int(v.last[a]));
+        inside = _mm256_and_si256(inside, _mm256_cmpeq_epi32(_mm256_min_epu32(r, lim), r));
+        rel[a] = _mm256_and_si256(r, valid); // lanes past n read the first cell
+    }
+    // Every lane in use must have its cell inside the copy
+    if (_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(inside, valid))) != 0xff) {
+        return false;
+    }
+    alignas(32) uint32_t ix[8];
+    const __m256i idx = _mm256_add_epi32(
+        _mm256_mullo_epi32(_mm256_add_epi32(_mm256_mullo_epi32(rel[0], _mm256_set1_epi32(int(v.n1))),
+                                            rel[1]),
+                           _mm256_set1_epi32(int(v.n2))),
+        rel[2]);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(ix), idx);
+    // The eight corners, data[di][dj][dk] as BoxSampler lays them out
+    __m256 d000, d001, d010, d011, d100, d101, d110, d111;
+    rowPair<T>(v, ix, 0, d000, d001);
+    rowPair<T>(v, ix, v.sy, d010, d011);
+    rowPair<T>(v, ix, v.sx, d100, d101);
+    rowPair<T>(v, ix, v.sx + v.sy, d110, d111);
+    // z, then y, then x (TrilinearRecon::sample)
+    const __m256 c00 = lerp8(d000, d001, w[2][0], w[2][1]);
+    const __m256 c01 = lerp8(d010, d011, w[2][0], w[2][1]);
+    const __m256 c10 = lerp8(d100, d101, w[2][0], w[2][1]);
+    const __m256 c11 = lerp8(d110, d111, w[2][0], w[2][1]);
+    const __m256 c0 = lerp8(c00, c01, w[1][0], w[1][1]);
+    const __m256 c1 = lerp8(c10, c11, w[1][0], w[1][1]);
+    _mm256_storeu_ps(vs, lerp8(c0, c1, w[0][0], w[0][1]));
+    _mm256_storeu_pd(ts, t[0]);
+    _mm256_storeu_pd(ts + 4, t[1]);
+    return true;
+}
+
+#endif // VDBC_SIMD_AVX2
+
 } // namespace
 
 struct BrickMapBuilder
@@ -107,7 +282,7 @@ struct BrickMapBuilder
     static T* allocate(BrickMap& map, size_t n)
     {
         constexpr size_t kHuge = size_t(2) << 20;
-        const size_t bytes = std::max<size_t>(n * sizeof(T), 1);
+            const size_t bytes = std::max<size_t>(n * sizeof(T), 1);
         void* p = nullptr;
         if (bytes >= 2 * kHuge) {
             p = std::aligned_alloc(kHuge, (bytes + kHuge - 1) / kHuge * kHuge);
@@ -455,6 +630,7 @@ std::unique_ptr<BrickMap> BrickMap::build(const openvdb::FloatTree& tree,
         }
         map->mSx = map->mN[1] * map->mN[2];
         map->mElements = size_t(nDense);
+        map->mSimd = simdAvailable() && map->mN[0] >= 2 && map->mN[1] >= 2 && map->mN[2] >= 2;
         map->mTable.clear();
         map->mTable.shrink_to_fit();
         BrickMapBuilder::withStore(*map, [&](auto*& store) {
@@ -487,6 +663,24 @@ std::unique_ptr<BrickMap> BrickMap::build(const openvdb::FloatTree& tree,
         BrickMapBuilder::fill(*map, store, info, ext, brickBlocks, constants);
     });
     return map;
+}
+
+bool BrickMap::trilinearRun8(const Vec3d& eye, const Vec3d& dir, double base, uint64_t k,
+                             double dt, int n, double* ts, float* vs) const
+{
+#ifdef VDBC_SIMD_AVX2
+    if (!mSimd) return false;
+    const DenseView v{mStore.get(), {mOrg[0], mOrg[1], mOrg[2]}, {mN[0] - 2, mN[1] - 2, mN[2] - 2},
+                      mN[1], mN[2], mSx, mN[2], mBias};
+    switch (mStorage) {
+    case Storage::U8: return denseTrilinear8<uint8_t>(v, eye, dir, base, k, dt, n, ts, vs);
+    case Storage::U16: return denseTrilinear8<uint16_t>(v, eye, dir, base, k, dt, n, ts, vs);
+    case Storage::F32: break;
+    }
+    return denseTrilinear8<float>(v, eye, dir, base, k, dt, n, ts, vs);
+#else
+    return false;
+#endif
 }
 
 } // namespace vdbc

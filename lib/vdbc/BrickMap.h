@@ -106,6 +106,17 @@ public:
         return true;
     }
 
+    /// Trilinear samples at @a n (1..8) regular positions along a ray, eight at a time in
+    /// SIMD (AVX2): sample j at ray time ts[j] = base + (k + j) dt, position eye + dir ts[j],
+    /// value vs[j] = TrilinearRecon::sample there, bit for bit (the same operations in the
+    /// same order, lane by lane; no fused multiply-add). False, with nothing of use in ts or
+    /// vs, when the batch cannot run: no SIMD path (simdTrilinear()), or a cell of the batch
+    /// not inside the dense copy (the caller then samples one by one). BrickMap.cpp.
+    bool trilinearRun8(const Vec3d& eye, const Vec3d& dir, double base, uint64_t k, double dt,
+                       int n, double* ts, float* vs) const;
+    /// Whether trilinearRun8() can run: the dense layout, on a CPU with AVX2.
+    bool simdTrilinear() const { return mSimd; }
+
 private:
     BrickMap() = default;
 
@@ -229,6 +240,7 @@ private:
     int mOrg[3] = {0, 0, 0};
     uint32_t mN[3] = {0, 0, 0};
     uint32_t mSx = 0;              ///< mN[1] * mN[2]
+    bool mSimd = false;            ///< trilinearRun8() runs
     size_t mElements = 0;          ///< elements of the store
     struct FreeStore
     {
@@ -262,8 +274,19 @@ class BrickAccessor
 public:
     using ValueType = float;
 
-    BrickAccessor(const BrickMap* map, const FallbackT& fallback) : mMap(map), mFallback(&fallback)
+    /// @param simd let regular trilinear sampling read batches in SIMD where the map allows
+    ///        (BrickMap::trilinearRun8; the same values), or always sample one by one
+    BrickAccessor(const BrickMap* map, const FallbackT& fallback, bool simd = true)
+        : mMap(map), mFallback(&fallback), mSimd(simd && map && map->simdTrilinear())
     {
+    }
+
+    /// BrickMap::trilinearRun8() where it runs; false: sample one by one.
+    VDBC_ALWAYS_INLINE bool trilinearRun(const Vec3d& eye, const Vec3d& dir, double base,
+                                         uint64_t k, double dt, int n, double* ts,
+                                         float* vs) const
+    {
+        return mSimd && mMap->trilinearRun8(eye, dir, base, k, dt, n, ts, vs);
     }
 
     VDBC_ALWAYS_INLINE float getValue(const Coord& ijk) const
@@ -294,6 +317,7 @@ public:
 private:
     const BrickMap* mMap;
     const FallbackT* mFallback;
+    bool mSimd;
 };
 
 } // namespace vdbc

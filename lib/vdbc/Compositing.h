@@ -59,6 +59,16 @@ VDBC_ALWAYS_INLINE SegmentOpacity segmentOpacity(double a, double r)
     return {alpha, 1.0 - alpha};
 }
 
+/// The opacities of the segments ending at the eight point samples of a batch, seg[j] =
+/// segmentOpacity(a, d / unit) for a = 0.5 (a_(j-1) + a_j) and d = |t_j - t_(j-1)| (sample j
+/// at ray time ts[j] with opacity per unit as[j]; sample -1, the one before the batch, at
+/// @a tPrev with @a aPrev), bit for bit, computed four at a time in SIMD (AVX2). Only when
+/// every segment is one unit long or every one half a unit in segmentOpacity()'s sense (the
+/// segments of regular sampling at steps of 1 and 1/2 units): false otherwise, or without
+/// AVX2, with nothing written. Compositing.cpp.
+bool segmentOpacities8(double tPrev, float aPrev, const double* ts, const float* as,
+                       double invUnit, SegmentOpacity* seg);
+
 enum class Direction { FrontToBack, BackToFront };
 
 struct IntegratorSettings
@@ -69,6 +79,11 @@ struct IntegratorSettings
     double opacityUnit = 1.0;             ///< world length the TF's opacity refers to
     bool valueRange = true;      ///< compute the per-ray min/max of the sample values
     bool trackThresholds = true; ///< locate the thresholds (false: tau[] stays unreached)
+    /// Regular sampling evaluates its batches of 8 samples in SIMD where it can (CPUs with
+    /// AVX2): trilinear values inside a dense voxel copy (BrickMap::trilinearRun8) and colours
+    /// (TransferFunction::classify8); false: one by one. The output is the same bit for bit
+    /// either way (`--no-simd`).
+    bool simd = true;
 };
 
 struct ThresholdRecord
@@ -126,8 +141,18 @@ public:
         updateNextTau();
     }
 
+    /// segmentOpacities8() for the next eight point samples (times @a ts, opacities per unit
+    /// @a as), to be added with addPoint(t, c, &seg[j]); false (not computed) before the first
+    /// sample of the ray or where segmentOpacities8 declines.
+    bool nextSegments8(const double* ts, const float* as, SegmentOpacity* seg) const
+    {
+        return mCount > 0 && segmentOpacities8(mPrevT, mPrev.a, ts, as, mInvUnit, seg);
+    }
+
     /// Add the next point sample. @return false when later samples cannot change anything.
-    VDBC_ALWAYS_INLINE bool addPoint(double t, const Rgba& c)
+    /// @param pre the opacity of the segment it ends, computed in advance (nextSegments8), or
+    ///        null
+    VDBC_ALWAYS_INLINE bool addPoint(double t, const Rgba& c, const SegmentOpacity* pre = nullptr)
     {
         ++mCount;
         if (mCount == 1) {
@@ -141,7 +166,7 @@ public:
         const Rgba mean{0.5f * (mPrev.r + c.r), 0.5f * (mPrev.g + c.g), 0.5f * (mPrev.b + c.b),
                         0.5f * (mPrev.a + c.a)};
         const double a = 0.5 * (double(mPrev.a) + double(c.a));
-        const bool more = composite(mPrevT, t, mean, a);
+        const bool more = composite(mPrevT, t, mean, a, pre);
         mPrevT = t;
         mPrev = c;
         return more;
@@ -152,7 +177,7 @@ public:
     {
         ++mCount;
         if (mCount == 1) settleZeroThresholds(tBegin);
-        return composite(tBegin, tEnd, c, double(c.a));
+        return composite(tBegin, tEnd, c, double(c.a), nullptr);
     }
 
     /// @a count further point samples, the last at @a tLast with colour @a cLast, that like the
@@ -174,13 +199,14 @@ public:
     float opacity() const { return float(std::min(mA, 1.0)); }
 
 private:
-    VDBC_ALWAYS_INLINE bool composite(double tBegin, double tEnd, const Rgba& c, double a)
+    VDBC_ALWAYS_INLINE bool composite(double tBegin, double tEnd, const Rgba& c, double a,
+                                      const SegmentOpacity* pre)
     {
         const double dt = tEnd - tBegin; // negative when accumulating back to front
         const double d = std::abs(dt);
         if (d > 0.0 && a > 0.0) {
             // (A transparent segment adds nothing and changes no threshold test)
-            const SegmentOpacity seg = segmentOpacity(a, d * mInvUnit);
+            const SegmentOpacity seg = pre ? *pre : segmentOpacity(a, d * mInvUnit);
             const double wT = mT * seg.alpha;
             mR += wT * double(c.r);
             mG += wT * double(c.g);

@@ -213,6 +213,7 @@ public:
         , mSettings(settings.integrator)
         , mIsLo(volume.isBBox.min().asVec3d())
         , mIsHi(volume.isBBox.max().asVec3d())
+        , mSimd(settings.integrator.simd)
     {
         // Bricks over every voxel a stencil can read (cubic: floor(p) - 1 .. floor(p) + 2)
         const openvdb::CoordBBox& box = volume.isBBox;
@@ -226,8 +227,8 @@ public:
     struct AccessorTask : Task
     {
         AccessorTask(const openvdb::FloatTree& tree, const SkipStructure* skip,
-                     const BrickMap* bricks)
-            : acc(tree), cached(acc), bricked(bricks, cached)
+                     const BrickMap* bricks, bool simd)
+            : acc(tree), cached(acc), bricked(bricks, cached, simd)
         {
             if (skip && skip->intersector) intersector = std::make_unique<Intersector>(*skip->intersector);
         }
@@ -241,7 +242,8 @@ public:
 
     std::unique_ptr<Task> makeTask() const override
     {
-        return std::make_unique<AccessorTask>(mVolume.grid->tree(), mSkip.get(), mBricks.get());
+        return std::make_unique<AccessorTask>(mVolume.grid->tree(), mSkip.get(), mBricks.get(),
+                                              mSimd);
     }
 
     /// Build the skipping structure when the settings ask for it and the grid allows it.
@@ -396,6 +398,7 @@ protected:
     Vec3d mIsLo, mIsHi;
     std::unique_ptr<SkipStructure> mSkip;
     SharedBricks mBricks; ///< null: the ray loops read the tree
+    bool mSimd;           ///< IntegratorSettings::simd
 };
 
 template<class SamplingT, class EvaluatorT>

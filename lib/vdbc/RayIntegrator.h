@@ -42,6 +42,11 @@ struct Classifier
     float invRange = 1.0f;
     VDBC_ALWAYS_INLINE float normalise(float value) const { return (value - lo) * invRange; }
     VDBC_ALWAYS_INLINE Rgba operator()(float value) const { return (*tf)(normalise(value)); }
+    /// operator() of eight values, in SIMD (TransferFunction::classify8); false: not done.
+    bool batch(const float* values, Rgba* out, float* opacities = nullptr) const
+    {
+        return tf->simd() && tf->classify8(values, lo, invRange, out, opacities);
+    }
 };
 
 enum class ValueMode {
@@ -106,6 +111,21 @@ struct Evaluator
     }
 };
 
+namespace detail {
+/// Accessors that sample a batch of regular trilinear positions themselves (BrickAccessor).
+template<class AccT, class = void>
+struct HasTrilinearRun : std::false_type
+{
+};
+template<class AccT>
+struct HasTrilinearRun<AccT, std::void_t<decltype(std::declval<const AccT&>().trilinearRun(
+                                 std::declval<Vec3d>(), std::declval<Vec3d>(), 0.0, uint64_t(0),
+                                 0.0, 0, std::declval<double*>(), std::declval<float*>()))>>
+    : std::true_type
+{
+};
+} // namespace detail
+
 /// A stand-in accessor for samples inside a gap of GapList: every voxel there is 0, so
 /// reconstructing from it gives exactly what the tree would give, without touching the tree.
 struct ZeroAccessor
@@ -150,12 +170,13 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
         // Stream: sample, classify, composite and measure in one pass, stop when opaque
         RayAccumulator accum(s, rec, t0, s.trackThresholds, s.stopOpacity);
         // Composite an evaluated sample (and record it)
-        auto take = [&](double t, float v, const Rgba& c) VDBC_INLINE_LAMBDA {
+        auto take = [&](double t, float v, const Rgba& c,
+                        const SegmentOpacity* pre = nullptr) VDBC_INLINE_LAMBDA {
             if (s.valueRange) {
                 vMin = std::min(vMin, v);
                 vMax = std::max(vMax, v);
             }
-            const bool more = accum.addPoint(t, c);
+            const bool more = accum.addPoint(t, c, pre);
             if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
             return more;
         };
@@ -171,24 +192,49 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                 double ts[kBatch];
                 float vs[kBatch];
                 Rgba cs[kBatch];
+                float as[kBatch];
+                SegmentOpacity pre[kBatch];
                 for (uint64_t k = kFirst; k <= kLast; k += kBatch) {
                     const int n = int(std::min(kBatch, kLast - k + 1));
+                    bool havePre = false; // pre[] holds the batch's segment opacities
                     if constexpr (EvaluatorT::kMode == ValueMode::Data) {
                         // Reconstruct the batch, then classify it (EvaluatorT::eval in two
-                        // passes: the same values and colours)
-                        for (int j = 0; j < n; ++j) {
-                            ts[j] = base + double(k + uint64_t(j)) * dt;
-                            vs[j] = EvaluatorT::Recon::sample(acc, ray.pos(ts[j]));
+                        // passes: the same values and colours). Trilinear batches inside a
+                        // dense voxel copy run in SIMD (BrickMap::trilinearRun8: the same
+                        // times and values)
+                        bool simd = false;
+                        if constexpr (std::is_same_v<typename EvaluatorT::Recon, TrilinearRecon> &&
+                                      detail::HasTrilinearRun<AccT>::value) {
+                            simd = acc.trilinearRun(ray.eye, ray.dir, base, k, dt, n, ts, vs);
                         }
-                        for (int j = 0; j < n; ++j) cs[j] = classify(vs[j]);
+                        if (!simd) {
+                            for (int j = 0; j < n; ++j) {
+                                ts[j] = base + double(k + uint64_t(j)) * dt;
+                                vs[j] = EvaluatorT::Recon::sample(acc, ray.pos(ts[j]));
+                            }
+                        }
+                        // Whole batches classified in SIMD where the transfer function
+                        // allows (TransferFunction::classify8: the same colours)
+                        if (n == int(kBatch) && s.simd && classify.batch(vs, cs, as)) {
+                            // And the segments' opacities (RayAccumulator::nextSegments8)
+                            havePre = !record && accum.nextSegments8(ts, as, pre);
+                        } else {
+                            for (int j = 0; j < n; ++j) cs[j] = classify(vs[j]);
+                        }
                     } else {
                         for (int j = 0; j < n; ++j) {
                             ts[j] = base + double(k + uint64_t(j)) * dt;
                             EvaluatorT::eval(acc, ray.pos(ts[j]), classify, vs[j], cs[j]);
                         }
                     }
-                    for (int j = 0; j < n; ++j) {
-                        if (!take(ts[j], vs[j], cs[j])) return false;
+                    if (havePre) {
+                        for (int j = 0; j < n; ++j) {
+                            if (!take(ts[j], vs[j], cs[j], &pre[j])) return false;
+                        }
+                    } else {
+                        for (int j = 0; j < n; ++j) {
+                            if (!take(ts[j], vs[j], cs[j])) return false;
+                        }
                     }
                 }
                 return true;

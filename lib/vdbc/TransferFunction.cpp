@@ -9,9 +9,83 @@
 #include <map>
 #include <sstream>
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define VDBC_SIMD_AVX2 1
+#endif
+
 namespace vdbc {
 
 namespace {
+
+bool simdAvailable()
+{
+#ifdef VDBC_SIMD_AVX2
+    return __builtin_cpu_supports("avx2");
+#else
+    return false;
+#endif
+}
+
+#ifdef VDBC_SIMD_AVX2
+/// table[s] in every lane, for segments s < 16 (two registers of eight when @a wide).
+__attribute__((target("avx2"))) inline __m256 lookup(const float* table, __m256i s, bool wide)
+{
+    const __m256 lo = _mm256_permutevar8x32_ps(_mm256_loadu_ps(table), s);
+    if (!wide) return lo;
+    const __m256 hi = _mm256_permutevar8x32_ps(_mm256_loadu_ps(table + 8), s);
+    return _mm256_blendv_ps(lo, hi, _mm256_castsi256_ps(_mm256_cmpgt_epi32(s, _mm256_set1_epi32(7))));
+}
+
+/// TransferFunction::classify8 (@a t: its tables; @a front, @a back: its end points).
+__attribute__((target("avx2"))) void classify8Avx2(const TransferFunction::SimdTables& mSimd,
+                                                   const ControlPoint& front,
+                                                   const ControlPoint& back, const float* values,
+                                                   float lo, float invRange, Rgba* out,
+                                                   float* opacities)
+{
+    const __m256 u = _mm256_mul_ps(_mm256_sub_ps(_mm256_loadu_ps(values), _mm256_set1_ps(lo)),
+                                   _mm256_set1_ps(invRange));
+    // The segment: how many of u_1 .. u_(n-2) lie below u
+    __m256i s = _mm256_setzero_si256();
+    for (int k = 0; k + 1 < mSimd.segments; ++k) {
+        const __m256 below = _mm256_cmp_ps(_mm256_set1_ps(mSimd.inner[k]), u, _CMP_LT_OQ);
+        s = _mm256_sub_epi32(s, _mm256_castps_si256(below));
+    }
+    const bool wide = mSimd.segments > 8;
+    // w = (u - u0) / (u1 - u0); c = c0 + w * (c1 - c0)
+    const __m256 w = _mm256_div_ps(_mm256_sub_ps(u, lookup(mSimd.u0, s, wide)),
+                                   lookup(mSimd.du, s, wide));
+    __m256 c[4];
+    for (int k = 0; k < 4; ++k) {
+        c[k] = _mm256_add_ps(lookup(mSimd.c0[k], s, wide),
+                             _mm256_mul_ps(w, lookup(mSimd.dc[k], s, wide)));
+    }
+    // Below or at the first point (or NaN): the first colour; at or above the last, the last
+    const __m256 atFront = _mm256_cmp_ps(u, _mm256_set1_ps(front.u), _CMP_NGT_UQ);
+    const __m256 atBack = _mm256_cmp_ps(u, _mm256_set1_ps(back.u), _CMP_GE_OQ);
+    const float fc[4] = {front.c.r, front.c.g, front.c.b, front.c.a};
+    const float bc[4] = {back.c.r, back.c.g, back.c.b, back.c.a};
+    for (int k = 0; k < 4; ++k) {
+        c[k] = _mm256_blendv_ps(c[k], _mm256_set1_ps(bc[k]), atBack);
+        c[k] = _mm256_blendv_ps(c[k], _mm256_set1_ps(fc[k]), atFront);
+    }
+    if (opacities) _mm256_storeu_ps(opacities, c[3]);
+    // r, g, b, a of eight lanes -> eight Rgba
+    const __m256 t0 = _mm256_unpacklo_ps(c[0], c[1]), t1 = _mm256_unpackhi_ps(c[0], c[1]);
+    const __m256 t2 = _mm256_unpacklo_ps(c[2], c[3]), t3 = _mm256_unpackhi_ps(c[2], c[3]);
+    const __m256 q0 = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0));
+    const __m256 q1 = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2));
+    const __m256 q2 = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0));
+    const __m256 q3 = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2));
+    static_assert(sizeof(Rgba) == 4 * sizeof(float), "Rgba is four floats");
+    float* o = &out[0].r;
+    _mm256_storeu_ps(o, _mm256_permute2f128_ps(q0, q1, 0x20));
+    _mm256_storeu_ps(o + 8, _mm256_permute2f128_ps(q2, q3, 0x20));
+    _mm256_storeu_ps(o + 16, _mm256_permute2f128_ps(q0, q1, 0x31));
+    _mm256_storeu_ps(o + 24, _mm256_permute2f128_ps(q2, q3, 0x31));
+}
+#endif
 
 // The built-in presets, in the text format so that they document themselves
 const std::map<std::string, std::string>& presets()
@@ -80,6 +154,26 @@ std::optional<std::pair<float, float>> TransferFunction::transparentRun(float u)
 
 void TransferFunction::buildIndex()
 {
+    mSimd = SimdTables{};
+    const size_t n = mPoints.size();
+    if (n >= 2 && n <= size_t(kSimdPoints) && simdAvailable()) {
+        mSimd.ok = true;
+        mSimd.segments = int(n - 1);
+        for (size_t s = 0; s + 1 < n; ++s) {
+            const ControlPoint& p0 = mPoints[s];
+            const ControlPoint& p1 = mPoints[s + 1];
+            mSimd.u0[s] = p0.u;
+            mSimd.du[s] = p1.u - p0.u;
+            const float c0[4] = {p0.c.r, p0.c.g, p0.c.b, p0.c.a};
+            const float c1[4] = {p1.c.r, p1.c.g, p1.c.b, p1.c.a};
+            for (int k = 0; k < 4; ++k) {
+                mSimd.c0[k][s] = c0[k];
+                mSimd.dc[k][s] = c1[k] - c0[k];
+            }
+        }
+        for (size_t i = 1; i + 1 < n; ++i) mSimd.inner[i - 1] = mPoints[i].u;
+    }
+
     size_t i = std::min<size_t>(1, mPoints.size() - 1);
     for (int b = 0; b < kBins; ++b) {
         const float edge = float(b) / float(kBins);
@@ -164,6 +258,18 @@ std::vector<std::string> TransferFunction::presetNames()
     std::vector<std::string> names;
     for (const auto& kv : presets()) names.push_back(kv.first);
     return names;
+}
+
+bool TransferFunction::classify8(const float* values, float lo, float invRange, Rgba* out,
+                                 float* opacities) const
+{
+#ifdef VDBC_SIMD_AVX2
+    if (!mSimd.ok) return false;
+    classify8Avx2(mSimd, mPoints.front(), mPoints.back(), values, lo, invRange, out, opacities);
+    return true;
+#else
+    return false;
+#endif
 }
 
 } // namespace vdbc

@@ -58,6 +58,32 @@ public:
                     p0.c.b + w * (p1.c.b - p0.c.b), p0.c.a + w * (p1.c.a - p0.c.a)};
     }
 
+    /// operator()((values[j] - lo) * invRange) for j = 0..7 into out[j], eight at a time in
+    /// SIMD (AVX2), bit for bit: the same operations in the same order, lane by lane, with
+    /// the segment found by counting the points below u (the points increase, so that is the
+    /// segment the bins find). False, with nothing written, where it cannot run: a transfer
+    /// function of one point or of more than kSimdPoints, or a CPU without AVX2.
+    /// @param opacities if not null, also receives the eight opacities out[j].a
+    bool classify8(const float* values, float lo, float invRange, Rgba* out,
+                   float* opacities = nullptr) const;
+    /// Whether classify8() runs.
+    bool simd() const { return mSimd.ok; }
+    static constexpr int kSimdPoints = 17;
+
+    /// classify8()'s tables, per segment s (points s and s + 1): u_s, u_(s+1) - u_s, and for
+    /// r, g, b, a the value at s and its difference to s + 1 (the subtractions operator()
+    /// makes, made once); inner: u_1 .. u_(n-2), the points a value is counted against.
+    struct SimdTables
+    {
+        bool ok = false;
+        int segments = 0;
+        alignas(32) float u0[16] = {};
+        alignas(32) float du[16] = {};
+        alignas(32) float c0[4][16] = {};
+        alignas(32) float dc[4][16] = {};
+        float inner[16] = {};
+    };
+
     /// The largest interval [uA, uB] holding @a u on which the opacity is exactly 0, as
     /// operator() computes it (a run of points with opacity 0; -inf / +inf where the run
     /// holds the first / last point, whose opacity continues beyond it), or nullopt if @a u
@@ -83,6 +109,7 @@ private:
 
     std::vector<ControlPoint> mPoints{ControlPoint{0.0f, {}}};
     std::array<uint32_t, kBins> mStart{}; ///< per bin b: the first i >= 1 with u_i >= b / kBins
+    SimdTables mSimd;
     std::string mName = "none";
 };
 

@@ -125,7 +125,10 @@ po::options_description optionsDescription()
          "no empty-space skipping (the output is identical; for timing comparisons)")
         ("brick-mb", po::value<double>()->default_value(2048.0),
          "memory per side for the padded voxel bricks of the ray loops, MB (0: read the tree; "
-         "the output is identical)");
+         "the output is identical)")
+        ("no-simd", po::bool_switch(),
+         "sample one by one, without the SIMD batches of regular trilinear sampling (the "
+         "output is identical; for timing comparisons)");
 
     po::options_description output("Output");
     output.add_options()
@@ -445,6 +448,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     if (vm.count("vector-stop")) job.vectorStop = vm["vector-stop"].as<double>();
     job.render.threads = vm["threads"].as<int>();
     job.render.skipEmpty = !vm["no-skip"].as<bool>();
+    job.render.integrator.simd = !vm["no-simd"].as<bool>();
     {
         const double mb = vm["brick-mb"].as<double>();
         if (!(mb >= 0.0 && mb <= 1e9)) {
@@ -519,6 +523,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     put("output", job.outDir);
     if (!job.writePreviews) put("no-previews", "true");
     if (!job.render.skipEmpty) put("no-skip", "true");
+    if (!job.render.integrator.simd) put("no-simd", "true");
     if (vm.count("brick-mb") && !vm["brick-mb"].defaulted()) put("brick-mb", num(vm["brick-mb"].as<double>()));
     if (job.timings) put("timings", "true");
     pc.runIni = ini.str();

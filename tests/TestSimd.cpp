@@ -1,0 +1,370 @@
+// The SIMD batches of regular sampling (IntegratorSettings::simd) against the scalar code they
+// stand for, bit for bit: BrickMap::trilinearRun8 against TrilinearRecon::sample on the tree
+// (every storage of the dense copy, rays in every direction, batches that leave the copy),
+// TransferFunction::classify8 against operator() (every preset, random functions of 2 to 17
+// points, the values at and next to the points, NaN and infinities), segmentOpacities8 against
+// segmentOpacity (steps of one and one half unit, and the lengths it must decline), and whole
+// renders with and without SIMD on shipped and generated volumes. Without AVX2 the batches
+// decline and the tests that need them are skipped.
+#include "support/Bits.h"
+#include "support/Scenes.h"
+
+#include <vdbc/Algorithm.h>
+#include <vdbc/BrickMap.h>
+#include <vdbc/Camera.h>
+#include <vdbc/Compositing.h>
+#include <vdbc/Reconstruction.h>
+#include <vdbc/Render.h>
+#include <vdbc/TransferFunction.h>
+#include <vdbc/VolumeLoader.h>
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+using namespace vdbc;
+using vdbc::test::bits;
+
+namespace {
+
+bool cpuHasAvx2()
+{
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+    return __builtin_cpu_supports("avx2");
+#else
+    return false;
+#endif
+}
+
+#define REQUIRE_AVX2()                                                                             \
+    if (!cpuHasAvx2()) GTEST_SKIP() << "this CPU has no AVX2: the SIMD batches decline"
+
+using PlainAccessor = openvdb::tree::ValueAccessor<const openvdb::FloatTree, false>;
+
+int mod(int x, int m) { return ((x % m) + m) % m; }
+
+/// A grid of n^3 voxels from @a f, in index space from @a origin (negative coordinates).
+openvdb::FloatGrid::Ptr shiftedGrid(int n, const openvdb::Coord& origin, const std::function<float(int, int, int)>& f)
+{
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    auto acc = grid->getAccessor();
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j)
+            for (int k = 0; k < n; ++k) {
+                const openvdb::Coord c = origin.offsetBy(i, j, k);
+                acc.setValue(c, f(c.x(), c.y(), c.z()));
+            }
+    return grid;
+}
+
+/// A volume on shiftedGrid: its domain those voxels, index = world.
+Volume shiftedVolume(int n, const openvdb::Coord& origin, const std::function<float(int, int, int)>& f)
+{
+    Volume v;
+    v.grid = shiftedGrid(n, origin, f);
+    v.isBBox = openvdb::CoordBBox(origin, origin.offsetBy(n - 1));
+    v.path = "memory";
+    v.format = "vdb";
+    v.sourceType = "float";
+    v.minValue = std::numeric_limits<float>::infinity();
+    v.maxValue = -std::numeric_limits<float>::infinity();
+    for (auto it = v.grid->cbeginValueOn(); it; ++it) {
+        v.minValue = std::min(v.minValue, *it);
+        v.maxValue = std::max(v.maxValue, *it);
+    }
+    return v;
+}
+
+} // namespace
+
+TEST(Simd, TrilinearBatchesAreTheScalarSamplesInEveryStorage)
+{
+    REQUIRE_AVX2();
+    struct Case
+    {
+        const char* name;
+        BrickMap::Storage storage;
+        std::function<float(int, int, int)> f;
+    };
+    const std::vector<Case> cases = {
+        {"u8", BrickMap::Storage::U8, [](int i, int j, int k) { return float(mod(i * 7 + j * 13 + k * 29, 251) - 40); }},
+        {"u16", BrickMap::Storage::U16, [](int i, int j, int k) { return float(mod(i * 977 + j * 131 + k * 7, 60000) + 3); }},
+        {"f32", BrickMap::Storage::F32,
+         [](int i, int j, int k) { return float(std::sin(0.37 * i + 0.11 * j * k) + 0.013 * k - 0.5); }},
+    };
+    const openvdb::Coord origin(-13, 5, -40);
+    const int n = 30;
+    for (const Case& c : cases) {
+        const auto grid = shiftedGrid(n, origin, c.f);
+        const openvdb::CoordBBox box(origin.offsetBy(-1), origin.offsetBy(n + 1));
+        const auto map = BrickMap::build(grid->tree(), box, size_t(1) << 30, BrickMap::LayoutChoice::Dense);
+        ASSERT_NE(map, nullptr) << c.name;
+        ASSERT_EQ(map->storage(), c.storage) << c.name;
+        ASSERT_TRUE(map->simdTrilinear()) << c.name;
+        PlainAccessor tree(grid->tree());
+        std::mt19937 rng(17);
+        std::uniform_real_distribution<double> unit(-1.0, 1.0), inBox(-4.0, n + 4.0);
+        int ran = 0, declined = 0;
+        for (int trial = 0; trial < 20000; ++trial) {
+            // A ray from a point in and around the box, in any direction, with a step of
+            // 0.1 to 1.3 voxels; some batches start far along it
+            Vec3d eye(origin.x() + inBox(rng), origin.y() + inBox(rng), origin.z() + inBox(rng));
+            Vec3d dir(unit(rng), unit(rng), unit(rng));
+            if (trial % 7 == 0) dir = Vec3d(0.0, 0.0, -1.0); // along an axis
+            if (dir.length() < 1e-3) continue;
+            const double dt = 0.1 + 1.2 * (0.5 + 0.5 * unit(rng));
+            const uint64_t k = trial % 3 == 0 ? uint64_t(rng() % 5) : 0;
+            const double base = trial % 5 == 0 ? 0.25 * unit(rng) : 0.0;
+            const int count = 1 + int(rng() % 8);
+            double ts[8];
+            float vs[8];
+            if (!map->trilinearRun8(eye, dir, base, k, dt, count, ts, vs)) {
+                ++declined;
+                // It declines only when a cell in use is outside the copy
+                bool outside = false;
+                for (int j = 0; j < count; ++j) {
+                    const Vec3d p = eye + dir * (base + double(k + uint64_t(j)) * dt);
+                    const openvdb::Coord ijk = detail::floorCoord(p);
+                    for (int a = 0; a < 3; ++a) {
+                        // (the copy holds the voxels of box and one more above: the cells
+                        // whose lowest corner is in box)
+                        outside = outside || ijk[a] < box.min()[a] || ijk[a] > box.max()[a];
+                    }
+                }
+                EXPECT_TRUE(outside) << c.name << " trial " << trial << ": declined inside the copy";
+                continue;
+            }
+            ++ran;
+            for (int j = 0; j < count; ++j) {
+                const double t = base + double(k + uint64_t(j)) * dt;
+                ASSERT_EQ(std::memcmp(&ts[j], &t, sizeof t), 0) << c.name << " time " << j;
+                const float expected = TrilinearRecon::sample(tree, eye + dir * t);
+                ASSERT_EQ(bits(vs[j]), bits(expected))
+                    << c.name << " trial " << trial << " sample " << j << ": " << vs[j] << " vs " << expected;
+            }
+        }
+        // Both kinds of batch occurred
+        EXPECT_GT(ran, 5000) << c.name;
+        EXPECT_GT(declined, 500) << c.name;
+    }
+}
+
+TEST(Simd, TrilinearBatchesDeclineWithoutTheDenseCopy)
+{
+    // The brick layout has no SIMD path (the ray loop then samples one by one)
+    const Volume vol = test::denseVolume(20, 20, 20, [](int i, int j, int k) { return float((i + j + k) % 7); });
+    const openvdb::CoordBBox box(vol.isBBox.min().offsetBy(-1), vol.isBBox.max().offsetBy(2));
+    const auto bricks = BrickMap::build(vol.grid->tree(), box, size_t(1) << 30, BrickMap::LayoutChoice::Bricks);
+    ASSERT_NE(bricks, nullptr);
+    EXPECT_FALSE(bricks->simdTrilinear());
+    double ts[8];
+    float vs[8];
+    EXPECT_FALSE(bricks->trilinearRun8(Vec3d(5.0), Vec3d(0, 0, 1), 0.0, 0, 0.5, 8, ts, vs));
+    const auto dense = BrickMap::build(vol.grid->tree(), box, size_t(1) << 30, BrickMap::LayoutChoice::Dense);
+    ASSERT_NE(dense, nullptr);
+    EXPECT_EQ(dense->simdTrilinear(), cpuHasAvx2());
+}
+
+TEST(Simd, ClassifyEightIsOperatorBitForBit)
+{
+    REQUIRE_AVX2();
+    std::vector<TransferFunction> tfs;
+    for (const std::string& name : TransferFunction::presetNames()) tfs.push_back(TransferFunction::fromPresetOrFile(name));
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u01(0.0f, 1.0f);
+    for (int points : {2, 3, 5, 8, 9, 10, 16, 17}) {
+        for (int rep = 0; rep < 3; ++rep) {
+            std::vector<float> us;
+            for (int i = 0; i < points; ++i) us.push_back(u01(rng));
+            std::sort(us.begin(), us.end());
+            us.erase(std::unique(us.begin(), us.end()), us.end());
+            if (rep == 0) {
+                us.front() = 0.0f; // the ends at 0 and 1, as most functions have them
+                us.back() = 1.0f;
+            }
+            std::vector<ControlPoint> cps;
+            for (float u : us) cps.push_back({u, {u01(rng), u01(rng), u01(rng), u01(rng)}});
+            tfs.emplace_back(cps, "random" + std::to_string(points));
+        }
+    }
+    const float inf = std::numeric_limits<float>::infinity(), nan = std::numeric_limits<float>::quiet_NaN();
+    for (const TransferFunction& tf : tfs) {
+        ASSERT_EQ(tf.simd(), tf.points().size() >= 2 && tf.points().size() <= size_t(TransferFunction::kSimdPoints))
+            << tf.name();
+        if (!tf.simd()) continue;
+        // Values: the points, one ulp either side, random ones in and beyond [0, 1], the
+        // specials; through a value range so that the normalisation is tested too
+        std::vector<float> us = {0.0f, 1.0f, -0.0f, -1.0f, 2.0f, inf, -inf, nan, 1e-30f, 1.0f - 1e-7f};
+        for (const ControlPoint& p : tf.points()) {
+            us.push_back(p.u);
+            us.push_back(std::nextafter(p.u, -1.0f));
+            us.push_back(std::nextafter(p.u, 2.0f));
+        }
+        for (int i = 0; i < 4000; ++i) us.push_back(-0.1f + 1.2f * u01(rng));
+        while (us.size() % 8) us.push_back(0.5f);
+        const float lo = 3.25f, invRange = 1.0f / 7.5f;
+        for (size_t i = 0; i < us.size(); i += 8) {
+            float values[8];
+            for (int j = 0; j < 8; ++j) values[j] = us[i + j] / invRange + lo;
+            Rgba out[8];
+            float alphas[8];
+            ASSERT_TRUE(tf.classify8(values, lo, invRange, out, alphas)) << tf.name();
+            for (int j = 0; j < 8; ++j) {
+                const Rgba e = tf((values[j] - lo) * invRange);
+                const float got[4] = {out[j].r, out[j].g, out[j].b, out[j].a};
+                const float exp[4] = {e.r, e.g, e.b, e.a};
+                for (int ch = 0; ch < 4; ++ch) {
+                    ASSERT_EQ(bits(got[ch]), bits(exp[ch]))
+                        << tf.name() << " value " << values[j] << " channel " << ch << ": " << got[ch] << " vs " << exp[ch];
+                }
+                ASSERT_EQ(bits(alphas[j]), bits(e.a)) << tf.name();
+            }
+        }
+    }
+    // More points than the tables hold, and a single point: declined
+    std::vector<ControlPoint> many;
+    for (int i = 0; i <= TransferFunction::kSimdPoints; ++i) many.push_back({float(i) / TransferFunction::kSimdPoints, {}});
+    const TransferFunction big(many, "big");
+    const TransferFunction one({{0.5f, {1, 1, 1, 1}}}, "one");
+    float values[8] = {};
+    Rgba out[8];
+    EXPECT_FALSE(big.classify8(values, 0.0f, 1.0f, out));
+    EXPECT_FALSE(one.classify8(values, 0.0f, 1.0f, out));
+}
+
+TEST(Simd, SegmentOpacitiesAreTheScalarOnesAtStepsOfOneAndHalfAUnit)
+{
+    REQUIRE_AVX2();
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> u01(0.0f, 1.0f);
+    int checked = 0;
+    for (double unit : {1.0, 0.7, 3.0}) {
+        for (double r : {1.0, 0.5}) {
+            for (int trial = 0; trial < 3000; ++trial) {
+                // Regular times t0 + k dt (as RegularSampling computes them), dt = r units
+                const double dt = r * unit, t0 = 10.0 * u01(rng);
+                const uint64_t k = rng() % 200;
+                double ts[8];
+                float as[8];
+                for (int j = 0; j < 8; ++j) {
+                    ts[j] = t0 + double(k + 1 + uint64_t(j)) * dt;
+                    const int kind = int(rng() % 6);
+                    as[j] = kind == 0 ? 0.0f : kind == 1 ? 1.0f : kind == 2 ? 1e-7f * u01(rng) : u01(rng);
+                }
+                const double tPrev = t0 + double(k) * dt;
+                const float aPrev = u01(rng);
+                SegmentOpacity seg[8];
+                ASSERT_TRUE(segmentOpacities8(tPrev, aPrev, ts, as, 1.0 / unit, seg)) << "r " << r << " unit " << unit;
+                for (int j = 0; j < 8; ++j) {
+                    const double tb = j == 0 ? tPrev : ts[j - 1];
+                    const double a = 0.5 * (double(j == 0 ? aPrev : as[j - 1]) + double(as[j]));
+                    const SegmentOpacity e = segmentOpacity(a, std::abs(ts[j] - tb) * (1.0 / unit));
+                    ASSERT_EQ(std::memcmp(&seg[j].alpha, &e.alpha, sizeof(double)), 0) << a;
+                    ASSERT_EQ(std::memcmp(&seg[j].trans, &e.trans, sizeof(double)), 0) << a;
+                    ++checked;
+                }
+            }
+        }
+    }
+    EXPECT_EQ(checked, 3 * 2 * 3000 * 8);
+    // Other lengths, or one segment of another length among them: declined
+    double ts[8];
+    float as[8];
+    for (int j = 0; j < 8; ++j) {
+        ts[j] = 0.3 * (j + 1);
+        as[j] = 0.5f;
+    }
+    SegmentOpacity seg[8];
+    EXPECT_FALSE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg)) << "0.3 units";
+    for (int j = 0; j < 8; ++j) ts[j] = 0.5 * (j + 1);
+    EXPECT_TRUE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg));
+    ts[5] += 0.01;
+    EXPECT_FALSE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg)) << "one longer segment";
+}
+
+namespace {
+
+void expectSameImages(const SideResult& a, const SideResult& b, const std::string& what)
+{
+    ASSERT_EQ(a.image.channels.size(), b.image.channels.size()) << what;
+    for (size_t c = 0; c < a.image.channels.size(); ++c) {
+        const auto& x = a.image.channels[c].data;
+        const auto& y = b.image.channels[c].data;
+        ASSERT_EQ(x.size(), y.size()) << what;
+        for (size_t i = 0; i < x.size(); ++i) {
+            ASSERT_EQ(bits(x[i]), bits(y[i])) << what << ": channel " << a.image.channels[c].name << " pixel " << i
+                                              << ": " << x[i] << " with SIMD, " << y[i] << " without";
+        }
+    }
+    // The voxels where each threshold was reached (in the order the tiles finished)
+    ASSERT_EQ(a.hitVoxels.size(), b.hitVoxels.size()) << what;
+    for (size_t t = 0; t < a.hitVoxels.size(); ++t) {
+        auto x = a.hitVoxels[t], y = b.hitVoxels[t];
+        std::sort(x.begin(), x.end());
+        std::sort(y.begin(), y.end());
+        EXPECT_EQ(x, y) << what << " threshold " << t;
+    }
+}
+
+} // namespace
+
+TEST(Simd, RendersAreBitIdenticalWithAndWithoutSimd)
+{
+    // Volumes whose copy is dense in each storage (the trilinear batches run) and the ray loop
+    // over every kind of batch: steps of 1 and 1/2 unit (segment opacities in SIMD), 1/4 and
+    // 0.7 (scalar segments), rays that stop inside a batch, thresholds crossed inside batches,
+    // front to back and back to front, orthographic and perspective, two threads
+    const std::string dir = std::string(VDBC_SOURCE_DIR) + "/volumes/";
+    struct Case
+    {
+        Volume vol;
+        std::string name;
+    };
+    std::vector<Case> cases;
+    cases.push_back({loadVolume(dir + "hipip_ironProt_64x64x64_uint8.nhdr", LoadOptions{}), "hipip u8"});
+    cases.push_back({loadVolume(dir + "headsq_quarter_64x64x93_uint16le.nhdr", LoadOptions{}), "headsq u16"});
+    cases.push_back({loadVolume(dir + "cortex_smoke_fog.vdb", LoadOptions{}), "smoke f32"});
+    cases.push_back({shiftedVolume(40, openvdb::Coord(-20, 3, -7),
+                                   [](int i, int j, int k) { return float(std::cos(0.2 * i) * std::sin(0.3 * j + 0.1 * k)); }),
+                     "generated f32"});
+    const TransferFunction tf = TransferFunction::fromPresetOrFile("default");
+    for (const Case& c : cases) {
+        Vec3d lo(1e300), hi(-1e300);
+        expandWorldBounds(c.vol, lo, hi);
+        for (Projection proj : {Projection::Orthographic, Projection::Perspective}) {
+            CameraSpec cs;
+            cs.width = 48;
+            cs.height = 40;
+            cs.projection = proj;
+            cs.viewDir = proj == Projection::Orthographic ? Vec3d(0.0, 0.0, -1.0) : Vec3d(0.4, -0.7, -0.6);
+            const Camera cam = makeCamera(cs, lo, hi);
+            for (const std::string spec : {"regular:step=1", "regular:step=0.5", "regular:step=0.25", "regular:step=0.7"}) {
+                for (Direction direction : {Direction::FrontToBack, Direction::BackToFront}) {
+                    RenderSettings on;
+                    on.threads = 2;
+                    on.integrator.thresholds = {0.05, 0.4, 0.9};
+                    on.integrator.stopOpacity = 0.95;
+                    on.integrator.opacityUnit = c.vol.grid->voxelSize()[0];
+                    on.integrator.direction = direction;
+                    on.rangeLo = c.vol.minValue;
+                    on.rangeHi = c.vol.maxValue;
+                    RenderSettings off = on;
+                    off.integrator.simd = false;
+                    const std::string what = c.name + " " + spec + (proj == Projection::Perspective ? " persp" : " ortho") +
+                                             (direction == Direction::FrontToBack ? " ftb" : " btf");
+                    const auto sideOn = makeSideIntegrator(c.vol, parseAlgorithmSpec(spec), cam, tf, on);
+                    const auto sideOff = makeSideIntegrator(c.vol, parseAlgorithmSpec(spec), cam, tf, off);
+                    EXPECT_EQ(sideOn->acceleration().brickLayout, "dense") << what << ": the batches run";
+                    expectSameImages(renderSides({sideOn.get()}, {"A"}, cam, on, nullptr)[0],
+                                     renderSides({sideOff.get()}, {"A"}, cam, off, nullptr)[0], what);
+                }
+            }
+        }
+    }
+}
