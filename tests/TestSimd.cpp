@@ -286,6 +286,16 @@ TEST(Simd, SegmentOpacitiesAreTheScalarOnesAtStepsOfOneAndHalfAUnit)
     EXPECT_TRUE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg));
     ts[5] += 0.01;
     EXPECT_FALSE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg)) << "one longer segment";
+    // Only the lanes in use are tested: segments 0-4 (the ones before the longer one), or all
+    // but the two it ends and starts; and they are still the scalar opacities
+    EXPECT_TRUE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg, 0x1fu));
+    EXPECT_FALSE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg, 0x3fu));
+    ASSERT_TRUE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg, 0xffu & ~0x60u));
+    for (int j : {0, 1, 2, 3, 4, 7}) {
+        const SegmentOpacity e = segmentOpacity(0.5, std::abs(ts[j] - (j == 0 ? 0.0 : ts[j - 1])));
+        EXPECT_EQ(std::memcmp(&seg[j], &e, sizeof e), 0) << j;
+    }
+    EXPECT_FALSE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg, 0u)) << "no lane";
 }
 
 namespace {

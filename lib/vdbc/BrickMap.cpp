@@ -282,7 +282,7 @@ struct BrickMapBuilder
     static T* allocate(BrickMap& map, size_t n)
     {
         constexpr size_t kHuge = size_t(2) << 20;
-            const size_t bytes = std::max<size_t>(n * sizeof(T), 1);
+        const size_t bytes = std::max<size_t>(n * sizeof(T), 1);
         void* p = nullptr;
         if (bytes >= 2 * kHuge) {
             p = std::aligned_alloc(kHuge, (bytes + kHuge - 1) / kHuge * kHuge);

@@ -10,13 +10,16 @@ namespace vdbc {
 namespace {
 
 #ifdef VDBC_SIMD_AVX2
-/// Whether every lane of r is within tol of c (std::abs(r - c) <= tol).
-__attribute__((target("avx2"))) inline bool allWithin(__m256d r0, __m256d r1, double c, double tol)
+/// Whether every lane of r0 (lanes 0-3) and r1 (4-7) set in @a lanes is within tol of c
+/// (std::abs(r - c) <= tol).
+__attribute__((target("avx2"))) inline bool allWithin(__m256d r0, __m256d r1, double c, double tol,
+                                                      unsigned lanes)
 {
     const __m256d sign = _mm256_set1_pd(-0.0), cv = _mm256_set1_pd(c), tv = _mm256_set1_pd(tol);
     const __m256d in0 = _mm256_cmp_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(r0, cv)), tv, _CMP_LE_OQ);
     const __m256d in1 = _mm256_cmp_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(r1, cv)), tv, _CMP_LE_OQ);
-    return _mm256_movemask_pd(_mm256_and_pd(in0, in1)) == 0xf;
+    const unsigned in = unsigned(_mm256_movemask_pd(in0)) | (unsigned(_mm256_movemask_pd(in1)) << 4);
+    return (in & lanes) == lanes;
 }
 
 /// seg[j] = {alpha_j, trans_j} for four lanes.
@@ -33,7 +36,7 @@ __attribute__((target("avx2"))) inline void storePairs(__m256d alpha, __m256d tr
 
 __attribute__((target("avx2"))) bool segments8(double tPrev, float aPrev, const double* ts,
                                                const float* as, double invUnit,
-                                               SegmentOpacity* seg)
+                                               SegmentOpacity* seg, unsigned lanes)
 {
     // Each segment's ends: sample j - 1 and sample j
     const __m256d tEnd0 = _mm256_loadu_pd(ts), tEnd1 = _mm256_loadu_pd(ts + 4);
@@ -48,8 +51,8 @@ __attribute__((target("avx2"))) bool segments8(double tPrev, float aPrev, const 
     const __m256d sign = _mm256_set1_pd(-0.0), inv = _mm256_set1_pd(invUnit);
     const __m256d r0 = _mm256_mul_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(tEnd0, tBegin0)), inv);
     const __m256d r1 = _mm256_mul_pd(_mm256_andnot_pd(sign, _mm256_sub_pd(tEnd1, tBegin1)), inv);
-    const bool unit = allWithin(r0, r1, 1.0, 1e-12);
-    if (!unit && !allWithin(r0, r1, 0.5, 0.5e-12)) return false;
+    const bool unit = allWithin(r0, r1, 1.0, 1e-12, lanes);
+    if (!unit && !allWithin(r0, r1, 0.5, 0.5e-12, lanes)) return false;
     // a = 0.5 (a_(j-1) + a_j) in double, m = 1 - a
     const __m256d half = _mm256_set1_pd(0.5), one = _mm256_set1_pd(1.0);
     const __m256d a[2] = {
@@ -80,12 +83,12 @@ bool avx2()
 } // namespace
 
 bool segmentOpacities8(double tPrev, float aPrev, const double* ts, const float* as,
-                       double invUnit, SegmentOpacity* seg)
+                       double invUnit, SegmentOpacity* seg, unsigned lanes)
 {
 #ifdef VDBC_SIMD_AVX2
-    return avx2() && segments8(tPrev, aPrev, ts, as, invUnit, seg);
+    return lanes != 0 && avx2() && segments8(tPrev, aPrev, ts, as, invUnit, seg, lanes & 0xffu);
 #else
-    (void)tPrev, (void)aPrev, (void)ts, (void)as, (void)invUnit, (void)seg;
+    (void)tPrev, (void)aPrev, (void)ts, (void)as, (void)invUnit, (void)seg, (void)lanes;
     return false;
 #endif
 }

@@ -65,9 +65,11 @@ VDBC_ALWAYS_INLINE SegmentOpacity segmentOpacity(double a, double r)
 /// @a tPrev with @a aPrev), bit for bit, computed four at a time in SIMD (AVX2). Only when
 /// every segment is one unit long or every one half a unit in segmentOpacity()'s sense (the
 /// segments of regular sampling at steps of 1 and 1/2 units): false otherwise, or without
-/// AVX2, with nothing written. Compositing.cpp.
+/// AVX2, with nothing written. Only the segments of the lanes set in @a lanes (bit j: segment
+/// j) are tested and used; the others are computed from whatever ts and as hold there.
+/// Compositing.cpp.
 bool segmentOpacities8(double tPrev, float aPrev, const double* ts, const float* as,
-                       double invUnit, SegmentOpacity* seg);
+                       double invUnit, SegmentOpacity* seg, unsigned lanes = 0xffu);
 
 enum class Direction { FrontToBack, BackToFront };
 
@@ -141,12 +143,14 @@ public:
         updateNextTau();
     }
 
-    /// segmentOpacities8() for the next eight point samples (times @a ts, opacities per unit
-    /// @a as), to be added with addPoint(t, c, &seg[j]); false (not computed) before the first
-    /// sample of the ray or where segmentOpacities8 declines.
-    bool nextSegments8(const double* ts, const float* as, SegmentOpacity* seg) const
+    /// segmentOpacities8() for the next @a n (1..8) point samples (times @a ts, opacities per
+    /// unit @a as; eight of each readable), to be added with addPoint(t, c, &seg[j]) (the
+    /// ray's first sample ends no segment: seg[0] is then not computed); false where
+    /// segmentOpacities8 declines.
+    bool nextSegments8(const double* ts, const float* as, int n, SegmentOpacity* seg) const
     {
-        return mCount > 0 && segmentOpacities8(mPrevT, mPrev.a, ts, as, mInvUnit, seg);
+        const unsigned lanes = ((1u << n) - 1u) & (mCount == 0 ? ~1u : ~0u);
+        return segmentOpacities8(mPrevT, mPrev.a, ts, as, mInvUnit, seg, lanes);
     }
 
     /// Add the next point sample. @return false when later samples cannot change anything.
@@ -170,6 +174,62 @@ public:
         mPrevT = t;
         mPrev = c;
         return more;
+    }
+
+    /// addPoint(ts[j], cs[j], &pre[j]) for j = 0 .. n - 1 in turn, until one returns false,
+    /// with the running sums in registers (the members are written back before a threshold
+    /// is located and at the end). The ray's first sample is added by addPoint() itself.
+    /// @return the number of samples added; @a more: the last addPoint()'s result
+    VDBC_ALWAYS_INLINE int addPoints(const double* ts, const Rgba* cs, const SegmentOpacity* pre,
+                                     int n, bool& more)
+    {
+        int j = 0;
+        more = true;
+        if (mCount == 0) {
+            more = addPoint(ts[0], cs[0]);
+            j = 1;
+            if (!more) return 1;
+        }
+        double T = mT, A = mA, R = mR, G = mG, B = mB, prevT = mPrevT;
+        Rgba prev = mPrev;
+        for (; j < n && more; ++j) {
+            ++mCount;
+            const Rgba& c = cs[j];
+            const double a = 0.5 * (double(prev.a) + double(c.a));
+            const double dt = ts[j] - prevT;
+            if (std::abs(dt) > 0.0 && a > 0.0) {
+                // composite() with the segment's opacity given
+                const SegmentOpacity& seg = pre[j];
+                const double wT = T * seg.alpha;
+                R += wT * double(0.5f * (prev.r + c.r));
+                G += wT * double(0.5f * (prev.g + c.g));
+                B += wT * double(0.5f * (prev.b + c.b));
+                const double tBefore = T, aBefore = A;
+                if (seg.trans > 0.0) {
+                    A += wT;
+                    T *= seg.trans;
+                } else {
+                    A = 1.0;
+                    T = 0.0;
+                }
+                if (T <= mNextTau) {
+                    mT = T;
+                    mA = A;
+                    crossThresholds(prevT, dt, a, tBefore, aBefore);
+                }
+            }
+            more = T > mStopT;
+            prevT = ts[j];
+            prev = c;
+        }
+        mT = T;
+        mA = A;
+        mR = R;
+        mG = G;
+        mB = B;
+        mPrevT = prevT;
+        mPrev = prev;
+        return j;
     }
 
     /// Add a slab [tBegin, tEnd] (tEnd < tBegin when accumulating back to front) of one colour.

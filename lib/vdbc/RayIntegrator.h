@@ -189,14 +189,21 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
             // output, is the same as sample by sample.
             auto treeRun = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
                 constexpr uint64_t kBatch = 8;
-                double ts[kBatch];
-                float vs[kBatch];
-                Rgba cs[kBatch];
-                float as[kBatch];
-                SegmentOpacity pre[kBatch];
-                for (uint64_t k = kFirst; k <= kLast; k += kBatch) {
-                    const int n = int(std::min(kBatch, kLast - k + 1));
-                    bool havePre = false; // pre[] holds the batch's segment opacities
+                struct Batch
+                {
+                    double ts[kBatch];
+                    float vs[kBatch];
+                    Rgba cs[kBatch];
+                    float as[kBatch]; ///< cs[j].a, where classified in SIMD
+                    int n = 0;
+                    bool simdColours = false; ///< classified in SIMD (as[] holds the opacities)
+                };
+                // Evaluate the batch of samples k .. k + n - 1 (positions, values, colours)
+                auto evaluateBatch = [&](Batch& b, uint64_t k) VDBC_INLINE_LAMBDA {
+                    const int n = b.n = int(std::min(kBatch, kLast - k + 1));
+                    b.simdColours = false;
+                    double* ts = b.ts;
+                    float* vs = b.vs;
                     if constexpr (EvaluatorT::kMode == ValueMode::Data) {
                         // Reconstruct the batch, then classify it (EvaluatorT::eval in two
                         // passes: the same values and colours). Trilinear batches inside a
@@ -213,27 +220,52 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                                 vs[j] = EvaluatorT::Recon::sample(acc, ray.pos(ts[j]));
                             }
                         }
-                        // Whole batches classified in SIMD where the transfer function
-                        // allows (TransferFunction::classify8: the same colours)
-                        if (n == int(kBatch) && s.simd && classify.batch(vs, cs, as)) {
-                            // And the segments' opacities (RayAccumulator::nextSegments8)
-                            havePre = !record && accum.nextSegments8(ts, as, pre);
-                        } else {
-                            for (int j = 0; j < n; ++j) cs[j] = classify(vs[j]);
+                        // Classified in SIMD where the transfer function allows
+                        // (TransferFunction::classify8: the same colours); a short batch's
+                        // unused lanes repeat its last sample
+                        for (int j = n; j < int(kBatch); ++j) {
+                            ts[j] = ts[n - 1];
+                            vs[j] = vs[n - 1];
+                        }
+                        b.simdColours = s.simd && classify.batch(vs, b.cs, b.as);
+                        if (!b.simdColours) {
+                            for (int j = 0; j < n; ++j) b.cs[j] = classify(vs[j]);
                         }
                     } else {
                         for (int j = 0; j < n; ++j) {
                             ts[j] = base + double(k + uint64_t(j)) * dt;
-                            EvaluatorT::eval(acc, ray.pos(ts[j]), classify, vs[j], cs[j]);
+                            EvaluatorT::eval(acc, ray.pos(ts[j]), classify, vs[j], b.cs[j]);
                         }
                     }
-                    if (havePre) {
-                        for (int j = 0; j < n; ++j) {
-                            if (!take(ts[j], vs[j], cs[j], &pre[j])) return false;
+                };
+                // Each batch is evaluated one batch ahead of the compositing, so that the
+                // next batch's reads and arithmetic overlap this one's (serial) compositing.
+                // A ray that stops evaluates up to 2 kBatch - 1 samples it does not take;
+                // what it takes, and so every output, is the same as sample by sample.
+                Batch batches[2];
+                SegmentOpacity pre[kBatch];
+                evaluateBatch(batches[0], kFirst);
+                int cur = 0;
+                for (uint64_t k = kFirst; k <= kLast; k += kBatch, cur ^= 1) {
+                    const Batch& b = batches[cur];
+                    if (k + kBatch <= kLast) evaluateBatch(batches[cur ^ 1], k + kBatch);
+                    const int n = b.n;
+                    // The segments' opacities in SIMD (RayAccumulator::nextSegments8), then
+                    // the batch composited at once and the value range over the samples it
+                    // took; or sample by sample
+                    if (b.simdColours && !record && accum.nextSegments8(b.ts, b.as, n, pre)) {
+                        bool more;
+                        const int taken = accum.addPoints(b.ts, b.cs, pre, n, more);
+                        if (s.valueRange) {
+                            for (int j = 0; j < taken; ++j) {
+                                vMin = std::min(vMin, b.vs[j]);
+                                vMax = std::max(vMax, b.vs[j]);
+                            }
                         }
+                        if (!more) return false;
                     } else {
                         for (int j = 0; j < n; ++j) {
-                            if (!take(ts[j], vs[j], cs[j])) return false;
+                            if (!take(b.ts[j], b.vs[j], b.cs[j])) return false;
                         }
                     }
                 }
