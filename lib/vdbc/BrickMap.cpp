@@ -16,10 +16,7 @@
 #include <sys/mman.h>
 #endif
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#define VDBC_SIMD_AVX2 1
-#endif
+#include "Simd.h"
 
 namespace vdbc {
 
@@ -89,15 +86,6 @@ struct ValueScan
     }
 };
 
-/// Whether this CPU runs the AVX2 batch of BrickMap::trilinearRun8().
-bool simdAvailable()
-{
-#ifdef VDBC_SIMD_AVX2
-    return __builtin_cpu_supports("avx2");
-#else
-    return false;
-#endif
-}
 
 #ifdef VDBC_SIMD_AVX2
 
@@ -630,7 +618,7 @@ std::unique_ptr<BrickMap> BrickMap::build(const openvdb::FloatTree& tree,
         }
         map->mSx = map->mN[1] * map->mN[2];
         map->mElements = size_t(nDense);
-        map->mSimd = simdAvailable() && map->mN[0] >= 2 && map->mN[1] >= 2 && map->mN[2] >= 2;
+        map->mSimd = detail::cpuHasAvx2() && map->mN[0] >= 2 && map->mN[1] >= 2 && map->mN[2] >= 2;
         map->mTable.clear();
         map->mTable.shrink_to_fit();
         BrickMapBuilder::withStore(*map, [&](auto*& store) {

@@ -1,9 +1,6 @@
 #include "Compositing.h"
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#define VDBC_SIMD_AVX2 1
-#endif
+#include "Simd.h"
 
 namespace vdbc {
 
@@ -73,11 +70,6 @@ __attribute__((target("avx2"))) bool segments8(double tPrev, float aPrev, const 
     return true;
 }
 
-bool avx2()
-{
-    static const bool sAvx2 = __builtin_cpu_supports("avx2");
-    return sAvx2;
-}
 #endif
 
 } // namespace
@@ -86,7 +78,8 @@ bool segmentOpacities8(double tPrev, float aPrev, const double* ts, const float*
                        double invUnit, SegmentOpacity* seg, unsigned lanes)
 {
 #ifdef VDBC_SIMD_AVX2
-    return lanes != 0 && avx2() && segments8(tPrev, aPrev, ts, as, invUnit, seg, lanes & 0xffu);
+    return lanes != 0 && detail::cpuHasAvx2() &&
+           segments8(tPrev, aPrev, ts, as, invUnit, seg, lanes & 0xffu);
 #else
     (void)tPrev, (void)aPrev, (void)ts, (void)as, (void)invUnit, (void)seg, (void)lanes;
     return false;

@@ -154,9 +154,7 @@ public:
     }
 
     /// Add the next point sample. @return false when later samples cannot change anything.
-    /// @param pre the opacity of the segment it ends, computed in advance (nextSegments8), or
-    ///        null
-    VDBC_ALWAYS_INLINE bool addPoint(double t, const Rgba& c, const SegmentOpacity* pre = nullptr)
+    VDBC_ALWAYS_INLINE bool addPoint(double t, const Rgba& c)
     {
         ++mCount;
         if (mCount == 1) {
@@ -167,10 +165,8 @@ public:
             return true;
         }
         // Segment [prev, this]: mean colour and mean opacity per unit
-        const Rgba mean{0.5f * (mPrev.r + c.r), 0.5f * (mPrev.g + c.g), 0.5f * (mPrev.b + c.b),
-                        0.5f * (mPrev.a + c.a)};
-        const double a = 0.5 * (double(mPrev.a) + double(c.a));
-        const bool more = composite(mPrevT, t, mean, a, pre);
+        const bool more = composite(mSums, mPrevT, t, meanColour(mPrev, c), meanOpacity(mPrev, c),
+                                    nullptr);
         mPrevT = t;
         mPrev = c;
         return more;
@@ -190,43 +186,17 @@ public:
             j = 1;
             if (!more) return 1;
         }
-        double T = mT, A = mA, R = mR, G = mG, B = mB, prevT = mPrevT;
+        Sums sums = mSums; // in registers for the batch
+        double prevT = mPrevT;
         Rgba prev = mPrev;
         for (; j < n && more; ++j) {
             ++mCount;
             const Rgba& c = cs[j];
-            const double a = 0.5 * (double(prev.a) + double(c.a));
-            const double dt = ts[j] - prevT;
-            if (std::abs(dt) > 0.0 && a > 0.0) {
-                // composite() with the segment's opacity given
-                const SegmentOpacity& seg = pre[j];
-                const double wT = T * seg.alpha;
-                R += wT * double(0.5f * (prev.r + c.r));
-                G += wT * double(0.5f * (prev.g + c.g));
-                B += wT * double(0.5f * (prev.b + c.b));
-                const double tBefore = T, aBefore = A;
-                if (seg.trans > 0.0) {
-                    A += wT;
-                    T *= seg.trans;
-                } else {
-                    A = 1.0;
-                    T = 0.0;
-                }
-                if (T <= mNextTau) {
-                    mT = T;
-                    mA = A;
-                    crossThresholds(prevT, dt, a, tBefore, aBefore);
-                }
-            }
-            more = T > mStopT;
+            more = composite(sums, prevT, ts[j], meanColour(prev, c), meanOpacity(prev, c), &pre[j]);
             prevT = ts[j];
             prev = c;
         }
-        mT = T;
-        mA = A;
-        mR = R;
-        mG = G;
-        mB = B;
+        mSums = sums;
         mPrevT = prevT;
         mPrev = prev;
         return j;
@@ -237,7 +207,7 @@ public:
     {
         ++mCount;
         if (mCount == 1) settleZeroThresholds(tBegin);
-        return composite(tBegin, tEnd, c, double(c.a), nullptr);
+        return composite(mSums, tBegin, tEnd, c, double(c.a), nullptr);
     }
 
     /// @a count further point samples, the last at @a tLast with colour @a cLast, that like the
@@ -252,36 +222,64 @@ public:
     }
 
     /// Write the composited colour into the record.
-    void finishImage() { mRec.color = Rgba{float(mR), float(mG), float(mB), opacity()}; }
+    void finishImage()
+    {
+        mRec.color = Rgba{float(mSums.r), float(mSums.g), float(mSums.b), opacity()};
+    }
 
     uint32_t count() const { return mCount; }
     /// The opacity accumulated so far.
-    float opacity() const { return float(std::min(mA, 1.0)); }
+    float opacity() const { return float(std::min(mSums.a, 1.0)); }
 
 private:
-    VDBC_ALWAYS_INLINE bool composite(double tBegin, double tEnd, const Rgba& c, double a,
-                                      const SegmentOpacity* pre)
+    /// The segment between point samples @a p and @a c: its mean colour, and its mean opacity
+    /// per unit in double.
+    static VDBC_ALWAYS_INLINE Rgba meanColour(const Rgba& p, const Rgba& c)
+    {
+        return Rgba{0.5f * (p.r + c.r), 0.5f * (p.g + c.g), 0.5f * (p.b + c.b), 0.5f * (p.a + c.a)};
+    }
+    static VDBC_ALWAYS_INLINE double meanOpacity(const Rgba& p, const Rgba& c)
+    {
+        return 0.5 * (double(p.a) + double(c.a));
+    }
+
+    /// The running sums: accumulated opacity A, transmittance T = 1 - A, premultiplied colour.
+    struct Sums
+    {
+        double a = 0.0;
+        double t = 1.0;
+        double r = 0.0, g = 0.0, b = 0.0;
+    };
+
+    /// Composite a segment into @a sums: mSums, or a batch's copy of it in registers
+    /// (addPoints), which is written back to mSums before a threshold is located. @a pre: the
+    /// segment's opacity computed in advance (segmentOpacities8), or null.
+    VDBC_ALWAYS_INLINE bool composite(Sums& sums, double tBegin, double tEnd, const Rgba& c,
+                                      double a, const SegmentOpacity* pre)
     {
         const double dt = tEnd - tBegin; // negative when accumulating back to front
         const double d = std::abs(dt);
         if (d > 0.0 && a > 0.0) {
             // (A transparent segment adds nothing and changes no threshold test)
             const SegmentOpacity seg = pre ? *pre : segmentOpacity(a, d * mInvUnit);
-            const double wT = mT * seg.alpha;
-            mR += wT * double(c.r);
-            mG += wT * double(c.g);
-            mB += wT * double(c.b);
-            const double tBefore = mT, aBefore = mA;
+            const double wT = sums.t * seg.alpha;
+            sums.r += wT * double(c.r);
+            sums.g += wT * double(c.g);
+            sums.b += wT * double(c.b);
+            const double tBefore = sums.t, aBefore = sums.a;
             if (seg.trans > 0.0) {
-                mA += wT;
-                mT *= seg.trans;
+                sums.a += wT;
+                sums.t *= seg.trans;
             } else {
-                mA = 1.0; // an opaque segment: exactly opaque
-                mT = 0.0;
+                sums.a = 1.0; // an opaque segment: exactly opaque
+                sums.t = 0.0;
             }
-            if (mT <= mNextTau) crossThresholds(tBegin, dt, a, tBefore, aBefore);
+            if (sums.t <= mNextTau) {
+                mSums = sums;
+                crossThresholds(tBegin, dt, a, tBefore, aBefore);
+            }
         }
-        return mT > mStopT;
+        return sums.t > mStopT;
     }
 
     /// Thresholds crossed inside the segment just composited: solve 1 - T(s) = tau for s in
@@ -294,7 +292,7 @@ private:
         // log T_before from whichever of A and T holds it more precisely
         const double logBefore = aBefore < 0.5 ? std::log1p(-aBefore) : std::log(tBefore);
         for (int i = 0; i < mNumTau; ++i) {
-            if (mRec.tau[i].reached || !(mT <= mOneMinusTau[i])) continue;
+            if (mRec.tau[i].reached || !(mSums.t <= mOneMinusTau[i])) continue;
             double s = 0.0;
             if (std::isfinite(logTSeg) && logTSeg < 0.0) {
                 s = d * (std::log1p(-mTau[i]) - logBefore) / logTSeg;
@@ -342,9 +340,7 @@ private:
     uint32_t mCount = 0;
     double mPrevT = 0.0;
     Rgba mPrev;
-    double mA = 0.0;  ///< accumulated opacity
-    double mT = 1.0;  ///< transmittance
-    double mR = 0.0, mG = 0.0, mB = 0.0;
+    Sums mSums;
 };
 
 } // namespace vdbc

@@ -170,13 +170,12 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
         // Stream: sample, classify, composite and measure in one pass, stop when opaque
         RayAccumulator accum(s, rec, t0, s.trackThresholds, s.stopOpacity);
         // Composite an evaluated sample (and record it)
-        auto take = [&](double t, float v, const Rgba& c,
-                        const SegmentOpacity* pre = nullptr) VDBC_INLINE_LAMBDA {
+        auto take = [&](double t, float v, const Rgba& c) VDBC_INLINE_LAMBDA {
             if (s.valueRange) {
                 vMin = std::min(vMin, v);
                 vMax = std::max(vMax, v);
             }
-            const bool more = accum.addPoint(t, c, pre);
+            const bool more = accum.addPoint(t, c);
             if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
             return more;
         };

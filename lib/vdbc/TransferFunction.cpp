@@ -9,23 +9,12 @@
 #include <map>
 #include <sstream>
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#include <immintrin.h>
-#define VDBC_SIMD_AVX2 1
-#endif
+#include "Simd.h"
 
 namespace vdbc {
 
 namespace {
 
-bool simdAvailable()
-{
-#ifdef VDBC_SIMD_AVX2
-    return __builtin_cpu_supports("avx2");
-#else
-    return false;
-#endif
-}
 
 #ifdef VDBC_SIMD_AVX2
 /// table[s] in every lane, for segments s < 16 (two registers of eight when @a wide).
@@ -156,7 +145,7 @@ void TransferFunction::buildIndex()
 {
     mSimd = SimdTables{};
     const size_t n = mPoints.size();
-    if (n >= 2 && n <= size_t(kSimdPoints) && simdAvailable()) {
+    if (n >= 2 && n <= size_t(kSimdPoints) && detail::cpuHasAvx2()) {
         mSimd.ok = true;
         mSimd.segments = int(n - 1);
         for (size_t s = 0; s + 1 < n; ++s) {
