@@ -943,31 +943,10 @@ TEST(BrickMap, OneValueBlocksNeedNoBrick)
 
 namespace {
 
+/// The same result from the copy (@a a) as from the tree (@a b).
 void expectIdenticalResults(const SideResult& a, const SideResult& b, const std::string& what)
 {
-    ASSERT_EQ(a.image.channels.size(), b.image.channels.size()) << what;
-    for (size_t c = 0; c < a.image.channels.size(); ++c) {
-        const auto& x = a.image.channels[c].data;
-        const auto& y = b.image.channels[c].data;
-        ASSERT_EQ(a.image.channels[c].name, b.image.channels[c].name) << what;
-        ASSERT_EQ(x.size(), y.size()) << what;
-        if (std::memcmp(x.data(), y.data(), x.size() * sizeof(float)) != 0) {
-            size_t i = 0;
-            while (bits(x[i]) == bits(y[i])) ++i;
-            ADD_FAILURE() << what << ": channel " << a.image.channels[c].name << " pixel " << i
-                          << " bricks " << std::hexfloat << x[i] << " tree " << y[i];
-        }
-    }
-    EXPECT_EQ(a.hitMask, b.hitMask) << what;
-    const auto gridsA = vdbc::test::hitGrids(a), gridsB = vdbc::test::hitGrids(b);
-    ASSERT_EQ(gridsA.size(), gridsB.size()) << what;
-    for (size_t g = 0; g < gridsA.size(); ++g) {
-        EXPECT_EQ(gridsA[g]->activeVoxelCount(), gridsB[g]->activeVoxelCount()) << what;
-        auto acc = gridsB[g]->getConstAccessor();
-        for (auto it = gridsA[g]->cbeginValueOn(); it; ++it) {
-            ASSERT_EQ(bits(*it), bits(acc.getValue(it.getCoord()))) << what << " hit grid " << g;
-        }
-    }
+    vdbc::test::expectIdenticalResults(a, b, what, "bricks", "tree");
 }
 
 const std::vector<std::string> kSpecs = {

@@ -7,6 +7,7 @@
 // renders with and without SIMD on shipped and generated volumes. Without AVX2 the batches
 // decline and the tests that need them are skipped.
 #include "support/Bits.h"
+#include "support/HitGrids.h"
 #include "support/Scenes.h"
 
 #include <vdbc/Algorithm.h>
@@ -298,32 +299,6 @@ TEST(Simd, SegmentOpacitiesAreTheScalarOnesAtStepsOfOneAndHalfAUnit)
     EXPECT_FALSE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg, 0u)) << "no lane";
 }
 
-namespace {
-
-void expectSameImages(const SideResult& a, const SideResult& b, const std::string& what)
-{
-    ASSERT_EQ(a.image.channels.size(), b.image.channels.size()) << what;
-    for (size_t c = 0; c < a.image.channels.size(); ++c) {
-        const auto& x = a.image.channels[c].data;
-        const auto& y = b.image.channels[c].data;
-        ASSERT_EQ(x.size(), y.size()) << what;
-        for (size_t i = 0; i < x.size(); ++i) {
-            ASSERT_EQ(bits(x[i]), bits(y[i])) << what << ": channel " << a.image.channels[c].name << " pixel " << i
-                                              << ": " << x[i] << " with SIMD, " << y[i] << " without";
-        }
-    }
-    // The voxels where each threshold was reached (in the order the tiles finished)
-    ASSERT_EQ(a.hitVoxels.size(), b.hitVoxels.size()) << what;
-    for (size_t t = 0; t < a.hitVoxels.size(); ++t) {
-        auto x = a.hitVoxels[t], y = b.hitVoxels[t];
-        std::sort(x.begin(), x.end());
-        std::sort(y.begin(), y.end());
-        EXPECT_EQ(x, y) << what << " threshold " << t;
-    }
-}
-
-} // namespace
-
 TEST(Simd, RendersAreBitIdenticalWithAndWithoutSimd)
 {
     // Volumes whose copy is dense in each storage (the trilinear batches run) and the ray loop
@@ -371,8 +346,9 @@ TEST(Simd, RendersAreBitIdenticalWithAndWithoutSimd)
                     const auto sideOn = makeSideIntegrator(c.vol, parseAlgorithmSpec(spec), cam, tf, on);
                     const auto sideOff = makeSideIntegrator(c.vol, parseAlgorithmSpec(spec), cam, tf, off);
                     EXPECT_EQ(sideOn->acceleration().brickLayout, "dense") << what << ": the batches run";
-                    expectSameImages(renderSides({sideOn.get()}, {"A"}, cam, on, nullptr)[0],
-                                     renderSides({sideOff.get()}, {"A"}, cam, off, nullptr)[0], what);
+                    test::expectIdenticalResults(renderSides({sideOn.get()}, {"A"}, cam, on, nullptr)[0],
+                                                 renderSides({sideOff.get()}, {"A"}, cam, off, nullptr)[0], what,
+                                                 "SIMD", "scalar");
                 }
             }
         }
