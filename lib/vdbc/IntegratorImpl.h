@@ -213,7 +213,6 @@ public:
         , mSettings(settings.integrator)
         , mIsLo(volume.isBBox.min().asVec3d())
         , mIsHi(volume.isBBox.max().asVec3d())
-        , mSimd(settings.integrator.simd)
     {
         // Bricks over every voxel a stencil can read (cubic: floor(p) - 1 .. floor(p) + 2)
         const openvdb::CoordBBox& box = volume.isBBox;
@@ -243,7 +242,7 @@ public:
     std::unique_ptr<Task> makeTask() const override
     {
         return std::make_unique<AccessorTask>(mVolume.grid->tree(), mSkip.get(), mBricks.get(),
-                                              mSimd);
+                                              mSettings.simd);
     }
 
     /// Build the skipping structure when the settings ask for it and the grid allows it.
@@ -398,7 +397,6 @@ protected:
     Vec3d mIsLo, mIsHi;
     std::unique_ptr<SkipStructure> mSkip;
     SharedBricks mBricks; ///< null: the ray loops read the tree
-    bool mSimd;           ///< IntegratorSettings::simd
 };
 
 template<class SamplingT, class EvaluatorT>

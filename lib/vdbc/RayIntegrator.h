@@ -45,7 +45,7 @@ struct Classifier
     /// operator() of eight values, in SIMD (TransferFunction::classify8); false: not done.
     bool batch(const float* values, Rgba* out, float* opacities = nullptr) const
     {
-        return tf->simd() && tf->classify8(values, lo, invRange, out, opacities);
+        return tf->classify8(values, lo, invRange, out, opacities);
     }
 };
 

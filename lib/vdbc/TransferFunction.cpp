@@ -15,7 +15,6 @@ namespace vdbc {
 
 namespace {
 
-
 #ifdef VDBC_SIMD_AVX2
 /// table[s] in every lane, for segments s < 16 (two registers of eight when @a wide).
 __attribute__((target("avx2"))) inline __m256 lookup(const float* table, __m256i s, bool wide)
@@ -27,7 +26,7 @@ __attribute__((target("avx2"))) inline __m256 lookup(const float* table, __m256i
 }
 
 /// TransferFunction::classify8 (@a t: its tables; @a front, @a back: its end points).
-__attribute__((target("avx2"))) void classify8Avx2(const TransferFunction::SimdTables& mSimd,
+__attribute__((target("avx2"))) void classify8Avx2(const TransferFunction::SimdTables& t,
                                                    const ControlPoint& front,
                                                    const ControlPoint& back, const float* values,
                                                    float lo, float invRange, Rgba* out,
@@ -37,18 +36,18 @@ __attribute__((target("avx2"))) void classify8Avx2(const TransferFunction::SimdT
                                    _mm256_set1_ps(invRange));
     // The segment: how many of u_1 .. u_(n-2) lie below u
     __m256i s = _mm256_setzero_si256();
-    for (int k = 0; k + 1 < mSimd.segments; ++k) {
-        const __m256 below = _mm256_cmp_ps(_mm256_set1_ps(mSimd.inner[k]), u, _CMP_LT_OQ);
+    for (int k = 0; k + 1 < t.segments; ++k) {
+        const __m256 below = _mm256_cmp_ps(_mm256_set1_ps(t.inner[k]), u, _CMP_LT_OQ);
         s = _mm256_sub_epi32(s, _mm256_castps_si256(below));
     }
-    const bool wide = mSimd.segments > 8;
+    const bool wide = t.segments > 8;
     // w = (u - u0) / (u1 - u0); c = c0 + w * (c1 - c0)
-    const __m256 w = _mm256_div_ps(_mm256_sub_ps(u, lookup(mSimd.u0, s, wide)),
-                                   lookup(mSimd.du, s, wide));
+    const __m256 w = _mm256_div_ps(_mm256_sub_ps(u, lookup(t.u0, s, wide)),
+                                   lookup(t.du, s, wide));
     __m256 c[4];
     for (int k = 0; k < 4; ++k) {
-        c[k] = _mm256_add_ps(lookup(mSimd.c0[k], s, wide),
-                             _mm256_mul_ps(w, lookup(mSimd.dc[k], s, wide)));
+        c[k] = _mm256_add_ps(lookup(t.c0[k], s, wide),
+                             _mm256_mul_ps(w, lookup(t.dc[k], s, wide)));
     }
     // Below or at the first point (or NaN): the first colour; at or above the last, the last
     const __m256 atFront = _mm256_cmp_ps(u, _mm256_set1_ps(front.u), _CMP_NGT_UQ);
