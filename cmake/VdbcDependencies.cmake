@@ -12,6 +12,34 @@ find_package(ZLIB REQUIRED)                    # zlib1g-dev: gzip-encoded NRRD /
 find_package(nlohmann_json 3 CONFIG REQUIRED)  # nlohmann-json3-dev: summary.json
 find_package(Boost 1.71 REQUIRED COMPONENTS program_options)
 
+# libmimalloc-dev: the vdb_compare tool's allocator (README, "Memory allocator"). Optional: the
+# tool falls back to glibc's malloc, tuned in its main. The library never links it: an
+# allocator is the application's choice.
+set(VDBC_ALLOCATOR "auto" CACHE STRING "Allocator of the vdb_compare tool: auto, mimalloc or system")
+set_property(CACHE VDBC_ALLOCATOR PROPERTY STRINGS auto mimalloc system)
+if(NOT VDBC_ALLOCATOR MATCHES "^(auto|mimalloc|system)$")
+  message(FATAL_ERROR "VDBC_ALLOCATOR is '${VDBC_ALLOCATOR}'; valid: auto, mimalloc, system")
+endif()
+set(VDBC_USE_MIMALLOC OFF)
+if(VDBC_SANITIZE AND VDBC_ALLOCATOR STREQUAL "mimalloc")
+  message(FATAL_ERROR "VDBC_ALLOCATOR=mimalloc with VDBC_SANITIZE: AddressSanitizer needs its own malloc; use auto or system")
+endif()
+if(VDBC_SANITIZE)
+  message(STATUS "vdb_compare allocator: the sanitizers' malloc (VDBC_SANITIZE)")
+elseif(NOT VDBC_ALLOCATOR STREQUAL "system")
+  if(VDBC_ALLOCATOR STREQUAL "mimalloc")
+    find_package(mimalloc 2 CONFIG REQUIRED)
+  else()
+    find_package(mimalloc 2 CONFIG QUIET)
+  endif()
+  if(TARGET mimalloc)
+    set(VDBC_USE_MIMALLOC ON)
+    message(STATUS "vdb_compare allocator: mimalloc ${mimalloc_VERSION}")
+  else()
+    message(STATUS "vdb_compare allocator: glibc malloc (libmimalloc-dev not found)")
+  endif()
+endif()
+
 if(VDBC_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)          # libgtest-dev
 endif()

@@ -9,5 +9,8 @@ target_compile_definitions(vdbc_tests PRIVATE
   VDBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   VDBC_TOOL_PATH="$<TARGET_FILE:vdb_compare>"
   VDBC_MAKE_VOLUMES_PATH="$<TARGET_FILE:vdbc_make_volumes>")
+if(VDBC_USE_MIMALLOC)
+  target_compile_definitions(vdbc_tests PRIVATE VDBC_EXPECT_MIMALLOC=1) # the tool's allocator
+endif()
 add_dependencies(vdbc_tests vdb_compare vdbc_make_volumes)
 gtest_discover_tests(vdbc_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

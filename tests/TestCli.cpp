@@ -47,6 +47,26 @@ TEST(Cli, ListShowsEveryAlgorithmAndKey)
     }
 }
 
+// The tool's allocator (README, "Memory allocator"): mimalloc when the build found it, answering
+// malloc for the whole process, with large OS pages unless the environment turns them off
+TEST(Cli, VersionNamesTheAllocatorInUse)
+{
+    const auto r = runTool("--version");
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_EQ(contains(r.output, "vdb_compare "), "");
+#if defined(VDBC_EXPECT_MIMALLOC)
+    EXPECT_EQ(contains(r.output, "allocator: mimalloc 2."), "");
+    EXPECT_EQ(contains(r.output, ", large OS pages"), "");
+    EXPECT_EQ(r.output.find("glibc's malloc answers"), std::string::npos) << r.output;
+    const auto off = runTool("--version", "MIMALLOC_LARGE_OS_PAGES=0");
+    ASSERT_EQ(off.exitCode, 0) << off.output;
+    EXPECT_EQ(contains(off.output, "allocator: mimalloc 2."), "");
+    EXPECT_EQ(off.output.find("large OS pages"), std::string::npos) << off.output;
+#else
+    EXPECT_EQ(contains(r.output, "allocator: system malloc"), "");
+#endif
+}
+
 TEST(Cli, CompareAgainstItselfIsExactlyZero)
 {
     TempDir dir;

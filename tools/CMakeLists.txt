@@ -4,6 +4,13 @@ add_executable(vdb_compare
   vdb_compare/Options.h)
 target_link_libraries(vdb_compare PRIVATE vdbc::vdbc Boost::program_options nlohmann_json::nlohmann_json vdbc_warnings)
 target_precompile_headers(vdb_compare REUSE_FROM vdbc)
+if(VDBC_USE_MIMALLOC)
+  # Debian's libmimalloc overrides malloc/free/new/delete: linked ahead of libstdc++ and libc
+  # (the compiler adds them last), its definitions take their place for the whole process,
+  # OpenVDB's leaves included. main() checks that it did (mi_is_redirected is for Windows).
+  target_link_libraries(vdb_compare PRIVATE mimalloc)
+  target_compile_definitions(vdb_compare PRIVATE VDBC_HAVE_MIMALLOC=1)
+endif()
 
 add_executable(vdbc_make_volumes make_volumes/main.cpp)
 target_link_libraries(vdbc_make_volumes PRIVATE vdbc::vdbc vdbc_warnings)

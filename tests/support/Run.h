@@ -18,11 +18,13 @@ struct RunResult
     std::string output; ///< stdout and stderr together
 };
 
-/// Run `vdb_compare ARGS` through the shell from the source folder.
-inline RunResult runTool(const std::string& args)
+/// Run `vdb_compare ARGS` through the shell from the source folder, with the variables
+/// @a environment ("NAME=value ...") added to its environment.
+inline RunResult runTool(const std::string& args, const std::string& environment = "")
 {
-    const std::string cmd =
-        std::string("cd '") + VDBC_SOURCE_DIR + "' && '" + VDBC_TOOL_PATH + "' " + args + " 2>&1";
+    const std::string cmd = std::string("cd '") + VDBC_SOURCE_DIR + "' && " +
+                            (environment.empty() ? "" : "env " + environment + " ") + "'" +
+                            VDBC_TOOL_PATH + "' " + args + " 2>&1";
     RunResult r;
     FILE* p = ::popen(cmd.c_str(), "r");
     if (!p) return r;

@@ -13,11 +13,15 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <algorithm>
 #include <iostream>
 #include <thread>
 #include <unistd.h>
-#if defined(__GLIBC__)
+#if defined(VDBC_HAVE_MIMALLOC)
+#include <mimalloc.h>
+#include <cstdlib>
+#elif defined(__GLIBC__)
 #include <malloc.h>
 #endif
 
@@ -32,6 +36,52 @@ std::string commandLine(int argc, char** argv)
     return s;
 }
 
+#if defined(VDBC_HAVE_MIMALLOC)
+/// Whether @a envp (the environment a .preinit_array function receives: getenv() is not yet
+/// set up then) has the variable @a name
+bool hasVariable(char** envp, const char* name)
+{
+    const size_t n = std::strlen(name);
+    for (char** e = envp; e && *e; ++e) {
+        if (std::strncmp(*e, name, n) == 0 && (*e)[n] == '=') return true;
+    }
+    return false;
+}
+
+/// mimalloc's setting for this tool (README, "Memory allocator"), unless the environment sets
+/// it: its 32 MiB segments on transparent huge pages (large OS pages; the 2 MiB pages are
+/// still allocated one at a time, as they are touched). A 4 KiB page touched for the first time costs a fault and a zero-fill, about
+/// 15 us on the virtual machines of docs/BENCHMARKS.md: loading a .vdb allocates a 2 KiB
+/// buffer per leaf, on every core, and the metric grids as many again.
+///
+/// mimalloc reads its options once, when it starts, which is before main() (the first
+/// malloc of a library's constructor): this runs from the executable's .preinit_array,
+/// which the dynamic loader calls before the initialisers of every library.
+void configureAllocator(int, char**, char** envp)
+{
+    if (!hasVariable(envp, "MIMALLOC_LARGE_OS_PAGES")) mi_option_set(mi_option_large_os_pages, 1);
+}
+__attribute__((section(".preinit_array"), used)) void (*const configureAllocatorEntry)(int, char**, char**) = &configureAllocator;
+#endif
+
+/// The allocator this process runs on, for --version: mimalloc only if its malloc is the one
+/// that answers (a block from malloc lies in mimalloc's heap)
+std::string allocatorText()
+{
+#if defined(VDBC_HAVE_MIMALLOC)
+    void* p = std::malloc(64);
+    const bool active = mi_is_in_heap_region(p);
+    std::free(p);
+    const int v = mi_version();
+    std::string s = "mimalloc " + std::to_string(v / 100) + "." + std::to_string(v / 10 % 10) +
+                    "." + std::to_string(v % 10);
+    if (!active) return s + " linked, but glibc's malloc answers";
+    return s + (mi_option_is_enabled(mi_option_large_os_pages) ? ", large OS pages" : "");
+#else
+    return "system malloc";
+#endif
+}
+
 int fail(int code, const std::string& kind, const std::string& msg, int argc, char** argv)
 {
     std::cerr << "vdb_compare: " << kind << msg << "\n  command: " << commandLine(argc, argv)
@@ -43,7 +93,7 @@ int fail(int code, const std::string& kind, const std::string& msg, int argc, ch
 
 int main(int argc, char** argv)
 {
-#if defined(__GLIBC__)
+#if !defined(VDBC_HAVE_MIMALLOC) && defined(__GLIBC__)
     // Keep freed memory for the next allocation instead of returning it to the kernel: the
     // stages allocate and free buffers of megabytes one after the other (the file's bytes, the
     // bricks, the image planes), and a page the kernel hands out anew costs a fault and a
@@ -56,7 +106,9 @@ int main(int argc, char** argv)
         vdbc_cli::ParsedCommand pc = vdbc_cli::parseCommandLine(argc, argv);
         switch (pc.command) {
         case vdbc_cli::Command::Help: std::cout << vdbc_cli::usageText(pc.helpTopic); return kOk;
-        case vdbc_cli::Command::Version: std::cout << "vdb_compare " << VDBC_VERSION << "\n"; return kOk;
+        case vdbc_cli::Command::Version:
+            std::cout << "vdb_compare " << VDBC_VERSION << "\nallocator: " << allocatorText() << "\n";
+            return kOk;
         case vdbc_cli::Command::List: std::cout << vdbc_cli::listText(); return kOk;
         default: break;
         }
