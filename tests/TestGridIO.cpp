@@ -14,6 +14,7 @@
 
 #include <filesystem>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -94,6 +95,46 @@ TEST(GridIO, EmptyMaskMeansAllActiveEvenAtBackgroundValue)
     EXPECT_EQ(acc.getValue(Coord(0, 0, 0)), 2.5f);
     EXPECT_TRUE(acc.isValueOn(Coord(1, 0, 0)));
     EXPECT_EQ(grid->getName(), "diff_R");
+}
+
+// The leaves are filled on their own, in parallel: the tree must be the one that setting every
+// masked-in pixel through an accessor builds (OpenVDB's own way), down to the written bytes
+TEST(GridIO, ImageToGridIsTheTreeAnAccessorBuilds)
+{
+    openvdb::initialize();
+    std::mt19937 rng(11);
+    for (const auto& [w, h] : std::vector<std::pair<int, int>>{{37, 23}, {8, 8}, {1, 17}, {64, 9}}) {
+        vdbc::Channel c{"A.R", std::vector<float>(size_t(w) * size_t(h))};
+        std::vector<uint8_t> mask(c.data.size());
+        std::uniform_real_distribution<float> value(-2.0f, 2.0f);
+        for (size_t i = 0; i < c.data.size(); ++i) {
+            const unsigned r = rng() % 8;
+            c.data[i] = r == 0 ? 0.0f : (r == 1 ? -0.0f : value(rng)); // background values too
+            mask[i] = (rng() % 3) != 0 ? 1 : 0;
+        }
+        for (const bool masked : {true, false}) {
+            SCOPED_TRACE(std::to_string(w) + "x" + std::to_string(h) + (masked ? " masked" : ""));
+            const std::vector<uint8_t> m = masked ? mask : std::vector<uint8_t>{};
+            openvdb::FloatGrid::Ptr ref = openvdb::FloatGrid::create(0.0f);
+            auto acc = ref->getAccessor();
+            for (int y = 0; y < h; ++y) {
+                for (int x = 0; x < w; ++x) {
+                    const size_t i = size_t(y) * size_t(w) + size_t(x);
+                    if (masked && !mask[i]) continue;
+                    acc.setValue(Coord(x, h - 1 - y, 0), c.data[i]);
+                }
+            }
+            const openvdb::FloatGrid::Ptr g = vdbc::imageToGrid(c, w, h, m);
+            EXPECT_EQ(g->activeVoxelCount(), ref->activeVoxelCount());
+            EXPECT_EQ(g->tree().leafCount(), ref->tree().leafCount());
+            std::ostringstream a, b;
+            g->tree().writeTopology(a);
+            g->tree().writeBuffers(a);
+            ref->tree().writeTopology(b);
+            ref->tree().writeBuffers(b);
+            EXPECT_TRUE(a.str() == b.str()) << "the serialised trees differ";
+        }
+    }
 }
 
 TEST(GridIO, SizeMismatchIsRefused)

@@ -49,18 +49,38 @@ void describe(openvdb::FloatGrid& grid, const Channel& channel)
     grid.insertMeta("vdbc_channel", openvdb::StringMetadata(channel.name));
 }
 
-/// Pixel (x, y) -> voxel (x, height-1-y, 0); only masked-in pixels become active (setValue
-/// activates even a value equal to the background)
+/// Pixel (x, y) -> voxel (x, height-1-y, 0); only masked-in pixels become active, a value equal
+/// to the background too. The same tree as setting them one by one through an accessor (which
+/// is how setValue builds it), built a leaf (8 x 8 pixels) at a time: the leaves are filled on
+/// their own, in parallel, then added to the tree in order.
 void fillTree(openvdb::FloatTree& tree, const Channel& channel, int width, int height,
               const std::vector<uint8_t>& mask)
 {
-    openvdb::tree::ValueAccessor<openvdb::FloatTree> acc(tree);
-    for (int y = 0; y < height; ++y) {
-        for (int x = 0; x < width; ++x) {
-            const size_t i = size_t(y) * size_t(width) + size_t(x);
-            if (!mask.empty() && mask[i] == 0) continue;
-            acc.setValue(openvdb::Coord(x, height - 1 - y, 0), channel.data[i]);
+    using LeafT = openvdb::FloatTree::LeafNodeType;
+    constexpr int kDim = int(LeafT::DIM);
+    const int nx = (width + kDim - 1) / kDim, ny = (height + kDim - 1) / kDim;
+    std::vector<std::unique_ptr<LeafT>> leaves(size_t(nx) * size_t(ny));
+    tbb::parallel_for(tbb::blocked_range<int>(0, ny), [&](const tbb::blocked_range<int>& r) {
+        for (int ly = r.begin(); ly != r.end(); ++ly) {
+            const int vy0 = ly * kDim, vy1 = std::min(height, vy0 + kDim); // voxel rows
+            for (int lx = 0; lx < nx; ++lx) {
+                const int x0 = lx * kDim, x1 = std::min(width, x0 + kDim);
+                std::unique_ptr<LeafT> leaf;
+                for (int vy = vy0; vy < vy1; ++vy) {
+                    const size_t row = size_t(height - 1 - vy) * size_t(width);
+                    for (int x = x0; x < x1; ++x) {
+                        const size_t i = row + size_t(x);
+                        if (!mask.empty() && mask[i] == 0) continue;
+                        if (!leaf) leaf = std::make_unique<LeafT>(openvdb::Coord(x0, vy0, 0), 0.0f);
+                        leaf->setValueOn(openvdb::Coord(x, vy, 0), channel.data[i]);
+                    }
+                }
+                leaves[size_t(ly) * size_t(nx) + size_t(lx)] = std::move(leaf);
+            }
         }
+    });
+    for (std::unique_ptr<LeafT>& leaf : leaves) {
+        if (leaf) tree.addLeaf(leaf.release());
     }
 }
 
