@@ -156,9 +156,9 @@ Report runJob(const Job& job)
 
     // Stage 1: load (a second path equal to the first is loaded once)
     auto t = Clock::now();
-    const Volume volA = loadVolume(job.pathA, job.load);
+    Volume volA = loadVolume(job.pathA, job.load);
     const bool sameVolume = job.pathB.empty() || job.pathB == job.pathA;
-    const Volume volB = (compare && !sameVolume) ? loadVolume(job.pathB, job.load) : volA;
+    Volume volB = (compare && !sameVolume) ? loadVolume(job.pathB, job.load) : volA;
     timings["load"] = secondsSince(t);
     for (const Volume* v : compare && !sameVolume ? std::vector<const Volume*>{&volA, &volB}
                                                   : std::vector<const Volume*>{&volA}) {
@@ -251,6 +251,13 @@ Report runJob(const Job& job)
     const AccelerationInfo accelB = integratorB ? integratorB->acceleration() : accelA;
     integratorA.reset();
     integratorB.reset();
+    // The volumes are not read past the render either: their summary is taken now and their
+    // grids are freed, so that the metric grids and the writers' buffers reuse that memory
+    // instead of adding to the peak
+    const Json volumeJsonA = volumeJson(volA);
+    const Json volumeJsonB = compare ? volumeJson(volB) : Json();
+    volA.grid.reset();
+    volB.grid.reset();
     timings["render"] = secondsSince(t);
     if (!compare) timings["renderA"] = sideA.seconds;
     log("rendered " + std::string(compare ? "A and B" : "A") + " in " +
@@ -494,10 +501,10 @@ Report runJob(const Job& job)
         {"transferFunction", {{"name", job.tf.name()}, {"points", job.tf.toText()}}},
         {"failAbove", num(job.failAbove)}};
     Json sides;
-    sides["A"] = {{"volume", volumeJson(volA)}, {"spec", job.specA.canonical()},
+    sides["A"] = {{"volume", volumeJsonA}, {"spec", job.specA.canonical()},
                   {"metrics", statsJson(statsA, 2)}};
     if (compare) {
-        sides["B"] = {{"volume", volumeJson(volB)}, {"spec", job.specB.canonical()},
+        sides["B"] = {{"volume", volumeJsonB}, {"spec", job.specB.canonical()},
                       {"metrics", statsJson(statsB, 2)}};
         const ImageDiffStats& im = cmp.image;
         summary["difference"] = {
