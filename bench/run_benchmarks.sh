@@ -618,7 +618,7 @@ osr = sh(". /etc/os-release && echo $PRETTY_NAME")
 cxx = sh("c++ --version | head -1")
 vdbv = sh("dpkg-query -W -f='${Version}' libopenvdb-tools 2>/dev/null")
 vtkv = sh("dpkg-query -W -f='${Version}' python3-vtk9 2>/dev/null")
-vcv = sh(shlex.quote(VC) + " --version")
+vcv = ", ".join(sh(shlex.quote(VC) + " --version").splitlines())  # the version, then the allocator
 load = sh("cat /proc/loadavg")
 elapsed = time.time() - T_START
 
