@@ -7,7 +7,7 @@ target_precompile_headers(vdb_compare REUSE_FROM vdbc)
 if(VDBC_USE_MIMALLOC)
   # Debian's libmimalloc overrides malloc/free/new/delete: linked ahead of libstdc++ and libc
   # (the compiler adds them last), its definitions take their place for the whole process,
-  # OpenVDB's leaves included. main() checks that it did (mi_is_redirected is for Windows).
+  # OpenVDB's leaves included. `vdb_compare --version` checks that it did.
   target_link_libraries(vdb_compare PRIVATE mimalloc)
   target_compile_definitions(vdb_compare PRIVATE VDBC_HAVE_MIMALLOC=1)
 endif()

@@ -50,9 +50,10 @@ bool hasVariable(char** envp, const char* name)
 
 /// mimalloc's setting for this tool (README, "Memory allocator"), unless the environment sets
 /// it: its 32 MiB segments on transparent huge pages (large OS pages; the 2 MiB pages are
-/// still allocated one at a time, as they are touched). A 4 KiB page touched for the first time costs a fault and a zero-fill, about
-/// 15 us on the virtual machines of docs/BENCHMARKS.md: loading a .vdb allocates a 2 KiB
-/// buffer per leaf, on every core, and the metric grids as many again.
+/// still allocated one at a time, as they are touched). A 4 KiB page touched for the first
+/// time costs a fault and a zero-fill, about 15 us on the virtual machines of
+/// docs/BENCHMARKS.md: loading a .vdb allocates a 2 KiB buffer per leaf, on every core, and
+/// the metric grids as many again.
 ///
 /// mimalloc reads its options once, when it starts, which is before main() (the first
 /// malloc of a library's constructor): this runs from the executable's .preinit_array,
@@ -61,7 +62,8 @@ void configureAllocator(int, char**, char** envp)
 {
     if (!hasVariable(envp, "MIMALLOC_LARGE_OS_PAGES")) mi_option_set(mi_option_large_os_pages, 1);
 }
-__attribute__((section(".preinit_array"), used)) void (*const configureAllocatorEntry)(int, char**, char**) = &configureAllocator;
+__attribute__((section(".preinit_array"), used)) void (*const configureAllocatorEntry)(
+    int, char**, char**) = &configureAllocator;
 #endif
 
 /// The allocator this process runs on, for --version: mimalloc only if its malloc is the one
