@@ -402,6 +402,62 @@ TEST(GridIO, WriteVdbGivesIoFilesBytesWhateverTheThreads)
     EXPECT_EQ(in.getMetadata()->metaValue<std::string>("vdbc.tau0"), "0.11");
 }
 
+TEST(GridIO, LazyGridRecordsAreIoFilesForLargeImages)
+{
+    // writeVdb writes the lazy grids' records itself, each leaf compressed once (GridIO.cpp,
+    // lazyRecord): images of hundreds of leaves (several chunks of 64, partial leaves at the
+    // right and bottom edges, leaves with a single active pixel) whose active values include
+    // the background, -0, runs of one value and values that do not compress, must give
+    // io::File's bytes, and so its delayed-load sizes and statistics
+    TempDir dir("vdbc_grid_");
+    const int w = 701, h = 37;
+    vdbc::Channel noisy{"A.tau0.volDist", std::vector<float>(size_t(w) * h)};
+    vdbc::Channel runs{"A.nSamples", std::vector<float>(size_t(w) * h)};
+    auto mask = std::make_shared<std::vector<uint8_t>>(size_t(w) * h);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(-1e3f, 1e3f);
+    for (size_t p = 0; p < noisy.data.size(); ++p) {
+        const int x = int(p % size_t(w)), y = int(p / size_t(w));
+        noisy.data[p] = p % 11 == 0 ? 0.0f : (p % 13 == 0 ? -0.0f : u(rng));
+        runs.data[p] = float(x / 40);
+        // Holes, whole empty leaves, and leaves where only one pixel is active
+        (*mask)[p] = (x / 8) % 5 == 3 ? (x % 8 == 2 && y % 8 == 5) : ((x * 7 + y * 3) % 10 != 0);
+    }
+    std::vector<openvdb::Coord> hits;
+    for (int i = 0; i < 5000; ++i) hits.emplace_back(int(rng() % 300) - 150, int(rng() % 90), -int(rng() % 40));
+    const auto xform = openvdb::math::Transform::createLinearTransform(0.5);
+    auto grids = [&] {
+        return openvdb::GridPtrVec{vdbc::lazyImageGrid(noisy, w, h, mask),
+                                   vdbc::lazyImageGrid(runs, w, h, nullptr),
+                                   vdbc::lazyHitCountGrid(hits, *xform, "A_tau0_hits")};
+    };
+    {
+        openvdb::io::File file(dir.file("reference.vdb"));
+        file.write(grids(), openvdb::MetaMap());
+    }
+    vdbc::writeVdb(dir.file("ours.vdb"), grids(), openvdb::MetaMap());
+    {
+        tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+        vdbc::writeVdb(dir.file("one.vdb"), grids(), openvdb::MetaMap());
+    }
+    const std::string reference = withoutUuid(dir.file("reference.vdb"));
+    EXPECT_EQ(withoutUuid(dir.file("ours.vdb")), reference);
+    EXPECT_EQ(withoutUuid(dir.file("one.vdb")), reference);
+    // The reference is what it should be: more than one chunk of leaves, the values read back
+    openvdb::io::File in(dir.file("ours.vdb"));
+    in.open();
+    const auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(in.readGrid("A_tau0_volDist"));
+    ASSERT_TRUE(g);
+    EXPECT_GT(g->tree().leafCount(), openvdb::Index32(64 * 3));
+    for (size_t p = 0; p < noisy.data.size(); p += 97) {
+        const Coord xyz(int(p % size_t(w)), h - 1 - int(p / size_t(w)), 0);
+        EXPECT_EQ(g->tree().isValueOn(xyz), (*mask)[p] != 0) << p;
+        if ((*mask)[p]) {
+            EXPECT_EQ(g->tree().getValue(xyz), noisy.data[p]) << p;
+        }
+    }
+}
+
 TEST(GridIO, WriteVdbWithRepeatedNamesIsIoFilesToo)
 {
     // Names that io::File makes unique with suffixes ("[0]", "[1]"), and an unnamed grid, go

@@ -6,7 +6,9 @@
 #include "AtomicFile.h"
 #include "Exceptions.h"
 
+#include <openvdb/io/DelayedLoadMetadata.h>
 #include <openvdb/io/File.h>
+#include <openvdb/io/GridDescriptor.h>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -130,6 +132,8 @@ void fillCounts(openvdb::FloatTree& tree, const std::vector<openvdb::Coord>& vox
 /// A FloatGrid whose tree is filled (by @a fill) on the first of copyGrid() (io::Archive's
 /// shallow copy for the statistics metadata) and writeTopology(), and emptied after
 /// writeBuffers(): the order in which io::Archive::writeGrid calls them, once per grid.
+/// writeVdb writes these grids' records itself (lazyRecord), with build() and release(), and
+/// relies on @a fill leaving every inactive value the background.
 class LazyGrid final : public openvdb::FloatGrid
 {
 public:
@@ -153,18 +157,22 @@ public:
     {
         build();
         openvdb::FloatGrid::writeBuffers(os);
-        const_cast<openvdb::FloatTree&>(constTree()).clear();
-        mBuilt = false;
+        release();
     }
 
-private:
     void build() const
     {
         if (mBuilt) return;
         mFill(const_cast<openvdb::FloatTree&>(constTree()));
         mBuilt = true;
     }
+    void release() const
+    {
+        const_cast<openvdb::FloatTree&>(constTree()).clear();
+        mBuilt = false;
+    }
 
+private:
     std::function<void(openvdb::FloatTree&)> mFill;
     mutable bool mBuilt = false;
 };
@@ -231,6 +239,110 @@ public:
         writer.write(os, grids, /*seekable=*/true, meta);
         return std::move(os).str();
     }
+
+    /// The record of @a grid (descriptor, compression, metadata, transform, topology, leaf
+    /// buffers) as Archive::write(os, {grid}, seekable) of OpenVDB 10 writes it after the
+    /// archive's header, its stream positions counted from the record's start; false (and
+    /// nothing written) if the grid is saved as half floats or the compression leaves out the
+    /// active mask (not the defaults). Every inactive value of a lazy grid is the background
+    /// (fillTree and fillCounts set active values only).
+    /// Archive::writeGrid goes over every leaf twice, each time scanning its inactive values
+    /// (io::MaskCompress) and compressing its active ones: for the grid's delayed-load
+    /// metadata, then in io::writeCompressedValues. Here each leaf's buffer is
+    /// written as writeCompressedValues writes it when the inactive values are the
+    /// background (the value mask, the flag NO_MASK_OR_INACTIVE_VALS, the active values by
+    /// io::writeData), once, on the workers, and the delayed-load metadata (that flag and the
+    /// size of each data block) taken from it. The bytes are io::File's (tests/TestGridIO.cpp).
+    static bool lazyRecord(const LazyGrid& grid, std::string& record)
+    {
+        namespace io = openvdb::io;
+        using LeafT = openvdb::FloatTree::LeafNodeType;
+        using MaskT = LeafT::NodeMaskType;
+        const ArchiveWriter writer;
+#if OPENVDB_LIBRARY_MAJOR_VERSION_NUMBER != 10
+        return false; // what follows is OpenVDB 10's layout; other versions write their own
+#endif
+        if (grid.saveFloatAsHalf() || !(writer.compression() & io::COMPRESS_ACTIVE_MASK)) return false;
+        std::ostringstream os(std::ios_base::out | std::ios_base::binary);
+        // The stream state of Archive::write, then Archive::writeGrid's copy for the grid
+        io::StreamMetadata::Ptr fileMeta(new io::StreamMetadata);
+        io::setStreamMetadataPtr(os, fileMeta, /*transfer=*/false);
+        io::setDataCompression(os, writer.compression());
+        io::setWriteGridStatsMetadata(os, writer.isGridStatsMetadataEnabled());
+        io::StreamMetadata::Ptr gridMeta(new io::StreamMetadata(*fileMeta));
+        gridMeta->setHalfFloat(false);
+        gridMeta->gridMetadata() = static_cast<const openvdb::MetaMap&>(grid);
+        io::setStreamMetadataPtr(os, gridMeta, /*transfer=*/false);
+
+        io::GridDescriptor gd(grid.getName(), grid.type(), false);
+        gd.writeHeader(os);
+        const std::streamoff offsetPos = os.tellp();
+        gd.writeStreamPos(os); // placeholders, rewritten below
+        gd.setGridPos(os.tellp());
+        writer.setGridCompression(os, grid);
+        const uint32_t compression = io::getDataCompression(os);
+        const bool sized = (writer.compression() & (io::COMPRESS_BLOSC | io::COMPRESS_ZIP)) != 0;
+
+        // Every leaf's buffer in the tree's order, which is that of io::Archive's leaf
+        // manager and of Tree::writeBuffers
+        grid.build();
+        const openvdb::FloatTree& tree = grid.constTree();
+        std::vector<const LeafT*> leaves;
+        leaves.reserve(tree.leafCount());
+        for (auto it = tree.cbeginLeaf(); it; ++it) leaves.push_back(it.getLeaf());
+        constexpr size_t kChunk = 64;
+        const size_t n = leaves.size(), chunks = (n + kChunk - 1) / kChunk;
+        std::vector<std::string> bytes(chunks);
+        std::vector<int64_t> sizes(n);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), [&](const tbb::blocked_range<size_t>& r) {
+            float active[LeafT::SIZE];
+            for (size_t c = r.begin(); c != r.end(); ++c) {
+                std::ostringstream cs(std::ios_base::out | std::ios_base::binary);
+                for (size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
+                    const LeafT& leaf = *leaves[i];
+                    const MaskT& mask = leaf.valueMask();
+                    const float* values = leaf.buffer().data();
+                    mask.save(cs);
+                    const int8_t flag = io::NO_MASK_OR_INACTIVE_VALS;
+                    cs.write(reinterpret_cast<const char*>(&flag), 1);
+                    openvdb::Index count = 0;
+                    for (auto it = mask.beginOn(); it; ++it) active[count++] = values[it.pos()];
+                    const std::streamoff start = cs.tellp();
+                    io::writeData(cs, active, count, compression);
+                    sizes[i] = int64_t(cs.tellp() - start);
+                }
+                bytes[c] = std::move(cs).str();
+            }
+        });
+
+        // The metadata: the grid's own, the delayed-load information, the statistics
+        const openvdb::GridBase::Ptr copy = openvdb::ConstPtrCast<openvdb::GridBase>(grid.copyGrid());
+        io::DelayedLoadMetadata delayed;
+        delayed.resizeMask(n);
+        if (sized) delayed.resizeCompressedSize(n);
+        for (size_t i = 0; i < n; ++i) {
+            delayed.setMask(i, io::NO_MASK_OR_INACTIVE_VALS);
+            if (sized) delayed.setCompressedSize(i, sizes[i]);
+        }
+        copy->insertMeta(openvdb::GridBase::META_FILE_DELAYED_LOAD, delayed);
+        if (io::getWriteGridStatsMetadata(os)) {
+            copy->addStatsMetadata();
+            copy->insertMeta(openvdb::GridBase::META_FILE_COMPRESSION,
+                             openvdb::StringMetadata(io::compressionToString(compression)));
+        }
+        copy->writeMeta(os);
+        grid.writeTransform(os);
+        grid.writeTopology(os);
+        gd.setBlockPos(os.tellp());
+        for (const std::string& b : bytes) os.write(b.data(), std::streamsize(b.size()));
+        gd.setEndPos(os.tellp());
+        os.seekp(offsetPos, std::ios_base::beg);
+        gd.writeStreamPos(os);
+        gd.seekToEnd(os);
+        grid.release();
+        record = std::move(os).str();
+        return true;
+    }
 };
 
 /// Whether every grid can be written as its own archive and the records put together: the
@@ -247,6 +359,14 @@ bool separable(const openvdb::GridPtrVec& grids)
     }
     return true;
 }
+
+/// A grid's serialised record: the bytes after the first @a prefix (a one-grid archive's
+/// header, empty file metadata and grid count; 0 for a record alone)
+struct Piece
+{
+    std::string bytes;
+    size_t prefix = 0;
+};
 
 /// Make the one-grid archive @a archive's record (the bytes after its first @a prefix: the
 /// header, the empty file metadata and the grid count) fit at file offset @a at: the three
@@ -313,14 +433,22 @@ void writeVdb(const std::string& path, const openvdb::GridPtrVec& grids,
                                                    }
                                                    return next++;
                                                }) &
-                    tbb::make_filter<size_t, std::string>(
+                    tbb::make_filter<size_t, Piece>(
                         tbb::filter_mode::parallel,
-                        [&](size_t i) { return ArchiveWriter::bytes({live[i]}, openvdb::MetaMap()); }) &
-                    tbb::make_filter<std::string, void>(
-                        tbb::filter_mode::serial_in_order, [&](std::string archive) {
-                            placeRecord(archive, prefix, at);
-                            const size_t size = archive.size() - prefix;
-                            os.write(archive.data() + prefix, std::streamsize(size));
+                        [&](size_t i) {
+                            // A lazy grid's record alone; other grids as archives of their own
+                            Piece piece;
+                            const auto* lazy = dynamic_cast<const LazyGrid*>(live[i].get());
+                            if (lazy && ArchiveWriter::lazyRecord(*lazy, piece.bytes)) return piece;
+                            piece.bytes = ArchiveWriter::bytes({live[i]}, openvdb::MetaMap());
+                            piece.prefix = prefix;
+                            return piece;
+                        }) &
+                    tbb::make_filter<Piece, void>(
+                        tbb::filter_mode::serial_in_order, [&](Piece piece) {
+                            placeRecord(piece.bytes, piece.prefix, at);
+                            const size_t size = piece.bytes.size() - piece.prefix;
+                            os.write(piece.bytes.data() + piece.prefix, std::streamsize(size));
                             at += int64_t(size);
                         }));
             os.close();

@@ -52,8 +52,10 @@ openvdb::GridBase::Ptr lazyHitCountGrid(const std::vector<openvdb::Coord>& voxel
 /// for the header's random UUID. Grids with unique, non-empty names and trees of their own are
 /// serialised several at a time (each as an archive of its own, on TBB's workers, at most as
 /// many at once as there are workers: lazy grids build their trees then) and their records
-/// put together in order; other sets go through io::File::write. The grids must not change
-/// meanwhile. @throw OutputError naming the file.
+/// put together in order; other sets go through io::File::write. The records of lazy grids
+/// are written here (with OpenVDB 10), each leaf compressed once instead of twice and its
+/// inactive values not scanned. The grids must not change meanwhile.
+/// @throw OutputError naming the file.
 void writeVdb(const std::string& path, const openvdb::GridPtrVec& grids,
               const openvdb::MetaMap& fileMetadata);
 

@@ -13,13 +13,11 @@
 
 #include <chrono>
 #include <cmath>
-#include <exception>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <memory>
 #include <sstream>
-#include <thread>
 
 namespace vdbc {
 
@@ -326,11 +324,10 @@ Report runJob(const Job& job)
         for (Channel& c : img->channels) all.channels.push_back(std::move(c));
         img->channels.clear();
     }
-    // render.exr and metrics.vdb are independent (both only read the channels): with more
-    // than one thread they are written at the same time, each still atomically. metrics.vdb,
-    // the longer, stays on this thread, its grids serialised on TBB's workers a few at a time
-    // (writeVdb); the EXR goes to a second thread, its blocks of scanlines compressed on TBB's
-    // workers too
+    // render.exr, then metrics.vdb, each on the TBB workers (the EXR's blocks of scanlines
+    // compressed in parallel, the grids serialised a few at a time). Written at the same time
+    // on two threads they were slower on two cores (by 7 ms of 65 ms at 512^2 with every
+    // metric, before writeVdb wrote the leaves itself) and took 18 MB more at the peak
     const fs::path exrPath = out / (compare ? "compare.exr" : "render.exr");
     const fs::path vdbPath = out / "metrics.vdb";
     // metrics.vdb: 2D metric grids (active where the ray met the volume) + 3D hit grids. Every
@@ -373,27 +370,8 @@ Report runJob(const Job& job)
         if (compare) addHitGrids("B", sideB);
         for (const auto& kv : attrs) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
     }
-    if (settings.threads == 1) {
-        writeExr(exrPath.string(), all, attrs, settings.threads);
-        writeVdb(vdbPath.string(), grids, meta);
-    } else {
-        std::exception_ptr exrError;
-        std::thread exrWriter([&] {
-            try {
-                writeExr(exrPath.string(), all, attrs, settings.threads);
-            } catch (...) {
-                exrError = std::current_exception();
-            }
-        });
-        try {
-            writeVdb(vdbPath.string(), grids, meta);
-        } catch (...) {
-            exrWriter.join();
-            throw;
-        }
-        exrWriter.join();
-        if (exrError) std::rethrow_exception(exrError);
-    }
+    writeExr(exrPath.string(), all, attrs, settings.threads);
+    writeVdb(vdbPath.string(), grids, meta);
     record(exrPath);
     record(vdbPath);
 
