@@ -14,6 +14,7 @@
 #include <vdbc/BrickMap.h>
 #include <vdbc/Camera.h>
 #include <vdbc/Compositing.h>
+#include <vdbc/RayIntegrator.h>
 #include <vdbc/Reconstruction.h>
 #include <vdbc/Render.h>
 #include <vdbc/TransferFunction.h>
@@ -297,6 +298,48 @@ TEST(Simd, SegmentOpacitiesAreTheScalarOnesAtStepsOfOneAndHalfAUnit)
         EXPECT_EQ(std::memcmp(&seg[j], &e, sizeof e), 0) << j;
     }
     EXPECT_FALSE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg, 0u)) << "no lane";
+}
+
+TEST(Simd, ValueRangeIsTheSequentialMinimumAndMaximum)
+{
+    // ValueRange (RayIntegrator.h) takes full batches in per-lane accumulators: the result
+    // must be std::min/std::max one value at a time, in order, bit for bit, whatever the
+    // values: 0 and -0 in either order (the first of equal values wins), NaN (never taken),
+    // infinities, partial batches, single values between batches
+    std::mt19937 rng(11);
+    const float inf = std::numeric_limits<float>::infinity();
+    const float specials[] = {0.0f, -0.0f, std::numeric_limits<float>::quiet_NaN(), inf, -inf,
+                              1.0f, -1.0f, std::numeric_limits<float>::denorm_min()};
+    for (int trial = 0; trial < 20000; ++trial) {
+        ValueRange range;
+        float lo = inf, hi = -inf;
+        const int pieces = 1 + int(rng() % 6);
+        for (int p = 0; p < pieces; ++p) {
+            float v[8];
+            const int n = rng() % 3 == 0 ? int(rng() % 9) : 8;
+            const int mode = int(rng() % 4);
+            for (int j = 0; j < 8; ++j) {
+                const uint32_t r = rng();
+                if (mode == 0) v[j] = specials[r % 8];            // mostly specials
+                else if (mode == 1) v[j] = float(int(r % 5) - 2);  // small integers: ties
+                else if (mode == 2) v[j] = r % 4 == 0 ? specials[(r >> 3) % 2] : float(r % 3);
+                else v[j] = std::ldexp(float(int(r % 2001) - 1000), int((r >> 11) % 20) - 10);
+            }
+            if (rng() % 4 == 0) {
+                range.add(v[0]);
+                lo = std::min(lo, v[0]);
+                hi = std::max(hi, v[0]);
+            } else {
+                range.add(v, n);
+                for (int j = 0; j < n; ++j) {
+                    lo = std::min(lo, v[j]);
+                    hi = std::max(hi, v[j]);
+                }
+            }
+        }
+        ASSERT_EQ(bits(range.lo()), bits(lo)) << "trial " << trial;
+        ASSERT_EQ(bits(range.hi()), bits(hi)) << "trial " << trial;
+    }
 }
 
 TEST(Simd, RendersAreBitIdenticalWithAndWithoutSimd)

@@ -25,6 +25,10 @@
 
 #include <openvdb/openvdb.h>
 
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -126,6 +130,79 @@ struct HasTrilinearRun<AccT, std::void_t<decltype(std::declval<const AccT&>().tr
 };
 } // namespace detail
 
+/// The running minimum and maximum of a ray's sample values, exactly what std::min and
+/// std::max give taken one sample at a time in order (of equal values, such as 0 and -0, the
+/// first; a NaN never). Full batches of 8 values without a NaN or a -0 go into per-lane
+/// accumulators (SSE2) instead: among them equal values have the same bits, so the lanes'
+/// order cannot change the result. The accumulators are folded in, as later samples than
+/// the running values, before any other value is added and at the end.
+class ValueRange
+{
+public:
+    VDBC_ALWAYS_INLINE void add(float v)
+    {
+        flush();
+        mLo = std::min(mLo, v);
+        mHi = std::max(mHi, v);
+    }
+    VDBC_ALWAYS_INLINE void add(const float* v, int n)
+    {
+#ifdef __SSE2__
+        if (n == 8) {
+            const __m128 a = _mm_loadu_ps(v), b = _mm_loadu_ps(v + 4), zero = _mm_setzero_ps();
+            // A NaN in either half (unordered lanes) or a -0 (equal to 0, sign bit set)
+            const int odd = _mm_movemask_ps(_mm_or_ps(_mm_cmpunord_ps(a, b),
+                                                      _mm_and_ps(_mm_cmpeq_ps(a, zero), a))) |
+                            _mm_movemask_ps(_mm_and_ps(_mm_cmpeq_ps(b, zero), b));
+            if (!odd) {
+                if (!mPending) {
+                    mLanesLo = _mm_min_ps(a, b);
+                    mLanesHi = _mm_max_ps(a, b);
+                    mPending = true;
+                } else {
+                    mLanesLo = _mm_min_ps(mLanesLo, _mm_min_ps(a, b));
+                    mLanesHi = _mm_max_ps(mLanesHi, _mm_max_ps(a, b));
+                }
+                return;
+            }
+        }
+#endif
+        for (int j = 0; j < n; ++j) add(v[j]);
+    }
+    VDBC_ALWAYS_INLINE float lo()
+    {
+        flush();
+        return mLo;
+    }
+    VDBC_ALWAYS_INLINE float hi()
+    {
+        flush();
+        return mHi;
+    }
+
+private:
+    VDBC_ALWAYS_INLINE void flush()
+    {
+#ifdef __SSE2__
+        if (!mPending) return;
+        mPending = false;
+        __m128 l = _mm_min_ps(mLanesLo, _mm_movehl_ps(mLanesLo, mLanesLo));
+        l = _mm_min_ss(l, _mm_shuffle_ps(l, l, 1));
+        __m128 h = _mm_max_ps(mLanesHi, _mm_movehl_ps(mLanesHi, mLanesHi));
+        h = _mm_max_ss(h, _mm_shuffle_ps(h, h, 1));
+        mLo = std::min(mLo, _mm_cvtss_f32(l));
+        mHi = std::max(mHi, _mm_cvtss_f32(h));
+#endif
+    }
+
+    float mLo = std::numeric_limits<float>::infinity();
+    float mHi = -std::numeric_limits<float>::infinity();
+#ifdef __SSE2__
+    __m128 mLanesLo = _mm_setzero_ps(), mLanesHi = _mm_setzero_ps();
+    bool mPending = false;
+#endif
+};
+
 /// A stand-in accessor for samples inside a gap of GapList: every voxel there is 0, so
 /// reconstructing from it gives exactly what the tree would give, without touching the tree.
 struct ZeroAccessor
@@ -150,8 +227,7 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
     rec.hit = true;
     rec.entry = t0;
     rec.exit = t1;
-    float vMin = std::numeric_limits<float>::infinity();
-    float vMax = -std::numeric_limits<float>::infinity();
+    ValueRange range;
     if (record) record->clear();
     // Gap membership tolerance: 1e-9 voxels along the ray
     const double gapTol = 1e-9 / ray.dir.length();
@@ -171,10 +247,7 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
         RayAccumulator accum(s, rec, t0, s.trackThresholds, s.stopOpacity);
         // Composite an evaluated sample (and record it)
         auto take = [&](double t, float v, const Rgba& c) VDBC_INLINE_LAMBDA {
-            if (s.valueRange) {
-                vMin = std::min(vMin, v);
-                vMax = std::max(vMax, v);
-            }
+            if (s.valueRange) range.add(v);
             const bool more = accum.addPoint(t, c);
             if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
             return more;
@@ -255,12 +328,7 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                     if (b.simdColours && !record && accum.nextSegments8(b.ts, b.as, n, pre)) {
                         bool more;
                         const int taken = accum.addPoints(b.ts, b.cs, pre, n, more);
-                        if (s.valueRange) {
-                            for (int j = 0; j < taken; ++j) {
-                                vMin = std::min(vMin, b.vs[j]);
-                                vMax = std::max(vMax, b.vs[j]);
-                            }
-                        }
+                        if (s.valueRange) range.add(b.vs, taken);
                         if (!more) return false;
                     } else {
                         for (int j = 0; j < n; ++j) {
@@ -327,10 +395,7 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
             float v;
             Rgba c;
             evaluate(t, isPos, v, c);
-            if (s.valueRange) {
-                vMin = std::min(vMin, v);
-                vMax = std::max(vMax, v);
-            }
+            if (s.valueRange) range.add(v);
             buffer.push_back(RaySample{t, v, c, 0.0, 0.0f});
             return true;
         });
@@ -348,8 +413,8 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
         if (record) record->assign(buffer.begin(), buffer.end());
     }
     if (rec.nSamples > 0 && s.valueRange) {
-        rec.minValue = vMin;
-        rec.maxValue = vMax;
+        rec.minValue = range.lo();
+        rec.maxValue = range.hi();
     }
 }
 
