@@ -2,15 +2,21 @@
 
 #include "Exceptions.h"
 
+#include <tbb/parallel_for.h>
+
 #include <cmath>
+#include <limits>
+#include <vector>
 
 namespace vdbc {
 
 std::vector<ChannelStats> channelStats(const Image& image)
 {
-    std::vector<ChannelStats> out;
-    for (const Channel& c : image.channels) {
-        ChannelStats s;
+    // One channel per task (each channel's sums in pixel order, as one by one)
+    std::vector<ChannelStats> out(image.channels.size());
+    tbb::parallel_for(size_t(0), image.channels.size(), [&](size_t i) {
+        const Channel& c = image.channels[i];
+        ChannelStats& s = out[i];
         s.name = c.name;
         double sum = 0.0, lo = std::numeric_limits<double>::infinity(), hi = -lo;
         for (float v : c.data) {
@@ -25,8 +31,7 @@ std::vector<ChannelStats> channelStats(const Image& image)
             s.max = hi;
             s.mean = sum / double(s.count);
         }
-        out.push_back(s);
-    }
+    });
     return out;
 }
 
@@ -41,14 +46,22 @@ CompareResult compareSides(const Image& a, const Image& b, const std::vector<std
     r.diff.height = a.height;
     const size_t n = a.pixelCount();
 
-    // B - A per channel
+    // B - A per channel, a channel per task
+    std::vector<const Channel*> as, bs;
+    std::vector<float*> ds;
     for (const std::string& name : names) {
         const Channel* ca = a.find("A." + name);
         const Channel* cb = b.find("B." + name);
         if (!ca || !cb) throw Error("internal: channel '" + name + "' missing on one side");
-        float* d = r.diff.addChannel("diff." + name);
-        for (size_t p = 0; p < n; ++p) d[p] = cb->data[p] - ca->data[p];
+        as.push_back(ca);
+        bs.push_back(cb);
+        ds.push_back(r.diff.addChannel("diff." + name));
     }
+    tbb::parallel_for(size_t(0), ds.size(), [&](size_t i) {
+        const float *pa = as[i]->data.data(), *pb = bs[i]->data.data();
+        float* d = ds[i];
+        for (size_t p = 0; p < n; ++p) d[p] = pb[p] - pa[p];
+    });
     r.diffStats = channelStats(r.diff);
 
     // Image-level statistics over R, G, B, A
