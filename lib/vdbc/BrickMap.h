@@ -309,7 +309,7 @@ public:
         if (mMap && mMap->tryBox(lo, data)) return;
         for (int dx = 0; dx < N; ++dx)
             for (int dy = 0; dy < N; ++dy)
-                for (int dz = 0; dz < N; ++dz) data[dx][dy][dz] = mFallback->getValue(lo.offsetBy(dx, dy, dz));
+                for (int dz = 0; dz < N; ++dz) data[dx][dy][dz] = mFallback->getValue(detail::offsetCoord(lo, dx, dy, dz));
     }
 
     const BrickMap* map() const { return mMap; }

@@ -66,6 +66,29 @@ VDBC_ALWAYS_INLINE Coord floorCoord(const Vec3d& p)
     return Coord(floorInt(p[0]), floorInt(p[1]), floorInt(p[2]));
 }
 
+/// Coord arithmetic of the per-sample paths, per component: in the large ray-loop functions
+/// GCC leaves Coord's own operators (&, !=, offsetBy) out of line, a call each per sample.
+VDBC_ALWAYS_INLINE Coord maskCoord(const Coord& c, int mask)
+{
+    return Coord(c[0] & mask, c[1] & mask, c[2] & mask);
+}
+VDBC_ALWAYS_INLINE bool sameCoord(const Coord& a, const Coord& b)
+{
+    return ((a[0] ^ b[0]) | (a[1] ^ b[1]) | (a[2] ^ b[2])) == 0;
+}
+VDBC_ALWAYS_INLINE Coord offsetCoord(const Coord& c, int dx, int dy, int dz)
+{
+    return Coord(c[0] + dx, c[1] + dy, c[2] + dz);
+}
+/// LeafT::coordToOffset, inline: the linear index of @a ijk's voxel in its leaf.
+template<class LeafT>
+VDBC_ALWAYS_INLINE openvdb::Index leafOffset(const Coord& ijk)
+{
+    constexpr int kMask = int(LeafT::DIM) - 1, kLog2 = int(LeafT::LOG2DIM);
+    return openvdb::Index((((ijk[0] & kMask) << kLog2 | (ijk[1] & kMask)) << kLog2) |
+                          (ijk[2] & kMask));
+}
+
 /// Separable stencil: per-axis weights from a fractional offset, width N from offset Lo.
 template<int N, int Lo, class WeightsF, class F>
 inline void separableStencil(const Vec3d& isPos, WeightsF&& weights, F&& visit)
@@ -156,7 +179,7 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
         if (!(ex | ey | ez)) {
             const auto b = acc.block(ijk);
             if (b.mask) {
-                readCellInLeaf<LeafT>(b.data + LeafT::coordToOffset(ijk), data);
+                readCellInLeaf<LeafT>(b.data + leafOffset<LeafT>(ijk), data);
             } else {
                 // A tile or the background: one value for the whole cell
                 for (int i = 0; i < 8; ++i) (&data[0][0][0])[i] = b.data[0];
@@ -165,13 +188,13 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
         }
         typename AccT::Block buf[2][2][2];
         buf[0][0][0] = acc.block(ijk);
-        if (ex) buf[1][0][0] = acc.block(ijk.offsetBy(1, 0, 0));
-        if (ey) buf[0][1][0] = acc.block(ijk.offsetBy(0, 1, 0));
-        if (ez) buf[0][0][1] = acc.block(ijk.offsetBy(0, 0, 1));
-        if (ex & ey) buf[1][1][0] = acc.block(ijk.offsetBy(1, 1, 0));
-        if (ex & ez) buf[1][0][1] = acc.block(ijk.offsetBy(1, 0, 1));
-        if (ey & ez) buf[0][1][1] = acc.block(ijk.offsetBy(0, 1, 1));
-        if (ex & ey & ez) buf[1][1][1] = acc.block(ijk.offsetBy(1, 1, 1));
+        if (ex) buf[1][0][0] = acc.block(offsetCoord(ijk, 1, 0, 0));
+        if (ey) buf[0][1][0] = acc.block(offsetCoord(ijk, 0, 1, 0));
+        if (ez) buf[0][0][1] = acc.block(offsetCoord(ijk, 0, 0, 1));
+        if (ex & ey) buf[1][1][0] = acc.block(offsetCoord(ijk, 1, 1, 0));
+        if (ex & ez) buf[1][0][1] = acc.block(offsetCoord(ijk, 1, 0, 1));
+        if (ey & ez) buf[0][1][1] = acc.block(offsetCoord(ijk, 0, 1, 1));
+        if (ex & ey & ez) buf[1][1][1] = acc.block(offsetCoord(ijk, 1, 1, 1));
         const int lx[2] = {ijk[0] & kMask, (ijk[0] + 1) & kMask};
         const int ly[2] = {ijk[1] & kMask, (ijk[1] + 1) & kMask};
         const int lz[2] = {ijk[2] & kMask, (ijk[2] + 1) & kMask};
@@ -227,7 +250,7 @@ public:
     VDBC_ALWAYS_INLINE float getValue(const Coord& ijk) const
     {
         const Block& b = entry(ijk).block;
-        return b.data[LeafT::coordToOffset(ijk) & b.mask];
+        return b.data[detail::leafOffset<LeafT>(ijk) & b.mask];
     }
     bool probeValue(const Coord& ijk, float& value) const
     {
@@ -251,10 +274,10 @@ private:
     VDBC_ALWAYS_INLINE const Entry& entry(const Coord& ijk) const
     {
         constexpr int kLog2 = int(LeafT::LOG2DIM);
-        const Coord origin = ijk & ~(int(LeafT::DIM) - 1);
+        const Coord origin = detail::maskCoord(ijk, ~(int(LeafT::DIM) - 1));
         Entry& e = mEntries[((ijk[0] >> kLog2) & 1) | (((ijk[1] >> kLog2) & 1) << 1) |
                             (((ijk[2] >> kLog2) & 1) << 2)];
-        if (e.origin != origin) refill(e, origin);
+        if (!detail::sameCoord(e.origin, origin)) refill(e, origin);
         return e;
     }
     void refill(Entry& e, const Coord& origin) const
@@ -304,7 +327,8 @@ struct TrilinearRecon
     VDBC_ALWAYS_INLINE static float sample(const AccT& acc, const Vec3d& isPos)
     {
         const Coord ijk = detail::floorCoord(isPos);
-        const Vec3d uvw = isPos - ijk.asVec3d();
+        const double uvw[3] = {isPos[0] - double(ijk[0]), isPos[1] - double(ijk[1]),
+                               isPos[2] - double(ijk[2])};
         float data[2][2][2];
         detail::fetchCell(acc, ijk, data);
         // BoxSampler::trilinearInterpolation's arithmetic (z, then y, then x), inlined

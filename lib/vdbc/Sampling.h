@@ -19,6 +19,8 @@
 /// Times: a ray is isEye + t * isDir in index space, t the world distance (RayIntegrator.h).
 #pragma once
 
+#include "Inline.h"
+
 #include <openvdb/openvdb.h>
 
 #include <algorithm>
@@ -37,7 +39,12 @@ struct IsRay
 {
     Vec3d eye;
     Vec3d dir;
-    Vec3d pos(double t) const { return eye + dir * t; }
+    /// eye + dir * t, per component (Vec3's operators, which GCC leaves out of line in the
+    /// large ray loops: the same arithmetic)
+    VDBC_ALWAYS_INLINE Vec3d pos(double t) const
+    {
+        return Vec3d(eye[0] + dir[0] * t, eye[1] + dir[1] * t, eye[2] + dir[2] * t);
+    }
 };
 
 /// Clip @a ray to the box [lo, hi] (index space) and to t >= 0.
