@@ -314,6 +314,15 @@ public:
 
     const BrickMap* map() const { return mMap; }
 
+    /// Reads come from the tree through a leaf (no voxel copy; a leaf, not a tile, holds
+    /// @a ijk): where prefetchCell() is worth its look-up.
+    VDBC_ALWAYS_INLINE bool readsLeafAt(const Coord& ijk) const
+    {
+        return !mMap && mFallback->inLeaf(ijk);
+    }
+    /// LeafCacheAccessor::prefetchCell (a hint).
+    VDBC_ALWAYS_INLINE void prefetchCell(const Coord& ijk) const { mFallback->prefetchCell(ijk); }
+
 private:
     const BrickMap* mMap;
     const FallbackT* mFallback;

@@ -128,6 +128,16 @@ struct HasTrilinearRun<AccT, std::void_t<decltype(std::declval<const AccT&>().tr
     : std::true_type
 {
 };
+/// Accessors that can prefetch a cell of the tree (BrickAccessor over a LeafCacheAccessor).
+template<class AccT, class = void>
+struct HasCellPrefetch : std::false_type
+{
+};
+template<class AccT>
+struct HasCellPrefetch<AccT, std::void_t<decltype(std::declval<const AccT&>().readsLeafAt(
+                                 std::declval<Coord>()))>> : std::true_type
+{
+};
 } // namespace detail
 
 /// The running minimum and maximum of a ray's sample values, exactly what std::min and
@@ -270,7 +280,14 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                     int n = 0;
                     bool simdColours = false; ///< classified in SIMD (as[] holds the opacities)
                 };
-                // Evaluate the batch of samples k .. k + n - 1 (positions, values, colours)
+                // Evaluate the batch of samples k .. k + n - 1 (positions, values, colours).
+                // Trilinear batches read from the tree's leaves first prefetch two cells of
+                // the next batch (LeafCacheAccessor::prefetchCell; only while the ray is in
+                // leaves, so that a march through empty tiles does no look-up for nothing)
+                constexpr bool kPrefetch =
+                    std::is_same_v<typename EvaluatorT::Recon, TrilinearRecon> &&
+                    detail::HasCellPrefetch<AccT>::value;
+                bool inLeaves = true;
                 auto evaluateBatch = [&](Batch& b, uint64_t k) VDBC_INLINE_LAMBDA {
                     const int n = b.n = int(std::min(kBatch, kLast - k + 1));
                     b.simdColours = false;
@@ -287,9 +304,21 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                             simd = acc.trilinearRun(ray.eye, ray.dir, base, k, dt, n, ts, vs);
                         }
                         if (!simd) {
+                            if constexpr (kPrefetch) {
+                                if (inLeaves) {
+                                    for (uint64_t j = kBatch; j < 2 * kBatch && k + j <= kLast;
+                                         j += kBatch / 2) {
+                                        acc.prefetchCell(detail::floorCoord(
+                                            ray.pos(base + double(k + j) * dt)));
+                                    }
+                                }
+                            }
                             for (int j = 0; j < n; ++j) {
                                 ts[j] = base + double(k + uint64_t(j)) * dt;
                                 vs[j] = EvaluatorT::Recon::sample(acc, ray.pos(ts[j]));
+                            }
+                            if constexpr (kPrefetch) {
+                                inLeaves = acc.readsLeafAt(detail::floorCoord(ray.pos(ts[n - 1])));
                             }
                         }
                         // Classified in SIMD where the transfer function allows

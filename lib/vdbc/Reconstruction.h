@@ -235,7 +235,7 @@ public:
         openvdb::Index mask = 0;
     };
 
-    explicit LeafCacheAccessor(const AccT& acc) : mAcc(&acc) {}
+    explicit LeafCacheAccessor(const AccT& acc) : mAcc(&acc), mAhead(acc) {}
     LeafCacheAccessor(const LeafCacheAccessor&) = delete;
     LeafCacheAccessor& operator=(const LeafCacheAccessor&) = delete;
 
@@ -261,6 +261,30 @@ public:
         return e.leaf->isValueOn(i);
     }
     const AccT& accessor() const { return *mAcc; }
+
+    /// Whether a leaf holds @a ijk (not a tile or the background).
+    VDBC_ALWAYS_INLINE bool inLeaf(const Coord& ijk) const { return leafData(ijk) != nullptr; }
+    /// A hint, no value changes: start loading the memory of the cell whose lowest corner is
+    /// @a ijk, as far as its leaf holds it (its four rows of two voxels). The leaf is found
+    /// through an accessor of its own, so the block cache is left as it is. A leaf's voxels
+    /// are not in the processor's caches the first time a frame reads them; the ray loop asks
+    /// for the next batch's cells while it reads this batch's (docs/BENCHMARKS.md).
+    VDBC_ALWAYS_INLINE void prefetchCell(const Coord& ijk) const
+    {
+        const LeafT* leaf = mAhead.probeConstLeaf(ijk);
+        if (!leaf) return;
+        constexpr int kMax = int(LeafT::DIM) - 1;
+        const float* d = leaf->buffer().data();
+        const int x0 = ijk[0] & kMax, y0 = ijk[1] & kMax, z = ijk[2] & kMax;
+        const int x1 = std::min(x0 + 1, kMax), y1 = std::min(y0 + 1, kMax);
+        auto row = [&](int x, int y) VDBC_INLINE_LAMBDA {
+            __builtin_prefetch(d + ((x << LeafT::LOG2DIM | y) << LeafT::LOG2DIM | z));
+        };
+        row(x0, y0);
+        row(x0, y1);
+        row(x1, y0);
+        row(x1, y1);
+    }
 
 private:
     struct Entry
@@ -294,6 +318,7 @@ private:
     }
 
     const AccT* mAcc;
+    mutable AccT mAhead; ///< prefetchCell()'s look-ups
     mutable Entry mEntries[8];
 };
 
