@@ -534,3 +534,48 @@ TEST(Skipping, HugeDomainFallbackRendersBitIdentical)
         EXPECT_GT(both, 20) << spec;
     }
 }
+
+TEST(Skipping, LeafBoxIsTheBoundingBoxOfTheValuesOutsideTheSet)
+{
+    // SkipStructure::leafBox (bit masks) against the direct definition, the smallest box of
+    // the local coordinates whose values are outside the set, on random sparse leaves (one
+    // voxel at any corner, a few voxels, NaN, -0, values at the interval's ends), for the
+    // zeros and for an interval
+    using FloatLeaf = openvdb::FloatTree::LeafNodeType;
+    std::mt19937_64 rng(5);
+    std::uniform_int_distribution<int> voxel(0, int(FloatLeaf::SIZE) - 1), count(0, 6);
+    const float specials[] = {0.0f, -0.0f, 0.25f, 0.5f, 1.0f, 2.0f,
+                              std::numeric_limits<float>::quiet_NaN(),
+                              -std::numeric_limits<float>::infinity()};
+    std::uniform_int_distribution<int> special(0, 7);
+    detail::SkipValues interval;
+    interval.zeros = false;
+    interval.lo = 0.25f;
+    interval.hi = 1.0f;
+    for (const detail::SkipValues& skip : {detail::SkipValues{}, interval}) {
+        for (int trial = 0; trial < 4000; ++trial) {
+            std::vector<float> v(FloatLeaf::SIZE, skip.zeros ? 0.0f : 0.5f);
+            const int n = trial < 8 ? 1 : count(rng);
+            for (int i = 0; i < n; ++i) {
+                // The first trials: one voxel at each corner of the leaf
+                const int at = trial < 8 ? int(FloatLeaf::coordToOffset(
+                                               Coord(trial & 4 ? 7 : 0, trial & 2 ? 7 : 0, trial & 1 ? 7 : 0)))
+                                         : voxel(rng);
+                v[size_t(at)] = trial < 8 ? 3.0f : specials[special(rng)];
+            }
+            Coord lo(8), hi(-1);
+            for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
+                if (skip.contains(v[i])) continue;
+                const Coord c = FloatLeaf::offsetToLocalCoord(i);
+                lo.minComponent(c);
+                hi.maxComponent(c);
+            }
+            const openvdb::CoordBBox box = detail::SkipStructure::leafBox(v.data(), skip);
+            if (hi.x() < 0) {
+                EXPECT_TRUE(box.empty()) << "trial " << trial;
+            } else {
+                EXPECT_EQ(openvdb::CoordBBox(lo, hi), box) << "trial " << trial;
+            }
+        }
+    }
+}

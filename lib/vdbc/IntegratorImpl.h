@@ -13,6 +13,8 @@
 #include "RayIntegrator.h"
 
 #include <openvdb/tools/RayIntersector.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -93,17 +95,23 @@ struct SkipStructure
                     for (int z = bLo.z(); z <= bHi.z(); z += kDim)
                         sparseAcc->addTile(1, Coord(x, y, z), true, true);
         };
-        // Voxels: the bounding box of each leaf's values outside the set (active or not)
-        for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) {
-            const float* v = leaf->buffer().data();
-            Coord lo(kDim), hi(-1);
-            for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
-                if (skip.contains(v[i])) continue;
-                const Coord c = FloatLeaf::offsetToLocalCoord(i);
-                lo.minComponent(c);
-                hi.maxComponent(c);
+        // Voxels: the bounding box of each leaf's values outside the set (active or not),
+        // the leaves on every core, then marked in leaf order
+        std::vector<const FloatLeaf*> leaves;
+        leaves.reserve(grid.tree().leafCount());
+        for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) leaves.push_back(leaf.getLeaf());
+        std::vector<openvdb::CoordBBox> boxes(leaves.size());
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64),
+                          [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                boxes[i] = leafBox(leaves[i]->buffer().data(), skip);
             }
-            if (hi.x() >= 0) markBlocks(leaf->origin() + lo, leaf->origin() + hi);
+        });
+        for (size_t i = 0; i < leaves.size(); ++i) {
+            if (!boxes[i].empty()) {
+                const Coord o = leaves[i]->origin();
+                markBlocks(o + boxes[i].min(), o + boxes[i].max());
+            }
         }
         // Tiles above the leaf level; those of the background's value are in the set
         forEachNonBackgroundTile(grid.tree(), [&](const openvdb::CoordBBox& box, float v) {
@@ -120,6 +128,50 @@ struct SkipStructure
         } else if (!mask->empty()) {
             intersector = std::make_unique<Intersector>(*mask);
         }
+    }
+
+    /// The bounding box (local coordinates) of the voxels of an 8^3 leaf's values @a v
+    /// outside @a skip; empty if there are none. From a bit mask, one 64-bit word per x slice
+    /// (bit y * 8 + z), built without branches: the x range is that of the non-zero words,
+    /// the y range that of the non-zero bytes of their union, the z range that of the bits
+    /// of the union of those bytes.
+    static openvdb::CoordBBox leafBox(const float* v, const SkipValues& skip)
+    {
+        using FloatLeaf = openvdb::FloatTree::LeafNodeType;
+        static_assert(FloatLeaf::LOG2DIM == 3, "8^3 leaves: a word per x slice");
+        uint64_t words[8];
+        for (int x = 0; x < 8; ++x) {
+            uint64_t w = 0;
+            const float* s = v + 64 * x;
+            if (skip.zeros) {
+                for (int j = 0; j < 64; ++j) w |= uint64_t(s[j] != 0.0f) << j;
+            } else {
+                for (int j = 0; j < 64; ++j) {
+                    w |= uint64_t(!(skip.lo <= s[j] && s[j] <= skip.hi)) << j;
+                }
+            }
+            words[x] = w;
+        }
+        int xLo = 8, xHi = -1;
+        uint64_t all = 0;
+        for (int x = 0; x < 8; ++x) {
+            if (words[x] == 0) continue;
+            xLo = std::min(xLo, x);
+            xHi = x;
+            all |= words[x];
+        }
+        if (xHi < 0) return openvdb::CoordBBox(); // empty
+        int yLo = 8, yHi = -1;
+        unsigned zBits = 0;
+        for (int y = 0; y < 8; ++y) {
+            const unsigned row = unsigned(all >> (8 * y)) & 0xffu;
+            if (row == 0) continue;
+            yLo = std::min(yLo, y);
+            yHi = y;
+            zBits |= row;
+        }
+        const int zLo = __builtin_ctz(zBits), zHi = 31 - __builtin_clz(zBits);
+        return openvdb::CoordBBox(Coord(xLo, yLo, zLo), Coord(xHi, yHi, zHi));
     }
 
     /// The ray's spans in [t0, t1] (inside @a domain) into @a gaps.
