@@ -67,8 +67,10 @@ void BlockOccupancy::markVoxels(const CoordBBox& voxels)
                 if (e == kEmpty) {
                     e = int32_t(mMasks.size());
                     mMasks.push_back(Mask{});
+                    mMarkedBoxes.emplace_back(); // empty
                 }
                 Mask& m = mMasks[size_t(e)];
+                mMarkedBoxes[size_t(e)].expand(CoordBBox(lo, hi));
                 for (int x = lo.x(); x <= hi.x(); ++x)
                     for (int y = lo.y(); y <= hi.y(); ++y)
                         for (int z = lo.z(); z <= hi.z(); ++z) {

@@ -15,13 +15,14 @@
 ///     [ta, tb] of [t0, t1] whose union holds every t at which eye + t dir lies in a marked
 ///     block, up to the rounding of the block boundaries' ray times (a few ulps); pieces of
 ///     consecutive marked blocks touch (tb of one is exactly ta of the next). It is a DDA
-///     (Amanatides & Woo) over the groups, and inside each partly marked group over its blocks:
-///     no tree, no allocation, no virtual call.
+///     (Amanatides & Woo) over the groups, and inside each partly marked group over the blocks
+///     of the box of its marked blocks (the ray clipped to that box first: a ray that misses
+///     it takes no block step): no tree, no allocation, no virtual call.
 ///   - Callers keep a margin of at least one voxel between marked data and what a gap may
 ///     read (Render's skipping pads its blocks by the stencil reach + 1): a position that
 ///     rounding puts in the unmarked neighbour of a marked block is then still exact.
 ///
-/// Memory: 4 bytes per group of the domain (a 1024^3 domain: 16 KiB) plus 512 bytes per
+/// Memory: 4 bytes per group of the domain (a 1024^3 domain: 16 KiB) plus 536 bytes per
 /// partly marked group. make() declines domains of more than @a maxGroups groups (the caller then
 /// uses OpenVDB's VolumeRayIntersector over a sparse mask instead).
 #pragma once
@@ -91,12 +92,26 @@ public:
             }
             const Mask& m = mMasks[size_t(e)];
             const openvdb::Coord g0 = firstBlock(g);
-            const openvdb::Coord lo = openvdb::Coord::maxComponent(g0, mBlocks.min());
-            const openvdb::Coord hi =
-                openvdb::Coord::minComponent(g0.offsetBy((1 << kLog2Group) - 1), mBlocks.max());
-            walk<kLog2Block>(eye, dir, inv, ta, tb, lo, hi,
-                             [&](const openvdb::Coord& b, double sa, double sb) {
-                if (testBit(m, b - g0)) f(sa, sb);
+            // Only the box of the group's marked blocks: a ray that misses it takes no
+            // block step there, and one that crosses it walks only its blocks
+            const openvdb::CoordBBox& box = mMarkedBoxes[size_t(e)];
+            double sa = ta, sb = tb;
+            for (int a = 0; a < 3; ++a) {
+                constexpr double kSize = double(1 << kLog2Block);
+                const double p0 = double(box.min()[a]) * kSize, p1 = double(box.max()[a] + 1) * kSize;
+                if (dir[a] != 0.0) {
+                    double tn = (p0 - eye[a]) * inv[a], tf = (p1 - eye[a]) * inv[a];
+                    if (tn > tf) std::swap(tn, tf);
+                    sa = std::max(sa, tn);
+                    sb = std::min(sb, tf);
+                } else if (!(eye[a] >= p0 && eye[a] < p1)) {
+                    return;
+                }
+            }
+            if (!(sa <= sb)) return;
+            walk<kLog2Block>(eye, dir, inv, sa, sb, box.min(), box.max(),
+                             [&](const openvdb::Coord& b, double ba, double bb) {
+                if (testBit(m, b - g0)) f(ba, bb);
             });
         });
     }
@@ -173,6 +188,7 @@ private:
     openvdb::Coord mGroupDim;            ///< groups per axis
     std::vector<int32_t> mGroups;        ///< per group: kEmpty, kFull or an index into mMasks
     std::vector<Mask> mMasks;            ///< the blocks of partly marked groups
+    std::vector<openvdb::CoordBBox> mMarkedBoxes; ///< per mask: the box of its marked blocks
 };
 
 } // namespace vdbc
