@@ -219,7 +219,8 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
 /// voxels (the tile above it or the background, read once). A hit costs one comparison of the
 /// block origin; a miss one probe of the underlying accessor (which keeps its own node cache).
 /// The values are the tree's, bit for bit. Like the accessor it wraps, one per thread: the
-/// cache is mutable state (and points into itself: not copyable).
+/// cache is mutable state (and points into itself: not copyable), and so is the copy of the
+/// accessor that prefetchCell() looks leaves up with.
 template<class AccT>
 class LeafCacheAccessor
 {
@@ -278,7 +279,11 @@ public:
         const int x0 = ijk[0] & kMax, y0 = ijk[1] & kMax, z = ijk[2] & kMax;
         const int x1 = std::min(x0 + 1, kMax), y1 = std::min(y0 + 1, kMax);
         auto row = [&](int x, int y) VDBC_INLINE_LAMBDA {
+#if defined(__GNUC__) || defined(__clang__)
             __builtin_prefetch(d + ((x << LeafT::LOG2DIM | y) << LeafT::LOG2DIM | z));
+#else
+            (void)x, (void)y;
+#endif
         };
         row(x0, y0);
         row(x0, y1);
