@@ -579,3 +579,31 @@ TEST(Skipping, LeafBoxIsTheBoundingBoxOfTheValuesOutsideTheSet)
         }
     }
 }
+
+TEST(Skipping, MarkedBlocksAreWhatTheStencilsReadAndOneVoxelMore)
+{
+    // One voxel v outside the set: exactly the 4^3 blocks that meet [v - reach - 1, v + reach]
+    // per axis are marked (a stencil of reach r at p reads floor(p) + [1 - r, r], so it reads
+    // v only from floor(p) in [v - r, v + r - 1]; one voxel more on either side absorbs the
+    // traversal's rounding). Every offset of v within a block, both reaches
+    const openvdb::CoordBBox domain(Coord(-40), Coord(40));
+    for (int reach : {1, 2}) {
+        for (int off = 0; off < 4; ++off) {
+            const Coord v(off - 4, 8 + off, -off);
+            auto grid = openvdb::FloatGrid::create(0.0f);
+            grid->tree().setValue(v, 1.0f);
+            const detail::SkipStructure skip(*grid, domain, reach, detail::SkipValues{});
+            ASSERT_TRUE(skip.blocks);
+            const openvdb::CoordBBox& blocks = skip.blocks->blocks();
+            for (auto b = blocks.begin(); b; ++b) {
+                bool meets = true;
+                for (int a = 0; a < 3; ++a) {
+                    const int lo = (*b)[a] * 4, hi = lo + 3;
+                    meets = meets && hi >= v[a] - reach - 1 && lo <= v[a] + reach;
+                }
+                ASSERT_EQ(meets, skip.blocks->isMarked(*b))
+                    << "reach " << reach << " voxel " << v << " block " << *b;
+            }
+        }
+    }
+}

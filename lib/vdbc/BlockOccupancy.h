@@ -19,7 +19,8 @@
 ///     of the box of its marked blocks (the ray clipped to that box first: a ray that misses
 ///     it takes no block step): no tree, no allocation, no virtual call.
 ///   - Callers keep a margin of at least one voxel between marked data and what a gap may
-///     read (Render's skipping pads its blocks by the stencil reach + 1): a position that
+///     read (Render's skipping marks one voxel beyond what its stencils read, on either
+///     side: detail::SkipStructure): a position that
 ///     rounding puts in the unmarked neighbour of a marked block is then still exact.
 ///
 /// Memory: 4 bytes per group of the domain (a 1024^3 domain: 16 KiB) plus 536 bytes per

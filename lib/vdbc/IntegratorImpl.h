@@ -32,13 +32,16 @@ using Intersector = openvdb::tools::VolumeRayIntersector<openvdb::BoolGrid>;
 /// Bricks lent by the other side of a comparison on the same volume (null: build them).
 using SharedBricks = std::shared_ptr<const BrickMap>;
 
-/// The empty-space skipping structure of one volume: the blocks that hold every voxel
-/// within @a reach + 1 voxels (Chebyshev distance) of a voxel outside the skippable value set,
-/// and the traversal that turns them into a ray's spans. Blocks are marked per leaf of the
-/// volume (the bounding box of its values outside the set, padded) and per tile, without a
-/// morphology pass. Outside the marked blocks every voxel a stencil can read is in the set;
-/// the extra voxel of padding absorbs the rounding of the traversal's block boundaries. Two
-/// traversals, the same blocks:
+/// The empty-space skipping structure of one volume: the blocks that meet [v - reach - 1,
+/// v + reach] (per axis) for any voxel v outside the skippable value set, and the traversal
+/// that turns them into a ray's spans. A stencil of reach r at position p reads the voxels
+/// floor(p) + [1 - r, r] (trilinear and nearest: r = 1, floor(p) and floor(p) + 1; quadratic
+/// and cubic: r = 2, floor(p) - 1 .. floor(p) + 2), so it reads v only if floor(p) lies in
+/// [v - r, v + r - 1]; the marked blocks hold that range and one voxel more on either side,
+/// which absorbs the rounding of the traversal's block boundaries. So outside the marked
+/// blocks every voxel a stencil can read is in the set. Blocks are marked per leaf of the
+/// volume (the bounding box of its values outside the set, widened so) and per tile, without
+/// a morphology pass. Two traversals, the same blocks:
 ///   - BlockOccupancy (4^3 blocks, a flat two-level DDA) over the domain, for domains of up to
 ///     @a maxGroups 64^3 groups (BlockOccupancy::kDefaultMaxGroups: 64 MB of table, a
 ///     16384^3 domain);
@@ -75,7 +78,7 @@ struct SkipStructure
     {
         using FloatLeaf = openvdb::FloatTree::LeafNodeType;
         constexpr int kDim = int(FloatLeaf::DIM);
-        const int pad = reach + 1;
+        const int padLo = reach + 1, padHi = reach; // see the struct's comment
         std::optional<openvdb::BoolGrid::Accessor> sparseAcc; // the sparse mask's, if any
         if (!blocks) {
             mask = openvdb::BoolGrid::create(false);
@@ -83,13 +86,13 @@ struct SkipStructure
             sparseAcc.emplace(mask->getAccessor());
         }
         auto markBlocks = [&](const Coord& lo, const Coord& hi) {
-            // Every block that meets [lo - pad, hi + pad]
+            // Every block that meets [lo - padLo, hi + padHi]
             if (blocks) {
-                blocks->markVoxels(openvdb::CoordBBox(lo.offsetBy(-pad), hi.offsetBy(pad)));
+                blocks->markVoxels(openvdb::CoordBBox(lo.offsetBy(-padLo), hi.offsetBy(padHi)));
                 return;
             }
-            const Coord bLo = (lo.offsetBy(-pad)) & ~(kDim - 1);
-            const Coord bHi = (hi.offsetBy(pad)) & ~(kDim - 1);
+            const Coord bLo = (lo.offsetBy(-padLo)) & ~(kDim - 1);
+            const Coord bHi = (hi.offsetBy(padHi)) & ~(kDim - 1);
             for (int x = bLo.x(); x <= bHi.x(); x += kDim)
                 for (int y = bLo.y(); y <= bHi.y(); y += kDim)
                     for (int z = bLo.z(); z <= bHi.z(); z += kDim)
@@ -119,7 +122,7 @@ struct SkipStructure
             if (blocks) {
                 markBlocks(box.min(), box.max());
             } else {
-                mask->fill(openvdb::CoordBBox(box.min().offsetBy(-pad), box.max().offsetBy(pad)),
+                mask->fill(openvdb::CoordBBox(box.min().offsetBy(-padLo), box.max().offsetBy(padHi)),
                            true, true);
             }
         });
