@@ -320,8 +320,11 @@ public:
     {
         return !mMap && mFallback->inLeaf(ijk);
     }
-    /// LeafCacheAccessor::prefetchCell (a hint).
-    VDBC_ALWAYS_INLINE void prefetchCell(const Coord& ijk) const { mFallback->prefetchCell(ijk); }
+    /// LeafCacheAccessor::prefetchCell (a hint), where reads come from the tree (no copy).
+    VDBC_ALWAYS_INLINE void prefetchCell(const Coord& ijk) const
+    {
+        if (!mMap) mFallback->prefetchCell(ijk);
+    }
 
 private:
     const BrickMap* mMap;
