@@ -398,11 +398,11 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                 }
                 return more;
             };
-            // The exit sample, from the tree
+            // The exit sample: from the tree, or from zeros where it lies in a gap of zeros
             auto visitTree = [&](double t, const Vec3d& isPos) {
                 float v;
                 Rgba c;
-                EvaluatorT::eval(acc, isPos, classify, v, c);
+                evaluate(t, isPos, v, c);
                 return take(t, v, c);
             };
             sampling.marchSpans(ray, t0, t1, gaps, gapTol, treeRun, gapRun, visitTree);
