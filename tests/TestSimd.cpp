@@ -195,6 +195,24 @@ TEST(Simd, ClassifyEightIsOperatorBitForBit)
             tfs.emplace_back(cps, "random" + std::to_string(points));
         }
     }
+    // Channels with one value at every point (classify8 sets them without a look-up): white
+    // with a rising opacity (the benchmarks' function), black, a constant opacity, and zeros
+    // of either sign in one channel (-0 first, then +0 first), which must come out as
+    // operator() has them
+    std::vector<ControlPoint> white, black, flat, negZero, posZero;
+    for (int i = 0; i < 9; ++i) {
+        const float u = float(i) / 8.0f, a = 1.0f - std::exp(-0.1f * u);
+        white.push_back({u, {1.0f, 1.0f, 1.0f, a}});
+        black.push_back({u, {0.0f, 0.0f, 0.0f, a}});
+        flat.push_back({u, {u, 0.3f, 1.0f - u, 0.25f}});
+        negZero.push_back({u, {i % 2 ? 0.0f : -0.0f, -0.0f, u, a}});
+        posZero.push_back({u, {i % 2 ? -0.0f : 0.0f, 0.0f, u, a}});
+    }
+    tfs.emplace_back(white, "white");
+    tfs.emplace_back(black, "black");
+    tfs.emplace_back(flat, "flat opacity");
+    tfs.emplace_back(negZero, "-0 and +0");
+    tfs.emplace_back(posZero, "+0 and -0");
     const float inf = std::numeric_limits<float>::infinity(), nan = std::numeric_limits<float>::quiet_NaN();
     for (const TransferFunction& tf : tfs) {
         ASSERT_EQ(tf.simd(), tf.points().size() >= 2 && tf.points().size() <= size_t(TransferFunction::kSimdPoints))

@@ -46,8 +46,9 @@ __attribute__((target("avx2"))) void classify8Avx2(const TransferFunction::SimdT
                                    lookup(t.du, s, wide));
     __m256 c[4];
     for (int k = 0; k < 4; ++k) {
-        c[k] = _mm256_add_ps(lookup(t.c0[k], s, wide),
-                             _mm256_mul_ps(w, lookup(t.dc[k], s, wide)));
+        c[k] = t.constant[k] ? _mm256_set1_ps(t.c0[k][0])
+                             : _mm256_add_ps(lookup(t.c0[k], s, wide),
+                                             _mm256_mul_ps(w, lookup(t.dc[k], s, wide)));
     }
     // Below or at the first point (or NaN): the first colour; at or above the last, the last
     const __m256 atFront = _mm256_cmp_ps(u, _mm256_set1_ps(front.u), _CMP_NGT_UQ);
@@ -160,6 +161,15 @@ void TransferFunction::buildIndex()
             }
         }
         for (size_t i = 1; i + 1 < n; ++i) mSimd.inner[i - 1] = mPoints[i].u;
+        // (positions strictly increase, so every du > 0 and w is finite wherever u is)
+        for (int k = 0; k < 4; ++k) {
+            const float v = mSimd.c0[k][0];
+            bool same = !std::signbit(v);
+            for (size_t s = 0; s + 1 < n; ++s) {
+                same = same && mSimd.c0[k][s] == v && mSimd.dc[k][s] == 0.0f;
+            }
+            mSimd.constant[k] = same;
+        }
     }
 
     size_t i = std::min<size_t>(1, mPoints.size() - 1);

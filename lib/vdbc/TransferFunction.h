@@ -82,6 +82,11 @@ public:
         alignas(32) float c0[4][16] = {};
         alignas(32) float dc[4][16] = {};
         float inner[16] = {};
+        /// Channel k has one value at every point, not -0: c0 + w * 0 is that value for every
+        /// finite w, and w can be infinite or NaN only where u lies outside the points' span
+        /// (or is NaN), where an end point's colour is taken; so classify8() sets it without
+        /// a look-up, the same bits
+        bool constant[4] = {};
     };
 
     /// The largest interval [uA, uB] holding @a u on which the opacity is exactly 0, as
