@@ -779,6 +779,7 @@ TEST(VolumeLoader, VdbLeavesAreReadInFullAndAsAnEagerReadReadsThem)
             ++leaves;
         }
         EXPECT_GT(leaves, 10u);
+        EXPECT_EQ(vol.directLeaves, leaves);
         auto acc = vol.grid->getConstAccessor();
         size_t differ = 0;
         for (auto it = eager->cbeginValueOn(); it; ++it) {
@@ -787,6 +788,141 @@ TEST(VolumeLoader, VdbLeavesAreReadInFullAndAsAnEagerReadReadsThem)
         }
         EXPECT_EQ(differ, 0u);
     }
+}
+
+/// Every leaf of @a loaded against the same leaf of an eager read (io::File without delayed
+/// loading) of @a path's grid @a name: the same value mask and the same bits for all 512
+/// values, active and inactive. @a loaded is a float grid: the eager grid's values are cast.
+template<class GridT>
+size_t leavesDifferingFromEagerRead(const openvdb::FloatGrid& loaded, const std::string& path,
+                                    const std::string& name)
+{
+    openvdb::io::File f(path);
+    f.open(/*delayLoad=*/false);
+    const auto eager = openvdb::gridPtrCast<GridT>(f.readGrid(name));
+    if (!eager) return size_t(-1);
+    size_t differ = 0, leaves = 0;
+    for (auto it = eager->constTree().cbeginLeaf(); it; ++it, ++leaves) {
+        const auto* leaf = loaded.constTree().probeConstLeaf(it->origin());
+        if (!leaf || leaf->getValueMask() != it->getValueMask()) {
+            ++differ;
+            continue;
+        }
+        for (openvdb::Index i = 0; i < 512; ++i) {
+            const float want = float(it->getValue(i)), got = leaf->getValue(i);
+            if (std::memcmp(&want, &got, sizeof want) != 0) {
+                ++differ;
+                break;
+            }
+        }
+    }
+    return leaves == loaded.constTree().leafCount() ? differ : size_t(-2);
+}
+
+TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
+{
+    // The loader decodes each leaf straight from the file's bytes (VolumeLoader.cpp,
+    // readLeavesDirect): every way io::writeCompressedValues can store a leaf must come back
+    // as OpenVDB's own eager read gives it, every value of every leaf, and by that path (all
+    // leaves counted in Volume::directLeaves). The leaves below hold inactive values that are
+    // the background, minus the background, one other value, two other values, and more than
+    // two (each a different record layout), in every compression io::File writes.
+    TempDir dir;
+    openvdb::initialize();
+    using openvdb::Coord;
+    // Leaf k (origin (16k, 0, 0)): voxel i active with value unit * (1 + i) when i % 3 == 0,
+    // inactive otherwise with the value inactiveValue(k, i, background)
+    auto inactiveValue = [](int k, int i, double bg) -> double {
+        switch (k) {
+        case 1: return -bg;                                // all minus the background
+        case 2: return 7;                                  // all one other value
+        case 3: return i % 2 ? bg : -bg;                   // selected: +-background
+        case 4: return i % 2 ? bg : 7;                     // selected: background and one other
+        case 5: return i % 2 ? 7 : 9;                      // selected: two others
+        case 6: return i % 3 == 1 ? bg : (i % 2 ? 7 : 9); // three: every value stored
+        default: return bg;                                // the background
+        }
+    };
+    constexpr int kLeaves = 9; // 0-6 as above, 7 all active, 8 one active voxel
+    auto voxel = [](int k, int i) { return Coord(16 * k + (i >> 6), (i >> 3) & 7, i & 7); };
+    auto active = [](int k, int i) { return k == 7 || (k == 8 ? i == 5 : i % 3 == 0); };
+    auto fill = [&](auto& grid, double unit) {
+        using V = typename std::decay_t<decltype(grid)>::ValueType;
+        auto acc = grid.getAccessor();
+        for (int k = 0; k < kLeaves; ++k)
+            for (int i = 0; i < 512; ++i) {
+                if (active(k, i)) acc.setValueOn(voxel(k, i), V(unit * (1 + i)));
+                else acc.setValueOff(voxel(k, i), V(inactiveValue(k, i, double(grid.background()))));
+            }
+    };
+    auto f = openvdb::FloatGrid::create(0.5f);
+    f->setName("f");
+    fill(*f, 0.25);
+    auto h = openvdb::FloatGrid::create(0.5f);
+    h->setName("h");
+    h->setSaveFloatAsHalf(true); // every value here is exact in 16 bits
+    fill(*h, 0.25);
+    auto d = openvdb::DoubleGrid::create(0.5);
+    d->setName("d");
+    fill(*d, 0.125);
+    auto i32 = openvdb::Int32Grid::create(2);
+    i32->setName("i32");
+    fill(*i32, 3.0);
+    auto i64 = openvdb::Int64Grid::create(2);
+    i64->setName("i64");
+    fill(*i64, double(int64_t(1) << 33));
+
+    using C = uint32_t;
+    const std::vector<std::pair<std::string, C>> compressions = {
+        {"blosc", C(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK)},
+        {"zip", C(openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK)},
+        {"mask", C(openvdb::io::COMPRESS_ACTIVE_MASK)},
+        {"none", C(openvdb::io::COMPRESS_NONE)}};
+    for (const auto& [label, compression] : compressions) {
+        const std::string path = dir.file(label + ".vdb");
+        openvdb::io::File out(path);
+        out.setCompression(compression);
+        out.write({f, h, d, i32, i64});
+        out.close();
+        for (const std::string name : {"f", "h", "d", "i32", "i64"}) {
+            SCOPED_TRACE(label + " " + name);
+            vdbc::LoadOptions o;
+            o.gridName = name;
+            const vdbc::Volume vol = vdbc::loadVolume(path, o);
+            EXPECT_EQ(vol.directLeaves, vol.grid->constTree().leafCount());
+            EXPECT_EQ(vol.grid->constTree().leafCount(), size_t(kLeaves));
+            size_t differ = 0;
+            if (name == "d") differ = leavesDifferingFromEagerRead<openvdb::DoubleGrid>(*vol.grid, path, name);
+            else if (name == "i32") differ = leavesDifferingFromEagerRead<openvdb::Int32Grid>(*vol.grid, path, name);
+            else if (name == "i64") differ = leavesDifferingFromEagerRead<openvdb::Int64Grid>(*vol.grid, path, name);
+            else differ = leavesDifferingFromEagerRead<openvdb::FloatGrid>(*vol.grid, path, name);
+            EXPECT_EQ(differ, 0u);
+            // And against the values written, independently of OpenVDB's reader
+            const double unit = name == "d" ? 0.125 : name == "i32" ? 3.0 : name == "i64" ? double(int64_t(1) << 33) : 0.25;
+            const double bg = name[0] == 'i' ? 2.0 : 0.5;
+            auto acc = vol.grid->getConstAccessor();
+            size_t wrong = 0;
+            for (int k = 0; k < kLeaves; ++k)
+                for (int i = 0; i < 512; ++i) {
+                    const float want = float(active(k, i) ? unit * (1 + i) : inactiveValue(k, i, bg));
+                    wrong += acc.getValue(voxel(k, i)) != want || acc.isValueOn(voxel(k, i)) != active(k, i);
+                }
+            EXPECT_EQ(wrong, 0u);
+        }
+    }
+
+    // An instance (its tree is another grid's, written once): decoded by OpenVDB, the same values
+    auto twin = f->copyGrid(); // shares f's tree
+    twin->setName("twin");
+    const std::string path = dir.file("instance.vdb");
+    openvdb::io::File(path).write({f, twin});
+    vdbc::LoadOptions o;
+    o.gridName = "twin";
+    const vdbc::Volume vol = vdbc::loadVolume(path, o);
+    EXPECT_EQ(vol.directLeaves, 0u);
+    EXPECT_EQ(leavesDifferingFromEagerRead<openvdb::FloatGrid>(*vol.grid, path, "twin"), 0u);
+    o.gridName = "f";
+    EXPECT_EQ(vdbc::loadVolume(path, o).directLeaves, size_t(kLeaves));
 }
 
 TEST(VolumeLoader, VdbScalarGridsConvertedToFloat)

@@ -28,6 +28,9 @@ struct Volume
     float maxValue = 0.0f;         ///< largest value over isBBox (finite values only)
     uint64_t nonFiniteCount = 0;   ///< NaN/Inf voxels found (and replaced by 0 under --nan zero)
     bool convertedFromLevelSet = false;
+    /// .vdb: leaves whose values were decoded straight from the file's bytes, in parallel
+    /// (VolumeLoader.cpp, readLeavesDirect); any others went through OpenVDB's delayed loading
+    uint64_t directLeaves = 0;
 };
 
 /// Grow [wsLo, wsHi] to contain the world-space image of the volume's domain (the box of its

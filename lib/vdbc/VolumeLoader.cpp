@@ -13,6 +13,7 @@
 
 #include "Exceptions.h"
 
+#include <openvdb/io/Compression.h>
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/io/io.h>
 #include <openvdb/tools/Dense.h>
@@ -25,6 +26,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cctype>
 #include <cerrno>
 #include <climits>
@@ -38,8 +40,11 @@
 #include <map>
 #include <memory>
 #include <sstream>
-#include <unistd.h>
 #include <vector>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
 namespace vdbc {
 
@@ -1097,9 +1102,15 @@ ValueScan scanActiveValues(openvdb::FloatGrid& grid, bool zeroNonFinite)
     const ValueScan leafScan = tbb::parallel_reduce(
         leaves.leafRange(), ValueScan(),
         [&](const openvdb::tree::LeafManager<openvdb::FloatTree>::LeafRange& range, ValueScan s) {
+            // The active values in index order, as beginValueOn() visits them, through the
+            // buffer's pointer (LeafBuffer's operator[] checks for out-of-core data per value)
+            using LeafT = openvdb::FloatTree::LeafNodeType;
             for (auto leaf = range.begin(); leaf; ++leaf) {
-                for (auto it = leaf->beginValueOn(); it; ++it) {
-                    if (visit(s, *it, 1)) it.setValue(0.0f);
+                const LeafT::NodeMaskType& mask = leaf->getValueMask();
+                float* values = leaf->buffer().data();
+                const bool full = mask.isOn();
+                for (openvdb::Index i = 0; i < LeafT::SIZE; ++i) {
+                    if ((full || mask.isOn(i)) && visit(s, values[i], 1)) values[i] = 0.0f;
                 }
             }
             return s;
@@ -1114,11 +1125,37 @@ InputError notVdb(const std::string& path, const std::string& why)
     return InputError(q(path) + " is not a readable OpenVDB file (" + why + ")");
 }
 
-/// The grid names ("name", or "name[N]" for repeated names) of a .vdb in file order, read from
-/// its header and grid descriptors the way io::File::open() reads them. Also checks that every
-/// grid lies inside the file: OpenVDB reads past the end of a truncated file without an error.
-/// Returns an empty list for pre-2013 files without grid offsets (they cannot be checked).
-std::vector<std::string> readVdbDirectory(const std::string& path)
+/// Where one grid lies in a .vdb: its descriptor's byte offsets (io::GridDescriptor).
+struct VdbGridPlace
+{
+    std::string name;      ///< "name", or "name[N]" for repeated names (as --grid takes it)
+    int64_t gridPos = 0;   ///< start of the grid's record: its compression flags
+    int64_t blockPos = 0;  ///< start of its leaf buffers
+    int64_t endPos = 0;    ///< end of its record
+    bool instance = false; ///< an instance of another grid: the buffers are its parent's
+};
+
+/// A .vdb's versions and its grids in file order (empty for pre-2013 files without grid
+/// offsets).
+struct VdbDirectory
+{
+    uint32_t fileVersion = 0;
+    openvdb::VersionId library{0, 0};
+    std::vector<VdbGridPlace> grids;
+
+    const VdbGridPlace* find(const std::string& name) const
+    {
+        for (const VdbGridPlace& g : grids) {
+            if (g.name == name) return &g;
+        }
+        return nullptr;
+    }
+};
+
+/// The header and grid descriptors of a .vdb, read the way io::File::open() reads them. Also
+/// checks that every grid lies inside the file: OpenVDB reads past the end of a truncated file
+/// without an error.
+VdbDirectory readVdbDirectory(const std::string& path)
 {
     const uint64_t size = fileSize(path);
     std::ifstream is(path, std::ios::binary);
@@ -1126,28 +1163,29 @@ std::vector<std::string> readVdbDirectory(const std::string& path)
     auto read = [&](void* dst, size_t n) { return bool(is.read(static_cast<char*>(dst), std::streamsize(n))); };
 
     // Header: magic, file version, library version, grid-offsets flag, (compression), UUID
+    VdbDirectory dir;
     int64_t magic = 0;
-    uint32_t fileVersion = 0, major = 0, minor = 0;
+    uint32_t major = 0, minor = 0;
     if (!read(&magic, sizeof magic)) throw notVdb(path, "the file is shorter than a VDB header");
     if (magic != openvdb::OPENVDB_MAGIC) throw notVdb(path, "it does not start with the VDB magic number");
-    if (!read(&fileVersion, sizeof fileVersion)) throw notVdb(path, "its header is truncated");
-    if (fileVersion < 212) return {};
+    if (!read(&dir.fileVersion, sizeof dir.fileVersion)) throw notVdb(path, "its header is truncated");
+    if (dir.fileVersion < 212) return dir;
     char hasGridOffsets = 0;
     char uuid[36];
     bool ok = read(&major, sizeof major) && read(&minor, sizeof minor) && read(&hasGridOffsets, 1);
-    if (ok && fileVersion >= openvdb::OPENVDB_FILE_VERSION_SELECTIVE_COMPRESSION &&
-        fileVersion < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) {
+    if (ok && dir.fileVersion >= openvdb::OPENVDB_FILE_VERSION_SELECTIVE_COMPRESSION &&
+        dir.fileVersion < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) {
         char compressed = 0;
         ok = read(&compressed, 1);
     }
-    ok = ok && read(uuid, fileVersion >= openvdb::OPENVDB_FILE_VERSION_BOOST_UUID ? 36 : 16);
+    ok = ok && read(uuid, dir.fileVersion >= openvdb::OPENVDB_FILE_VERSION_BOOST_UUID ? 36 : 16);
     if (!ok) throw notVdb(path, "its header is truncated");
-    if (!hasGridOffsets) return {};
+    dir.library = openvdb::VersionId(major, minor);
+    if (!hasGridOffsets) return dir;
 
     // File metadata, then one descriptor per grid with the grid's end position.
-    std::vector<std::string> names;
     try {
-        openvdb::io::setVersion(is, openvdb::VersionId(major, minor), fileVersion);
+        openvdb::io::setVersion(is, dir.library, dir.fileVersion);
         openvdb::MetaMap fileMeta;
         fileMeta.readMeta(is);
         int32_t gridCount = 0;
@@ -1157,14 +1195,19 @@ std::vector<std::string> readVdbDirectory(const std::string& path)
         for (int32_t i = 0; i < gridCount; ++i) {
             openvdb::io::GridDescriptor gd;
             gd.read(is);
-            const std::string name = openvdb::io::GridDescriptor::nameAsString(gd.uniqueName());
+            VdbGridPlace place;
+            place.name = openvdb::io::GridDescriptor::nameAsString(gd.uniqueName());
             if (!is) throw notVdb(path, "it is truncated in the descriptor of grid " + std::to_string(i + 1));
             if (gd.getEndPos() < 0 || uint64_t(gd.getEndPos()) > size) {
-                throw notVdb(path, "truncated: grid " + q(name) + " ends at byte " +
+                throw notVdb(path, "truncated: grid " + q(place.name) + " ends at byte " +
                                        std::to_string(gd.getEndPos()) + " but the file holds " +
                                        std::to_string(size) + " bytes");
             }
-            names.push_back(name);
+            place.gridPos = gd.getGridPos();
+            place.blockPos = gd.getBlockPos();
+            place.endPos = gd.getEndPos();
+            place.instance = gd.isInstance();
+            dir.grids.push_back(place);
             gd.seekToEnd(is);
         }
     } catch (const InputError&) {
@@ -1172,19 +1215,218 @@ std::vector<std::string> readVdbDirectory(const std::string& path)
     } catch (const std::exception& e) {
         throw notVdb(path, e.what());
     }
-    return names;
+    return dir;
 }
 
-/// Read every leaf buffer of a grid opened with delayed loading now, on every core. readGrid()
-/// then only reads the topology and notes where each leaf's values lie in the memory-mapped
-/// file; OpenVDB loads a leaf on its first access, thread-safely. Loading them all here, in
-/// parallel, decompresses and allocates the leaves on every core instead of one, and reads
-/// the file through its mapping instead of a seek and small reads per leaf (reading a 256^3
-/// float grid: 0.47 -> 0.26 s on the 2-core machine of docs/BENCHMARKS.md). The values are
-/// the same: the same decoder reads the same bytes. Afterwards the tree holds no reference to
-/// the file, so the mapping is released and later changes to the file cannot reach the grid
-/// (until then, as with any memory-mapped read, a file truncated by another process would
-/// fault).
+/// Read-only bytes [begin, end) of a file, memory-mapped from the page before @a begin and
+/// populated at once (one call instead of a fault per page). Empty if the file cannot be
+/// mapped; the caller then takes another way.
+class FileBytes
+{
+public:
+    FileBytes(const std::string& path, int64_t begin, int64_t end)
+    {
+        const long page = ::sysconf(_SC_PAGESIZE);
+        if (begin < 0 || end <= begin || page <= 0) return;
+        const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+        if (fd < 0) return;
+        mStart = begin - begin % page;
+        mSize = size_t(end - mStart);
+        void* p = ::mmap(nullptr, mSize, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, off_t(mStart));
+        ::close(fd);
+        if (p != MAP_FAILED) mData = static_cast<const char*>(p);
+    }
+    ~FileBytes()
+    {
+        if (mData) ::munmap(const_cast<char*>(mData), mSize);
+    }
+    FileBytes(const FileBytes&) = delete;
+    FileBytes& operator=(const FileBytes&) = delete;
+
+    explicit operator bool() const { return mData != nullptr; }
+    const char* data() const { return mData; }
+    size_t size() const { return mSize; }
+    /// Position of file offset @a filePos in data()
+    int64_t at(int64_t filePos) const { return filePos - mStart; }
+
+private:
+    const char* mData = nullptr;
+    int64_t mStart = 0;
+    size_t mSize = 0;
+};
+
+/// A std::streambuf over bytes in memory, with the reads and seeks of OpenVDB's stream readers
+/// (io::readCompressedValues, NodeMask::load): no system call, no file-change check.
+class MemoryStreamBuf : public std::streambuf
+{
+public:
+    MemoryStreamBuf(const char* begin, size_t size)
+    {
+        char* p = const_cast<char*>(begin); // only read: there is no put area
+        setg(p, p, p + size);
+    }
+
+protected:
+    pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode) override
+    {
+        const off_type from = dir == std::ios_base::beg ? 0
+                              : dir == std::ios_base::cur ? off_type(gptr() - eback())
+                                                          : off_type(egptr() - eback());
+        const off_type pos = from + off;
+        if (pos < 0 || pos > off_type(egptr() - eback())) return pos_type(off_type(-1));
+        setg(eback(), eback() + pos, egptr());
+        return pos_type(pos);
+    }
+    pos_type seekpos(pos_type pos, std::ios_base::openmode which) override
+    {
+        return seekoff(off_type(pos), std::ios_base::beg, which);
+    }
+};
+
+/// The length of a leaf's record in a grid's leaf buffers (file version 222 on), found the way
+/// io::readCompressedValues skips one without decoding it: the value mask; a byte that says
+/// what follows; up to two inactive values (of the grid's type) and a selection mask, as that
+/// byte says (with mask compression on; otherwise all values are stored); then the values, as
+/// a chunk of an 8-byte signed size and |size| bytes if they are compressed with Blosc or zip,
+/// else as plain values (16-bit half floats for a grid saved as half). Returns 0 if the record
+/// would run past @a end.
+template<class ValueT, class MaskT>
+int64_t leafRecordLength(const char* p, const char* end, uint32_t compression, bool fromHalf,
+                         const MaskT& mask)
+{
+    namespace io = openvdb::io;
+    const int64_t avail = end - p;
+    int64_t length = int64_t(MaskT::memUsage());
+    if (avail < length + 1) return 0;
+    const bool maskCompressed = (compression & io::COMPRESS_ACTIVE_MASK) != 0;
+    const int8_t flags = maskCompressed ? int8_t(p[length]) : int8_t(io::NO_MASK_AND_ALL_VALS);
+    length += 1;
+    if (flags == io::NO_MASK_AND_ONE_INACTIVE_VAL || flags == io::MASK_AND_ONE_INACTIVE_VAL) {
+        length += int64_t(sizeof(ValueT));
+    } else if (flags == io::MASK_AND_TWO_INACTIVE_VALS) {
+        length += 2 * int64_t(sizeof(ValueT));
+    }
+    if (flags == io::MASK_AND_NO_INACTIVE_VALS || flags == io::MASK_AND_ONE_INACTIVE_VAL ||
+        flags == io::MASK_AND_TWO_INACTIVE_VALS) {
+        length += int64_t(MaskT::memUsage());
+    }
+    const int64_t count = maskCompressed && flags != io::NO_MASK_AND_ALL_VALS ? int64_t(mask.countOn())
+                                                                             : int64_t(MaskT::SIZE);
+    const bool half = fromHalf && io::RealToHalf<ValueT>::isReal;
+    if (half && count == 0) return length <= avail ? length : 0; // no chunk at all (io::HalfReader)
+    if (compression & (io::COMPRESS_BLOSC | io::COMPRESS_ZIP)) {
+        int64_t chunk = 0;
+        if (avail < length + int64_t(sizeof chunk)) return 0;
+        std::memcpy(&chunk, p + length, sizeof chunk);
+        if (chunk == std::numeric_limits<int64_t>::min()) return 0;
+        length += int64_t(sizeof chunk) + (chunk < 0 ? -chunk : chunk);
+    } else {
+        using HalfT = typename io::RealToHalf<ValueT>::HalfT;
+        length += count * int64_t(half ? sizeof(HalfT) : sizeof(ValueT));
+    }
+    return length <= avail ? length : 0;
+}
+
+/// Decode every leaf buffer of @a grid, just read with delayed loading (topology only, each
+/// leaf's values out of core), straight from the file's bytes, on every core. Returns the
+/// number of leaves it decoded; the caller loads whatever is left out of core the usual way.
+///
+/// OpenVDB loads an out-of-core leaf through io::MappedFile::createBuffer(), which checks the
+/// file's modification time (a stat() system call) and allocates a stream buffer, for every
+/// leaf: 17.6 k stat() calls for embryo, 47.9 k for the blob scene of docs/BENCHMARKS.md. Here
+/// one pass over the grid's buffers finds where each leaf's record starts (leafRecordLength(),
+/// the sizes only, from a few bytes of each record), then the leaves are decoded in parallel, each through io::readCompressedValues on a stream set up as OpenVDB
+/// sets it for that grid (file and library version, the grid's compression flags, background,
+/// half floats): the same decoder on the same bytes, so the same values.
+///
+/// The pass must end exactly at the grid's end (its descriptor's end position) and each
+/// leaf's value mask in the buffers must equal the one read with the topology; otherwise
+/// nothing, or not that leaf, is decoded here. Instances (their buffers are their parent's)
+/// and files older than per-grid compression flags are left to OpenVDB.
+template<class GridT>
+size_t readLeavesDirect(GridT& grid, const std::string& path, const VdbDirectory& dir,
+                        const VdbGridPlace& place)
+{
+    namespace io = openvdb::io;
+    using TreeT = typename GridT::TreeType;
+    using LeafT = typename TreeT::LeafNodeType;
+    using ValueT = typename GridT::ValueType;
+    using MaskT = typename LeafT::NodeMaskType;
+    if (place.instance || dir.fileVersion < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION ||
+        place.gridPos < 0 || place.blockPos < place.gridPos || place.endPos < place.blockPos) {
+        return 0;
+    }
+    openvdb::tree::LeafManager<TreeT> leaves(grid.tree());
+    const size_t n = leaves.leafCount();
+    if (n == 0 || !leaves.leaf(0).buffer().isOutOfCore()) return 0;
+    const FileBytes bytes(path, place.gridPos, place.endPos);
+    if (!bytes || place.endPos - place.gridPos < int64_t(sizeof(uint32_t))) return 0;
+
+    // The grid's compression flags open its record (io::Archive::readGridCompression)
+    uint32_t compression = 0;
+    std::memcpy(&compression, bytes.data() + bytes.at(place.gridPos), sizeof compression);
+    const ValueT background = grid.background();
+    const bool fromHalf = grid.saveFloatAsHalf();
+    auto prepare = [&](std::istream& is) {
+        io::setVersion(is, dir.library, dir.fileVersion);
+        io::setDataCompression(is, compression);
+        io::setGridBackgroundValuePtr(is, &background);
+        io::setHalfFloat(is, fromHalf);
+    };
+
+    // Where each leaf's record starts
+    std::vector<int64_t> starts(n);
+    {
+        const char* const begin = bytes.data();
+        const char* const end = begin + bytes.size();
+        int64_t pos = bytes.at(place.blockPos);
+        for (size_t i = 0; i < n; ++i) {
+            starts[i] = pos;
+            const int64_t length = leafRecordLength<ValueT>(begin + pos, end, compression, fromHalf,
+                                                            leaves.leaf(i).getValueMask());
+            if (length == 0) return 0;
+            pos += length;
+        }
+        if (pos != bytes.at(place.endPos)) return 0;
+    }
+
+    std::atomic<size_t> decoded{0};
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
+        MemoryStreamBuf buf(bytes.data(), bytes.size());
+        std::istream is(&buf);
+        prepare(is);
+        size_t count = 0;
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            LeafT& leaf = leaves.leaf(i);
+            if (!leaf.buffer().isOutOfCore()) continue;
+            is.seekg(starts[i]);
+            MaskT mask;
+            mask.load(is);
+            if (!is || mask != leaf.getValueMask()) continue;
+            typename LeafT::Buffer values; // allocated, not filled: every value is decoded
+            io::readCompressedValues(is, values.data(), LeafT::SIZE, mask, fromHalf);
+            if (!is) {
+                is.clear();
+                continue;
+            }
+            leaf.swap(values); // `values` now holds the file reference, and frees it
+            ++count;
+        }
+        decoded += count;
+    });
+    return decoded;
+}
+
+/// Read every leaf buffer still out of core now, on every core: what readLeavesDirect() did
+/// not decode (all of them for an instance or an old file). readGrid() with delayed loading
+/// only reads the topology and notes where each leaf's values lie in the memory-mapped file;
+/// OpenVDB loads a leaf on its first access, thread-safely. Loading them all here, in
+/// parallel, decompresses and allocates the leaves on every core instead of one (reading a
+/// 256^3 float grid: 0.47 -> 0.26 s against an eager read on the 2-core machine of
+/// docs/BENCHMARKS.md). The values are the same: the same decoder reads the same bytes.
+/// Afterwards the tree holds no reference to the file, so the mapping is released and later
+/// changes to the file cannot reach the grid (until then, as with any memory-mapped read, a
+/// file truncated by another process would fault).
 void loadAllLeaves(const openvdb::GridBase& base)
 {
     base.apply<ScalarGrids>([](const auto& grid) {
@@ -1200,7 +1442,7 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
 {
     // Check the structure ourselves first, then open and list the grids in file order
     // (metadata and transforms only).
-    const std::vector<std::string> names = readVdbDirectory(path);
+    const VdbDirectory dir = readVdbDirectory(path);
     openvdb::io::File file(path);
     openvdb::GridPtrVec metas;
     try {
@@ -1208,12 +1450,12 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
         // itself: OpenVDB's private copy of the file for delayed loading is not needed
         file.setCopyMaxBytes(0);
         file.open(/*delayLoad=*/true);
-        if (names.empty()) {
+        if (dir.grids.empty()) {
             metas = *file.readAllGridMetadata();
         } else {
-            for (const std::string& name : names) {
-                metas.push_back(file.readGridMetadata(name));
-                metas.back()->setName(name); // "name[N]" for repeated names, as --grid takes it
+            for (const VdbGridPlace& g : dir.grids) {
+                metas.push_back(file.readGridMetadata(g.name));
+                metas.back()->setName(g.name); // "name[N]" for repeated names, as --grid takes it
             }
         }
     } catch (const std::exception& e) {
@@ -1262,10 +1504,14 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
 
     // Read only this grid, then convert it to float.
     openvdb::GridBase::Ptr base;
+    size_t directLeaves = 0;
     try {
         base = file.readGrid(name);
         file.close();
-        loadAllLeaves(*base);
+        if (const VdbGridPlace* place = dir.find(name)) {
+            base->apply<ScalarGrids>([&](auto& grid) { directLeaves = readLeavesDirect(grid, path, dir, *place); });
+        }
+        loadAllLeaves(*base); // what readLeavesDirect() left out of core, if anything
     } catch (const std::exception& e) {
         throw notVdb(path, e.what());
     }
@@ -1312,6 +1558,7 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
     vol.minValue = scan.lo;
     vol.maxValue = scan.hi;
     vol.nonFiniteCount = scan.nonFinite;
+    vol.directLeaves = directLeaves;
     return vol;
 }
 
