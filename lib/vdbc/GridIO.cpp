@@ -75,13 +75,20 @@ void fillTree(openvdb::FloatTree& tree, const Channel& channel, int width, int h
             for (int lx = 0; lx < nx; ++lx) {
                 const int x0 = lx * kDim, x1 = std::min(width, x0 + kDim);
                 std::unique_ptr<LeafT> leaf;
+                float* values = nullptr;
                 for (int vy = vy0; vy < vy1; ++vy) {
                     const size_t row = size_t(height - 1 - vy) * size_t(width);
                     for (int x = x0; x < x1; ++x) {
                         const size_t i = row + size_t(x);
                         if (!mask.empty() && mask[i] == 0) continue;
-                        if (!leaf) leaf = std::make_unique<LeafT>(openvdb::Coord(x0, vy0, 0), 0.0f);
-                        leaf->setValueOn(openvdb::Coord(x, vy, 0), channel.data[i]);
+                        if (!leaf) {
+                            leaf = std::make_unique<LeafT>(openvdb::Coord(x0, vy0, 0), 0.0f);
+                            values = leaf->buffer().data();
+                        }
+                        // setValueOn(Coord(x, vy, 0), value), by offset: (x & 7) << 6 | (vy & 7) << 3
+                        const openvdb::Index n = openvdb::Index(((x - x0) << 6) | ((vy - vy0) << 3));
+                        values[n] = channel.data[i];
+                        leaf->getValueMask().setOn(n);
                     }
                 }
                 leaves[size_t(ly) * size_t(nx) + size_t(lx)] = std::move(leaf);
@@ -226,6 +233,34 @@ openvdb::GridBase::Ptr lazyHitCountGrid(const std::vector<openvdb::Coord>& voxel
 
 namespace {
 
+/// Grow @a box by the active voxels of @a leaf: the box LeafNode::evalActiveBoundingBox gives,
+/// from the 8 words of its value mask (word x holds the voxels of row x, bit 8 y + z).
+template<class LeafT>
+void expandByActiveVoxels(openvdb::CoordBBox& box, const LeafT& leaf)
+{
+    static_assert(LeafT::LOG2DIM == 3, "8^3 leaves: one 64-bit word per x");
+    const auto& mask = leaf.valueMask();
+    uint64_t any = 0;
+    int x0 = 8, x1 = -1;
+    for (int x = 0; x < 8; ++x) {
+        const uint64_t w = mask.template getWord<uint64_t>(openvdb::Index(x));
+        if (w == 0) continue;
+        x0 = std::min(x0, x);
+        x1 = x;
+        any |= w;
+    }
+    if (x1 < 0) return;
+    unsigned rows = 0, cols = 0; // bit y: some voxel at y; bit z: some voxel at z
+    for (int y = 0; y < 8; ++y) {
+        const unsigned byte = unsigned(any >> (8 * y)) & 0xffu;
+        if (byte) rows |= 1u << y;
+        cols |= byte;
+    }
+    const openvdb::Coord& o = leaf.origin();
+    box.expand(openvdb::CoordBBox(o + openvdb::Coord(x0, __builtin_ctz(rows), __builtin_ctz(cols)),
+                                  o + openvdb::Coord(x1, 31 - __builtin_clz(rows), 31 - __builtin_clz(cols))));
+}
+
 /// io::Archive's writer for a stream of our own (Archive::write(std::ostream&, ...) is
 /// protected; io::File::write calls it the same way, seekable, on its file stream). One per
 /// archive written: an Archive keeps the UUID of the last header it wrote.
@@ -294,6 +329,7 @@ public:
         const size_t n = leaves.size(), chunks = (n + kChunk - 1) / kChunk;
         std::vector<std::string> bytes(chunks);
         std::vector<int64_t> sizes(n);
+        std::vector<openvdb::CoordBBox> boxes(chunks); // of the active voxels, per chunk
         tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), [&](const tbb::blocked_range<size_t>& r) {
             float active[LeafT::SIZE];
             for (size_t c = r.begin(); c != r.end(); ++c) {
@@ -301,12 +337,18 @@ public:
                 for (size_t i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
                     const LeafT& leaf = *leaves[i];
                     const MaskT& mask = leaf.valueMask();
+                    expandByActiveVoxels(boxes[c], leaf);
                     const float* values = leaf.buffer().data();
                     mask.save(cs);
                     const int8_t flag = io::NO_MASK_OR_INACTIVE_VALS;
                     cs.write(reinterpret_cast<const char*>(&flag), 1);
+                    // The active values in offset order (mask.beginOn()'s), a word at a time
                     openvdb::Index count = 0;
-                    for (auto it = mask.beginOn(); it; ++it) active[count++] = values[it.pos()];
+                    for (openvdb::Index w = 0; w < MaskT::WORD_COUNT; ++w) {
+                        for (uint64_t bits = mask.getWord<uint64_t>(w); bits != 0; bits &= bits - 1) {
+                            active[count++] = values[64 * w + openvdb::Index(__builtin_ctzll(bits))];
+                        }
+                    }
                     const std::streamoff start = cs.tellp();
                     io::writeData(cs, active, count, compression);
                     sizes[i] = int64_t(cs.tellp() - start);
@@ -326,7 +368,20 @@ public:
         }
         copy->insertMeta(openvdb::GridBase::META_FILE_DELAYED_LOAD, delayed);
         if (io::getWriteGridStatsMetadata(os)) {
-            copy->addStatsMetadata();
+            // GridBase::addStatsMetadata's four values. Its box, evalActiveVoxelBoundingBox,
+            // visits every active voxel; the same box comes from the leaves' masks, 8 words a
+            // leaf, above (a lazy grid has leaves only, no active tiles)
+            openvdb::CoordBBox box;
+            for (const openvdb::CoordBBox& b : boxes) box.expand(b);
+            if (tree.activeTileCount() == 0 && n > 0) {
+                copy->insertMeta(openvdb::GridBase::META_FILE_BBOX_MIN, openvdb::Vec3IMetadata(box.min().asVec3i()));
+                copy->insertMeta(openvdb::GridBase::META_FILE_BBOX_MAX, openvdb::Vec3IMetadata(box.max().asVec3i()));
+                copy->insertMeta(openvdb::GridBase::META_FILE_MEM_BYTES, openvdb::Int64Metadata(int64_t(copy->memUsage())));
+                copy->insertMeta(openvdb::GridBase::META_FILE_VOXEL_COUNT,
+                                 openvdb::Int64Metadata(int64_t(copy->activeVoxelCount())));
+            } else {
+                copy->addStatsMetadata();
+            }
             copy->insertMeta(openvdb::GridBase::META_FILE_COMPRESSION,
                              openvdb::StringMetadata(io::compressionToString(compression)));
         }
