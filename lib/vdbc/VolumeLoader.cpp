@@ -1232,7 +1232,12 @@ public:
         if (fd < 0) return;
         mStart = begin - begin % page;
         mSize = size_t(end - mStart);
-        void* p = ::mmap(nullptr, mSize, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, off_t(mStart));
+#ifdef MAP_POPULATE
+        constexpr int kFlags = MAP_PRIVATE | MAP_POPULATE; // Linux
+#else
+        constexpr int kFlags = MAP_PRIVATE;
+#endif
+        void* p = ::mmap(nullptr, mSize, PROT_READ, kFlags, fd, off_t(mStart));
         ::close(fd);
         if (p != MAP_FAILED) mData = static_cast<const char*>(p);
     }
