@@ -20,6 +20,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
 #include <functional>
 #include <limits>
 #include <map>
@@ -909,6 +910,41 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
                 }
             EXPECT_EQ(wrong, 0u);
         }
+    }
+
+    // A leaf whose record disagrees with the topology (a bit of the last leaf's value mask
+    // flipped in its record; without compression every value is stored, so the records'
+    // lengths still add up): that leaf is left to OpenVDB's delayed loading, the others are
+    // decoded directly, and every value is still the one written
+    {
+        const std::string path = dir.file("flipped.vdb");
+        openvdb::io::File out(path);
+        out.setCompression(openvdb::io::COMPRESS_NONE);
+        out.write({f});
+        out.close();
+        const size_t record = 64 + 1 + 512 * sizeof(float); // mask, flags byte, values
+        std::fstream io(path, std::ios::in | std::ios::out | std::ios::binary);
+        io.seekg(0, std::ios::end);
+        const std::streamoff last = io.tellg() - std::streamoff(record); // the grid ends the file
+        char byte = 0;
+        io.seekg(last);
+        io.read(&byte, 1);
+        byte = char(byte ^ 0x01); // voxel 0 of leaf 8, inactive in the topology
+        io.seekp(last);
+        io.write(&byte, 1);
+        io.close();
+        vdbc::LoadOptions o;
+        o.gridName = "f";
+        const vdbc::Volume vol = vdbc::loadVolume(path, o);
+        EXPECT_EQ(vol.directLeaves, size_t(kLeaves - 1));
+        auto acc = vol.grid->getConstAccessor();
+        size_t wrong = 0;
+        for (int k = 0; k < kLeaves; ++k)
+            for (int i = 0; i < 512; ++i) {
+                const float want = float(active(k, i) ? 0.25 * (1 + i) : inactiveValue(k, i, 0.5));
+                wrong += acc.getValue(voxel(k, i)) != want || acc.isValueOn(voxel(k, i)) != active(k, i);
+            }
+        EXPECT_EQ(wrong, 0u);
     }
 
     // An instance (its tree is another grid's, written once): decoded by OpenVDB, the same values

@@ -1323,8 +1323,11 @@ int64_t leafRecordLength(const char* p, const char* end, uint32_t compression, b
         int64_t chunk = 0;
         if (avail < length + int64_t(sizeof chunk)) return 0;
         std::memcpy(&chunk, p + length, sizeof chunk);
+        length += int64_t(sizeof chunk);
         if (chunk == std::numeric_limits<int64_t>::min()) return 0;
-        length += int64_t(sizeof chunk) + (chunk < 0 ? -chunk : chunk);
+        const int64_t bytes = chunk < 0 ? -chunk : chunk;
+        if (bytes > avail - length) return 0; // (and no overflow below)
+        length += bytes;
     } else {
         using HalfT = typename io::RealToHalf<ValueT>::HalfT;
         length += count * int64_t(half ? sizeof(HalfT) : sizeof(ValueT));
