@@ -20,6 +20,8 @@
 #include <openvdb/tools/LevelSetUtil.h>
 #include <openvdb/tree/LeafManager.h>
 
+#include <boost/iostreams/device/array.hpp>
+#include <boost/iostreams/stream_buffer.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -1260,33 +1262,10 @@ private:
     size_t mSize = 0;
 };
 
-/// A std::streambuf over bytes in memory, with the reads and seeks of OpenVDB's stream readers
-/// (io::readCompressedValues, NodeMask::load): no system call, no file-change check.
-class MemoryStreamBuf : public std::streambuf
-{
-public:
-    MemoryStreamBuf(const char* begin, size_t size)
-    {
-        char* p = const_cast<char*>(begin); // only read: there is no put area
-        setg(p, p, p + size);
-    }
-
-protected:
-    pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode) override
-    {
-        const off_type from = dir == std::ios_base::beg ? 0
-                              : dir == std::ios_base::cur ? off_type(gptr() - eback())
-                                                          : off_type(egptr() - eback());
-        const off_type pos = from + off;
-        if (pos < 0 || pos > off_type(egptr() - eback())) return pos_type(off_type(-1));
-        setg(eback(), eback() + pos, egptr());
-        return pos_type(pos);
-    }
-    pos_type seekpos(pos_type pos, std::ios_base::openmode which) override
-    {
-        return seekoff(off_type(pos), std::ios_base::beg, which);
-    }
-};
+/// A seekable std::streambuf over bytes in memory: Boost.Iostreams' array source, the one
+/// io::MappedFile::createBuffer() hands each delayed leaf load (here without its stat() call),
+/// for the reads and seeks of io::readCompressedValues and NodeMask::load
+using MemoryStreamBuf = boost::iostreams::stream_buffer<boost::iostreams::array_source>;
 
 /// The length of a leaf's record in a grid's leaf buffers (file version 222 on), found the way
 /// io::readCompressedValues skips one without decoding it: the value mask; a byte that says
