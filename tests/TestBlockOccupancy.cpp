@@ -39,10 +39,11 @@ int floorDiv(double p) { return int(std::floor(p / double(kB))); }
 
 } // namespace
 
-TEST(BlockOccupancy, OneMarkedBlockGivesItsExactSpan)
+TEST(BlockOccupancy, OneMarkedVoxelGivesItsExactSpan)
 {
-    // Voxel (10, 10, 10) lies in the block of voxels 8..11 on each axis (4^3 blocks); a ray
-    // along +x at y = z = 10.5 from x = -5 is inside that block for x in [8, 12): t in [13, 17]
+    // Voxel (10, 10, 10) lies in the block of voxels 8..11 on each axis (4^3 blocks), and is
+    // that block's voxel box; a ray along +x at y = z = 10.5 from x = -5 is inside the voxel for
+    // x in [10, 11): t in [15, 16]
     auto o = BlockOccupancy::make(CoordBBox(Coord(0), Coord(63)));
     ASSERT_TRUE(o);
     EXPECT_TRUE(o->empty());
@@ -52,17 +53,59 @@ TEST(BlockOccupancy, OneMarkedBlockGivesItsExactSpan)
     EXPECT_FALSE(o->coversAll());
     EXPECT_TRUE(o->isMarked(Coord(2)));
     EXPECT_FALSE(o->isMarked(Coord(3, 2, 2)));
+    EXPECT_EQ(o->voxelBox(Coord(2)), CoordBBox(Coord(10), Coord(10)));
+    EXPECT_TRUE(o->voxelBox(Coord(3, 2, 2)).empty());
+    const Spans s = spansOf(*o, Vec3d(-5.0, 10.5, 10.5), Vec3d(1.0, 0.0, 0.0), 5.0, 68.0);
+    ASSERT_EQ(s.size(), 1u);
+    EXPECT_EQ(s[0].first, 15.0);
+    EXPECT_EQ(s[0].second, 16.0);
+    // The opposite direction, from x = 70: x in [10, 11) is t in [59, 60]
+    const Spans r = spansOf(*o, Vec3d(70.0, 10.5, 10.5), Vec3d(-1.0, 0.0, 0.0), 7.0, 70.0);
+    ASSERT_EQ(r.size(), 1u);
+    EXPECT_EQ(r[0].first, 59.0);
+    EXPECT_EQ(r[0].second, 60.0);
+    // An oblique ray, direction (1, 2, 0), from (0, -10.5, 10.5): x = t, y = 2 t - 10.5. It is
+    // in the voxel's x slab for t in [10, 11] and in its y slab for t in [10.25, 10.75] (in
+    // the block's, 8..12 on each axis, for t in [9.25, 11.25]): the piece [10.25, 10.75]
+    const Spans q = spansOf(*o, Vec3d(0.0, -10.5, 10.5), Vec3d(1.0, 2.0, 0.0), 5.25, 37.0);
+    ASSERT_EQ(q.size(), 1u);
+    EXPECT_EQ(q[0].first, 10.25);
+    EXPECT_EQ(q[0].second, 10.75);
+    // A ray through the block beside the voxel (y = 11.5: the block's row 11, not in its box)
+    // meets nothing, nor does one through the next block row (y = 12.5); nor one parallel to
+    // the x-y plane at z = 9.5, beside the box
+    EXPECT_TRUE(spansOf(*o, Vec3d(-5.0, 11.5, 10.5), Vec3d(1.0, 0.0, 0.0), 5.0, 68.0).empty());
+    EXPECT_TRUE(spansOf(*o, Vec3d(-5.0, 12.5, 10.5), Vec3d(1.0, 0.0, 0.0), 5.0, 68.0).empty());
+    EXPECT_TRUE(spansOf(*o, Vec3d(-5.0, 10.5, 9.5), Vec3d(1.0, 0.0, 0.0), 5.0, 68.0).empty());
+}
+
+TEST(BlockOccupancy, VoxelBoxesInOneBlockJoinAsTheirBoundingBox)
+{
+    // Voxels (10, 10, 10) and (8, 11, 10) in the block 8..11: its voxel box is x 8..10,
+    // y 10..11, z 10. Along +x at y = z = 10.5 from x = -5: x in [8, 11), t in [13, 16]; at
+    // y = 9.5 nothing. A box reaching beyond the block leaves only its part in the block
+    auto o = BlockOccupancy::make(CoordBBox(Coord(0), Coord(63)));
+    ASSERT_TRUE(o);
+    o->markVoxels(CoordBBox(Coord(10), Coord(10)));
+    o->markVoxels(CoordBBox(Coord(8, 11, 10), Coord(8, 11, 10)));
+    o->markVoxels(CoordBBox(Coord(30, 30, 30), Coord(40, 33, 45)));
+    o->finish();
+    EXPECT_EQ(o->voxelBox(Coord(2)), CoordBBox(Coord(8, 10, 10), Coord(10, 11, 10)));
     const Spans s = spansOf(*o, Vec3d(-5.0, 10.5, 10.5), Vec3d(1.0, 0.0, 0.0), 5.0, 68.0);
     ASSERT_EQ(s.size(), 1u);
     EXPECT_EQ(s[0].first, 13.0);
-    EXPECT_EQ(s[0].second, 17.0);
-    // The opposite direction, from x = 70: x in [8, 12) is t in [58, 62]
-    const Spans r = spansOf(*o, Vec3d(70.0, 10.5, 10.5), Vec3d(-1.0, 0.0, 0.0), 7.0, 70.0);
-    ASSERT_EQ(r.size(), 1u);
-    EXPECT_EQ(r[0].first, 58.0);
-    EXPECT_EQ(r[0].second, 62.0);
-    // A ray beside the block (y = 12.5: the next block row) meets nothing
-    EXPECT_TRUE(spansOf(*o, Vec3d(-5.0, 12.5, 10.5), Vec3d(1.0, 0.0, 0.0), 5.0, 68.0).empty());
+    EXPECT_EQ(s[0].second, 16.0);
+    EXPECT_TRUE(spansOf(*o, Vec3d(-5.0, 9.5, 10.5), Vec3d(1.0, 0.0, 0.0), 5.0, 68.0).empty());
+    // Voxels 30..40 in x: blocks 7 (28..31: 30..31), 8, 9 (whole) and 10 (40..43: 40)
+    EXPECT_EQ(o->voxelBox(Coord(7, 7, 7)), CoordBBox(Coord(30, 30, 30), Coord(31, 31, 31)));
+    EXPECT_EQ(o->voxelBox(Coord(9, 8, 11)), CoordBBox(Coord(36, 32, 44), Coord(39, 33, 45)));
+    EXPECT_EQ(o->voxelBox(Coord(10, 7, 8)), CoordBBox(Coord(40, 30, 32), Coord(40, 31, 35)));
+    // Along +x at y = 31.5, z = 40.5: x in [30, 41), touching pieces per block
+    const Spans b = spansOf(*o, Vec3d(0.0, 31.5, 40.5), Vec3d(1.0, 0.0, 0.0), 0.0, 63.0);
+    ASSERT_FALSE(b.empty());
+    EXPECT_EQ(b.front().first, 30.0);
+    EXPECT_EQ(b.back().second, 41.0);
+    for (size_t i = 1; i < b.size(); ++i) EXPECT_EQ(b[i].first, b[i - 1].second);
 }
 
 TEST(BlockOccupancy, AdjacentBlocksAcrossAGroupBoundaryTouch)
@@ -73,7 +116,7 @@ TEST(BlockOccupancy, AdjacentBlocksAcrossAGroupBoundaryTouch)
     ASSERT_TRUE(o);
     o->markVoxels(CoordBBox(Coord(60, 0, 0), Coord(67, 0, 0)));
     o->finish();
-    const Spans s = spansOf(*o, Vec3d(0.0, 1.5, 1.5), Vec3d(0.5, 0.0, 0.0), 0.0, 254.0);
+    const Spans s = spansOf(*o, Vec3d(0.0, 0.5, 0.5), Vec3d(0.5, 0.0, 0.0), 0.0, 254.0);
     ASSERT_EQ(s.size(), 2u);
     EXPECT_EQ(s[0].first, 120.0); // x = 60
     EXPECT_EQ(s[0].second, 128.0); // x = 64, the group boundary
@@ -127,34 +170,74 @@ TEST(BlockOccupancy, DeclinesDomainsWithTooManyGroups)
     EXPECT_FALSE(BlockOccupancy::make(CoordBBox())); // empty
 }
 
-TEST(BlockOccupancy, SpansHoldEveryMarkedPositionAndNoClearlyUnmarkedOne)
+namespace {
+
+/// Random boxes in a domain with negative corners, random rays (oblique, axis-parallel, and
+/// parallel to two axes). The marked region, computed here from the boxes: in each block of
+/// the domain, the bounding box of the boxes' voxels in it. Walking each ray in small steps:
+/// every position whose whole 1e-6 neighbourhood lies in the region lies in a span (within
+/// 1e-9 of the ray's length), and every position whose whole neighbourhood lies outside lies
+/// outside every span (a position on a box face may go either way: the contract's rounding).
+/// @a batched: the boxes marked in one call (on every core) instead of one by one.
+void checkSpansAgainstTheRegion(int numBoxes, bool batched, uint64_t seed)
 {
-    // Random boxes in a domain with negative corners, random rays (oblique, axis-parallel, and
-    // parallel to two axes). Walking each ray in small steps: every position whose whole 1e-6
-    // neighbourhood lies in marked blocks lies in a span (within 1e-9 of the ray's length),
-    // and every position whose whole neighbourhood lies in unmarked blocks lies outside every
-    // span (a position on a block face may go either way: the contract's rounding)
-    std::mt19937_64 rng(7);
+    std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> u01(0.0, 1.0);
     const CoordBBox domain(Coord(-37, -20, -5), Coord(150, 90, 100));
     auto o = BlockOccupancy::make(domain);
     ASSERT_TRUE(o);
-    for (int i = 0; i < 40; ++i) {
+    std::vector<CoordBBox> boxes;
+    for (int i = 0; i < numBoxes; ++i) {
         Coord lo, hi;
         for (int a = 0; a < 3; ++a) {
             const int d = domain.dim()[a];
             lo[a] = domain.min()[a] - 10 + int(u01(rng) * (d + 10));
             hi[a] = lo[a] + int(u01(rng) * (i < 4 ? 70 : 9));
         }
-        o->markVoxels(CoordBBox(lo, hi));
+        boxes.emplace_back(lo, hi);
+        if (!batched) o->markVoxels(boxes.back());
+    }
+    if (batched) {
+        boxes.emplace_back(); // an empty box marks nothing
+        o->markVoxels(boxes.data(), boxes.size());
+        boxes.pop_back();
     }
     o->finish();
+    // The region per block of the domain, and the structure's voxel boxes against it
+    const CoordBBox blocks(Coord(floorDiv(domain.min()[0]), floorDiv(domain.min()[1]),
+                                 floorDiv(domain.min()[2])),
+                           Coord(floorDiv(domain.max()[0]), floorDiv(domain.max()[1]),
+                                 floorDiv(domain.max()[2])));
+    ASSERT_EQ(o->blocks(), blocks);
+    auto blockIndex = [&](const Coord& b) {
+        const Coord l = b - blocks.min();
+        return (size_t(l[0]) * size_t(blocks.dim()[1]) + size_t(l[1])) * size_t(blocks.dim()[2]) +
+               size_t(l[2]);
+    };
+    std::vector<CoordBBox> region(blocks.volume());
+    for (auto it = blocks.begin(); it; ++it) {
+        const Coord b = *it;
+        const Coord v0(b[0] * kB, b[1] * kB, b[2] * kB);
+        const CoordBBox own(v0, v0.offsetBy(kB - 1));
+        CoordBBox& r = region[blockIndex(b)];
+        for (const CoordBBox& box : boxes) {
+            CoordBBox part = own;
+            part.intersect(box);
+            if (!part.empty()) r.expand(part);
+        }
+        ASSERT_EQ(o->isMarked(b), !r.empty()) << b;
+        if (!r.empty()) {
+            ASSERT_EQ(o->voxelBox(b), r) << b;
+        }
+    }
     const Vec3d lo = domain.min().asVec3d(), hi = domain.max().asVec3d();
     const Vec3d centre = (lo + hi) * 0.5;
     auto marked = [&](const Vec3d& p) {
         Coord b(floorDiv(p[0]), floorDiv(p[1]), floorDiv(p[2]));
-        b = Coord::maxComponent(Coord::minComponent(b, o->blocks().max()), o->blocks().min());
-        return o->isMarked(b);
+        b = Coord::maxComponent(Coord::minComponent(b, blocks.max()), blocks.min());
+        const CoordBBox& r = region[blockIndex(b)];
+        const Coord v(int(std::floor(p[0])), int(std::floor(p[1])), int(std::floor(p[2])));
+        return !r.empty() && r.isInside(v);
     };
     int checkedIn = 0, checkedOut = 0;
     for (int r = 0; r < 400; ++r) {
@@ -202,4 +285,17 @@ TEST(BlockOccupancy, SpansHoldEveryMarkedPositionAndNoClearlyUnmarkedOne)
     }
     EXPECT_GT(checkedIn, 10000);
     EXPECT_GT(checkedOut, 10000);
+}
+
+} // namespace
+
+TEST(BlockOccupancy, SpansHoldEveryMarkedPositionAndNoClearlyUnmarkedOne)
+{
+    checkSpansAgainstTheRegion(40, false, 7);
+}
+
+TEST(BlockOccupancy, BoxesMarkedInOneCallOnEveryCoreGiveTheSameRegion)
+{
+    // 300 boxes: enough for the batched marking to hand out tasks
+    checkSpansAgainstTheRegion(300, true, 11);
 }

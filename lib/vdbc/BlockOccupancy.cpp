@@ -1,5 +1,8 @@
 #include "BlockOccupancy.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 namespace vdbc {
 
 using openvdb::Coord;
@@ -41,44 +44,143 @@ std::optional<BlockOccupancy> BlockOccupancy::make(const CoordBBox& domain, size
     return o;
 }
 
+bool BlockOccupancy::groupRange(const CoordBBox& voxels, Coord& bLo, Coord& bHi, Coord& gLo,
+                                Coord& gHi) const
+{
+    if (voxels.empty()) return false;
+    bLo = Coord::maxComponent(voxels.min() >> kLog2Block, mBlocks.min());
+    bHi = Coord::minComponent(voxels.max() >> kLog2Block, mBlocks.max());
+    if (bLo.x() > bHi.x() || bLo.y() > bHi.y() || bLo.z() > bHi.z()) return false;
+    gLo = bLo >> kLog2Group;
+    gHi = bHi >> kLog2Group;
+    return true;
+}
+
+int32_t BlockOccupancy::prepareGroup(const CoordBBox& voxels, const Coord& g)
+{
+    int32_t& e = mGroups[groupIndex(g)];
+    if (e == kFull) return e;
+    // Full when the box covers every voxel of the group's blocks in the domain
+    const Coord g0 = firstBlock(g);
+    const Coord inLo = Coord::maxComponent(g0, mBlocks.min());
+    const Coord inHi = Coord::minComponent(g0.offsetBy((1 << kLog2Group) - 1), mBlocks.max());
+    bool whole = true;
+    for (int a = 0; a < 3 && whole; ++a) {
+        whole = voxels.min()[a] <= inLo[a] * kBlockDim &&
+                voxels.max()[a] >= inHi[a] * kBlockDim + kBlockDim - 1;
+    }
+    if (whole) return e = kFull; // (a mask it had stays unused)
+    if (e == kEmpty) {
+        e = int32_t(mMasks.size());
+        mMasks.push_back(Mask{});
+        mSubBoxes.emplace_back(); // allocated by the caller
+        mMarkedBoxes.emplace_back(); // empty
+    }
+    return e;
+}
+
+void BlockOccupancy::markInGroup(const CoordBBox& voxels, const Coord& bLo, const Coord& bHi,
+                                 const Coord& g)
+{
+    const int32_t e = mGroups[groupIndex(g)];
+    if (e < 0) return; // full (prepareGroup made every group it meets full or masked)
+    // The group's blocks that the box meets
+    const Coord g0 = firstBlock(g);
+    const Coord lo = Coord::maxComponent(g0, bLo);
+    const Coord hi = Coord::minComponent(g0.offsetBy((1 << kLog2Group) - 1), bHi);
+    // The voxel-box code of block x on axis a: the slices of the block the box covers
+    auto axisCode = [&](int a, int x) {
+        const int v0 = x * kBlockDim;
+        const int vLo = std::max(voxels.min()[a] - v0, 0);
+        const int vHi = std::min(voxels.max()[a] - v0, kBlockDim - 1);
+        return uint16_t(((2u << vHi) - (1u << vLo)) << (4 * a));
+    };
+    Mask& m = mMasks[size_t(e)];
+    SubBoxes& boxes = *mSubBoxes[size_t(e)];
+    mMarkedBoxes[size_t(e)].expand(CoordBBox(lo, hi));
+    // The z codes of the run of blocks, once (a box spans a few blocks)
+    uint16_t zCodes[1 << kLog2Group];
+    for (int z = lo.z(); z <= hi.z(); ++z) zCodes[z - lo.z()] = axisCode(2, z);
+    for (int x = lo.x(); x <= hi.x(); ++x) {
+        const uint16_t cx = axisCode(0, x);
+        for (int y = lo.y(); y <= hi.y(); ++y) {
+            const uint16_t cxy = uint16_t(cx | axisCode(1, y));
+            const int row = bitIndex(Coord(x, y, lo.z()) - g0);
+            for (int z = 0; z <= hi.z() - lo.z(); ++z) {
+                const int bit = row + z;
+                m[size_t(bit >> 6)] |= uint64_t(1) << (bit & 63);
+                boxes[size_t(bit)] = uint16_t(boxes[size_t(bit)] | cxy | zCodes[z]);
+            }
+        }
+    }
+}
+
+void BlockOccupancy::allocateSubBoxes(size_t from)
+{
+    // Zeroed (unmarked) on every core: most of the cost is the first touch of their pages
+    tbb::parallel_for(tbb::blocked_range<size_t>(from, mSubBoxes.size(), 16),
+                      [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) mSubBoxes[i] = std::make_unique<SubBoxes>();
+    });
+}
+
 void BlockOccupancy::markVoxels(const CoordBBox& voxels)
 {
-    if (voxels.empty()) return;
-    const Coord bLo = Coord::maxComponent(voxels.min() >> kLog2Block, mBlocks.min());
-    const Coord bHi = Coord::minComponent(voxels.max() >> kLog2Block, mBlocks.max());
-    if (bLo.x() > bHi.x() || bLo.y() > bHi.y() || bLo.z() > bHi.z()) return;
-    const Coord gLo = bLo >> kLog2Group, gHi = bHi >> kLog2Group;
-    constexpr int n = 1 << kLog2Group;
-    for (int gx = gLo.x(); gx <= gHi.x(); ++gx)
-        for (int gy = gLo.y(); gy <= gHi.y(); ++gy)
-            for (int gz = gLo.z(); gz <= gHi.z(); ++gz) {
-                const Coord g(gx, gy, gz);
-                int32_t& e = mGroups[groupIndex(g)];
-                if (e == kFull) continue;
-                // The group's blocks inside the domain, and the part of them to mark
-                const Coord g0 = firstBlock(g);
-                const Coord inLo = Coord::maxComponent(g0, mBlocks.min());
-                const Coord inHi = Coord::minComponent(g0.offsetBy(n - 1), mBlocks.max());
-                const Coord lo = Coord::maxComponent(inLo, bLo), hi = Coord::minComponent(inHi, bHi);
-                if (lo == inLo && hi == inHi) {
-                    e = kFull; // (a mask it had stays unused)
-                    continue;
-                }
-                if (e == kEmpty) {
-                    e = int32_t(mMasks.size());
-                    mMasks.push_back(Mask{});
-                    mMarkedBoxes.emplace_back(); // empty
-                }
-                Mask& m = mMasks[size_t(e)];
-                mMarkedBoxes[size_t(e)].expand(CoordBBox(lo, hi));
-                for (int x = lo.x(); x <= hi.x(); ++x)
-                    for (int y = lo.y(); y <= hi.y(); ++y)
-                        for (int z = lo.z(); z <= hi.z(); ++z) {
-                            const Coord l = Coord(x, y, z) - g0;
-                            const int bit = (((l[0] << kLog2Group) | l[1]) << kLog2Group) | l[2];
-                            m[size_t(bit >> 6)] |= uint64_t(1) << (bit & 63);
-                        }
-            }
+    markVoxels(&voxels, 1);
+}
+
+void BlockOccupancy::markVoxels(const CoordBBox* voxels, size_t count)
+{
+    // 1. In order, on one core: each group a box meets becomes full or gets its mask (cheap:
+    //    a few groups per box)
+    const size_t firstNew = mSubBoxes.size();
+    Coord bLo, bHi, gLo, gHi;
+    for (size_t i = 0; i < count; ++i) {
+        if (!groupRange(voxels[i], bLo, bHi, gLo, gHi)) continue;
+        for (int gx = gLo.x(); gx <= gHi.x(); ++gx)
+            for (int gy = gLo.y(); gy <= gHi.y(); ++gy)
+                for (int gz = gLo.z(); gz <= gHi.z(); ++gz) prepareGroup(voxels[i], Coord(gx, gy, gz));
+    }
+    allocateSubBoxes(firstNew);
+    // 2. The blocks, on every core, a column of groups (fixed gx, gy) per task, so that no two
+    //    tasks write one group; the boxes bucketed by the columns they meet. The marks are
+    //    unions (bits and voxel-box codes ORed), so the order does not matter
+    const size_t columns = size_t(mGroupDim[0]) * size_t(mGroupDim[1]);
+    const Coord gMin = mBlocks.min() >> kLog2Group;
+    auto column = [&](int gx, int gy) { return size_t(gx - gMin[0]) * size_t(mGroupDim[1]) + size_t(gy - gMin[1]); };
+    std::vector<uint32_t> start(columns + 1, 0);
+    for (size_t i = 0; i < count; ++i) {
+        if (!groupRange(voxels[i], bLo, bHi, gLo, gHi)) continue;
+        for (int gx = gLo.x(); gx <= gHi.x(); ++gx)
+            for (int gy = gLo.y(); gy <= gHi.y(); ++gy) ++start[column(gx, gy) + 1];
+    }
+    for (size_t c = 0; c < columns; ++c) start[c + 1] += start[c];
+    std::vector<uint32_t> order(start[columns]);
+    {
+        std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+        for (size_t i = 0; i < count; ++i) {
+            if (!groupRange(voxels[i], bLo, bHi, gLo, gHi)) continue;
+            for (int gx = gLo.x(); gx <= gHi.x(); ++gx)
+                for (int gy = gLo.y(); gy <= gHi.y(); ++gy) order[fill[column(gx, gy)]++] = uint32_t(i);
+        }
+    }
+    auto markColumn = [&](size_t c) {
+        const int gx = gMin[0] + int(c / size_t(mGroupDim[1]));
+        const int gy = gMin[1] + int(c % size_t(mGroupDim[1]));
+        Coord lo, hi, ggLo, ggHi;
+        for (uint32_t k = start[c]; k != start[c + 1]; ++k) {
+            const CoordBBox& box = voxels[order[k]];
+            groupRange(box, lo, hi, ggLo, ggHi);
+            for (int gz = ggLo.z(); gz <= ggHi.z(); ++gz) markInGroup(box, lo, hi, Coord(gx, gy, gz));
+        }
+    };
+    if (start[columns] < 64) { // a handful of boxes: no tasks
+        for (size_t c = 0; c < columns; ++c) markColumn(c);
+        return;
+    }
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, columns), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t c = r.begin(); c != r.end(); ++c) markColumn(c);
+    });
 }
 
 void BlockOccupancy::finish()
@@ -92,7 +194,7 @@ void BlockOccupancy::finish()
                 int32_t& e = mGroups[groupIndex(g)];
                 if (e < 0) continue;
                 // Full when the mask holds every block of the group inside the domain (bits
-                // outside the domain are never set)
+                // outside the domain are never set), each whole
                 const Coord g0 = firstBlock(g);
                 const Coord inLo = Coord::maxComponent(g0, mBlocks.min());
                 const Coord inHi = Coord::minComponent(g0.offsetBy(n - 1), mBlocks.max());
@@ -100,7 +202,13 @@ void BlockOccupancy::finish()
                                          (inHi.y() - inLo.y() + 1) * (inHi.z() - inLo.z() + 1);
                 int64_t marked = 0;
                 for (uint64_t w : mMasks[size_t(e)]) marked += __builtin_popcountll(w);
-                if (marked == inDomain) e = kFull;
+                if (marked != inDomain) continue;
+                const SubBoxes& boxes = *mSubBoxes[size_t(e)];
+                bool whole = true; // (unmarked blocks, outside the domain, hold 0)
+                for (int i = 0; i < kGroupBlocks && whole; ++i) {
+                    whole = boxes[size_t(i)] == 0 || boxes[size_t(i)] == kWholeBlock;
+                }
+                if (whole) e = kFull;
             }
 }
 
@@ -121,6 +229,23 @@ bool BlockOccupancy::isMarked(const Coord& b) const
     const int32_t e = mGroups[groupIndex(g)];
     if (e == kEmpty || e == kFull) return e == kFull;
     return testBit(mMasks[size_t(e)], b - firstBlock(g));
+}
+
+CoordBBox BlockOccupancy::voxelBox(const Coord& b) const
+{
+    if (!isMarked(b)) return CoordBBox(); // empty
+    const Coord v0(b[0] * kBlockDim, b[1] * kBlockDim, b[2] * kBlockDim);
+    const Coord g = b >> kLog2Group;
+    const int32_t e = mGroups[groupIndex(g)];
+    const uint16_t code =
+        e == kFull ? kWholeBlock : (*mSubBoxes[size_t(e)])[size_t(bitIndex(b - firstBlock(g)))];
+    Coord lo, hi;
+    for (int a = 0; a < 3; ++a) {
+        const unsigned slices = (code >> (4 * a)) & 0xFu;
+        lo[a] = v0[a] + __builtin_ctz(slices);
+        hi[a] = v0[a] + 31 - __builtin_clz(slices);
+    }
+    return CoordBBox(lo, hi);
 }
 
 } // namespace vdbc

@@ -1,6 +1,7 @@
 /// @file BlockOccupancy.h
-/// @brief Which 4^3-voxel blocks of a domain are marked, stored flat in two levels, and the
-/// spans of a ray through the marked ones: the ray traversal of empty-space skipping.
+/// @brief Which 4^3-voxel blocks of a domain are marked, and which voxels of each, stored flat
+/// in two levels, and the spans of a ray through the marked voxels: the ray traversal of
+/// empty-space skipping.
 ///
 /// Contract:
 ///   - Block b (integer coordinates) covers the index-space points p with floor(p / 4) = b,
@@ -9,21 +10,30 @@
 ///     blob scene of docs/BENCHMARKS.md: 4^3 blocks gave 7-10 % faster renders than 8^3, whose
 ///     spans hold more empty samples, and than 2^3, whose walk takes more steps.)
 ///   - The structure covers the blocks of a domain (a voxel box, the integrator's clip box);
-///     markVoxels() marks every block of the domain that meets a voxel box. Nothing outside the
-///     domain is stored, so rays must be clipped to the domain first.
+///     markVoxels() marks every block of the domain that meets a voxel box. Each marked block
+///     also keeps its *voxel box*: the bounding box of the voxels of the block that the marked
+///     boxes covered (stored as the voxel slices it spans on each axis: 12 bits). The *marked region* is the
+///     union of the marked blocks' voxel boxes, as continuous cubes [v, v + 1)^3. Nothing
+///     outside the domain is stored, so rays must be clipped to the domain first.
 ///   - spans(eye, dir, t0, t1, f) calls f(ta, tb) for increasing, non-overlapping pieces
-///     [ta, tb] of [t0, t1] whose union holds every t at which eye + t dir lies in a marked
-///     block, up to the rounding of the block boundaries' ray times (a few ulps); pieces of
-///     consecutive marked blocks touch (tb of one is exactly ta of the next). It is a DDA
-///     (Amanatides & Woo) over the groups, and inside each partly marked group over the blocks
-///     of the box of its marked blocks (the ray clipped to that box first: a ray that misses
-///     it takes no block step): no tree, no allocation, no virtual call.
+///     [ta, tb] of [t0, t1] whose union holds every t at which eye + t dir lies in the marked
+///     region, up to the rounding of the boxes' faces' ray times (a few ulps); pieces of
+///     consecutive blocks whose boxes share a face touch (tb of one is exactly ta of the next).
+///     It is a DDA (Amanatides & Woo) over the groups, and inside each partly marked group over
+///     the blocks of the box of its marked blocks (the ray clipped to that box first: a ray
+///     that misses it takes no block step), each marked block's piece clipped to its voxel box
+///     (a ray that passes beside the box gets no piece): no tree, no allocation, no virtual
+///     call. (On the blob scene of docs/BENCHMARKS.md the voxel boxes cut the marked volume
+///     from 27.6 M to 21.7 M voxels, and the skipping ray loop's time by about a tenth.)
+///   - markVoxels() of many boxes at once runs on every core: first, in order, each group a
+///     box meets becomes full or gets its mask; then the blocks are marked per column of
+///     groups, one task per column, so that no two tasks write one group.
 ///   - Callers keep a margin of at least one voxel between marked data and what a gap may
 ///     read (Render's skipping marks one voxel beyond what its stencils read, on either
-///     side: detail::SkipStructure): a position that
-///     rounding puts in the unmarked neighbour of a marked block is then still exact.
+///     side: detail::SkipStructure): a position that rounding puts just outside the marked
+///     region is then still exact.
 ///
-/// Memory: 4 bytes per group of the domain (a 1024^3 domain: 16 KiB) plus 536 bytes per
+/// Memory: 4 bytes per group of the domain (a 1024^3 domain: 16 KiB) plus 8.7 KiB per
 /// partly marked group. make() declines domains of more than @a maxGroups groups (the caller then
 /// uses OpenVDB's VolumeRayIntersector over a sparse mask instead).
 #pragma once
@@ -37,6 +47,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -57,10 +68,14 @@ public:
     static bool fits(const openvdb::CoordBBox& domain, size_t maxGroups = kDefaultMaxGroups);
 
     /// Mark every block of the domain that meets @a voxels (inclusive box; may reach outside
-    /// the domain, the part outside is ignored).
+    /// the domain, the part outside is ignored), and the voxels of @a voxels in its voxel box.
     void markVoxels(const openvdb::CoordBBox& voxels);
-    /// After the marking: groups whose every block in the domain is marked become full (the
-    /// walk then needs no block level there). spans() is right before it too, only slower.
+    /// markVoxels() for each of @a count boxes (the same marks in any order), on every core
+    /// (TBB), a column of groups per task.
+    void markVoxels(const openvdb::CoordBBox* voxels, size_t count);
+    /// After the marking: groups whose every block in the domain is marked whole (its voxel
+    /// box the whole block) become full (the walk then needs no block level there). spans() is
+    /// right before it too, only slower.
     void finish();
 
     /// No block is marked.
@@ -69,6 +84,8 @@ public:
     bool coversAll() const;
     /// Whether block @a b (block coordinates, inside the domain's blocks) is marked.
     bool isMarked(const openvdb::Coord& b) const;
+    /// The voxel box of block @a b (voxels, inclusive; empty when the block is not marked).
+    openvdb::CoordBBox voxelBox(const openvdb::Coord& b) const;
     /// The blocks of the domain, inclusive (block coordinates).
     const openvdb::CoordBBox& blocks() const { return mBlocks; }
 
@@ -92,6 +109,7 @@ public:
                 return;
             }
             const Mask& m = mMasks[size_t(e)];
+            const SubBoxes& boxes = *mSubBoxes[size_t(e)];
             const openvdb::Coord g0 = firstBlock(g);
             // Only the box of the group's marked blocks: a ray that misses it takes no
             // block step there, and one that crosses it walks only its blocks
@@ -112,7 +130,30 @@ public:
             if (!(sa <= sb)) return;
             walk<kLog2Block>(eye, dir, inv, sa, sb, box.min(), box.max(),
                              [&](const openvdb::Coord& b, double ba, double bb) {
-                if (testBit(m, b - g0)) f(ba, bb);
+                const int bit = bitIndex(b - g0);
+                if (!((m[size_t(bit >> 6)] >> (bit & 63)) & 1u)) return;
+                const uint16_t code = boxes[size_t(bit)];
+                if (code == kWholeBlock) {
+                    f(ba, bb);
+                    return;
+                }
+                // The piece of the block clipped to its voxel box, axis by axis
+                for (int a = 0; a < 3; ++a) {
+                    const unsigned slices = (code >> (4 * a)) & 0xFu;
+                    if (slices == 0xFu) continue;
+                    const int lo = __builtin_ctz(slices), hi = 31 - __builtin_clz(slices);
+                    const double p0 = double(b[a] * kBlockDim + lo);
+                    const double p1 = double(b[a] * kBlockDim + hi + 1);
+                    if (dir[a] != 0.0) {
+                        double tn = (p0 - eye[a]) * inv[a], tf = (p1 - eye[a]) * inv[a];
+                        if (tn > tf) std::swap(tn, tf);
+                        ba = std::max(ba, tn);
+                        bb = std::min(bb, tf);
+                    } else if (!(eye[a] >= p0 && eye[a] < p1)) {
+                        return;
+                    }
+                }
+                if (ba <= bb) f(ba, bb);
             });
         });
     }
@@ -120,7 +161,27 @@ public:
 private:
     static constexpr int32_t kEmpty = -1, kFull = -2;
     static constexpr int kGroupBlocks = 1 << (3 * kLog2Group); ///< 4096
+    static constexpr int kBlockDim = 1 << kLog2Block;
     using Mask = std::array<uint64_t, kGroupBlocks / 64>; ///< bit (i * 16 + j) * 16 + k
+    /// Per block of a group (index as the mask's bits), its voxel box, local to the block:
+    /// bits 4a..4a+3 hold the voxel slices 0..3 of the block on axis a that marked boxes
+    /// covered; the box spans the lowest to the highest (the union of two boxes' codes is
+    /// their OR). 0 for an unmarked block.
+    using SubBoxes = std::array<uint16_t, kGroupBlocks>;
+    static constexpr uint16_t kWholeBlock = 0xFFF; ///< slices 0..3 on every axis
+
+    /// The blocks and groups of the domain that @a voxels meets; false if none.
+    bool groupRange(const openvdb::CoordBBox& voxels, openvdb::Coord& bLo, openvdb::Coord& bHi,
+                    openvdb::Coord& gLo, openvdb::Coord& gHi) const;
+    /// Before marking @a voxels in group @a g: make the group full if the box covers its
+    /// every voxel in the domain, else give it a mask (its voxel boxes left for
+    /// allocateSubBoxes()) if it has none. Returns its entry.
+    int32_t prepareGroup(const openvdb::CoordBBox& voxels, const openvdb::Coord& g);
+    /// Zeroed voxel boxes for the masks from index @a from on.
+    void allocateSubBoxes(size_t from);
+    /// Mark the blocks [bLo, bHi] (those of @a voxels) that lie in group @a g, prepared.
+    void markInGroup(const openvdb::CoordBBox& voxels, const openvdb::Coord& bLo,
+                     const openvdb::Coord& bHi, const openvdb::Coord& g);
 
     /// The first block of group @a g (g * 16, written without shifting a negative value).
     static openvdb::Coord firstBlock(const openvdb::Coord& g)
@@ -129,9 +190,14 @@ private:
         return openvdb::Coord(g[0] * n, g[1] * n, g[2] * n);
     }
 
+    static VDBC_ALWAYS_INLINE int bitIndex(const openvdb::Coord& l)
+    {
+        return (((l[0] << kLog2Group) | l[1]) << kLog2Group) | l[2];
+    }
+
     static VDBC_ALWAYS_INLINE bool testBit(const Mask& m, const openvdb::Coord& l)
     {
-        const int bit = (((l[0] << kLog2Group) | l[1]) << kLog2Group) | l[2];
+        const int bit = bitIndex(l);
         return (m[size_t(bit >> 6)] >> (bit & 63)) & 1u;
     }
 
@@ -189,6 +255,7 @@ private:
     openvdb::Coord mGroupDim;            ///< groups per axis
     std::vector<int32_t> mGroups;        ///< per group: kEmpty, kFull or an index into mMasks
     std::vector<Mask> mMasks;            ///< the blocks of partly marked groups
+    std::vector<std::unique_ptr<SubBoxes>> mSubBoxes; ///< per mask: its blocks' voxel boxes
     std::vector<openvdb::CoordBBox> mMarkedBoxes; ///< per mask: the box of its marked blocks
 };
 

@@ -99,7 +99,7 @@ struct SkipStructure
                         sparseAcc->addTile(1, Coord(x, y, z), true, true);
         };
         // Voxels: the bounding box of each leaf's values outside the set (active or not),
-        // the leaves on every core, then marked in leaf order
+        // the leaves on every core; then marked, on every core too with BlockOccupancy
         std::vector<const FloatLeaf*> leaves;
         leaves.reserve(grid.tree().leafCount());
         for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) leaves.push_back(leaf.getLeaf());
@@ -107,13 +107,18 @@ struct SkipStructure
         tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64),
                           [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
-                boxes[i] = leafBox(leaves[i]->buffer().data(), skip);
+                const openvdb::CoordBBox b = leafBox(leaves[i]->buffer().data(), skip);
+                if (b.empty()) continue; // (stays empty)
+                const Coord o = leaves[i]->origin();
+                boxes[i] = openvdb::CoordBBox((o + b.min()).offsetBy(-padLo),
+                                              (o + b.max()).offsetBy(padHi));
             }
         });
-        for (size_t i = 0; i < leaves.size(); ++i) {
-            if (!boxes[i].empty()) {
-                const Coord o = leaves[i]->origin();
-                markBlocks(o + boxes[i].min(), o + boxes[i].max());
+        if (blocks) {
+            blocks->markVoxels(boxes.data(), boxes.size()); // (empty boxes mark nothing)
+        } else {
+            for (const openvdb::CoordBBox& b : boxes) {
+                if (!b.empty()) markBlocks(b.min().offsetBy(padLo), b.max().offsetBy(-padHi));
             }
         }
         // Tiles above the leaf level; those of the background's value are in the set

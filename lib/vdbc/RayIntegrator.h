@@ -273,9 +273,12 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                 constexpr uint64_t kBatch = 8;
                 struct Batch
                 {
+                    // Every lane is written before it is read: the colours are not zeroed
+                    // at each run (Rgba's default initialisation cost a rep stos per run)
+                    Batch() {}
                     double ts[kBatch];
                     float vs[kBatch];
-                    Rgba cs[kBatch];
+                    union { Rgba cs[kBatch]; };
                     float as[kBatch]; ///< cs[j].a, where classified in SIMD
                     int n = 0;
                     bool simdColours = false; ///< classified in SIMD (as[] holds the opacities)
