@@ -107,6 +107,20 @@ struct RayRecord
     double entry = 0.0;     ///< ray time of the entry into the domain
     double exit = 0.0;      ///< ray time of the exit from the domain
     ThresholdRecord tau[kMaxThresholds];
+
+    /// Back to the state of a new record, but for the thresholds from @a numTau on, which a
+    /// ray tracking numTau thresholds never writes (renderSides reuses one record per side
+    /// for every pixel: zeroing the whole record per pixel took a tenth of a sparse scene's
+    /// ray loop outside the samples).
+    void reset(int numTau)
+    {
+        hit = false;
+        color = Rgba{};
+        nSamples = 0;
+        minValue = maxValue = std::numeric_limits<float>::quiet_NaN();
+        entry = exit = 0.0;
+        for (int i = 0; i < numTau; ++i) tau[i] = ThresholdRecord{};
+    }
 };
 
 /// One sample as seen by the integrator: kept in per-thread buffers for back-to-front

@@ -7,6 +7,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -253,12 +254,14 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
         std::vector<std::vector<RaySample>> samples(static_cast<size_t>(numSides));
         const std::vector<RaySample>* samplePtrs[2] = {nullptr, nullptr};
         VoxelLists& myVoxels = voxels.local();
+        RayRecord recs[2]; // reset per pixel, as far as the accumulator writes them
+        const int numReset = std::min(int(settings.integrator.thresholds.size()), kMaxThresholds);
         for (int y = r.rows().begin(); y != r.rows().end(); ++y) {
             for (int x = r.cols().begin(); x != r.cols().end(); ++x) {
                 const size_t p = size_t(y) * size_t(width) + size_t(x);
-                RayRecord recs[2];
                 for (int s = 0; s < numSides; ++s) {
                     RayRecord& rec = recs[s];
+                    rec.reset(numReset);
                     sides[size_t(s)]->integrate(*tasks[size_t(s)], x, y, rec,
                                                 observer ? &samples[size_t(s)] : nullptr);
                     for (int i = 0; i < numTau; ++i) {
