@@ -117,13 +117,8 @@ public:
             double sa = ta, sb = tb;
             for (int a = 0; a < 3; ++a) {
                 constexpr double kSize = double(1 << kLog2Block);
-                const double p0 = double(box.min()[a]) * kSize, p1 = double(box.max()[a] + 1) * kSize;
-                if (dir[a] != 0.0) {
-                    double tn = (p0 - eye[a]) * inv[a], tf = (p1 - eye[a]) * inv[a];
-                    if (tn > tf) std::swap(tn, tf);
-                    sa = std::max(sa, tn);
-                    sb = std::min(sb, tf);
-                } else if (!(eye[a] >= p0 && eye[a] < p1)) {
+                if (!clipToSlab(eye, dir, inv, a, double(box.min()[a]) * kSize,
+                                double(box.max()[a] + 1) * kSize, sa, sb)) {
                     return;
                 }
             }
@@ -142,14 +137,8 @@ public:
                     const unsigned slices = (code >> (4 * a)) & 0xFu;
                     if (slices == 0xFu) continue;
                     const int lo = __builtin_ctz(slices), hi = 31 - __builtin_clz(slices);
-                    const double p0 = double(b[a] * kBlockDim + lo);
-                    const double p1 = double(b[a] * kBlockDim + hi + 1);
-                    if (dir[a] != 0.0) {
-                        double tn = (p0 - eye[a]) * inv[a], tf = (p1 - eye[a]) * inv[a];
-                        if (tn > tf) std::swap(tn, tf);
-                        ba = std::max(ba, tn);
-                        bb = std::min(bb, tf);
-                    } else if (!(eye[a] >= p0 && eye[a] < p1)) {
+                    if (!clipToSlab(eye, dir, inv, a, double(b[a] * kBlockDim + lo),
+                                    double(b[a] * kBlockDim + hi + 1), ba, bb)) {
                         return;
                     }
                 }
@@ -188,6 +177,21 @@ private:
     {
         constexpr int n = 1 << kLog2Group;
         return openvdb::Coord(g[0] * n, g[1] * n, g[2] * n);
+    }
+
+    /// Narrow [ta, tb] to the ray's times inside the slab p0 <= x_a < p1 of axis @a a (@a inv
+    /// the reciprocal direction). A ray parallel to the slab lies inside it or misses it
+    /// whole: false when it misses.
+    static VDBC_ALWAYS_INLINE bool clipToSlab(const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
+                                              const openvdb::Vec3d& inv, int a, double p0,
+                                              double p1, double& ta, double& tb)
+    {
+        if (dir[a] == 0.0) return eye[a] >= p0 && eye[a] < p1;
+        double tn = (p0 - eye[a]) * inv[a], tf = (p1 - eye[a]) * inv[a];
+        if (tn > tf) std::swap(tn, tf);
+        ta = std::max(ta, tn);
+        tb = std::min(tb, tf);
+        return true;
     }
 
     static VDBC_ALWAYS_INLINE int bitIndex(const openvdb::Coord& l)
