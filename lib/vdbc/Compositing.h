@@ -110,8 +110,8 @@ struct RayRecord
 
     /// Back to the state of a new record, but for the thresholds from @a numTau on, which a
     /// ray tracking numTau thresholds never writes (renderSides reuses one record per side
-    /// for every pixel: zeroing the whole record per pixel took a tenth of a sparse scene's
-    /// ray loop outside the samples).
+    /// for every pixel: zeroing the whole record per pixel took about 4 % of the blob scene's
+    /// skipping ray loop).
     void reset(int numTau)
     {
         hit = false;
