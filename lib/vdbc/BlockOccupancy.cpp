@@ -56,10 +56,10 @@ bool BlockOccupancy::groupRange(const CoordBBox& voxels, Coord& bLo, Coord& bHi,
     return true;
 }
 
-int32_t BlockOccupancy::prepareGroup(const CoordBBox& voxels, const Coord& g)
+void BlockOccupancy::prepareGroup(const CoordBBox& voxels, const Coord& g)
 {
     int32_t& e = mGroups[groupIndex(g)];
-    if (e == kFull) return e;
+    if (e == kFull) return;
     // Full when the box covers every voxel of the group's blocks in the domain
     const Coord g0 = firstBlock(g);
     const Coord inLo = Coord::maxComponent(g0, mBlocks.min());
@@ -69,14 +69,14 @@ int32_t BlockOccupancy::prepareGroup(const CoordBBox& voxels, const Coord& g)
         whole = voxels.min()[a] <= inLo[a] * kBlockDim &&
                 voxels.max()[a] >= inHi[a] * kBlockDim + kBlockDim - 1;
     }
-    if (whole) return e = kFull; // (a mask it had stays unused)
-    if (e == kEmpty) {
+    if (whole) {
+        e = kFull; // (a mask it had stays unused)
+    } else if (e == kEmpty) {
         e = int32_t(mMasks.size());
         mMasks.push_back(Mask{});
         mSubBoxes.emplace_back(); // allocated by the caller
         mMarkedBoxes.emplace_back(); // empty
     }
-    return e;
 }
 
 void BlockOccupancy::markInGroup(const CoordBBox& voxels, const Coord& bLo, const Coord& bHi,
@@ -142,9 +142,19 @@ void BlockOccupancy::markVoxels(const CoordBBox* voxels, size_t count)
                 for (int gz = gLo.z(); gz <= gHi.z(); ++gz) prepareGroup(voxels[i], Coord(gx, gy, gz));
     }
     allocateSubBoxes(firstNew);
-    // 2. The blocks, on every core, a column of groups (fixed gx, gy) per task, so that no two
-    //    tasks write one group; the boxes bucketed by the columns they meet. The marks are
-    //    unions (bits and voxel-box codes ORed), so the order does not matter
+    // 2. The blocks. A handful of boxes (a tile, a test) in order, on this core
+    if (count < 64) {
+        for (size_t i = 0; i < count; ++i) {
+            if (!groupRange(voxels[i], bLo, bHi, gLo, gHi)) continue;
+            for (int gx = gLo.x(); gx <= gHi.x(); ++gx)
+                for (int gy = gLo.y(); gy <= gHi.y(); ++gy)
+                    for (int gz = gLo.z(); gz <= gHi.z(); ++gz) markInGroup(voxels[i], bLo, bHi, Coord(gx, gy, gz));
+        }
+        return;
+    }
+    //    Many: on every core, a column of groups (fixed gx, gy) per task, so that no two tasks
+    //    write one group; the boxes bucketed by the columns they meet. The marks are unions
+    //    (bits and voxel-box codes ORed), so the order does not matter
     const size_t columns = size_t(mGroupDim[0]) * size_t(mGroupDim[1]);
     const Coord gMin = mBlocks.min() >> kLog2Group;
     auto column = [&](int gx, int gy) { return size_t(gx - gMin[0]) * size_t(mGroupDim[1]) + size_t(gy - gMin[1]); };
@@ -174,10 +184,6 @@ void BlockOccupancy::markVoxels(const CoordBBox* voxels, size_t count)
             for (int gz = ggLo.z(); gz <= ggHi.z(); ++gz) markInGroup(box, lo, hi, Coord(gx, gy, gz));
         }
     };
-    if (start[columns] < 64) { // a handful of boxes: no tasks
-        for (size_t c = 0; c < columns; ++c) markColumn(c);
-        return;
-    }
     tbb::parallel_for(tbb::blocked_range<size_t>(0, columns), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t c = r.begin(); c != r.end(); ++c) markColumn(c);
     });

@@ -164,8 +164,8 @@ private:
                     openvdb::Coord& gLo, openvdb::Coord& gHi) const;
     /// Before marking @a voxels in group @a g: make the group full if the box covers its
     /// every voxel in the domain, else give it a mask (its voxel boxes left for
-    /// allocateSubBoxes()) if it has none. Returns its entry.
-    int32_t prepareGroup(const openvdb::CoordBBox& voxels, const openvdb::Coord& g);
+    /// allocateSubBoxes()) if it has none.
+    void prepareGroup(const openvdb::CoordBBox& voxels, const openvdb::Coord& g);
     /// Zeroed voxel boxes for the masks from index @a from on.
     void allocateSubBoxes(size_t from);
     /// Mark the blocks [bLo, bHi] (those of @a voxels) that lie in group @a g, prepared.
