@@ -215,7 +215,10 @@ def target_1():
             vr_env = {"OPENVDB_DISABLE_DELAYED_LOAD": "1"}
             vc_cmd = vdbc_render(vol, out, [], res=res)
             out_i = out + "_image"
-            vi_cmd = vdbc_render(vol, out_i, ["--metrics", "image"], res=res)
+            # Image only: R G B A into one uncompressed EXR, what vdb_render computes and
+            # writes with -compression none (and summary.json, which holds the timings)
+            vi_cmd = vdbc_render(vol, out_i, ["--metrics", "image", "--exr-compression", "none",
+                                              "--no-vdb"], res=res)
             vc_r, vc_w, vr_r, vr_w, vi_r, vi_w = [], [], [], [], [], []
             vr_cmd = None
             for i in range(RUNS):
@@ -268,9 +271,11 @@ def target_1():
     T["notes"].append("render ratio = vdb_render's own ray-tracing time (its `-v` line) / vdb_compare's "
                       "`timings.renderA`; wall ratio = whole process against whole process (vdb_render: "
                       "read, trace, write a .exr; vdb_compare: load, render, statistics, render.exr, "
-                      "metrics.vdb, summary.json). \"all metrics\" is the default `render` (13 channels), "
-                      "\"image only\" is `--metrics image` (R G B A: the work vdb_render does); PASS/FAIL "
-                      "is judged on the image-only run, both are shown. The three commands alternate, "
+                      "metrics.vdb, summary.json). \"all metrics\" is the default `render` (13 channels, "
+                      "render.exr ZIP-compressed, metrics.vdb); \"image only\" is `--metrics image "
+                      "--exr-compression none --no-vdb` (R G B A into one uncompressed render.exr, and "
+                      "summary.json: the work and the file of vdb_render with `-compression none`); "
+                      "PASS/FAIL is judged on the image-only run, both are shown. The three commands alternate, "
                       "their order reversed every other run. Threads: %d on both sides." % THREADS)
 
 # ------------------------------------------------------------------------------------------

@@ -5,6 +5,8 @@
 #include <vdbc/ExrIO.h>
 #include <vdbc/Pipeline.h>
 
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputFile.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
@@ -365,7 +367,7 @@ std::vector<std::string> keysOf(const nlohmann::json& j)
     return sorted(keys);
 }
 
-/// The voxels of grid @a name of @a a and of @a b are the same (coordinates and values).
+/// The voxels of grid @a name of @a a and of @a b are the same (coordinates and values' bits).
 std::string sameGrid(const std::string& a, const std::string& b, const std::string& name)
 {
     openvdb::initialize();
@@ -381,7 +383,9 @@ std::string sameGrid(const std::string& a, const std::string& b, const std::stri
     if (g[0]->activeVoxelCount() != g[1]->activeVoxelCount()) return name + ": voxel counts differ";
     auto acc = g[1]->getConstAccessor();
     for (auto it = g[0]->cbeginValueOn(); it; ++it) {
-        if (!acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it) {
+        // Bit for bit (a NaN where a threshold was not reached equals itself)
+        const float va = *it, vb = acc.getValue(it.getCoord());
+        if (!acc.isValueOn(it.getCoord()) || std::memcmp(&va, &vb, sizeof(float)) != 0) {
             return name + " differs at a voxel";
         }
     }
@@ -680,4 +684,63 @@ TEST(Cli, ThreadsBoundEveryStageOfTheJob)
     for (size_t v : limits) EXPECT_EQ(v, 1u);
     for (size_t n : threadsSeen) EXPECT_EQ(n, 1u);
     EXPECT_EQ(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism), before);
+}
+
+// --no-exr, --no-vdb, --no-previews leave their files out (summary.json lists what was
+// written) without changing any other file; --exr-compression none stores the same floats
+TEST(Cli, OutputFilesCanBeLeftOutAndUncompressedExrHoldsTheSamePixels)
+{
+    TempDir full, none, noExr, bad;
+    const std::string args = "compare " + kHipip + " --b cellface --res 24x20 --threshold 0.1,0.5 -q";
+    ASSERT_EQ(runTool(args + " -o " + full.path()).exitCode, 0);
+    auto r = runTool(args + " --exr-compression none --no-vdb --no-previews -o " + none.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    r = runTool(args + " --no-exr -o " + noExr.path());
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+
+    auto files = [](const std::string& dir) {
+        std::vector<std::string> f;
+        for (const auto& e : fs::recursive_directory_iterator(dir)) {
+            if (e.is_regular_file()) f.push_back(fs::relative(e.path(), dir).string());
+        }
+        return sorted(f);
+    };
+    auto summaryOf = [](const std::string& dir) {
+        return nlohmann::json::parse(readFile(dir + "/summary.json"));
+    };
+    EXPECT_EQ(files(none.path()), sorted({"compare.exr", "run.ini", "summary.json"}));
+    EXPECT_EQ(summaryOf(none.path())["files"],
+              nlohmann::json({"compare.exr", "run.ini", "summary.json"}));
+    {
+        Imf::InputFile in((none.path() + "/compare.exr").c_str());
+        EXPECT_EQ(in.header().compression(), Imf::NO_COMPRESSION);
+        Imf::InputFile zip((full.path() + "/compare.exr").c_str());
+        EXPECT_EQ(zip.header().compression(), Imf::ZIP_COMPRESSION);
+    }
+    const vdbc::Image fullImg = vdbc::readExr(full.path() + "/compare.exr");
+    const vdbc::Image noneImg = vdbc::readExr(none.path() + "/compare.exr");
+    EXPECT_EQ(channelNames(noneImg), channelNames(fullImg));
+    EXPECT_EQ(sameBits(noneImg, fullImg), "");
+    // The statistics do not depend on which files are written
+    for (const char* key : {"sides", "difference"}) {
+        EXPECT_EQ(summaryOf(none.path())[key], summaryOf(full.path())[key]) << key;
+        EXPECT_EQ(summaryOf(noExr.path())[key], summaryOf(full.path())[key]) << key;
+    }
+    EXPECT_NE(readFile(none.path() + "/run.ini").find("no-vdb = true\n"), std::string::npos);
+    EXPECT_NE(readFile(none.path() + "/run.ini").find("exr-compression = none\n"), std::string::npos);
+
+    // Without the EXR: metrics.vdb has every grid, hit grids included, with the same voxels
+    EXPECT_FALSE(fs::exists(noExr.path() + "/compare.exr"));
+    EXPECT_TRUE(fs::exists(noExr.path() + "/preview/A.png"));
+    const std::vector<std::string> grids = gridNames(full.path() + "/metrics.vdb");
+    EXPECT_EQ(gridNames(noExr.path() + "/metrics.vdb"), grids);
+    for (const char* g : {"A_R", "diff_tau1_volDist", "B_tau0_eyeDist"}) {
+        EXPECT_EQ(sameGrid(full.path() + "/metrics.vdb", noExr.path() + "/metrics.vdb", g), "");
+    }
+    EXPECT_NE(std::find(grids.begin(), grids.end(), "A_tau1_hits"), grids.end());
+
+    r = runTool(args + " --exr-compression piz -o " + bad.path());
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_EQ(contains(r.output, "--exr-compression 'piz' is invalid; valid choices: zip, none"), "");
+    EXPECT_FALSE(fs::exists(bad.path() + "/summary.json"));
 }

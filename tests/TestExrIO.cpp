@@ -378,3 +378,43 @@ TEST(ExrIO, LongNamesRoundTrip)
     vdbc::writeExr(dir.file("short.exr"), makeImage(), {});
     EXPECT_EQ(le<uint32_t>(vdbc::test::readFile(dir.file("short.exr")), 4) & 0x400u, 0u);
 }
+
+// ExrCompression::None: NO_COMPRESSION, read by the file format's definition alone: one chunk
+// per scanline (y, size, the line's channels in name order as they are), offsets in order
+TEST(ExrIO, UncompressedLinesAreTheFloatsAsTheyAre)
+{
+    TempDir dir("vdbc_exr_");
+    const vdbc::Image img = makeImage(); // 5x3, three channels, NaN payloads, -0, a denormal
+    const std::string path = dir.file("none.exr");
+    vdbc::writeExr(path, img, {{"vdbc.version", "0.1.0"}}, 2, vdbc::ExrCompression::None);
+    EXPECT_EQ(entries(dir), std::vector<std::string>{"none.exr"});
+    {
+        Imf::InputFile in(path.c_str());
+        EXPECT_EQ(in.header().compression(), Imf::NO_COMPRESSION);
+    }
+    const std::string f = vdbc::test::readFile(path);
+    ASSERT_EQ(le<uint32_t>(f, 0), 20000630u);
+    size_t p = 8;
+    while (f.at(p) != 0) {
+        p = f.find('\0', p) + 1;
+        p = f.find('\0', p) + 1;
+        p += 4 + le<int32_t>(f, p);
+    }
+    ++p;
+    const size_t lineBytes = 3 * 5 * sizeof(float);
+    const std::string want = expectedLines(img);
+    std::string lines;
+    for (int y = 0; y < 3; ++y) {
+        const size_t at = size_t(le<uint64_t>(f, p + 8 * size_t(y)));
+        EXPECT_EQ(le<int32_t>(f, at), y);
+        ASSERT_EQ(size_t(le<int32_t>(f, at + 4)), lineBytes);
+        lines += f.substr(at + 8, lineBytes);
+    }
+    EXPECT_EQ(lines, want);
+    // The last chunk ends the file; and the reader gives every value back, bit for bit
+    EXPECT_EQ(size_t(le<uint64_t>(f, p + 16)) + 8 + lineBytes, f.size());
+    const vdbc::Image back = vdbc::readExr(path);
+    EXPECT_EQ(bits(channelOf(back, "A.R").data[1]), 0x7fc00123u);
+    EXPECT_EQ(bits(channelOf(back, "A.R").data[9]), 0x80000000u);
+    EXPECT_EQ(channelOf(back, "A.tau0.volDist").data[14], 149.0f);
+}

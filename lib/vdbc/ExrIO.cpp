@@ -187,7 +187,7 @@ struct ExrContext
 } // namespace
 
 void writeExr(const std::string& path, const Image& image, const StringAttributes& attributes,
-              int threads)
+              int threads, ExrCompression compression)
 {
     validate(image);
 
@@ -230,8 +230,9 @@ void writeExr(const std::string& path, const Image& image, const StringAttribute
     if (longNames) out.check(exr_set_longname_support(out.ctxt, 1));
     int part = 0;
     out.check(exr_add_part(out.ctxt, nullptr, EXR_STORAGE_SCANLINE, &part));
-    out.check(exr_initialize_required_attr_simple(out.ctxt, part, image.width, image.height,
-                                                  EXR_COMPRESSION_ZIP));
+    out.check(exr_initialize_required_attr_simple(
+        out.ctxt, part, image.width, image.height,
+        compression == ExrCompression::None ? EXR_COMPRESSION_NONE : EXR_COMPRESSION_ZIP));
     for (const Channel* c : channels) {
         out.check(exr_add_channel(out.ctxt, part, c->name.c_str(), EXR_PIXEL_FLOAT,
                                   EXR_PERCEPTUALLY_LOGARITHMIC, 1, 1));
@@ -240,6 +241,25 @@ void writeExr(const std::string& path, const Image& image, const StringAttribute
         out.check(exr_attr_set_string(out.ctxt, part, name.c_str(), value.c_str()));
     }
     out.check(exr_write_header(out.ctxt));
+
+    if (compression == ExrCompression::None) {
+        // One chunk per scanline: its channels one after the other, in the file's order
+        // (little-endian floats, as in memory on every target this builds for)
+        const size_t w = size_t(image.width);
+        std::vector<float> row(channels.size() * w);
+        for (int y = 0; y < image.height; ++y) {
+            float* p = row.data();
+            for (const Channel* c : channels) {
+                std::memcpy(p, c->data.data() + size_t(y) * w, w * sizeof(float));
+                p += w;
+            }
+            out.check(exr_write_scanline_chunk(out.ctxt, part, y, row.data(),
+                                               uint64_t(row.size() * sizeof(float))));
+        }
+        out.finish();
+        tmp.commit();
+        return;
+    }
 
     // The blocks of kZipLines scanlines, encoded (ZipBlockEncoder) on up to @a threads workers
     // and written in order, so the bytes do not depend on the thread count

@@ -168,6 +168,7 @@ Report runJob(const Job& job)
 
     // Scene: value range, opacity unit and camera, shared by both sides
     RenderSettings settings = job.render;
+    settings.collectHits = settings.collectHits && job.writeVdbFile;
     if (job.range) {
         settings.rangeLo = float(job.range->first);
         settings.rangeHi = float(job.range->second);
@@ -335,7 +336,7 @@ Report runJob(const Job& job)
     // all at once the 2D grids would take about 8x the memory of the images
     openvdb::GridPtrVec grids;
     openvdb::MetaMap meta;
-    {
+    if (job.writeVdbFile) {
         using Mask = std::vector<uint8_t>;
         auto maskA = std::make_shared<const Mask>(sideA.hitMask);
         auto maskB = std::make_shared<const Mask>(compare ? sideB.hitMask : Mask{});
@@ -370,10 +371,14 @@ Report runJob(const Job& job)
         if (compare) addHitGrids("B", sideB);
         for (const auto& kv : attrs) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
     }
-    writeExr(exrPath.string(), all, attrs, settings.threads);
-    writeVdb(vdbPath.string(), grids, meta);
-    record(exrPath);
-    record(vdbPath);
+    if (job.writeExrFile) {
+        writeExr(exrPath.string(), all, attrs, settings.threads, job.exrCompression);
+        record(exrPath);
+    }
+    if (job.writeVdbFile) {
+        writeVdb(vdbPath.string(), grids, meta);
+        record(vdbPath);
+    }
 
     // PNG previews
     if (job.writePreviews) {

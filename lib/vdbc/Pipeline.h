@@ -15,10 +15,13 @@
 ///   preview/*.png              previews of the images, the signed differences, every metric
 ///   summary.json               settings, per-channel statistics, image statistics, files
 ///   plus Job::extraFiles (the tool's run.ini)
+/// The EXR, metrics.vdb and the previews can each be left out (Job::writeExrFile,
+/// writeVdbFile, writePreviews); summary.json is always written.
 #pragma once
 
 #include "Algorithm.h"
 #include "Camera.h"
+#include "ExrIO.h"
 #include "Render.h"
 #include "TransferFunction.h"
 #include "VectorMetrics.h"
@@ -55,6 +58,9 @@ struct Job
     std::string outDir;
     bool timings = false;           ///< add stage times to the summary (makes it run-dependent)
     bool writePreviews = true;
+    bool writeExrFile = true;       ///< compare.exr / render.exr
+    bool writeVdbFile = true;       ///< metrics.vdb (off: the tau hit voxels are not collected)
+    ExrCompression exrCompression = ExrCompression::Zip;
     std::vector<std::pair<std::string, std::string>> extraFiles; ///< name -> content
     std::vector<std::pair<std::string, std::string>> settingsEcho; ///< recorded in the summary
     std::function<void(const std::string&)> log;    ///< progress lines (may be empty)

@@ -211,6 +211,8 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
     // The thresholds are tracked (and stored) only with the tau group
     const int numTau = metrics.tau ? int(settings.integrator.thresholds.size()) : 0;
     const int numSides = int(sides.size());
+    // The voxels where each threshold was reached, only where metrics.vdb will count them
+    const int numHitLists = settings.collectHits ? numTau : 0;
 
     // Allocate every side's selected planes, in the order of sideChannelNames(); the planes of
     // unselected channels stay null
@@ -264,7 +266,7 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
                     rec.reset(numReset);
                     sides[size_t(s)]->integrate(*tasks[size_t(s)], x, y, rec,
                                                 observer ? &samples[size_t(s)] : nullptr);
-                    for (int i = 0; i < numTau; ++i) {
+                    for (int i = 0; i < numHitLists; ++i) {
                         if (rec.tau[i].reached) {
                             myVoxels[size_t(s * numTau + i)].push_back(openvdb::Coord::round(
                                 sides[size_t(s)]->isPosition(x, y, rec.tau[i].eyeDist)));
@@ -297,8 +299,8 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
     for (int s = 0; s < numSides; ++s) {
         SideResult& r = results[size_t(s)];
         r.hitTransform = sides[size_t(s)]->volume().grid->transform().copy();
-        r.hitVoxels.resize(size_t(numTau));
-        for (int i = 0; i < numTau; ++i) {
+        r.hitVoxels.resize(size_t(numHitLists));
+        for (int i = 0; i < numHitLists; ++i) {
             std::vector<openvdb::Coord>& all = r.hitVoxels[size_t(i)];
             size_t n = 0;
             voxels.combine_each(

@@ -89,6 +89,9 @@ struct RenderSettings
     /// Memory the padded bricks (BrickMap.h) of one side may take, in bytes; above it, or 0,
     /// the ray loops read the tree. The output is the same bit for bit either way.
     size_t brickBudget = size_t(2048) << 20;
+    /// Collect SideResult::hitVoxels (with the tau group): only metrics.vdb's hit grids read
+    /// them, so a run that writes no metrics.vdb turns this off.
+    bool collectHits = true;
     /// Called after each finished tile (from worker threads, serialised by the renderer).
     std::function<void(size_t done, size_t total)> progress;
 };
@@ -179,7 +182,7 @@ struct SideResult
     std::vector<uint8_t> hitMask;  ///< 1 where the ray met the volume domain
     /// Per threshold: where each ray that reached tau did, as the voxel of the volume's index
     /// space nearest the point (one entry per ray, in no particular order). Empty when the tau
-    /// group is not selected. hitCountGrid() (GridIO.h) counts them into a grid, the
+    /// group is not selected or RenderSettings::collectHits is off. hitCountGrid() (GridIO.h) counts them into a grid, the
     /// "<prefix>_tau<i>_hits" of metrics.vdb, in the volume's transform (hitTransform).
     std::vector<std::vector<openvdb::Coord>> hitVoxels;
     openvdb::math::Transform::ConstPtr hitTransform; ///< the volume's (with hitVoxels)

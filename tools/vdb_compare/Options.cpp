@@ -134,6 +134,12 @@ po::options_description optionsDescription()
     output.add_options()
         ("output,o", po::value<std::string>(), "output folder (created if missing)")
         ("no-previews", po::bool_switch(), "do not write the PNG previews")
+        ("no-exr", po::bool_switch(), "do not write compare.exr / render.exr")
+        ("no-vdb", po::bool_switch(),
+         "do not write metrics.vdb (nor collect the tau hit voxels its grids count)")
+        ("exr-compression", po::value<std::string>()->default_value("zip"),
+         "compare.exr / render.exr pixels: zip (deflated blocks of 16 scanlines) | none "
+         "(stored as they are: larger, faster to write; the same floats)")
         ("timings", po::bool_switch(), "report stage times (also in summary.json)")
         ("quiet,q", po::bool_switch(), "no progress or table output")
         ("config", po::value<std::string>(), "read options from an INI file (e.g. DIR/run.ini)");
@@ -463,6 +469,11 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     if (!vm.count("output")) throw UsageError(cmd + " needs an output folder: -o DIR");
     job.outDir = vm["output"].as<std::string>();
     job.writePreviews = !vm["no-previews"].as<bool>();
+    job.writeExrFile = !vm["no-exr"].as<bool>();
+    job.writeVdbFile = !vm["no-vdb"].as<bool>();
+    job.exrCompression = choose<vdbc::ExrCompression>(
+        vm["exr-compression"].as<std::string>(), "exr-compression",
+        {{"zip", vdbc::ExrCompression::Zip}, {"none", vdbc::ExrCompression::None}});
     job.timings = vm["timings"].as<bool>();
 
     // Validate the integration settings before any I/O (range and unit are checked later)
@@ -522,6 +533,9 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     put("threads", std::to_string(job.render.threads));
     put("output", job.outDir);
     if (!job.writePreviews) put("no-previews", "true");
+    if (!job.writeExrFile) put("no-exr", "true");
+    if (!job.writeVdbFile) put("no-vdb", "true");
+    if (job.exrCompression != vdbc::ExrCompression::Zip) put("exr-compression", "none");
     if (!job.render.skipEmpty) put("no-skip", "true");
     if (!job.render.integrator.simd) put("no-simd", "true");
     if (vm.count("brick-mb") && !vm["brick-mb"].defaulted()) put("brick-mb", num(vm["brick-mb"].as<double>()));
