@@ -299,3 +299,71 @@ TEST(BlockOccupancy, BoxesMarkedInOneCallOnEveryCoreGiveTheSameRegion)
     // 300 boxes: enough for the batched marking to hand out tasks
     checkSpansAgainstTheRegion(300, true, 11);
 }
+
+// The contract's RayKey: on an axis the ray is parallel to, spans() reads the eye only as its
+// floor. Rays parallel to one or two axes, each against a second ray whose eye moves anywhere
+// inside the same unit interval on those axes (and onto the interval's lower plane): the same
+// key and the very same spans. Moving across a plane gives another key.
+TEST(BlockOccupancy, RaysWithEqualKeysGetTheSameSpans)
+{
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> u01(0.0, 1.0);
+    const CoordBBox domain(Coord(-21, -9, -30), Coord(90, 70, 60));
+    auto o = BlockOccupancy::make(domain);
+    ASSERT_TRUE(o);
+    for (int i = 0; i < 250; ++i) {
+        Coord lo;
+        for (int a = 0; a < 3; ++a) lo[a] = domain.min()[a] + int(u01(rng) * domain.dim()[a]);
+        o->markVoxels(CoordBBox(lo, lo.offsetBy(int(u01(rng) * 12), int(u01(rng) * 9), int(u01(rng) * 10))));
+    }
+    o->finish();
+    const Vec3d lo = domain.min().asVec3d(), hi = domain.max().asVec3d();
+    int compared = 0, nonEmpty = 0;
+    for (int r = 0; r < 600; ++r) {
+        Vec3d dir(u01(rng) - 0.5, u01(rng) - 0.5, u01(rng) - 0.5);
+        const int along = r % 3;
+        if (r % 2) {
+            dir = Vec3d(0.0);
+            dir[along] = (r % 4 == 1 ? 1.0 : -0.7); // parallel to two axes
+        } else {
+            dir[along] = 0.0; // parallel to one axis
+        }
+        Vec3d eye;
+        for (int a = 0; a < 3; ++a) eye[a] = lo[a] - 5.0 + u01(rng) * (hi[a] - lo[a] + 10.0);
+        eye -= dir * 200.0;
+        double t0, t1;
+        if (!clip(eye, dir, lo, hi, t0, t1)) continue;
+        Vec3d moved = eye;
+        for (int a = 0; a < 3; ++a) {
+            if (dir[a] == 0.0) moved[a] = std::floor(eye[a]) + (r % 7 == 0 ? 0.0 : u01(rng));
+        }
+        const BlockOccupancy::RayKey k(eye, dir, t0, t1), km(moved, dir, t0, t1);
+        ASSERT_TRUE(k == km) << r;
+        const Spans s = spansOf(*o, eye, dir, t0, t1);
+        ASSERT_EQ(spansOf(*o, moved, dir, t0, t1), s) << "ray " << r << " eye " << eye;
+        ++compared;
+        nonEmpty += !s.empty();
+        // One voxel over on a parallel axis: another key
+        Vec3d next = eye;
+        for (int a = 0; a < 3; ++a) {
+            if (dir[a] == 0.0) {
+                next[a] = std::floor(eye[a]) + 1.0;
+                break;
+            }
+        }
+        EXPECT_FALSE(BlockOccupancy::RayKey(next, dir, t0, t1) == k);
+        // A quarter voxel along an axis the ray is not parallel to: another key (the walk's
+        // times depend on the eye there exactly)
+        Vec3d shifted = eye;
+        for (int a = 0; a < 3; ++a) {
+            if (dir[a] != 0.0) {
+                shifted[a] += 0.25;
+                break;
+            }
+        }
+        EXPECT_FALSE(BlockOccupancy::RayKey(shifted, dir, t0, t1) == k);
+        EXPECT_FALSE(BlockOccupancy::RayKey(eye, dir, t0, std::nextafter(t1, 1e300)) == k);
+    }
+    EXPECT_GT(compared, 300);
+    EXPECT_GT(nonEmpty, 150);
+}

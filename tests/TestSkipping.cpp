@@ -36,14 +36,15 @@ struct Scene
 {
     std::string path;
     Vec3d view;
+    int width = 48, height = 40;
 };
 
-/// The 48x40 camera of a scene, framing the world bounds [lo, hi].
+/// The camera of a scene (48x40 unless it says), framing the world bounds [lo, hi].
 Camera sceneCamera(const Scene& scene, Projection proj, const Vec3d& lo, const Vec3d& hi)
 {
     CameraSpec cs;
-    cs.width = 48;
-    cs.height = 40;
+    cs.width = scene.width;
+    cs.height = scene.height;
     cs.viewDir = scene.view;
     cs.projection = proj;
     return makeCamera(cs, lo, hi);
@@ -116,14 +117,15 @@ TransferFunction transparentBelow30()
 
 /// How much of the rays' length in the domain lies in the gaps the integrator found, and
 /// whether any of those gaps were of TF-transparent values (GapList::zeros() false). Read from
-/// the integrator's per-task scratch (detail::IntegratorBase::AccessorTask): before each ray
-/// the gap list is set to one span over the whole line, which findGaps() replaces only when
-/// the integrator skips.
+/// the integrator's per-task scratch (detail::IntegratorBase::AccessorTask): the list
+/// findGaps() returned for the ray (lastGaps, reset before each ray: null when the integrator
+/// does not skip, and then no gap). Also counts the rays that reused a recent ray's spans.
 struct GapUse
 {
     double gapFraction = 0.0;
     int transparentRays = 0;
     int zeroRays = 0;
+    int reusedSpans = 0;
 };
 
 GapUse gapUse(const SideIntegrator& side, const Camera& cam)
@@ -135,26 +137,28 @@ GapUse gapUse(const SideIntegrator& side, const Camera& cam)
     long inGap = 0, total = 0;
     for (int y = 0; y < cam.height(); ++y) {
         for (int x = 0; x < cam.width(); ++x) {
-            t->gaps.clear();
-            t->gaps.setZeros(true);
-            t->gaps.addSpan(-std::numeric_limits<double>::infinity(),
-                            std::numeric_limits<double>::infinity());
+            t->lastGaps = nullptr;
             RayRecord rec;
             side.integrate(*task, x, y, rec, nullptr);
             if (!rec.hit || !(rec.exit > rec.entry)) continue;
             bool any = false;
-            t->gaps.rewind();
+            GapList gaps; // a copy: inGap() moves its cursor
+            if (t->lastGaps) gaps = *t->lastGaps;
+            else gaps.addSpan(-std::numeric_limits<double>::infinity(),
+                              std::numeric_limits<double>::infinity());
+            gaps.rewind();
             for (int i = 0; i < 64; ++i) {
                 const double tt = rec.entry + (i + 0.5) / 64.0 * (rec.exit - rec.entry);
-                const bool g = t->gaps.inGap(tt, 0.0);
+                const bool g = gaps.inGap(tt, 0.0);
                 inGap += g;
                 any = any || g;
                 ++total;
             }
-            if (any) (t->gaps.zeros() ? use.zeroRays : use.transparentRays) += 1;
+            if (any) (gaps.zeros() ? use.zeroRays : use.transparentRays) += 1;
         }
     }
     use.gapFraction = total ? double(inGap) / double(total) : 0.0;
+    use.reusedSpans = t->cacheHits;
     return use;
 }
 
@@ -312,6 +316,38 @@ TEST(Skipping, SparseSmokeCacheIsBitIdentical)
                {"regular", "regular:step=0.3,recon=nearest", "regular:recon=cubic,value=color",
                 "cellface", "texture", "shearwarp", "projection"},
                true);
+}
+
+TEST(Skipping, AxisAlignedViewsWithPixelsSmallerThanVoxelsAreBitIdentical)
+{
+    // Orthographic rays along an axis, more pixels than voxels across: the rays through one
+    // voxel column share their spans (BlockOccupancy::RayKey, reused from the task's recent
+    // rays). Skipping on and off must still give the same bits, and the reuse must happen
+    for (const Vec3d& view : {Vec3d(0.0, 0.0, -1.0), Vec3d(1.0, 0.0, 0.0), Vec3d(0.0, -1.0, 0.0),
+                              Vec3d(0.0, 0.6, -0.8)}) {
+        // (the last one parallel to one axis only: its rays share spans along a row, not
+        // across rows)
+        const std::string path = "volumes/hipip_ironProt_64x64x64_uint8.nhdr";
+        checkScene({path, view, 160, 150}, {"regular", "cellface", "texture"}, false);
+        const Volume vol = loadVolume(std::string(VDBC_SOURCE_DIR) + "/" + path, LoadOptions{});
+        Vec3d lo(1e300), hi(-1e300);
+        expandWorldBounds(vol, lo, hi);
+        const TransferFunction tf = TransferFunction::fromPresetOrFile("default");
+        const RenderSettings s = sceneSettings(vol, Direction::FrontToBack, 0.95);
+        for (int res : {160, 480}) {
+            const Camera cam = sceneCamera({path, view, res, res}, Projection::Orthographic, lo, hi);
+            const GapUse use = gapUse(*makeSideIntegrator(vol, parseAlgorithmSpec("regular"), cam, tf, s), cam);
+            EXPECT_GT(use.zeroRays, res * res / 6) << view << " " << res;
+            EXPECT_GT(use.reusedSpans, 0) << view << " " << res;
+            const int parallelAxes = (view[0] == 0.0) + (view[1] == 0.0) + (view[2] == 0.0);
+            if (res == 480 && parallelAxes == 2) {
+                // The frame holds the volume's bounding sphere, so about 4 pixels per voxel:
+                // one task over the whole frame reuses at least the spans of each ray whose
+                // left neighbour lies in its voxel column, most of them
+                EXPECT_GT(use.reusedSpans, use.zeroRays / 2) << view;
+            }
+        }
+    }
 }
 
 TEST(Skipping, HipipIsBitIdentical)

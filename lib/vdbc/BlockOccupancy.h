@@ -25,6 +25,12 @@
 ///     (a ray that passes beside the box gets no piece): no tree, no allocation, no virtual
 ///     call. (On the blob scene of docs/BENCHMARKS.md the voxel boxes cut the marked volume
 ///     from 27.6 M to 21.7 M voxels, and the skipping ray loop's time by about a tenth.)
+///   - spans() reads the ray's eye only as floor(eye[a]) on an axis that the ray is parallel
+///     to (dir[a] == 0: the walk's cell on that axis, and the slab tests of the boxes' faces,
+///     which lie on integer planes), and exactly on the others. So two rays with equal
+///     RayKey()s get the same calls f(ta, tb), and a caller may reuse the first one's spans:
+///     in an orthographic view along an axis, the rays through one voxel column (about 14 of
+///     them at 3.8 pixels per voxel) share their spans.
 ///   - markVoxels() of many boxes at once runs on every core: first, in order, each group a
 ///     box meets becomes full or gets its mask; then the blocks are marked per column of
 ///     groups, one task per column, so that no two tasks write one group.
@@ -46,6 +52,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -88,6 +95,48 @@ public:
     openvdb::CoordBBox voxelBox(const openvdb::Coord& b) const;
     /// The blocks of the domain, inclusive (block coordinates).
     const openvdb::CoordBBox& blocks() const { return mBlocks; }
+
+    /// What spans() reads of a ray (see the file's contract): dir and [t0, t1] exactly, the
+    /// eye exactly on axes where dir is not 0 and as its floor on the others. Two rays with
+    /// equal keys get the same spans.
+    struct RayKey
+    {
+        double eye[3], dir[3], t0, t1;
+
+        RayKey(const openvdb::Vec3d& e, const openvdb::Vec3d& d, double a, double b)
+            : t0(a), t1(b)
+        {
+            for (int i = 0; i < 3; ++i) {
+                dir[i] = d[i];
+                eye[i] = d[i] == 0.0 ? std::floor(e[i]) : e[i];
+            }
+        }
+        /// A hash of the bits, every bit of it mixed (equal keys that differ in the sign of a
+        /// zero hash apart). The floors of integer-valued eyes differ only in their high bits,
+        /// so the product's high bits are folded down (MurmurHash3's finaliser).
+        uint64_t hash() const
+        {
+            uint64_t h = 0;
+            for (const double* x : {eye, eye + 1, eye + 2, dir, dir + 1, dir + 2, &t0, &t1}) {
+                uint64_t b;
+                std::memcpy(&b, x, sizeof b);
+                h = (h ^ b) * 0x9E3779B97F4A7C15ull;
+                h ^= h >> 32;
+            }
+            h ^= h >> 33;
+            h *= 0xFF51AFD7ED558CCDull;
+            h ^= h >> 33;
+            return h;
+        }
+        /// Value equality (a NaN equals nothing, so such a key is never reused; -0.0 equals
+        /// 0.0, which spans() treats alike).
+        bool operator==(const RayKey& o) const
+        {
+            return eye[0] == o.eye[0] && eye[1] == o.eye[1] && eye[2] == o.eye[2] &&
+                   dir[0] == o.dir[0] && dir[1] == o.dir[1] && dir[2] == o.dir[2] &&
+                   t0 == o.t0 && t1 == o.t1;
+        }
+    };
 
     /// The pieces of [t0, t1] (t0 <= t1, a ray already clipped to the domain) in marked blocks,
     /// as f(ta, tb) in increasing order (see the file's contract). @a dir must not be zero.

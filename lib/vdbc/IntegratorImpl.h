@@ -20,6 +20,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <array>
 #include <optional>
 
 namespace vdbc {
@@ -297,6 +298,17 @@ public:
         std::vector<RaySample> buffer;
         std::unique_ptr<Intersector> intersector; ///< shallow copy, one per task
         GapList gaps;
+        /// The spans of recent rays from the block walk, by their keys (findGaps): a
+        /// direct-mapped cache, a slot per key hash
+        static constexpr size_t kCachedGaps = 32;
+        std::array<std::optional<BlockOccupancy::RayKey>, kCachedGaps> cachedKeys;
+        std::array<GapList, kCachedGaps> cachedGaps;
+        /// The cache is given up for the rest of the task after this many misses without a hit
+        /// (rays that never share spans: a view with larger pixels than voxels)
+        static constexpr int kGiveUpMisses = 32;
+        int cacheHits = 0, cacheMisses = 0;
+        /// The list findGaps() returned last (gaps or a cache slot; null without skipping)
+        const GapList* lastGaps = nullptr;
     };
 
     std::unique_ptr<Task> makeTask() const override
@@ -398,7 +410,37 @@ public:
     /// The ray's gaps in [t0, t1], or null without skipping.
     GapList* findGaps(AccessorTask& task, const IsRay& ray, double t0, double t1) const
     {
+        GapList* gaps = findGapsOf(task, ray, t0, t1);
+        task.lastGaps = gaps;
+        return gaps;
+    }
+
+    GapList* findGapsOf(AccessorTask& task, const IsRay& ray, double t0, double t1) const
+    {
         if (!mSkip) return nullptr;
+        // A ray with the key of a recent ray of this task has its spans
+        // (BlockOccupancy::RayKey): the rays of an orthographic view along an axis that pass
+        // through one voxel column, in this row of the tile and the rows before. Only a ray
+        // parallel to an axis can share its key with another one of a view (an oblique ray's
+        // key holds its whole eye and direction)
+        if (mSkip->blocks && (ray.dir[0] == 0.0 || ray.dir[1] == 0.0 || ray.dir[2] == 0.0) &&
+            (task.cacheHits > 0 || task.cacheMisses < AccessorTask::kGiveUpMisses)) {
+            const BlockOccupancy::RayKey key(ray.eye, ray.dir, t0, t1);
+            const size_t slot = size_t(key.hash() % AccessorTask::kCachedGaps);
+            std::optional<BlockOccupancy::RayKey>& cachedKey = task.cachedKeys[slot];
+            GapList& gaps = task.cachedGaps[slot];
+            if (cachedKey && *cachedKey == key) {
+                ++task.cacheHits;
+                gaps.rewind();
+                return &gaps;
+            }
+            ++task.cacheMisses;
+            cachedKey = key;
+            gaps.clear();
+            gaps.setZeros(mSkip->values.zeros);
+            mSkip->findSpans(ray, t0, t1, task.intersector.get(), gaps);
+            return &gaps;
+        }
         task.gaps.clear();
         task.gaps.setZeros(mSkip->values.zeros);
         mSkip->findSpans(ray, t0, t1, task.intersector.get(), task.gaps);
