@@ -4,9 +4,10 @@
 ///
 /// Every channel of the Image becomes a FLOAT channel with its full name ("A.R", "diff.tau0.
 /// volDist", ...), so OpenImageIO and Nuke group them into one layer per prefix. ZIP
-/// compression (or none: ExrCompression), scanline, data window = display window = [0,w-1]x[0,h-1]. String attributes are
-/// written into the header (vdbc settings, resolved specs, thresholds). The blocks are encoded
-/// as OpenEXR's own ZIP compressor lays them out, and any EXR reader decodes them; the DEFLATE
+/// compression (or none: ExrCompression), scanline, data window = display window =
+/// [0,w-1]x[0,h-1]. String attributes are written into the header (vdbc settings, resolved
+/// specs, thresholds). The blocks are encoded as OpenEXR's own ZIP compressor lays them out,
+/// and any EXR reader decodes them; the DEFLATE
 /// streams are libdeflate's (level 6) rather than zlib's, so the compressed bytes differ from
 /// OpenEXR's writer's, not the pixels (README, "Dependencies").
 #pragma once

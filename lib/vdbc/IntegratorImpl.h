@@ -17,10 +17,10 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <memory>
-#include <array>
 #include <optional>
 
 namespace vdbc {
@@ -307,7 +307,8 @@ public:
         /// (rays that never share spans: a view with larger pixels than voxels)
         static constexpr int kGiveUpMisses = 32;
         int cacheHits = 0, cacheMisses = 0;
-        /// The list findGaps() returned last (gaps or a cache slot; null without skipping)
+        /// The list findGaps() returned last (gaps or a cache slot; null without skipping),
+        /// for tests that look at a ray's gaps
         const GapList* lastGaps = nullptr;
     };
 
@@ -415,6 +416,7 @@ public:
         return gaps;
     }
 
+    /// findGaps() but for noting the list it returns.
     GapList* findGapsOf(AccessorTask& task, const IsRay& ray, double t0, double t1) const
     {
         if (!mSkip) return nullptr;
