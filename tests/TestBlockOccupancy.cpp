@@ -367,3 +367,90 @@ TEST(BlockOccupancy, RaysWithEqualKeysGetTheSameSpans)
     EXPECT_GT(compared, 300);
     EXPECT_GT(nonEmpty, 150);
 }
+
+// A ray that moves along one axis alone takes spans()'s column walk (the group's marks along
+// the ray as 16 bits, a run of whole blocks as one piece) instead of the DDA. Its spans must
+// be the DDA's to the bit once touching pieces are joined (what GapList::addSpan does): on a
+// domain with negative corners, full and partly marked groups, whole and partly covered
+// blocks; rays in both directions along each axis, eyes on voxel planes, on block and group
+// planes and between them, the walked interval the clipped ray or a random piece of it (also
+// empty, and starting or ending on a block face).
+TEST(BlockOccupancy, RaysAlongAnAxisGetTheSpansOfTheWalk)
+{
+    std::mt19937_64 rng(17);
+    std::uniform_real_distribution<double> u01(0.0, 1.0);
+    const CoordBBox domain(Coord(-70, -45, -33), Coord(150, 100, 140));
+    auto o = BlockOccupancy::make(domain);
+    ASSERT_TRUE(o);
+    std::vector<CoordBBox> boxes;
+    boxes.emplace_back(Coord(0, 0, 0), Coord(63, 63, 63)); // a full group
+    boxes.emplace_back(Coord(-64, -40, 64), Coord(-1, 10, 100)); // runs of whole blocks
+    for (int i = 0; i < 700; ++i) {
+        Coord lo;
+        for (int a = 0; a < 3; ++a) lo[a] = domain.min()[a] + int(u01(rng) * domain.dim()[a]);
+        const int n = i % 10 == 0 ? 30 : 9;
+        boxes.emplace_back(lo, lo.offsetBy(int(u01(rng) * n), int(u01(rng) * n), int(u01(rng) * n)));
+    }
+    o->markVoxels(boxes.data(), boxes.size());
+    o->finish();
+    const Vec3d lo = domain.min().asVec3d(), hi = domain.max().asVec3d();
+    auto joined = [](auto&& walk) {
+        Spans s;
+        walk([&](double a, double b) {
+            if (!s.empty() && a <= s.back().second) {
+                s.back().second = std::max(s.back().second, b);
+            } else {
+                s.emplace_back(a, b);
+            }
+        });
+        return s;
+    };
+    int compared = 0, nonEmpty = 0, fewerCalls = 0;
+    for (int r = 0; r < 20000; ++r) {
+        const int along = r % 3;
+        Vec3d dir(0.0);
+        dir[along] = (r / 3) % 2 ? 0.37 + u01(rng) : -(0.37 + u01(rng));
+        Vec3d eye;
+        for (int a = 0; a < 3; ++a) {
+            const double x = lo[a] + u01(rng) * (hi[a] - lo[a]);
+            switch (r % 5) {
+            case 0: eye[a] = std::floor(x); break;                 // a voxel plane
+            case 1: eye[a] = 4.0 * std::floor(x / 4.0); break;     // a block plane
+            case 2: eye[a] = 64.0 * std::floor(x / 64.0) + (x > 0 ? 0.0 : 64.0); break;
+            default: eye[a] = x; break;
+            }
+        }
+        eye[along] -= dir[along] * 400.0;
+        double t0, t1;
+        if (!clip(eye, dir, lo, hi, t0, t1)) continue;
+        if (r % 4 == 1) { // a random piece
+            const double a = t0 + u01(rng) * (t1 - t0), b = t0 + u01(rng) * (t1 - t0);
+            t0 = std::min(a, b);
+            t1 = std::max(a, b);
+        } else if (r % 4 == 2) { // from a block face on
+            const double face = 4.0 * std::floor((eye[along] + dir[along] * (t0 + t1) * 0.5) / 4.0);
+            t0 = std::min((face - eye[along]) / dir[along], t1);
+        } else if (r % 4 == 3 && r % 8 == 3) {
+            t1 = t0; // empty
+        }
+        int calls = 0, ddaCalls = 0;
+        const Spans s = joined([&](auto&& f) {
+            o->spans(eye, dir, t0, t1, [&](double a, double b) { ++calls; f(a, b); });
+        });
+        const Spans ref = joined([&](auto&& f) {
+            o->spansByDda(eye, dir, t0, t1, [&](double a, double b) { ++ddaCalls; f(a, b); });
+        });
+        ASSERT_EQ(s.size(), ref.size()) << "ray " << r << " eye " << eye << " dir " << dir;
+        for (size_t i = 0; i < s.size(); ++i) {
+            ASSERT_EQ(s[i].first, ref[i].first) << "ray " << r << " span " << i;
+            ASSERT_EQ(s[i].second, ref[i].second) << "ray " << r << " span " << i;
+        }
+        EXPECT_LE(calls, ddaCalls);
+        fewerCalls += calls < ddaCalls;
+        ++compared;
+        nonEmpty += !s.empty();
+    }
+    EXPECT_GT(compared, 16000);
+    EXPECT_GT(nonEmpty, 8000);
+    EXPECT_GT(fewerCalls, 2000); // runs of whole blocks were joined
+}

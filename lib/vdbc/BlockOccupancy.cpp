@@ -108,8 +108,11 @@ void BlockOccupancy::markInGroup(const CoordBBox& voxels, const Coord& bLo, cons
             const int row = bitIndex(Coord(x, y, lo.z()) - g0);
             for (int z = 0; z <= hi.z() - lo.z(); ++z) {
                 const int bit = row + z;
-                m[size_t(bit >> 6)] |= uint64_t(1) << (bit & 63);
-                boxes[size_t(bit)] = uint16_t(boxes[size_t(bit)] | cxy | zCodes[z]);
+                const uint16_t code = uint16_t(boxes[size_t(bit)] | cxy | zCodes[z]);
+                boxes[size_t(bit)] = code;
+                const uint64_t b = uint64_t(1) << (bit & 63);
+                m[size_t(2 * (bit >> 6))] |= b;
+                if (code == kWholeBlock) m[size_t(2 * (bit >> 6) + 1)] |= b;
             }
         }
     }
@@ -206,15 +209,11 @@ void BlockOccupancy::finish()
                 const Coord inHi = Coord::minComponent(g0.offsetBy(n - 1), mBlocks.max());
                 const int64_t inDomain = int64_t(inHi.x() - inLo.x() + 1) *
                                          (inHi.y() - inLo.y() + 1) * (inHi.z() - inLo.z() + 1);
-                int64_t marked = 0;
-                for (uint64_t w : mMasks[size_t(e)]) marked += __builtin_popcountll(w);
-                if (marked != inDomain) continue;
-                const SubBoxes& boxes = *mSubBoxes[size_t(e)];
-                bool whole = true; // (unmarked blocks, outside the domain, hold 0)
-                for (int i = 0; i < kGroupBlocks && whole; ++i) {
-                    whole = boxes[size_t(i)] == 0 || boxes[size_t(i)] == kWholeBlock;
-                }
-                if (whole) e = kFull;
+                // (blocks outside the domain are never marked)
+                const Mask& m = mMasks[size_t(e)];
+                int64_t whole = 0;
+                for (size_t w = 1; w < m.size(); w += 2) whole += __builtin_popcountll(m[w]);
+                if (whole == inDomain) e = kFull;
             }
 }
 

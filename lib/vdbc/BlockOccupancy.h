@@ -25,6 +25,13 @@
 ///     (a ray that passes beside the box gets no piece): no tree, no allocation, no virtual
 ///     call. (On the blob scene of docs/BENCHMARKS.md the voxel boxes cut the marked volume
 ///     from 27.6 M to 21.7 M voxels, and the skipping ray loop's time by about a tenth.)
+///   - A ray that moves along one axis alone (the rays of an orthographic view along an axis,
+///     the default view) walks the groups on that axis only, and the blocks of a partly
+///     marked group as the ray's column of its marks, 16 bits: no block step for an unmarked
+///     block, and a run of consecutive whole blocks (voxel box the whole block, a bit of its
+///     own beside the mark) as one piece. The times are the DDA's own (spansAlong() derives
+///     them from the DDA's rule), so the pieces, once those that touch are joined, are
+///     spansByDda()'s bit for bit (tested on every axis and direction).
 ///   - spans() reads the ray's eye only as floor(eye[a]) on an axis that the ray is parallel
 ///     to (dir[a] == 0: the walk's cell on that axis, and the slab tests of the boxes' faces,
 ///     which lie on integer planes), and exactly on the others. So two rays with equal
@@ -39,7 +46,7 @@
 ///     side: detail::SkipStructure): a position that rounding puts just outside the marked
 ///     region is then still exact.
 ///
-/// Memory: 4 bytes per group of the domain (a 1024^3 domain: 16 KiB) plus 8.7 KiB per
+/// Memory: 4 bytes per group of the domain (a 1024^3 domain: 16 KiB) plus about 9 KiB per
 /// partly marked group. make() declines domains of more than @a maxGroups groups (the caller then
 /// uses OpenVDB's VolumeRayIntersector over a sparse mask instead).
 #pragma once
@@ -144,63 +151,216 @@ public:
     void spans(const openvdb::Vec3d& eye, const openvdb::Vec3d& dir, double t0, double t1,
                F&& f) const
     {
+        const openvdb::Vec3d inv = inverse(dir);
+        const int axis = soleAxis(dir);
+        if (axis >= 0) {
+            spansAlong(axis, eye, dir, inv, t0, t1, f);
+        } else {
+            walkSpans(eye, dir, inv, t0, t1, f);
+        }
+    }
+
+    /// spans() by the DDA at both levels whatever the direction, a call per marked block (no
+    /// run of whole blocks joined): the reference that spans() of a ray along an axis is
+    /// tested against.
+    template<class F>
+    void spansByDda(const openvdb::Vec3d& eye, const openvdb::Vec3d& dir, double t0, double t1,
+                    F&& f) const
+    {
+        walkSpans(eye, dir, inverse(dir), t0, t1, f);
+    }
+
+private:
+    static openvdb::Vec3d inverse(const openvdb::Vec3d& dir)
+    {
         openvdb::Vec3d inv;
         for (int a = 0; a < 3; ++a) {
             inv[a] = dir[a] != 0.0 ? 1.0 / dir[a] : std::numeric_limits<double>::infinity();
         }
+        return inv;
+    }
+
+    /// The one axis along which @a dir moves (finitely), when it is parallel to the other two;
+    /// else -1.
+    static int soleAxis(const openvdb::Vec3d& dir)
+    {
+        int axis = -1;
+        for (int a = 0; a < 3; ++a) {
+            if (dir[a] == 0.0) continue;
+            if (axis >= 0 || !std::isfinite(dir[a])) return -1;
+            axis = a;
+        }
+        return axis;
+    }
+
+    /// Group @a g's part of the walk, [ta, tb]: nothing if it is empty, one piece if it is
+    /// full, else the ray clipped to the box of its marked blocks handed to
+    /// blocks(mask index, first block, box, sa, sb) (a ray that misses the box: no call).
+    template<class F, class B>
+    VDBC_ALWAYS_INLINE void visitGroup(const openvdb::Coord& g, double ta, double tb,
+                                       const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
+                                       const openvdb::Vec3d& inv, F& f, B&& blocks) const
+    {
+        const int32_t e = mGroups[groupIndex(g)];
+        if (e == kEmpty) return;
+        if (e == kFull) {
+            f(ta, tb);
+            return;
+        }
+        // Only the box of the group's marked blocks: a ray that misses it takes no block step
+        // there, and one that crosses it walks only its blocks
+        const openvdb::CoordBBox& box = mMarkedBoxes[size_t(e)];
+        double sa = ta, sb = tb;
+        for (int a = 0; a < 3; ++a) {
+            constexpr double kSize = double(1 << kLog2Block);
+            if (!clipToSlab(eye, dir, inv, a, double(box.min()[a]) * kSize,
+                            double(box.max()[a] + 1) * kSize, sa, sb)) {
+                return;
+            }
+        }
+        if (!(sa <= sb)) return;
+        blocks(e, firstBlock(g), box, sa, sb);
+    }
+
+    /// A marked block @a b's part of the walk, [ba, bb] (@a code its voxel box): the part
+    /// clipped to its voxel box, axis by axis, if the ray meets that.
+    template<class F>
+    static VDBC_ALWAYS_INLINE void visitPartBlock(const openvdb::Coord& b, uint16_t code,
+                                                  double ba, double bb,
+                                                  const openvdb::Vec3d& eye,
+                                                  const openvdb::Vec3d& dir,
+                                                  const openvdb::Vec3d& inv, F& f)
+    {
+        for (int a = 0; a < 3; ++a) {
+            const unsigned slices = (code >> (4 * a)) & 0xFu;
+            if (slices == 0xFu) continue;
+            const int lo = __builtin_ctz(slices), hi = 31 - __builtin_clz(slices);
+            if (!clipToSlab(eye, dir, inv, a, double(b[a] * kBlockDim + lo),
+                            double(b[a] * kBlockDim + hi + 1), ba, bb)) {
+                return;
+            }
+        }
+        if (ba <= bb) f(ba, bb);
+    }
+
+    /// spansByDda(), given the direction's inverse.
+    template<class F>
+    void walkSpans(const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
+                   const openvdb::Vec3d& inv, double t0, double t1, F& f) const
+    {
         const openvdb::Coord gLo = mBlocks.min() >> kLog2Group, gHi = mBlocks.max() >> kLog2Group;
         walk<kLog2Block + kLog2Group>(eye, dir, inv, t0, t1, gLo, gHi,
                                       [&](const openvdb::Coord& g, double ta, double tb) {
-            const int32_t e = mGroups[groupIndex(g)];
-            if (e == kEmpty) return;
-            if (e == kFull) {
-                f(ta, tb);
-                return;
-            }
-            const Mask& m = mMasks[size_t(e)];
-            const SubBoxes& boxes = *mSubBoxes[size_t(e)];
-            const openvdb::Coord g0 = firstBlock(g);
-            // Only the box of the group's marked blocks: a ray that misses it takes no
-            // block step there, and one that crosses it walks only its blocks
-            const openvdb::CoordBBox& box = mMarkedBoxes[size_t(e)];
-            double sa = ta, sb = tb;
-            for (int a = 0; a < 3; ++a) {
-                constexpr double kSize = double(1 << kLog2Block);
-                if (!clipToSlab(eye, dir, inv, a, double(box.min()[a]) * kSize,
-                                double(box.max()[a] + 1) * kSize, sa, sb)) {
-                    return;
-                }
-            }
-            if (!(sa <= sb)) return;
-            walk<kLog2Block>(eye, dir, inv, sa, sb, box.min(), box.max(),
-                             [&](const openvdb::Coord& b, double ba, double bb) {
-                const int bit = bitIndex(b - g0);
-                if (!((m[size_t(bit >> 6)] >> (bit & 63)) & 1u)) return;
-                const uint16_t code = boxes[size_t(bit)];
-                if (code == kWholeBlock) {
-                    f(ba, bb);
-                    return;
-                }
-                // The piece of the block clipped to its voxel box, axis by axis
-                for (int a = 0; a < 3; ++a) {
-                    const unsigned slices = (code >> (4 * a)) & 0xFu;
-                    if (slices == 0xFu) continue;
-                    const int lo = __builtin_ctz(slices), hi = 31 - __builtin_clz(slices);
-                    if (!clipToSlab(eye, dir, inv, a, double(b[a] * kBlockDim + lo),
-                                    double(b[a] * kBlockDim + hi + 1), ba, bb)) {
-                        return;
+            visitGroup(g, ta, tb, eye, dir, inv, f,
+                       [&](int32_t e, const openvdb::Coord& g0, const openvdb::CoordBBox& box,
+                           double sa, double sb) {
+                const Mask& m = mMasks[size_t(e)];
+                const SubBoxes& boxes = *mSubBoxes[size_t(e)];
+                walk<kLog2Block>(eye, dir, inv, sa, sb, box.min(), box.max(),
+                                 [&](const openvdb::Coord& b, double ba, double bb) {
+                    const int bit = bitIndex(b - g0);
+                    if (!testBit(m, bit)) return;
+                    if (testBit(m, bit, true)) {
+                        f(ba, bb);
+                    } else {
+                        visitPartBlock(b, boxes[size_t(bit)], ba, bb, eye, dir, inv, f);
                     }
-                }
-                if (ba <= bb) f(ba, bb);
+                });
             });
         });
     }
 
-private:
+    /// spans() of a ray that moves along axis @a a alone, with the very times of
+    /// spansByDda(), the walk's pieces of consecutive whole blocks joined (they touch). The
+    /// groups: walk() on one axis. The blocks of a partly marked group: the ray's column of
+    /// the group's mask (16 bits), its marked blocks taken in order from the one the walk
+    /// starts in, each with the times the walk gives it. Those follow from the walk's rule
+    /// (tn = max(t, min(exit, sb)), the exits increasing along the ray): the start block
+    /// begins at sa and any later block c at max(sa, exit of the block before c); block c is
+    /// reached if sa < sb and that exit is < sb; it ends at max(its start, min(its exit, sb)).
+    template<class F>
+    void spansAlong(int a, const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
+                    const openvdb::Vec3d& inv, double t0, double t1, F& f) const
+    {
+        const int step = dir[a] > 0.0 ? 1 : -1;
+        const openvdb::Coord gLo = mBlocks.min() >> kLog2Group, gHi = mBlocks.max() >> kLog2Group;
+        walkAlong<kLog2Block + kLog2Group>(a, step, eye, dir, inv, t0, t1, gLo, gHi,
+                                           [&](const openvdb::Coord& g, double ta, double tb) {
+            visitGroup(g, ta, tb, eye, dir, inv, f,
+                       [&](int32_t e, const openvdb::Coord& g0, const openvdb::CoordBBox& box,
+                           double sa, double sb) {
+                // The start block, as walk() finds it (on the other axes the eye's block,
+                // inside the box: the clip above tested that)
+                openvdb::Coord b = startCell<kLog2Block>(eye, dir, sa, box.min(), box.max());
+                const openvdb::Coord l = b - g0;
+                const int j0 = l[a];
+                // The column's marks (bit j: the block at j along the axis)
+                const Mask& m = mMasks[size_t(e)];
+                uint32_t column = 0, wholes = 0;
+                if (a == 2) {
+                    const int base = bitIndex(openvdb::Coord(l[0], l[1], 0));
+                    const size_t w = size_t(2 * (base >> 6));
+                    column = uint32_t(m[w] >> (base & 63)) & 0xFFFFu;
+                    wholes = uint32_t(m[w + 1] >> (base & 63)) & 0xFFFFu;
+                } else {
+                    openvdb::Coord c = l;
+                    for (int j = 0; j < (1 << kLog2Group); ++j) {
+                        c[a] = j;
+                        const int bit = bitIndex(c);
+                        column |= uint32_t(testBit(m, bit)) << j;
+                        wholes |= uint32_t(testBit(m, bit, true)) << j;
+                    }
+                }
+                // In the walk's order (bit i: the i-th block along the ray), from the start
+                // block on
+                if (step < 0) {
+                    column = reverse16(column);
+                    wholes = reverse16(wholes);
+                }
+                const int i0 = step > 0 ? j0 : 15 - j0;
+                column &= ~((1u << i0) - 1u);
+                wholes &= column;
+                const SubBoxes& boxes = *mSubBoxes[size_t(e)];
+                auto cellOf = [&](int i) VDBC_INLINE_LAMBDA {
+                    return g0[a] + (step > 0 ? i : 15 - i);
+                };
+                auto exitTime = [&](int cell) VDBC_INLINE_LAMBDA {
+                    return (double(step > 0 ? cell + 1 : cell) * kBlockDim - eye[a]) * inv[a];
+                };
+                while (column) {
+                    const int i = __builtin_ctz(column);
+                    b[a] = cellOf(i);
+                    double ba = sa;
+                    if (i != i0) {
+                        const double before = exitTime(b[a] - step);
+                        if (!(sa < sb) || before >= sb) return; // the walk ended before b
+                        ba = std::max(sa, before);
+                    }
+                    if ((wholes >> i) & 1u) {
+                        // The run of whole blocks from b on, one piece: it ends where the
+                        // walk's piece of its last block (or of the block where the walk
+                        // stops, which then ends at sb) ends
+                        const int last = i + __builtin_ctz(~(wholes >> i)) - 1;
+                        f(ba, std::max(ba, std::min(exitTime(cellOf(last)), sb)));
+                        column &= ~((2u << last) - 1u);
+                        continue;
+                    }
+                    visitPartBlock(b, boxes[size_t(bitIndex(b - g0))], ba,
+                                   std::max(ba, std::min(exitTime(b[a]), sb)), eye, dir, inv, f);
+                    column &= column - 1u;
+                }
+            });
+        });
+    }
+
     static constexpr int32_t kEmpty = -1, kFull = -2;
     static constexpr int kGroupBlocks = 1 << (3 * kLog2Group); ///< 4096
     static constexpr int kBlockDim = 1 << kLog2Block;
-    using Mask = std::array<uint64_t, kGroupBlocks / 64>; ///< bit (i * 16 + j) * 16 + k
+    /// The marked blocks of a partly marked group, and which of them are whole (their voxel box
+    /// the whole block, so that the walk needs no voxel box there): per 64 blocks (block bit
+    /// (i * 16 + j) * 16 + k), word 2w the marks of blocks 64w.., word 2w + 1 the whole ones,
+    /// side by side so that the walk reads both from one cache line.
+    using Mask = std::array<uint64_t, 2 * kGroupBlocks / 64>;
     /// Per block of a group (index as the mask's bits), its voxel box, local to the block:
     /// bits 4a..4a+3 hold the voxel slices 0..3 of the block on axis a that marked boxes
     /// covered; the box spans the lowest to the highest (the union of two boxes' codes is
@@ -243,15 +403,29 @@ private:
         return true;
     }
 
+    /// The 16 bits of @a x in reverse order.
+    static VDBC_ALWAYS_INLINE uint32_t reverse16(uint32_t x)
+    {
+        static_assert(kLog2Group == 4, "16 blocks a group");
+        x = ((x & 0x5555u) << 1) | ((x >> 1) & 0x5555u);
+        x = ((x & 0x3333u) << 2) | ((x >> 2) & 0x3333u);
+        x = ((x & 0x0F0Fu) << 4) | ((x >> 4) & 0x0F0Fu);
+        return ((x & 0x00FFu) << 8) | ((x >> 8) & 0x00FFu);
+    }
+
     static VDBC_ALWAYS_INLINE int bitIndex(const openvdb::Coord& l)
     {
         return (((l[0] << kLog2Group) | l[1]) << kLog2Group) | l[2];
     }
 
+    /// Whether the block of bit @a bit is marked (@a whole false) or whole (true).
+    static VDBC_ALWAYS_INLINE bool testBit(const Mask& m, int bit, bool whole = false)
+    {
+        return (m[size_t(2 * (bit >> 6) + (whole ? 1 : 0))] >> (bit & 63)) & 1u;
+    }
     static VDBC_ALWAYS_INLINE bool testBit(const Mask& m, const openvdb::Coord& l)
     {
-        const int bit = bitIndex(l);
-        return (m[size_t(bit >> 6)] >> (bit & 63)) & 1u;
+        return testBit(m, bitIndex(l));
     }
 
     size_t groupIndex(const openvdb::Coord& g) const
@@ -265,20 +439,38 @@ private:
     /// visit(cell, ta, tb) for each cell the ray crosses in [t0, t1], in order, with
     /// consecutive cells sharing their boundary time. The start cell is where eye + t0 dir
     /// rounds to, clamped into [lo, hi]; the walk ends at t1 or on leaving [lo, hi].
+    /// The cell (2^Log2Size voxels wide) where eye + t dir rounds to, clamped into [lo, hi].
+    template<int Log2Size>
+    static VDBC_ALWAYS_INLINE openvdb::Coord startCell(const openvdb::Vec3d& eye,
+                                                       const openvdb::Vec3d& dir, double t,
+                                                       const openvdb::Coord& lo,
+                                                       const openvdb::Coord& hi)
+    {
+        constexpr double kInvSize = 1.0 / double(1 << Log2Size);
+        openvdb::Coord c;
+        for (int a = 0; a < 3; ++a) {
+            const double p = eye[a] + dir[a] * t;
+            const double cell = std::floor(p * kInvSize); // exact: the size is a power of 2
+            c[a] = cell < double(lo[a]) ? lo[a] : (cell > double(hi[a]) ? hi[a] : int(cell));
+        }
+        return c;
+    }
+
+    /// A DDA over cells 2^Log2Size voxels wide, limited to the cells [lo, hi] (inclusive):
+    /// visit(cell, ta, tb) for each cell the ray crosses in [t0, t1], in order, with
+    /// consecutive cells sharing their boundary time. The start cell is startCell(t0); the
+    /// walk ends at t1 or on leaving [lo, hi].
     template<int Log2Size, class V>
     static VDBC_ALWAYS_INLINE void walk(const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
                                         const openvdb::Vec3d& inv, double t0, double t1,
                                         const openvdb::Coord& lo, const openvdb::Coord& hi,
                                         V&& visit)
     {
-        constexpr double kSize = double(1 << Log2Size), kInvSize = 1.0 / kSize;
-        openvdb::Coord c;
+        constexpr double kSize = double(1 << Log2Size);
+        openvdb::Coord c = startCell<Log2Size>(eye, dir, t0, lo, hi);
         int step[3];
         double tMax[3];
         for (int a = 0; a < 3; ++a) {
-            const double p = eye[a] + dir[a] * t0;
-            const double cell = std::floor(p * kInvSize); // exact: kSize is a power of 2
-            c[a] = cell < double(lo[a]) ? lo[a] : (cell > double(hi[a]) ? hi[a] : int(cell));
             if (dir[a] > 0.0) {
                 step[a] = 1;
                 tMax[a] = (double(c[a] + 1) * kSize - eye[a]) * inv[a];
@@ -301,6 +493,33 @@ private:
             if (c[m] < lo[m] || c[m] > hi[m]) return;
             t = tn;
             tMax[m] = (double(step[m] > 0 ? c[m] + 1 : c[m]) * kSize - eye[m]) * inv[m];
+        }
+    }
+
+    /// walk() of a ray that moves along axis @a a alone (@a step its sign): the same cells and
+    /// times (walk() then always steps on @a a: the other axes' face times are infinite).
+    template<int Log2Size, class V>
+    static VDBC_ALWAYS_INLINE void walkAlong(int a, int step, const openvdb::Vec3d& eye,
+                                             const openvdb::Vec3d& dir,
+                                             const openvdb::Vec3d& inv, double t0, double t1,
+                                             const openvdb::Coord& lo, const openvdb::Coord& hi,
+                                             V&& visit)
+    {
+        constexpr double kSize = double(1 << Log2Size);
+        openvdb::Coord c = startCell<Log2Size>(eye, dir, t0, lo, hi);
+        auto exitTime = [&](int cell) VDBC_INLINE_LAMBDA {
+            return (double(step > 0 ? cell + 1 : cell) * kSize - eye[a]) * inv[a];
+        };
+        double tMax = exitTime(c[a]);
+        double t = t0;
+        for (;;) {
+            const double tn = std::max(t, std::min(tMax, t1));
+            visit(c, t, tn);
+            if (tn >= t1) return;
+            c[a] += step;
+            if (c[a] < lo[a] || c[a] > hi[a]) return;
+            t = tn;
+            tMax = exitTime(c[a]);
         }
     }
 
