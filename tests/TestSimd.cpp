@@ -157,65 +157,6 @@ TEST(Simd, TrilinearBatchesAreTheScalarSamplesInEveryStorage)
     }
 }
 
-// Batches whose eight cells follow each other along z (a ray along +z or -z at a step of one
-// voxel, the default orthographic view) read each row of the copy in two loads of eight and
-// reverse them for -z: the very values of the scalar samples, in every storage, for rays
-// that start anywhere in a cell, batches far along the ray, index-space directions that are
-// not of unit length (a step of one voxel all the same), and rays whose cells do not follow
-// each other (a step of 0.5 or 2 voxels, or a slight tilt), which take the pair loads.
-TEST(Simd, BatchesAlongZReadWholeRowsAndGiveTheScalarSamples)
-{
-    REQUIRE_AVX2();
-    struct Case
-    {
-        const char* name;
-        std::function<float(int, int, int)> f;
-    };
-    const std::vector<Case> cases = {
-        {"u8", [](int i, int j, int k) { return float(mod(i * 7 + j * 13 + k * 29, 251) - 40); }},
-        {"u16", [](int i, int j, int k) { return float(mod(i * 977 + j * 131 + k * 7, 60000) + 3); }},
-        {"f32", [](int i, int j, int k) { return float(std::sin(0.37 * i + 0.11 * j * k) + 0.013 * k - 0.5); }},
-    };
-    const openvdb::Coord origin(-9, 4, -25);
-    const int n = 24;
-    for (const Case& c : cases) {
-        const auto grid = shiftedGrid(n, origin, c.f);
-        const openvdb::CoordBBox box(origin.offsetBy(-1), origin.offsetBy(n + 1));
-        const auto map = BrickMap::build(grid->tree(), box, size_t(1) << 30, BrickMap::LayoutChoice::Dense);
-        ASSERT_NE(map, nullptr) << c.name;
-        ASSERT_TRUE(map->simdTrilinear()) << c.name;
-        PlainAccessor tree(grid->tree());
-        std::mt19937 rng(23);
-        std::uniform_real_distribution<double> u01(0.0, 1.0);
-        int ran = 0;
-        for (int trial = 0; trial < 6000; ++trial) {
-            const double sign = trial % 2 ? 1.0 : -1.0;
-            const double len = trial % 3 == 0 ? 1.0 : (trial % 3 == 1 ? 2.1 : 0.476);
-            Vec3d dir(0.0, 0.0, sign * len);
-            double dt = 1.0 / len; // one voxel a step
-            if (trial % 11 == 5) dt *= 0.5;
-            if (trial % 11 == 7) dt *= 2.0;
-            if (trial % 13 == 3) dir[0] = 1e-3; // a slight tilt
-            const Vec3d eye(origin.x() + 0.5 + u01(rng) * (n - 2), origin.y() + 0.5 + u01(rng) * (n - 2),
-                            sign > 0 ? origin.z() - 0.5 + u01(rng) * 2.0 : origin.z() + n - 1.5 + u01(rng) * 2.0);
-            const uint64_t k = uint64_t(rng() % 8);
-            const double base = trial % 4 == 0 ? 0.3 * u01(rng) : 0.0;
-            double ts[8];
-            float vs[8];
-            if (!map->trilinearRun8(eye, dir, base, k, dt, 8, ts, vs)) continue;
-            ++ran;
-            for (int j = 0; j < 8; ++j) {
-                const double t = base + double(k + uint64_t(j)) * dt;
-                ASSERT_EQ(std::memcmp(&ts[j], &t, sizeof t), 0) << c.name << " time " << j;
-                const float expected = TrilinearRecon::sample(tree, eye + dir * t);
-                ASSERT_EQ(bits(vs[j]), bits(expected))
-                    << c.name << " trial " << trial << " sample " << j << ": " << vs[j] << " vs " << expected;
-            }
-        }
-        EXPECT_GT(ran, 4000) << c.name;
-    }
-}
-
 TEST(Simd, TrilinearBatchesDeclineWithoutTheDenseCopy)
 {
     // The brick layout has no SIMD path (the ray loop then samples one by one)

@@ -177,42 +177,6 @@ __attribute__((target("avx2"))) inline void rowPair(const DenseView& v, const ui
     }
 }
 
-/// The eight values from element @a q on, as rowPair() converts them (float(offset) + bias
-/// for 8 and 16 bits).
-template<class T>
-__attribute__((target("avx2"))) inline __m256 eightElements(const DenseView& v, const T* q)
-{
-    if constexpr (std::is_same_v<T, float>) {
-        return _mm256_loadu_ps(q);
-    } else {
-        __m256i w;
-        if constexpr (std::is_same_v<T, uint8_t>) {
-            w = _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(q)));
-        } else {
-            w = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(q)));
-        }
-        return _mm256_add_ps(_mm256_cvtepi32_ps(w), _mm256_set1_ps(v.bias));
-    }
-}
-
-/// rowPair() for a batch whose lanes' cells follow each other in the copy one element apart,
-/// lane j at element first + j (@a down false) or first - j (true), as a ray along z at a step
-/// of one voxel has them (the default orthographic view): the row's nine values in two loads
-/// of eight (the elements rowPair() reads, no other), lanes reversed for @a down.
-template<class T>
-__attribute__((target("avx2"))) inline void rowRun(const DenseView& v, uint32_t first,
-                                                   uint32_t off, bool down, __m256& z0, __m256& z1)
-{
-    const T* s = static_cast<const T*>(v.store) + off + (down ? first - 7u : first);
-    z0 = eightElements(v, s);
-    z1 = eightElements(v, s + 1);
-    if (down) {
-        const __m256i reverse = _mm256_setr_epi32(7, 6, 5, 4, 3, 2, 1, 0);
-        z0 = _mm256_permutevar8x32_ps(z0, reverse);
-        z1 = _mm256_permutevar8x32_ps(z1, reverse);
-    }
-}
-
 /// BrickMap::trilinearRun8 on the dense copy, stored as T.
 template<class T>
 __attribute__((target("avx2"))) bool denseTrilinear8(const DenseView& v, const Vec3d& eye,
@@ -262,25 +226,12 @@ __attribute__((target("avx2"))) bool denseTrilinear8(const DenseView& v, const V
                            _mm256_set1_epi32(int(v.n2))),
         rel[2]);
     _mm256_store_si256(reinterpret_cast<__m256i*>(ix), idx);
-    // The eight corners, data[di][dj][dk] as BoxSampler lays them out: the lanes' rows in
-    // whole loads when their cells follow each other along z (rowRun), else pair by pair
+    // The eight corners, data[di][dj][dk] as BoxSampler lays them out
     __m256 d000, d001, d010, d011, d100, d101, d110, d111;
-    const __m256i first = _mm256_set1_epi32(int(ix[0]));
-    const bool up = n == 8 && _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(
-                                  idx, _mm256_add_epi32(first, lanes)))) == 0xff;
-    const bool down = !up && n == 8 && _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(
-                                           idx, _mm256_sub_epi32(first, lanes)))) == 0xff;
-    if (up || down) {
-        rowRun<T>(v, ix[0], 0, down, d000, d001);
-        rowRun<T>(v, ix[0], v.sy, down, d010, d011);
-        rowRun<T>(v, ix[0], v.sx, down, d100, d101);
-        rowRun<T>(v, ix[0], v.sx + v.sy, down, d110, d111);
-    } else {
-        rowPair<T>(v, ix, 0, d000, d001);
-        rowPair<T>(v, ix, v.sy, d010, d011);
-        rowPair<T>(v, ix, v.sx, d100, d101);
-        rowPair<T>(v, ix, v.sx + v.sy, d110, d111);
-    }
+    rowPair<T>(v, ix, 0, d000, d001);
+    rowPair<T>(v, ix, v.sy, d010, d011);
+    rowPair<T>(v, ix, v.sx, d100, d101);
+    rowPair<T>(v, ix, v.sx + v.sy, d110, d111);
     // z, then y, then x (TrilinearRecon::sample)
     const __m256 c00 = lerp8(d000, d001, w[2][0], w[2][1]);
     const __m256 c01 = lerp8(d010, d011, w[2][0], w[2][1]);
