@@ -37,6 +37,15 @@ bool clip(const Vec3d& eye, const Vec3d& dir, const Vec3d& lo, const Vec3d& hi, 
 
 int floorDiv(double p) { return int(std::floor(p / double(kB))); }
 
+/// A voxel of @a domain, uniformly (u01 a uniform on [0, 1)).
+template<class Rng, class U>
+Coord randomVoxel(const CoordBBox& domain, Rng& rng, U& u01)
+{
+    Coord v;
+    for (int a = 0; a < 3; ++a) v[a] = domain.min()[a] + int(u01(rng) * domain.dim()[a]);
+    return v;
+}
+
 } // namespace
 
 TEST(BlockOccupancy, OneMarkedVoxelGivesItsExactSpan)
@@ -312,8 +321,7 @@ TEST(BlockOccupancy, RaysWithEqualKeysGetTheSameSpans)
     auto o = BlockOccupancy::make(domain);
     ASSERT_TRUE(o);
     for (int i = 0; i < 250; ++i) {
-        Coord lo;
-        for (int a = 0; a < 3; ++a) lo[a] = domain.min()[a] + int(u01(rng) * domain.dim()[a]);
+        const Coord lo = randomVoxel(domain, rng, u01);
         o->markVoxels(CoordBBox(lo, lo.offsetBy(int(u01(rng) * 12), int(u01(rng) * 9), int(u01(rng) * 10))));
     }
     o->finish();
@@ -386,8 +394,7 @@ TEST(BlockOccupancy, RaysAlongAnAxisGetTheSpansOfTheWalk)
     boxes.emplace_back(Coord(0, 0, 0), Coord(63, 63, 63)); // a full group
     boxes.emplace_back(Coord(-64, -40, 64), Coord(-1, 10, 100)); // runs of whole blocks
     for (int i = 0; i < 700; ++i) {
-        Coord lo;
-        for (int a = 0; a < 3; ++a) lo[a] = domain.min()[a] + int(u01(rng) * domain.dim()[a]);
+        const Coord lo = randomVoxel(domain, rng, u01);
         const int n = i % 10 == 0 ? 30 : 9;
         boxes.emplace_back(lo, lo.offsetBy(int(u01(rng) * n), int(u01(rng) * n), int(u01(rng) * n)));
     }
