@@ -425,28 +425,25 @@ public:
         // through one voxel column, in this row of the tile and the rows before. Only a ray
         // parallel to an axis can share its key with another one of a view (an oblique ray's
         // key holds its whole eye and direction)
+        GapList* gaps = &task.gaps; // (a missed key's spans go to its cache slot instead)
         if (mSkip->blocks && (ray.dir[0] == 0.0 || ray.dir[1] == 0.0 || ray.dir[2] == 0.0) &&
             (task.cacheHits > 0 || task.cacheMisses < AccessorTask::kGiveUpMisses)) {
             const BlockOccupancy::RayKey key(ray.eye, ray.dir, t0, t1);
             const size_t slot = size_t(key.hash() % AccessorTask::kCachedGaps);
             std::optional<BlockOccupancy::RayKey>& cachedKey = task.cachedKeys[slot];
-            GapList& gaps = task.cachedGaps[slot];
+            gaps = &task.cachedGaps[slot];
             if (cachedKey && *cachedKey == key) {
                 ++task.cacheHits;
-                gaps.rewind();
-                return &gaps;
+                gaps->rewind();
+                return gaps;
             }
             ++task.cacheMisses;
             cachedKey = key;
-            gaps.clear();
-            gaps.setZeros(mSkip->values.zeros);
-            mSkip->findSpans(ray, t0, t1, task.intersector.get(), gaps);
-            return &gaps;
         }
-        task.gaps.clear();
-        task.gaps.setZeros(mSkip->values.zeros);
-        mSkip->findSpans(ray, t0, t1, task.intersector.get(), task.gaps);
-        return &task.gaps;
+        gaps->clear();
+        gaps->setZeros(mSkip->values.zeros);
+        mSkip->findSpans(ray, t0, t1, task.intersector.get(), *gaps);
+        return gaps;
     }
 
     const Volume& volume() const override { return mVolume; }
