@@ -186,6 +186,9 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
             }
             return;
         }
+        // Uninitialised (Block is trivial: zeroing the eight cost a rep stos per cell, 5 % of
+        // the tree path's ray loop): only the blocks the cell touches are set, and only they
+        // are read
         typename AccT::Block buf[2][2][2];
         buf[0][0][0] = acc.block(ijk);
         if (ex) buf[1][0][0] = acc.block(offsetCoord(ijk, 1, 0, 0));
@@ -230,10 +233,11 @@ public:
     static_assert(std::is_same_v<typename LeafT::ValueType, float>, "a float tree");
 
     /// A block's values: voxel at leaf offset i is data[i & mask] (mask 0: one value).
+    /// Trivial (no member initialisers), so that fetchCell()'s array of them costs nothing.
     struct Block
     {
-        const float* data = nullptr;
-        openvdb::Index mask = 0;
+        const float* data;
+        openvdb::Index mask;
     };
 
     explicit LeafCacheAccessor(const AccT& acc) : mAcc(&acc), mAhead(acc) {}
@@ -297,7 +301,7 @@ private:
         // Never a block origin (origins are multiples of DIM): the entry starts empty
         Coord origin{std::numeric_limits<int>::max()};
         const LeafT* leaf = nullptr;
-        Block block;
+        Block block{nullptr, 0};
         float tile = 0.0f;
     };
     VDBC_ALWAYS_INLINE const Entry& entry(const Coord& ijk) const
