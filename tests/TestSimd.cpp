@@ -1,6 +1,7 @@
 // The SIMD batches of regular sampling (IntegratorSettings::simd) against the scalar code they
 // stand for, bit for bit: BrickMap::trilinearRun8 against TrilinearRecon::sample on the tree
-// (every storage of the dense copy, rays in every direction, batches that leave the copy),
+// (every storage of the dense copy, rays in every direction, batches that leave the copy), the
+// batches read from the tree without a copy (leaves, tiles, the background, leaf borders),
 // TransferFunction::classify8 against operator() (every preset, random functions of 2 to 17
 // points, the values at and next to the points, NaN and infinities), segmentOpacities8 against
 // segmentOpacity (steps of one and one half unit, and the lengths it must decline), and whole
@@ -155,6 +156,68 @@ TEST(Simd, TrilinearBatchesAreTheScalarSamplesInEveryStorage)
         EXPECT_GT(ran, 5000) << c.name;
         EXPECT_GT(declined, 500) << c.name;
     }
+}
+
+TEST(Simd, TreeBatchesAreTheScalarSamplesAcrossLeavesTilesAndBackground)
+{
+    REQUIRE_AVX2();
+    // A sparse float tree at negative and positive coordinates: leaves with varied values, a
+    // leaf-sized active tile and a large inactive tile (both not the background), the
+    // background (0.25) elsewhere. Rays in every direction through all of them, read through
+    // the ray loops' accessor without a voxel copy (BrickAccessor over a LeafCacheAccessor)
+    auto grid = openvdb::FloatGrid::create(0.25f);
+    {
+        auto acc = grid->getAccessor();
+        std::mt19937 rng(5);
+        std::uniform_real_distribution<float> value(-2.0f, 3.0f);
+        for (int i = -20; i < 20; ++i)
+            for (int j = -12; j < 14; ++j)
+                for (int k = -9; k < 25; ++k) {
+                    if ((i * i + j * j + (k - 8) * (k - 8)) < 260 && (i + j + k) % 5 != 0) acc.setValue(openvdb::Coord(i, j, k), value(rng));
+                }
+        grid->tree().addTile(1, openvdb::Coord(24, 0, 0), 1.5f, true);                  // one 8^3 tile
+        grid->tree().addTile(2, openvdb::Coord(-128, -128, 128), -0.75f, false);       // one 128^3 tile
+    }
+    using Cached = LeafCacheAccessor<PlainAccessor>;
+    PlainAccessor tree(grid->tree()), plain(grid->tree());
+    Cached cached(tree);
+    const BrickAccessor<Cached> acc(nullptr, cached, true);
+    const BrickAccessor<Cached> off(nullptr, cached, false);
+    std::mt19937 rng(23);
+    std::uniform_real_distribution<double> unit(-1.0, 1.0);
+    double ts[8];
+    float vs[8];
+    EXPECT_FALSE(off.trilinearRun(Vec3d(0.0), Vec3d(0, 0, 1), 0.0, 0, 1.0, 8, ts, vs)) << "--no-simd";
+    int ran = 0;
+    for (int trial = 0; trial < 30000; ++trial) {
+        Vec3d eye(30.0 * unit(rng), 20.0 * unit(rng), 8.0 + 30.0 * unit(rng));
+        if (trial % 11 == 0) eye = Vec3d(26.0 + 3.0 * unit(rng), 4.0 + 3.0 * unit(rng), 4.0 + 3.0 * unit(rng)); // the tile
+        if (trial % 13 == 0) eye = Vec3d(-60.0 + 10.0 * unit(rng), -60.0, 140.0 + 10.0 * unit(rng));      // the big tile
+        Vec3d dir(unit(rng), unit(rng), unit(rng));
+        if (trial % 5 == 0) dir = Vec3d(0.0, 0.0, trial % 10 == 0 ? 1.0 : -1.0); // along an axis
+        if (trial % 7 == 0) dir = Vec3d(trial % 14 == 0 ? 1.0 : -1.0, 0.0, 0.0);
+        if (dir.length() < 1e-3) continue;
+        const double dt = trial % 3 == 0 ? 1.0 : 0.1 + 1.2 * (0.5 + 0.5 * unit(rng));
+        const uint64_t k = uint64_t(rng() % 40);
+        const double base = trial % 4 == 0 ? 0.25 * unit(rng) : 0.0;
+        const int count = trial % 2 == 0 ? 8 : 1 + int(rng() % 8);
+        ASSERT_TRUE(acc.trilinearRun(eye, dir, base, k, dt, count, ts, vs)) << "trial " << trial;
+        ++ran;
+        for (int j = 0; j < count; ++j) {
+            const double t = base + double(k + uint64_t(j)) * dt;
+            ASSERT_EQ(std::memcmp(&ts[j], &t, sizeof t), 0) << "trial " << trial << " time " << j;
+            const float expected = TrilinearRecon::sample(plain, eye + dir * t);
+            ASSERT_EQ(bits(vs[j]), bits(expected))
+                << "trial " << trial << " sample " << j << ": " << vs[j] << " vs " << expected;
+        }
+    }
+    EXPECT_GT(ran, 29000);
+    // Beyond +-2^30 (and for positions that are not numbers) the batch declines
+    EXPECT_FALSE(acc.trilinearRun(Vec3d(1.5e9, 0.0, 0.0), Vec3d(0, 0, 1), 0.0, 0, 1.0, 8, ts, vs));
+    EXPECT_FALSE(acc.trilinearRun(Vec3d(0.0, -1.2e9, 0.0), Vec3d(0, 0, 1), 0.0, 0, 1.0, 8, ts, vs));
+    EXPECT_FALSE(acc.trilinearRun(Vec3d(0.0), Vec3d(0, 0, 1), std::nan(""), 0, 1.0, 8, ts, vs));
+    // but only for the lanes in use: the first sample alone is inside
+    EXPECT_TRUE(acc.trilinearRun(Vec3d(0.0, 0.0, 1.0e9 - 0.5), Vec3d(0, 0, 1), 0.0, 0, 1.0e8, 1, ts, vs));
 }
 
 TEST(Simd, TrilinearBatchesDeclineWithoutTheDenseCopy)
@@ -400,16 +463,21 @@ TEST(Simd, RendersAreBitIdenticalWithAndWithoutSimd)
                     on.integrator.direction = direction;
                     on.rangeLo = c.vol.minValue;
                     on.rangeHi = c.vol.maxValue;
-                    RenderSettings off = on;
-                    off.integrator.simd = false;
-                    const std::string what = c.name + " " + spec + (proj == Projection::Perspective ? " persp" : " ortho") +
-                                             (direction == Direction::FrontToBack ? " ftb" : " btf");
-                    const auto sideOn = makeSideIntegrator(c.vol, parseAlgorithmSpec(spec), cam, tf, on);
-                    const auto sideOff = makeSideIntegrator(c.vol, parseAlgorithmSpec(spec), cam, tf, off);
-                    EXPECT_EQ(sideOn->acceleration().brickLayout, "dense") << what << ": the batches run";
-                    test::expectIdenticalResults(renderSides({sideOn.get()}, {"A"}, cam, on, nullptr)[0],
-                                                 renderSides({sideOff.get()}, {"A"}, cam, off, nullptr)[0], what,
-                                                 "SIMD", "scalar");
+                    for (const bool copy : {true, false}) {
+                        // With the dense copy, and without it (the batches read the tree)
+                        if (!copy) on.brickBudget = 0;
+                        RenderSettings off = on;
+                        off.integrator.simd = false;
+                        const std::string what = c.name + " " + spec + (proj == Projection::Perspective ? " persp" : " ortho") +
+                                                 (direction == Direction::FrontToBack ? " ftb" : " btf") +
+                                                 (copy ? " copy" : " tree");
+                        const auto sideOn = makeSideIntegrator(c.vol, parseAlgorithmSpec(spec), cam, tf, on);
+                        const auto sideOff = makeSideIntegrator(c.vol, parseAlgorithmSpec(spec), cam, tf, off);
+                        EXPECT_EQ(sideOn->acceleration().brickLayout, copy ? "dense" : "") << what << ": the batches run";
+                        test::expectIdenticalResults(renderSides({sideOn.get()}, {"A"}, cam, on, nullptr)[0],
+                                                     renderSides({sideOff.get()}, {"A"}, cam, off, nullptr)[0], what,
+                                                     "SIMD", "scalar");
+                    }
                 }
             }
         }

@@ -126,6 +126,23 @@ inline __m128 twoPairs(const float* a, const float* b)
     return _mm_loadh_pi(lo, reinterpret_cast<const __m64*>(b));
 }
 
+/// The two floats at each of @a p0 .. @a p7 (lane j's pair at pj) as two registers: z0 the
+/// first of each pair, z1 the second.
+__attribute__((target("avx2"))) inline void pairsToLanes(const float* p0, const float* p1,
+                                                         const float* p2, const float* p3,
+                                                         const float* p4, const float* p5,
+                                                         const float* p6, const float* p7,
+                                                         __m256& z0, __m256& z1)
+{
+    // [z0 z1] of lanes j and j + 1 in one register, then the evens and the odds
+    const __m128 p01 = twoPairs(p0, p1), p23 = twoPairs(p2, p3), p45 = twoPairs(p4, p5),
+                 p67 = twoPairs(p6, p7);
+    z0 = _mm256_set_m128(_mm_shuffle_ps(p45, p67, _MM_SHUFFLE(2, 0, 2, 0)),
+                         _mm_shuffle_ps(p01, p23, _MM_SHUFFLE(2, 0, 2, 0)));
+    z1 = _mm256_set_m128(_mm_shuffle_ps(p45, p67, _MM_SHUFFLE(3, 1, 3, 1)),
+                         _mm_shuffle_ps(p01, p23, _MM_SHUFFLE(3, 1, 3, 1)));
+}
+
 /// The two values at z and z + 1 of every lane's cell row, which starts at element
 /// ix[j] + off. Scalar loads of each lane's pair put together in registers: on the machines
 /// of docs/BENCHMARKS.md the AVX2 gather instructions measured slower than these.
@@ -135,13 +152,8 @@ __attribute__((target("avx2"))) inline void rowPair(const DenseView& v, const ui
 {
     const T* s = static_cast<const T*>(v.store) + off;
     if constexpr (std::is_same_v<T, float>) {
-        // [z0 z1] of lanes j and j + 1 in one register, then the evens and the odds
-        const __m128 p01 = twoPairs(s + ix[0], s + ix[1]), p23 = twoPairs(s + ix[2], s + ix[3]),
-                     p45 = twoPairs(s + ix[4], s + ix[5]), p67 = twoPairs(s + ix[6], s + ix[7]);
-        z0 = _mm256_set_m128(_mm_shuffle_ps(p45, p67, _MM_SHUFFLE(2, 0, 2, 0)),
-                             _mm_shuffle_ps(p01, p23, _MM_SHUFFLE(2, 0, 2, 0)));
-        z1 = _mm256_set_m128(_mm_shuffle_ps(p45, p67, _MM_SHUFFLE(3, 1, 3, 1)),
-                             _mm_shuffle_ps(p01, p23, _MM_SHUFFLE(3, 1, 3, 1)));
+        pairsToLanes(s + ix[0], s + ix[1], s + ix[2], s + ix[3], s + ix[4], s + ix[5], s + ix[6],
+                     s + ix[7], z0, z1);
     } else {
         // Each lane's pair in one load of 2 (8-bit) or 4 (16-bit) bytes, little-endian,
         // inserted straight into a register (no store and reload)
@@ -177,40 +189,70 @@ __attribute__((target("avx2"))) inline void rowPair(const DenseView& v, const ui
     }
 }
 
+/// The times, cells and weights of a batch of eight regular samples: ts[j] = base + (k + j) dt,
+/// position p = eye + dir ts[j], cell floor(p) (detail::floorInt: truncate, then one less where
+/// that rounded up) and weights p - floor(p), lane by lane as TrilinearRecon::sample computes
+/// them (times exact while k + j < 2^52). Lanes at and past n are computed too (further along
+/// the ray); the callers keep them out of their decisions.
+struct Cells8
+{
+    __m256d t[2];
+    __m256d w[3][2];
+    __m256i cell[3];
+};
+
+__attribute__((target("avx2"))) inline void cells8(const Vec3d& eye, const Vec3d& dir, double base,
+                                                   uint64_t k, double dt, Cells8& c)
+{
+    const __m256d kd = _mm256_set1_pd(double(k)), dtv = _mm256_set1_pd(dt),
+                  basev = _mm256_set1_pd(base);
+    c.t[0] = _mm256_add_pd(basev, _mm256_mul_pd(_mm256_add_pd(kd, _mm256_setr_pd(0, 1, 2, 3)), dtv));
+    c.t[1] = _mm256_add_pd(basev, _mm256_mul_pd(_mm256_add_pd(kd, _mm256_setr_pd(4, 5, 6, 7)), dtv));
+    const __m256d one = _mm256_set1_pd(1.0);
+    for (int a = 0; a < 3; ++a) {
+        __m128i cell[2];
+        for (int h = 0; h < 2; ++h) {
+            const __m256d p = _mm256_add_pd(_mm256_set1_pd(eye[a]),
+                                            _mm256_mul_pd(_mm256_set1_pd(dir[a]), c.t[h]));
+            const __m256d tr = _mm256_cvtepi32_pd(_mm256_cvttpd_epi32(p));
+            const __m256d fl = _mm256_sub_pd(tr, _mm256_and_pd(_mm256_cmp_pd(p, tr, _CMP_LT_OQ), one));
+            c.w[a][h] = _mm256_sub_pd(p, fl);
+            cell[h] = _mm256_cvttpd_epi32(fl);
+        }
+        c.cell[a] = _mm256_set_m128i(cell[1], cell[0]);
+    }
+}
+
+/// The trilinear values of eight cells from their corners, d[di][dj][dk] in eight lanes:
+/// z, then y, then x (TrilinearRecon::sample), into vs.
+__attribute__((target("avx2"))) inline void lerpCorners8(const __m256 (&d)[2][2][2],
+                                                         const __m256d (&w)[3][2], float* vs)
+{
+    const __m256 c00 = lerp8(d[0][0][0], d[0][0][1], w[2][0], w[2][1]);
+    const __m256 c01 = lerp8(d[0][1][0], d[0][1][1], w[2][0], w[2][1]);
+    const __m256 c10 = lerp8(d[1][0][0], d[1][0][1], w[2][0], w[2][1]);
+    const __m256 c11 = lerp8(d[1][1][0], d[1][1][1], w[2][0], w[2][1]);
+    const __m256 c0 = lerp8(c00, c01, w[1][0], w[1][1]);
+    const __m256 c1 = lerp8(c10, c11, w[1][0], w[1][1]);
+    _mm256_storeu_ps(vs, lerp8(c0, c1, w[0][0], w[0][1]));
+}
+
 /// BrickMap::trilinearRun8 on the dense copy, stored as T.
 template<class T>
 __attribute__((target("avx2"))) bool denseTrilinear8(const DenseView& v, const Vec3d& eye,
                                                      const Vec3d& dir, double base, uint64_t k,
                                                      double dt, int n, double* ts, float* vs)
 {
-    // Times: base + double(k + j) * dt (k + j is exact in double below 2^53)
     if (k >= (uint64_t(1) << 52)) return false;
-    const __m256d kd = _mm256_set1_pd(double(k)), dtv = _mm256_set1_pd(dt),
-                  basev = _mm256_set1_pd(base);
-    __m256d t[2];
-    t[0] = _mm256_add_pd(basev, _mm256_mul_pd(_mm256_add_pd(kd, _mm256_setr_pd(0, 1, 2, 3)), dtv));
-    t[1] = _mm256_add_pd(basev, _mm256_mul_pd(_mm256_add_pd(kd, _mm256_setr_pd(4, 5, 6, 7)), dtv));
-    // Positions eye + dir * t; the cell floor(p) (detail::floorInt: truncate, then one less
-    // where that rounded up) and the weights p - floor(p)
-    const __m256d one = _mm256_set1_pd(1.0);
+    Cells8 c;
+    cells8(eye, dir, base, k, dt, c);
     const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     const __m256i valid = _mm256_cmpgt_epi32(_mm256_set1_epi32(n), lanes);
-    __m256d w[3][2];
     __m256i rel[3];
     __m256i inside = valid;
     for (int a = 0; a < 3; ++a) {
-        __m128i cell[2];
-        for (int h = 0; h < 2; ++h) {
-            const __m256d p = _mm256_add_pd(_mm256_set1_pd(eye[a]),
-                                            _mm256_mul_pd(_mm256_set1_pd(dir[a]), t[h]));
-            const __m256d tr = _mm256_cvtepi32_pd(_mm256_cvttpd_epi32(p));
-            const __m256d fl = _mm256_sub_pd(tr, _mm256_and_pd(_mm256_cmp_pd(p, tr, _CMP_LT_OQ), one));
-            w[a][h] = _mm256_sub_pd(p, fl);
-            cell[h] = _mm256_cvttpd_epi32(fl);
-        }
         // Offsets from the copy's origin, as unsigned (below it: huge, outside)
-        const __m256i r = _mm256_sub_epi32(_mm256_set_m128i(cell[1], cell[0]),
-                                           _mm256_set1_epi32(v.org[a]));
+        const __m256i r = _mm256_sub_epi32(c.cell[a], _mm256_set1_epi32(v.org[a]));
         const __m256i lim = _mm256_set1_epi32(int(v.last[a]));
         inside = _mm256_and_si256(inside, _mm256_cmpeq_epi32(_mm256_min_epu32(r, lim), r));
         rel[a] = _mm256_and_si256(r, valid); // lanes past n read the first cell
@@ -227,22 +269,61 @@ __attribute__((target("avx2"))) bool denseTrilinear8(const DenseView& v, const V
         rel[2]);
     _mm256_store_si256(reinterpret_cast<__m256i*>(ix), idx);
     // The eight corners, data[di][dj][dk] as BoxSampler lays them out
-    __m256 d000, d001, d010, d011, d100, d101, d110, d111;
-    rowPair<T>(v, ix, 0, d000, d001);
-    rowPair<T>(v, ix, v.sy, d010, d011);
-    rowPair<T>(v, ix, v.sx, d100, d101);
-    rowPair<T>(v, ix, v.sx + v.sy, d110, d111);
-    // z, then y, then x (TrilinearRecon::sample)
-    const __m256 c00 = lerp8(d000, d001, w[2][0], w[2][1]);
-    const __m256 c01 = lerp8(d010, d011, w[2][0], w[2][1]);
-    const __m256 c10 = lerp8(d100, d101, w[2][0], w[2][1]);
-    const __m256 c11 = lerp8(d110, d111, w[2][0], w[2][1]);
-    const __m256 c0 = lerp8(c00, c01, w[1][0], w[1][1]);
-    const __m256 c1 = lerp8(c10, c11, w[1][0], w[1][1]);
-    _mm256_storeu_ps(vs, lerp8(c0, c1, w[0][0], w[0][1]));
-    _mm256_storeu_pd(ts, t[0]);
-    _mm256_storeu_pd(ts + 4, t[1]);
+    __m256 d[2][2][2];
+    rowPair<T>(v, ix, 0, d[0][0][0], d[0][0][1]);
+    rowPair<T>(v, ix, v.sy, d[0][1][0], d[0][1][1]);
+    rowPair<T>(v, ix, v.sx, d[1][0][0], d[1][0][1]);
+    rowPair<T>(v, ix, v.sx + v.sy, d[1][1][0], d[1][1][1]);
+    lerpCorners8(d, c.w, vs);
+    _mm256_storeu_pd(ts, c.t[0]);
+    _mm256_storeu_pd(ts + 4, c.t[1]);
     return true;
+}
+
+/// detail::treeCells8 (BrickMap.h).
+__attribute__((target("avx2"))) bool treeCells8Avx2(const Vec3d& eye, const Vec3d& dir,
+                                                    double base, uint64_t k, double dt, int n,
+                                                    detail::TreeBatch8& b)
+{
+    if (k >= (uint64_t(1) << 52)) return false;
+    Cells8 c;
+    cells8(eye, dir, base, k, dt, c);
+    // Every lane in use has its cell within +-2^30 (a position beyond int range, or NaN,
+    // truncates to INT_MIN)
+    const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m256i valid = _mm256_cmpgt_epi32(_mm256_set1_epi32(n), lanes);
+    const __m256i lo = _mm256_set1_epi32(-(1 << 30)), hi = _mm256_set1_epi32(1 << 30);
+    __m256i in = valid;
+    for (int a = 0; a < 3; ++a) {
+        in = _mm256_and_si256(in, _mm256_and_si256(_mm256_cmpgt_epi32(c.cell[a], lo),
+                                                   _mm256_cmpgt_epi32(hi, c.cell[a])));
+        _mm256_store_si256(reinterpret_cast<__m256i*>(b.cell[a]), c.cell[a]);
+        _mm256_store_pd(b.w[a], c.w[a][0]);
+        _mm256_store_pd(b.w[a] + 4, c.w[a][1]);
+    }
+    if (_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(in, valid))) != 0xff) {
+        return false;
+    }
+    _mm256_store_pd(b.ts, c.t[0]);
+    _mm256_store_pd(b.ts + 4, c.t[1]);
+    return true;
+}
+
+/// detail::treeLerp8 (BrickMap.h).
+__attribute__((target("avx2"))) void treeLerp8Avx2(const detail::TreeBatch8& b, float* vs)
+{
+    __m256 d[2][2][2];
+    for (int r = 0; r < 4; ++r) {
+        const float* const* p = b.rows[r];
+        pairsToLanes(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], d[r >> 1][r & 1][0],
+                     d[r >> 1][r & 1][1]);
+    }
+    __m256d w[3][2];
+    for (int a = 0; a < 3; ++a) {
+        w[a][0] = _mm256_load_pd(b.w[a]);
+        w[a][1] = _mm256_load_pd(b.w[a] + 4);
+    }
+    lerpCorners8(d, w, vs);
 }
 
 #endif // VDBC_SIMD_AVX2
@@ -670,5 +751,34 @@ bool BrickMap::trilinearRun8(const Vec3d& eye, const Vec3d& dir, double base, ui
     return false;
 #endif
 }
+
+namespace detail {
+
+bool treeBatchesRun()
+{
+    return cpuHasAvx2();
+}
+
+bool treeCells8(const Vec3d& eye, const Vec3d& dir, double base, uint64_t k, double dt, int n,
+                TreeBatch8& b)
+{
+#ifdef VDBC_SIMD_AVX2
+    return treeCells8Avx2(eye, dir, base, k, dt, n, b);
+#else
+    (void)eye, (void)dir, (void)base, (void)k, (void)dt, (void)n, (void)b;
+    return false;
+#endif
+}
+
+void treeLerp8(const TreeBatch8& b, float* vs)
+{
+#ifdef VDBC_SIMD_AVX2
+    treeLerp8Avx2(b, vs);
+#else
+    (void)b, (void)vs;
+#endif
+}
+
+} // namespace detail
 
 } // namespace vdbc

@@ -39,8 +39,10 @@
 
 #include <openvdb/openvdb.h>
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <functional>
 #include <memory>
 #include <vector>
@@ -256,6 +258,33 @@ private:
 
 namespace detail {
 
+/// A batch of eight regular trilinear samples read from the tree (no voxel copy), in three
+/// steps: treeCells8() computes the times, cells and weights in SIMD, the caller points each
+/// lane's rows at its cell's corners (BrickAccessor::trilinearRun: into the leaf buffer, or
+/// into a copy of the eight values where the cell crosses a leaf border or lies in a tile),
+/// treeLerp8() interpolates in SIMD. The values are TrilinearRecon::sample's, bit for bit
+/// (the same operations in the same order, lane by lane, as BrickMap::trilinearRun8).
+struct TreeBatch8
+{
+    alignas(32) double ts[8];      ///< ts[j] = base + (k + j) dt
+    alignas(32) double w[3][8];    ///< per axis, lane j's weight p - floor(p)
+    alignas(32) int32_t cell[3][8]; ///< per axis, lane j's cell floor(p)
+    /// rows[2 di + dj][j]: lane j's two corner values at (di, dj), z and z + 1, one after the
+    /// other (data[di][dj][0..1] in BoxSampler's layout)
+    const float* rows[4][8];
+};
+/// Whether treeCells8() and treeLerp8() run on this CPU (AVX2); they must not be called
+/// otherwise.
+bool treeBatchesRun();
+/// Fills @a b's times, cells and weights for samples k .. k + n - 1 (lanes past n: further
+/// along the ray, not to be used); false when the batch cannot run: k >= 2^52, or a cell in
+/// use beyond +-2^30 (or a position that is not a number). BrickMap.cpp.
+bool treeCells8(const Vec3d& eye, const Vec3d& dir, double base, uint64_t k, double dt, int n,
+                TreeBatch8& b);
+/// The eight values from @a b's rows and weights into vs[0..7] (every lane's rows must point
+/// at readable values). BrickMap.cpp.
+void treeLerp8(const TreeBatch8& b, float* vs);
+
 /// Calls @a visit(box, value) for every tile of @a tree above the leaf level (root, and both
 /// internal levels, active or not) whose value differs (bitwise) from the background: the
 /// voxels outside leaves and such tiles have the background's value. Walks the nodes' child
@@ -274,19 +303,28 @@ class BrickAccessor
 public:
     using ValueType = float;
 
-    /// @param simd let regular trilinear sampling read batches in SIMD where the map allows
-    ///        (BrickMap::trilinearRun8; the same values), or always sample one by one
+    /// @param simd let regular trilinear sampling read batches in SIMD (the same values):
+    ///        from the dense copy (BrickMap::trilinearRun8) where the map allows, and from
+    ///        the tree's leaves (detail::TreeBatch8) without a map; or always sample one by one
     BrickAccessor(const BrickMap* map, const FallbackT& fallback, bool simd = true)
-        : mMap(map), mFallback(&fallback), mSimd(simd && map && map->simdTrilinear())
+        : mMap(map), mFallback(&fallback), mSimd(simd && map && map->simdTrilinear()),
+          mTreeSimd(simd && !map && detail::HasBlockCache<FallbackT>::value &&
+                    detail::treeBatchesRun())
     {
     }
 
-    /// BrickMap::trilinearRun8() where it runs; false: sample one by one.
+    /// Trilinear samples k .. k + n - 1 of a regular run (BrickMap::trilinearRun8's
+    /// contract): from the dense copy, or, without a map, from the tree (treeRun8()); false:
+    /// sample one by one.
     VDBC_ALWAYS_INLINE bool trilinearRun(const Vec3d& eye, const Vec3d& dir, double base,
                                          uint64_t k, double dt, int n, double* ts,
                                          float* vs) const
     {
-        return mSimd && mMap->trilinearRun8(eye, dir, base, k, dt, n, ts, vs);
+        if (mSimd) return mMap->trilinearRun8(eye, dir, base, k, dt, n, ts, vs);
+        if constexpr (detail::HasBlockCache<FallbackT>::value) {
+            if (mTreeSimd) return treeRun8(eye, dir, base, k, dt, n, ts, vs);
+        }
+        return false;
     }
 
     VDBC_ALWAYS_INLINE float getValue(const Coord& ijk) const
@@ -327,9 +365,64 @@ public:
     }
 
 private:
+    /// A batch from the tree through the fallback's block cache (detail::TreeBatch8): a cell
+    /// inside one leaf is read from the leaf buffer where it lies, any other (across a leaf
+    /// border, or in a tile or the background) through detail::fetchCell into a copy of its
+    /// eight values. While the batch's last cell lies in a leaf, the cells of the next batch
+    /// are prefetched (LeafCacheAccessor::prefetchCell, as the one-by-one path does).
+    bool treeRun8(const Vec3d& eye, const Vec3d& dir, double base, uint64_t k, double dt, int n,
+                  double* ts, float* vs) const
+    {
+        using LeafT = typename FallbackT::LeafT;
+        constexpr int kMask = int(LeafT::DIM) - 1;
+        constexpr int sx = 1 << (2 * LeafT::LOG2DIM), sy = 1 << LeafT::LOG2DIM;
+        detail::TreeBatch8 b;
+        if (!detail::treeCells8(eye, dir, base, k, dt, n, b)) return false;
+        float copies[8][2][2][2]; // uninitialised: only the lanes that need a copy write one
+        bool lastInLeaf = false;
+        for (int j = 0; j < n; ++j) {
+            const Coord ijk(b.cell[0][j], b.cell[1][j], b.cell[2][j]);
+            if (((ijk[0] & kMask) != kMask) & ((ijk[1] & kMask) != kMask) &
+                ((ijk[2] & kMask) != kMask)) {
+                const auto block = mFallback->block(ijk);
+                if (block.mask) {
+                    const float* c = block.data + detail::leafOffset<LeafT>(ijk);
+                    b.rows[0][j] = c;
+                    b.rows[1][j] = c + sy;
+                    b.rows[2][j] = c + sx;
+                    b.rows[3][j] = c + sx + sy;
+                    lastInLeaf = true;
+                    continue;
+                }
+            }
+            detail::fetchCell(*mFallback, ijk, copies[j]);
+            b.rows[0][j] = copies[j][0][0];
+            b.rows[1][j] = copies[j][0][1];
+            b.rows[2][j] = copies[j][1][0];
+            b.rows[3][j] = copies[j][1][1];
+            if (j == n - 1) lastInLeaf = mFallback->inLeaf(ijk);
+        }
+        // Lanes past n read lane 0's cell
+        for (int j = n; j < 8; ++j) {
+            for (int r = 0; r < 4; ++r) b.rows[r][j] = b.rows[r][0];
+        }
+        if (lastInLeaf && n == 8) {
+            for (uint64_t j = 8; j < 16; j += 4) {
+                const Vec3d p = eye + dir * (base + double(k + j) * dt);
+                if (std::abs(p[0]) < 1e9 && std::abs(p[1]) < 1e9 && std::abs(p[2]) < 1e9) {
+                    mFallback->prefetchCell(detail::floorCoord(p));
+                }
+            }
+        }
+        detail::treeLerp8(b, vs);
+        std::memcpy(ts, b.ts, sizeof b.ts);
+        return true;
+    }
+
     const BrickMap* mMap;
     const FallbackT* mFallback;
     bool mSimd;
+    bool mTreeSimd;
 };
 
 } // namespace vdbc

@@ -298,9 +298,9 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
                     float* vs = b.vs;
                     if constexpr (EvaluatorT::kMode == ValueMode::Data) {
                         // Reconstruct the batch, then classify it (EvaluatorT::eval in two
-                        // passes: the same values and colours). Trilinear batches inside a
-                        // dense voxel copy run in SIMD (BrickMap::trilinearRun8: the same
-                        // times and values)
+                        // passes: the same values and colours). Trilinear batches run in SIMD
+                        // inside a dense voxel copy (BrickMap::trilinearRun8) and on the tree
+                        // without a copy (detail::TreeBatch8): the same times and values
                         bool simd = false;
                         if constexpr (std::is_same_v<typename EvaluatorT::Recon, TrilinearRecon> &&
                                       detail::HasTrilinearRun<AccT>::value) {
