@@ -120,6 +120,15 @@ TEST(Simd, TrilinearBatchesAreTheScalarSamplesInEveryStorage)
             Vec3d eye(origin.x() + inBox(rng), origin.y() + inBox(rng), origin.z() + inBox(rng));
             Vec3d dir(unit(rng), unit(rng), unit(rng));
             if (trial % 7 == 0) dir = Vec3d(0.0, 0.0, -1.0); // along an axis
+            if (trial % 13 == 0) dir = Vec3d(-0.0, trial % 2 ? 1.0 : -1.0, 0.0);
+            if (trial % 11 == 0) {
+                // Along an axis with zeros of either sign, the eye on a zero coordinate of
+                // either sign (the axes the ray does not move along are computed once per
+                // batch where the eye is not zero)
+                const double zs[2] = {0.0, -0.0};
+                dir = Vec3d(zs[trial % 2], zs[(trial / 2) % 2], trial % 3 == 0 ? 1.0 : -1.0);
+                eye[0] = zs[(trial / 3) % 2];
+            }
             if (dir.length() < 1e-3) continue;
             const double dt = 0.1 + 1.2 * (0.5 + 0.5 * unit(rng));
             const uint64_t k = trial % 3 == 0 ? uint64_t(rng() % 5) : 0;
@@ -196,6 +205,13 @@ TEST(Simd, TreeBatchesAreTheScalarSamplesAcrossLeavesTilesAndBackground)
         Vec3d dir(unit(rng), unit(rng), unit(rng));
         if (trial % 5 == 0) dir = Vec3d(0.0, 0.0, trial % 10 == 0 ? 1.0 : -1.0); // along an axis
         if (trial % 7 == 0) dir = Vec3d(trial % 14 == 0 ? 1.0 : -1.0, 0.0, 0.0);
+        if (trial % 17 == 0) {
+            // Zeros of either sign in the direction and the eye
+            const double zs[2] = {0.0, -0.0};
+            dir = Vec3d(zs[trial % 2], trial % 3 == 0 ? 1.0 : -1.0, zs[(trial / 2) % 2]);
+            eye[0] = zs[(trial / 3) % 2];
+            if (trial % 4 == 0) eye[2] = zs[(trial / 5) % 2];
+        }
         if (dir.length() < 1e-3) continue;
         const double dt = trial % 3 == 0 ? 1.0 : 0.1 + 1.2 * (0.5 + 0.5 * unit(rng));
         const uint64_t k = uint64_t(rng() % 40);

@@ -193,7 +193,8 @@ __attribute__((target("avx2"))) inline void rowPair(const DenseView& v, const ui
 /// position p = eye + dir ts[j], cell floor(p) (detail::floorInt: truncate, then one less where
 /// that rounded up) and weights p - floor(p), lane by lane as TrilinearRecon::sample computes
 /// them (times exact while k + j < 2^52). Lanes at and past n are computed too (further along
-/// the ray); the callers keep them out of their decisions.
+/// the ray); the callers keep them out of their decisions. An axis along which the ray does
+/// not move is computed once for all lanes.
 struct Cells8
 {
     __m256d t[2];
@@ -209,7 +210,24 @@ __attribute__((target("avx2"))) inline void cells8(const Vec3d& eye, const Vec3d
     c.t[0] = _mm256_add_pd(basev, _mm256_mul_pd(_mm256_add_pd(kd, _mm256_setr_pd(0, 1, 2, 3)), dtv));
     c.t[1] = _mm256_add_pd(basev, _mm256_mul_pd(_mm256_add_pd(kd, _mm256_setr_pd(4, 5, 6, 7)), dtv));
     const __m256d one = _mm256_set1_pd(1.0);
+    // Every lane's time finite (t - t is zero only then)
+    const __m256d zero = _mm256_setzero_pd();
+    const bool finiteTimes =
+        (_mm256_movemask_pd(_mm256_cmp_pd(_mm256_sub_pd(c.t[0], c.t[0]), zero, _CMP_EQ_OQ)) &
+         _mm256_movemask_pd(_mm256_cmp_pd(_mm256_sub_pd(c.t[1], c.t[1]), zero, _CMP_EQ_OQ))) == 0xf;
     for (int a = 0; a < 3; ++a) {
+        if (dir[a] == 0.0 && eye[a] != 0.0 && std::isfinite(eye[a]) && finiteTimes) {
+            // The ray does not move along this axis (an axis-aligned view): eye + dir t is
+            // the eye itself at every finite time, whatever the signs of the zeros (the eye
+            // is not zero), so the cell and weight are those of every lane, computed once
+            // by the same operations
+            const __m128d p = _mm_set_sd(eye[a]);
+            const __m128d tr = _mm_cvtepi32_pd(_mm_cvttpd_epi32(p));
+            const __m128d fl = _mm_sub_sd(tr, _mm_and_pd(_mm_cmplt_sd(p, tr), _mm_set_sd(1.0)));
+            c.w[a][0] = c.w[a][1] = _mm256_broadcastsd_pd(_mm_sub_sd(p, fl));
+            c.cell[a] = _mm256_set1_epi32(_mm_cvttsd_si32(fl));
+            continue;
+        }
         __m128i cell[2];
         for (int h = 0; h < 2; ++h) {
             const __m256d p = _mm256_add_pd(_mm256_set1_pd(eye[a]),
