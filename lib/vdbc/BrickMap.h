@@ -31,7 +31,9 @@
 ///
 /// BrickAccessor is the accessor the ray loops read through: getValue() and fetchCell() from
 /// the copy where it holds the voxels, from the fallback accessor elsewhere (or without a
-/// map). It keeps no state besides two pointers; the fallback is one per thread.
+/// map); trilinearRun() gives regular trilinear batches in SIMD, from the dense copy or,
+/// without a map, from the tree's leaves (detail::TreeBatch8). It keeps no state besides two
+/// pointers and two flags; the fallback is one per thread.
 #pragma once
 
 #include "Inline.h"
@@ -368,8 +370,9 @@ private:
     /// A batch from the tree through the fallback's block cache (detail::TreeBatch8): a cell
     /// inside one leaf is read from the leaf buffer where it lies, any other (across a leaf
     /// border, or in a tile or the background) through detail::fetchCell into a copy of its
-    /// eight values. While the batch's last cell lies in a leaf, the cells of the next batch
-    /// are prefetched (LeafCacheAccessor::prefetchCell, as the one-by-one path does).
+    /// eight values. While a full batch's last cell lies in a leaf, two cells of the next
+    /// batch are prefetched (LeafCacheAccessor::prefetchCell, as the one-by-one path does;
+    /// positions within +-1e9, so that their cells are ints).
     bool treeRun8(const Vec3d& eye, const Vec3d& dir, double base, uint64_t k, double dt, int n,
                   double* ts, float* vs) const
     {
