@@ -368,9 +368,9 @@ public:
 
 private:
     /// A batch from the tree through the fallback's block cache (detail::TreeBatch8): a cell
-    /// inside one leaf is read from the leaf buffer where it lies, any other (across a leaf
-    /// border, or in a tile or the background) through detail::fetchCell into a copy of its
-    /// eight values. While a full batch's last cell lies in a leaf, two cells of the next
+    /// inside one leaf is read from the leaf buffer where it lies, one across a leaf border
+    /// through detail::fetchCell into a copy of its eight values, one inside a tile or the
+    /// background from eight copies of that value. While a full batch's last cell lies in a leaf, two cells of the next
     /// batch are prefetched (LeafCacheAccessor::prefetchCell, as the one-by-one path does;
     /// positions within +-1e9, so that their cells are ints).
     bool treeRun8(const Vec3d& eye, const Vec3d& dir, double base, uint64_t k, double dt, int n,
@@ -397,13 +397,19 @@ private:
                     lastInLeaf = true;
                     continue;
                 }
+                // A tile or the background: one value for the whole cell (as fetchCell
+                // gives it, without a second look-up)
+                for (int i = 0; i < 8; ++i) (&copies[j][0][0][0])[i] = block.data[0];
+                lastInLeaf = false;
+            } else {
+                // Across a leaf border: one look-up per block the cell touches
+                detail::fetchCell(*mFallback, ijk, copies[j]);
+                if (j == n - 1) lastInLeaf = mFallback->inLeaf(ijk);
             }
-            detail::fetchCell(*mFallback, ijk, copies[j]);
             b.rows[0][j] = copies[j][0][0];
             b.rows[1][j] = copies[j][0][1];
             b.rows[2][j] = copies[j][1][0];
             b.rows[3][j] = copies[j][1][1];
-            if (j == n - 1) lastInLeaf = mFallback->inLeaf(ijk);
         }
         // Lanes past n read lane 0's cell
         for (int j = n; j < 8; ++j) {
