@@ -15,6 +15,8 @@
 #include <openvdb/tools/RayIntersector.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <array>
@@ -22,6 +24,7 @@
 #include <limits>
 #include <memory>
 #include <optional>
+#include <vector>
 
 namespace vdbc {
 namespace detail {
@@ -265,8 +268,17 @@ constexpr int stencilReach()
 class IntegratorBase : public SideIntegrator
 {
 public:
+    /// What an integrator that skips empty space asks of enableSkipping().
+    struct SkipRequest
+    {
+        int reach;          ///< its stencil's (stencilReach)
+        bool transparentOk; ///< it can skip values the transfer function makes transparent
+    };
+
+    /// Builds the voxel copy (or takes @a shared) and, with @a skip, the skipping structure.
     IntegratorBase(const Volume& volume, const Camera& camera, const TransferFunction& tf,
-                   const RenderSettings& settings, const SharedBricks& shared)
+                   const RenderSettings& settings, const SharedBricks& shared,
+                   const std::optional<SkipRequest>& skip = std::nullopt)
         : mVolume(volume)
         , mCamera(camera)
         , mMap(volume.grid->transform().baseMap())
@@ -276,12 +288,23 @@ public:
         , mIsHi(volume.isBBox.max().asVec3d())
     {
         // Bricks over every voxel a stencil can read (cubic: floor(p) - 1 .. floor(p) + 2)
-        const openvdb::CoordBBox& box = volume.isBBox;
-        mBricks = shared ? shared
-                         : SharedBricks(BrickMap::build(
-                               volume.grid->tree(),
-                               openvdb::CoordBBox(box.min().offsetBy(-1), box.max().offsetBy(2)),
-                               settings.brickBudget));
+        auto buildBricks = [&] {
+            const openvdb::CoordBBox& box = volume.isBBox;
+            mBricks = shared ? shared
+                             : SharedBricks(BrickMap::build(
+                                   volume.grid->tree(),
+                                   openvdb::CoordBBox(box.min().offsetBy(-1), box.max().offsetBy(2)),
+                                   settings.brickBudget));
+        };
+        if (!skip) {
+            buildBricks();
+            return;
+        }
+        // The two only read the tree, and each writes its own member: built side by side, so
+        // that the serial steps of either (the skipping structure's leaf list and marking, the
+        // copy's table) run while the other keeps the second core busy (the copy's first
+        // touch of its pages, mostly). Both are deterministic whatever the schedule.
+        tbb::parallel_invoke(buildBricks, [&] { enableSkipping(settings, skip->reach, skip->transparentOk); });
     }
 
     struct AccessorTask : Task
@@ -352,28 +375,37 @@ public:
     /// voxels of the domain). Infinite if any value is not finite.
     float largestMagnitude() const
     {
-        // (tools::minMax sees active values only.) A NaN counts as infinite
-        float m = 0.0f;
-        auto fold = [&m](float v) {
+        // (tools::minMax sees active values only.) A NaN counts as infinite; the largest of
+        // magnitudes is the same in any order, so the leaves are folded on every core
+        auto fold = [](float m, float v) {
             const float a = std::abs(v);
-            m = a > m ? a : (a == a ? m : std::numeric_limits<float>::infinity());
+            return a > m ? a : (a == a ? m : std::numeric_limits<float>::infinity());
         };
         const openvdb::FloatTree& tree = mVolume.grid->tree();
-        fold(tree.background());
-        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
-            // The same fold per leaf, in a loop the compiler vectorises
-            const float* v = leaf->buffer().data();
-            float mx = 0.0f;
-            int nan = 0;
-            for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
-                const float a = std::fabs(v[i]);
-                mx = a > mx ? a : mx;
-                nan |= int(a != a);
-            }
-            fold(nan ? std::numeric_limits<float>::quiet_NaN() : mx);
-        }
+        float m = fold(0.0f, tree.background());
+        std::vector<const openvdb::FloatTree::LeafNodeType*> leaves;
+        leaves.reserve(tree.leafCount());
+        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(leaf.getLeaf());
+        m = fold(m, tbb::parallel_reduce(
+            tbb::blocked_range<size_t>(0, leaves.size(), 64), 0.0f,
+            [&](const tbb::blocked_range<size_t>& r, float part) {
+                for (size_t n = r.begin(); n != r.end(); ++n) {
+                    // The same fold per leaf, in a loop the compiler vectorises
+                    const float* v = leaves[n]->buffer().data();
+                    float mx = 0.0f;
+                    int nan = 0;
+                    for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
+                        const float a = std::fabs(v[i]);
+                        mx = a > mx ? a : mx;
+                        nan |= int(a != a);
+                    }
+                    part = fold(part, nan ? std::numeric_limits<float>::quiet_NaN() : mx);
+                }
+                return part;
+            },
+            [&](float a, float b) { return fold(a, b); }));
         // Tiles of the background's value are folded with it
-        forEachNonBackgroundTile(tree, [&](const openvdb::CoordBBox&, float v) { fold(v); });
+        forEachNonBackgroundTile(tree, [&](const openvdb::CoordBBox&, float v) { m = fold(m, v); });
         return m;
     }
 
@@ -507,14 +539,10 @@ public:
     TypedIntegrator(const Volume& volume, const Camera& camera, const TransferFunction& tf,
                     const RenderSettings& settings, const SharedBricks& shared,
                     const SamplingT& sampling)
-        : IntegratorBase(volume, camera, tf, settings, shared), mSampling(sampling)
+        : IntegratorBase(volume, camera, tf, settings, shared,
+                         SkipRequest{stencilReach<typename EvaluatorT::Recon>(), kTransparentOk})
+        , mSampling(sampling)
     {
-        using R = typename EvaluatorT::Recon;
-        constexpr bool kTransparentOk =
-            std::is_same_v<SamplingT, RegularSampling> &&
-            (EvaluatorT::kMode != ValueMode::Data || std::is_same_v<R, NearestRecon> ||
-             std::is_same_v<R, TrilinearRecon>);
-        enableSkipping(settings, stencilReach<R>(), kTransparentOk);
     }
 
     void integrate(Task& task, int x, int y, RayRecord& rec,
@@ -529,6 +557,15 @@ public:
     }
 
 private:
+    using Recon = typename EvaluatorT::Recon;
+    /// Transparent values can be skipped: regular sampling, and a sample that is transparent
+    /// wherever its stencil's voxels are (colour interpolation, or data interpolation that
+    /// stays inside the voxels' range: nearest, trilinear)
+    static constexpr bool kTransparentOk =
+        std::is_same_v<SamplingT, RegularSampling> &&
+        (EvaluatorT::kMode != ValueMode::Data || std::is_same_v<Recon, NearestRecon> ||
+         std::is_same_v<Recon, TrilinearRecon>);
+
     SamplingT mSampling;
 };
 
