@@ -9,6 +9,9 @@
 #   make_blobs   deterministic sparse scene of Gaussian blobs in a 1024^3 box (skipping target),
 #                and --dense: a dense 256^3 u8 raw volume where every voxel is non-zero
 #   vdbc_kernels Google Benchmark: ns per sample for each sampling x reconstruction x value mode
+#   vdbc_backends Google Benchmark: trilinear samples from OpenVDB's BoxSampler, vdb_compare's tree
+#                and copy paths and NanoVDB (the sampling backend question of issue 5); built when
+#                NanoVDB's headers are found (Debian libnanovdb-dev, header-only)
 #
 # Same compiler flags as vdb_compare (the build type's), so the comparisons are like for like.
 foreach(tool raw_to_vdb dense_loop make_blobs)
@@ -22,3 +25,14 @@ find_package(benchmark REQUIRED)
 add_executable(vdbc_kernels kernels.cpp)
 target_link_libraries(vdbc_kernels PRIVATE vdbc::vdbc vdbc_warnings benchmark::benchmark)
 target_precompile_headers(vdbc_kernels REUSE_FROM vdbc)
+
+# NanoVDB against the tree and copy paths (header-only: nothing to link)
+find_path(NANOVDB_INCLUDE_DIR nanovdb/NanoVDB.h)
+if(NANOVDB_INCLUDE_DIR)
+  add_executable(vdbc_backends backends.cpp)
+  target_include_directories(vdbc_backends PRIVATE ${NANOVDB_INCLUDE_DIR})
+  target_link_libraries(vdbc_backends PRIVATE vdbc::vdbc vdbc_warnings benchmark::benchmark)
+  target_precompile_headers(vdbc_backends REUSE_FROM vdbc)
+else()
+  message(STATUS "NanoVDB headers not found (libnanovdb-dev): vdbc_backends not built")
+endif()

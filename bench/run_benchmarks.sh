@@ -5,7 +5,7 @@
 #                                           write docs/BENCHMARKS.md and docs/images/bench_*.png
 #
 # Environment: RUNS (default 5, the runs per ratio), BUILD (default build-bench), WORK (scratch
-# folder, default /tmp/vdbc_bench), THREADS (default: nproc), TARGETS (default "1 2 3 4 5 6 7 8 9"; 8: thread scaling, 9: per-sample kernels),
+# folder, default /tmp/vdbc_bench), THREADS (default: nproc), TARGETS (default "1 2 3 4 5 6 7 8 9 10"; 8: thread scaling, 9: per-sample kernels, 10: NanoVDB against the tree and copy paths),
 # NO_INSTALL=1 (never call apt-get), NO_BUILD=1 (use the binaries already in BUILD).
 #
 # Every target is a ratio of two commands measured side by side: the commands alternate run by
@@ -21,7 +21,7 @@ BUILD=${BUILD:-$ROOT/build-bench}
 WORK=${WORK:-/tmp/vdbc_bench}
 RUNS=${RUNS:-5}
 THREADS=${THREADS:-$(nproc)}
-TARGETS=${TARGETS:-"1 2 3 4 5 6 7 8 9"}
+TARGETS=${TARGETS:-"1 2 3 4 5 6 7 8 9 10"}
 PY=/usr/bin/python3 # Debian's python3, the one python3-vtk9 installs into
 
 log() { printf '[bench %s] %s\n' "$(date +%H:%M:%S)" "$*" >&2; }
@@ -35,6 +35,7 @@ command -v xvfb-run >/dev/null 2>&1 || need+=(xvfb xauth)
 [ -x /usr/bin/time ] || need+=(time)
 command -v oiiotool >/dev/null 2>&1 || need+=(openimageio-tools)
 dpkg -s libbenchmark-dev >/dev/null 2>&1 || need+=(libbenchmark-dev)
+dpkg -s libnanovdb-dev >/dev/null 2>&1 || need+=(libnanovdb-dev)
 if [ ${#need[@]} -gt 0 ]; then
   if [ "${NO_INSTALL:-0}" = 1 ]; then
     log "missing packages: ${need[*]} (NO_INSTALL=1): install them first"; exit 2
@@ -55,7 +56,7 @@ if [ "${NO_BUILD:-0}" != 1 ]; then
   build() {
     cmake -S "$ROOT" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DVDBC_BUILD_TESTS=OFF \
           -DVDBC_BUILD_BENCH=ON >/dev/null &&
-    cmake --build "$BUILD" -j"$(nproc)" --target vdb_compare raw_to_vdb dense_loop make_blobs vdbc_kernels
+    cmake --build "$BUILD" -j"$(nproc)" --target vdb_compare raw_to_vdb dense_loop make_blobs vdbc_kernels vdbc_backends
   }
   log "building in $BUILD"
   if ! build >"$WORK/build.log" 2>&1; then
@@ -590,10 +591,52 @@ def target_9():
                       "path of `vdb_compare render`), per-ray set-up included. Debian's libbenchmark is built "
                       "without optimisation (its start-up warning), which does not affect the timed code.")
 
+def target_10():
+    log("sampling backends: NanoVDB against the tree and copy paths (Google Benchmark)")
+    T = new_target(10, "Sampling backends: NanoVDB against vdb_compare's tree and copy paths (`bench/vdbc_backends`)",
+                   "reported (issue 5: NanoVDB as the sampling backend if it measures faster): ns per trilinear "
+                   "sample, one thread, and whether the values are OpenVDB's BoxSampler's bits")
+    out = os.path.join(WORK, "backends.json")
+    cmd = [os.path.join(BENCH, "vdbc_backends"), EMBRYO_VDB, CORTEX, BLOBS_VDB,
+           "--benchmark_repetitions=%d" % RUNS, "--benchmark_report_aggregates_only=true",
+           "--benchmark_out=" + out, "--benchmark_out_format=json"]
+    run(cmd)
+    with open(out) as f:
+        data = json.load(f)
+    T["header"] = ("| volume | backend | samples | ns per sample (median of %d) | / vdb_compare's path | same bits as BoxSampler "
+                   "| max abs diff | set-up ms | NanoVDB grid MB |" % RUNS)
+    per = {}
+    for b in data["benchmarks"]:
+        name, agg = b.get("run_name", b["name"]), b.get("aggregate_name", "")
+        if b.get("error_occurred"):
+            continue
+        per.setdefault(name, {})[agg] = b
+    med = {n: (a.get("median") or a.get("mean") or a.get("")) for n, a in per.items()}
+    # vdb_compare's own path per volume: the copy where it has one, else the tree's SIMD batches
+    # (what `render` chooses for these three: docs/METRICS.md, "The voxel copy")
+    for name, m in med.items():
+        if not m:
+            continue
+        vol, backend = name.split("/", 1)
+        ours = "vdbc_tree_simd" if vol.startswith("blobs") else "vdbc_copy_simd"
+        base = med.get(vol + "/" + ours)
+        rel = "%.2fx" % (m["per_sample"] / base["per_sample"]) if base else "-"
+        add_row(T, name, "| %s | `%s` | %d | %.1f | %s | %.4f | %.3g | %.1f | %s |" % (
+            vol, backend, m["samples"], m["per_sample"] * 1e9, rel, m["same_bits"], m["max_abs_diff"],
+            m["setup_ms"], ("%.1f" % m["nanovdb_MB"]) if "nanovdb_MB" in m else "-"))
+    T["commands"].append(cmdline(cmd))
+    T["notes"].append("The same positions for every backend: one voxel apart along the rays of a 512^2 orthographic "
+                      "view (index space, direction (0.3, -0.2, -1)), kept where the cell's lowest corner lies in a "
+                      "leaf (roughly what a render that skips empty space samples). \"/ vdb_compare's path\" divides "
+                      "by the path `render` takes on that volume (the dense copy for embryo and the cortex smoke, the "
+                      "tree's SIMD batches for the blobs): above 1 is slower. Set-up: the dense copy's build "
+                      "(`vdbc_copy_simd`), `nanovdb::openToNanoVDB` (`nanovdb*`); the tree paths read the grid as "
+                      "loaded.")
+
 # ------------------------------------------------------------------------------------------
 # Run the targets; a failing target becomes an ERROR row, the others still run
 for num, fn in [("1", target_1), ("2", target_2), ("3", target_3), ("4", target_4), ("5", target_5),
-                ("6", target_6), ("7", target_7), ("8", target_8), ("9", target_9)]:
+                ("6", target_6), ("7", target_7), ("8", target_8), ("9", target_9), ("10", target_10)]:
     if num not in TARGETS and not (num == "5" and "7" in TARGETS):
         continue
     try:
@@ -657,8 +700,8 @@ for T in RESULTS:
     for img, cap in T["images"]:
         md.append("![%s](images/%s)\n\n*%s*\n" % (cap, img, cap))
     for case, r in zip(T.get("cases", []), T["rows"]):
-        if T["num"] == 9:
-            continue  # one row per kernel: the table below, not the summary
+        if T["num"] in (9, 10):
+            continue  # one row per kernel or backend: the table below, not the summary
         verdict = "reported" if T["num"] >= 8 or "(reported)" in r else "PASS" if "**PASS**" in r else ("FAIL" if "**FAIL**" in r else ("ERROR" if "**ERROR**" in r else "not measurable yet"))
         meds = re.findall(r"\*\*([0-9.eE+-]+)\*\* / [0-9.eE+-]+( ?[a-zA-Z]*)", r)
         summary_rows.append("| %d | %s | %s | %s |" % (T["num"], case, ", ".join(m + u for m, u in meds) or "-", verdict))
