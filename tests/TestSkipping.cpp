@@ -455,6 +455,66 @@ TEST(Skipping, TransparentValuesNextToHugeInactiveValuesAreBitIdentical)
     }
 }
 
+TEST(Skipping, TransparentSkippingSeesTheLargestMagnitudeInAnyLeaf)
+{
+    // IntegratorBase::largestMagnitude() folds the leaves in parallel chunks: one value far
+    // outside the others, in any one of 512 leaves, must still reach the margin. The TF is
+    // transparent up to u = 0.5 and the leaves hold 0.1..0.3 (range 0..1): alone, they leave
+    // the transparent interval [-inf, 0.5 - margin] around the background 0, so transparent
+    // values are skipped. One inactive NaN or infinity anywhere makes the magnitude infinite
+    // (no transparent interval); one inactive -1e7 makes the margin 16 eps (1 + 1e7) ~ 19, so
+    // the interval ends near u = -18.6 and no longer holds the background. Either way only
+    // the zeros are skipped.
+    const TransferFunction tf({ControlPoint{0.0f, Rgba{0.2f, 0.2f, 0.2f, 0.0f}},
+                               ControlPoint{0.5f, Rgba{0.5f, 0.5f, 0.5f, 0.0f}},
+                               ControlPoint{1.0f, Rgba{1.0f, 1.0f, 1.0f, 1.0f}}});
+    RenderSettings s;
+    s.rangeLo = 0.0f;
+    s.rangeHi = 1.0f;
+    s.metrics = parseMetricSelection("image");
+    s.threads = 2;
+    auto skipsTransparent = [&](int leafIndex, float outlier) -> bool {
+        openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
+        auto acc = grid->getAccessor();
+        // 8 x 8 x 8 leaves, each 8^3 voxels of 0.1..0.3 (active); the outlier at one voxel of
+        // leaf leafIndex (x slowest), inactive
+        for (int i = 0; i < 64; ++i)
+            for (int j = 0; j < 64; ++j)
+                for (int k = 0; k < 64; ++k) {
+                    acc.setValue(Coord(i, j, k), 0.1f + 0.2f * float((i + j + k) % 7) / 6.0f);
+                }
+        if (leafIndex >= 0) {
+            const Coord o(8 * (leafIndex / 64), 8 * ((leafIndex / 8) % 8), 8 * (leafIndex % 8));
+            acc.setValueOff(o.offsetBy(3, 4, 5), outlier);
+        }
+        EXPECT_EQ(grid->tree().leafCount(), 512u);
+        Volume vol;
+        vol.grid = grid;
+        vol.isBBox = openvdb::CoordBBox(Coord(0), Coord(63));
+        vol.minValue = 0.1f;
+        vol.maxValue = 0.3f;
+        CameraSpec cs;
+        cs.width = cs.height = 4;
+        Vec3d lo(1e300), hi(-1e300);
+        expandWorldBounds(vol, lo, hi);
+        const Camera cam = makeCamera(cs, lo, hi);
+        const auto side = makeSideIntegrator(vol, parseAlgorithmSpec("regular"), cam, tf, s);
+        const AccelerationInfo a = side->acceleration();
+        // Skipping only the zeros, of which this volume has none inside the domain, builds
+        // no structure at all (every block holds data)
+        EXPECT_EQ(a.skipping, a.skipsTransparent) << leafIndex;
+        return a.skipsTransparent;
+    };
+    EXPECT_TRUE(skipsTransparent(-1, 0.0f));
+    for (int leaf : {0, 137, 300, 511}) {
+        EXPECT_FALSE(skipsTransparent(leaf, std::numeric_limits<float>::quiet_NaN())) << leaf;
+        EXPECT_FALSE(skipsTransparent(leaf, -1e7f)) << leaf;
+        EXPECT_FALSE(skipsTransparent(leaf, std::numeric_limits<float>::infinity())) << leaf;
+    }
+    // A magnitude that keeps the interval around the background: 2 (margin 16 eps 3 ~ 6e-6)
+    EXPECT_TRUE(skipsTransparent(300, 2.0f));
+}
+
 TEST(Skipping, BothTraversalsCoverEverySampleThatReadsData)
 {
     // The flat block traversal (BlockOccupancy) and the fallback for huge domains (a sparse

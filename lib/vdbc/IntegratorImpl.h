@@ -16,7 +16,6 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
-#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <array>
@@ -304,7 +303,9 @@ public:
         // that the serial steps of either (the skipping structure's leaf list and marking, the
         // copy's table) run while the other keeps the second core busy (the copy's first
         // touch of its pages, mostly). Both are deterministic whatever the schedule.
-        tbb::parallel_invoke(buildBricks, [&] { enableSkipping(settings, skip->reach, skip->transparentOk); });
+        tbb::parallel_invoke(buildBricks, [&] {
+            enableSkipping(settings, skip->reach, skip->transparentOk);
+        });
     }
 
     struct AccessorTask : Task
@@ -375,8 +376,9 @@ public:
     /// voxels of the domain). Infinite if any value is not finite.
     float largestMagnitude() const
     {
-        // (tools::minMax sees active values only.) A NaN counts as infinite; the largest of
-        // magnitudes is the same in any order, so the leaves are folded on every core
+        // (tools::minMax sees active values only.) A NaN counts as infinite. Each leaf's
+        // largest magnitude is found on every core, into its own slot, then the slots are
+        // folded in order (the same result whatever the schedule)
         auto fold = [](float m, float v) {
             const float a = std::abs(v);
             return a > m ? a : (a == a ? m : std::numeric_limits<float>::infinity());
@@ -386,24 +388,23 @@ public:
         std::vector<const openvdb::FloatTree::LeafNodeType*> leaves;
         leaves.reserve(tree.leafCount());
         for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(leaf.getLeaf());
-        m = fold(m, tbb::parallel_reduce(
-            tbb::blocked_range<size_t>(0, leaves.size(), 64), 0.0f,
-            [&](const tbb::blocked_range<size_t>& r, float part) {
-                for (size_t n = r.begin(); n != r.end(); ++n) {
-                    // The same fold per leaf, in a loop the compiler vectorises
-                    const float* v = leaves[n]->buffer().data();
-                    float mx = 0.0f;
-                    int nan = 0;
-                    for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
-                        const float a = std::fabs(v[i]);
-                        mx = a > mx ? a : mx;
-                        nan |= int(a != a);
-                    }
-                    part = fold(part, nan ? std::numeric_limits<float>::quiet_NaN() : mx);
+        std::vector<float> perLeaf(leaves.size());
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64),
+                          [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t n = r.begin(); n != r.end(); ++n) {
+                // In a loop the compiler vectorises
+                const float* v = leaves[n]->buffer().data();
+                float mx = 0.0f;
+                int nan = 0;
+                for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
+                    const float a = std::fabs(v[i]);
+                    mx = a > mx ? a : mx;
+                    nan |= int(a != a);
                 }
-                return part;
-            },
-            [&](float a, float b) { return fold(a, b); }));
+                perLeaf[n] = nan ? std::numeric_limits<float>::quiet_NaN() : mx;
+            }
+        });
+        for (const float v : perLeaf) m = fold(m, v);
         // Tiles of the background's value are folded with it
         forEachNonBackgroundTile(tree, [&](const openvdb::CoordBBox&, float v) { m = fold(m, v); });
         return m;
