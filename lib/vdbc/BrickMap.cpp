@@ -210,13 +210,15 @@ __attribute__((target("avx2"))) inline void cells8(const Vec3d& eye, const Vec3d
     c.t[0] = _mm256_add_pd(basev, _mm256_mul_pd(_mm256_add_pd(kd, _mm256_setr_pd(0, 1, 2, 3)), dtv));
     c.t[1] = _mm256_add_pd(basev, _mm256_mul_pd(_mm256_add_pd(kd, _mm256_setr_pd(4, 5, 6, 7)), dtv));
     const __m256d one = _mm256_set1_pd(1.0);
-    // Every lane's time finite (t - t is zero only then)
-    const __m256d zero = _mm256_setzero_pd();
-    const bool finiteTimes =
-        (_mm256_movemask_pd(_mm256_cmp_pd(_mm256_sub_pd(c.t[0], c.t[0]), zero, _CMP_EQ_OQ)) &
-         _mm256_movemask_pd(_mm256_cmp_pd(_mm256_sub_pd(c.t[1], c.t[1]), zero, _CMP_EQ_OQ))) == 0xf;
+    // Every lane's time finite (t - t is zero only then): asked only for an axis the ray does
+    // not move along
+    auto finiteTimes = [&c]() __attribute__((target("avx2"))) {
+        const __m256d zero = _mm256_setzero_pd();
+        return (_mm256_movemask_pd(_mm256_cmp_pd(_mm256_sub_pd(c.t[0], c.t[0]), zero, _CMP_EQ_OQ)) &
+                _mm256_movemask_pd(_mm256_cmp_pd(_mm256_sub_pd(c.t[1], c.t[1]), zero, _CMP_EQ_OQ))) == 0xf;
+    };
     for (int a = 0; a < 3; ++a) {
-        if (dir[a] == 0.0 && eye[a] != 0.0 && std::isfinite(eye[a]) && finiteTimes) {
+        if (dir[a] == 0.0 && eye[a] != 0.0 && std::isfinite(eye[a]) && finiteTimes()) {
             // The ray does not move along this axis (an axis-aligned view): eye + dir t is
             // the eye itself at every finite time, whatever the signs of the zeros (the eye
             // is not zero), so the cell and weight are those of every lane, computed once

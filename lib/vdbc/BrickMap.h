@@ -370,9 +370,9 @@ private:
     /// A batch from the tree through the fallback's block cache (detail::TreeBatch8): a cell
     /// inside one leaf is read from the leaf buffer where it lies, one across a leaf border
     /// through detail::fetchCell into a copy of its eight values, one inside a tile or the
-    /// background from eight copies of that value. While a full batch's last cell lies in a leaf, two cells of the next
-    /// batch are prefetched (LeafCacheAccessor::prefetchCell, as the one-by-one path does;
-    /// positions within +-1e9, so that their cells are ints).
+    /// background from eight copies of that value. While a full batch's last cell lies in a
+    /// leaf, two cells of the next batch are prefetched (LeafCacheAccessor::prefetchCell, as
+    /// the one-by-one path does; positions within +-1e9, so that their cells are ints).
     bool treeRun8(const Vec3d& eye, const Vec3d& dir, double base, uint64_t k, double dt, int n,
                   double* ts, float* vs) const
     {

@@ -541,7 +541,7 @@ public:
                     const RenderSettings& settings, const SharedBricks& shared,
                     const SamplingT& sampling)
         : IntegratorBase(volume, camera, tf, settings, shared,
-                         SkipRequest{stencilReach<typename EvaluatorT::Recon>(), kTransparentOk})
+                         SkipRequest{stencilReach<Recon>(), kTransparentOk})
         , mSampling(sampling)
     {
     }
