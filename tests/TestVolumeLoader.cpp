@@ -1210,6 +1210,80 @@ TEST(VolumeLoader, NonFiniteVoxels)
     EXPECT_EQ(vz.maxValue, 1.0f);
 }
 
+TEST(VolumeLoader, VdbValueRangeIsOverActiveValuesFirstOfEqualOnesInIndexOrder)
+{
+    // minValue/maxValue are std::min/std::max of the active values taken one at a time in
+    // index order: inactive values (however large, or not numbers) do not count, and of 0
+    // and -0 the first active one in index order is kept. Leaf offsets: x * 64 + y * 8 + z.
+    TempDir dir;
+    openvdb::initialize();
+    auto at = [](int offset) { return Coord(offset >> 6, (offset >> 3) & 7, offset & 7); };
+    auto fullLeaf = [&](const char* name) {
+        auto g = openvdb::FloatGrid::create(0.0f);
+        g->setName(name);
+        for (int i = 0; i < 512; ++i) g->tree().setValueOn(at(i), 1.0f + float((i * 37) % 101) / 8.0f);
+        return g;
+    };
+    // Every voxel of one leaf active (whole mask words): +0 at offset 3 comes before -0 at 70
+    auto plusFirst = fullLeaf("plusFirst");
+    plusFirst->tree().setValueOn(at(3), 0.0f);
+    plusFirst->tree().setValueOn(at(70), -0.0f);
+    auto minusFirst = fullLeaf("minusFirst");
+    minusFirst->tree().setValueOn(at(3), -0.0f);
+    minusFirst->tree().setValueOn(at(70), 0.0f);
+    // Some voxels active (partly active words); inactive voxels hold -5 and 1e30 (and, in
+    // "partialNaN", a NaN); a second leaf, later in index order, holds +0 and the largest
+    // active value
+    auto partialGrid = [&](const char* name, bool nan) {
+        auto g = openvdb::FloatGrid::create(0.0f);
+        g->setName(name);
+        for (int i = 0; i < 512; i += 3) g->tree().setValueOn(at(i), 2.0f + float(i % 7));
+        g->tree().setValueOn(at(201), -0.0f);
+        g->tree().setValueOff(at(202), -5.0f);
+        g->tree().setValueOff(at(203), 1e30f);
+        if (nan) g->tree().setValueOff(at(205), std::numeric_limits<float>::quiet_NaN());
+        g->tree().setValueOn(Coord(8, 0, 0), 0.0f);
+        g->tree().setValueOn(Coord(8, 0, 1), 9.5f);
+        return g;
+    };
+    auto partial = partialGrid("partial", false), partialNaN = partialGrid("partialNaN", true);
+    // Every active value <= 0: the maximum is the first zero, -0 (offset 10) before +0 (400)
+    auto negative = openvdb::FloatGrid::create(0.0f);
+    negative->setName("negative");
+    for (int i = 0; i < 512; ++i) negative->tree().setValueOn(at(i), -1.0f - float(i % 5));
+    negative->tree().setValueOn(at(10), -0.0f);
+    negative->tree().setValueOn(at(400), 0.0f);
+
+    const std::string vdb = writeVdb(dir, "zeros.vdb", {plusFirst, minusFirst, partial, partialNaN, negative});
+    auto load = [&](const char* name) {
+        vdbc::LoadOptions o;
+        o.gridName = name;
+        return vdbc::loadVolume(vdb, o);
+    };
+    const vdbc::Volume a = load("plusFirst");
+    EXPECT_EQ(a.minValue, 0.0f);
+    EXPECT_FALSE(std::signbit(a.minValue));
+    EXPECT_EQ(a.maxValue, 1.0f + 100.0f / 8.0f);
+    const vdbc::Volume b = load("minusFirst");
+    EXPECT_EQ(b.minValue, 0.0f);
+    EXPECT_TRUE(std::signbit(b.minValue));
+    EXPECT_EQ(b.maxValue, 1.0f + 100.0f / 8.0f);
+    for (const char* name : {"partial", "partialNaN"}) {
+        SCOPED_TRACE(name);
+        const vdbc::Volume c = load(name);
+        EXPECT_EQ(c.minValue, 0.0f);
+        EXPECT_TRUE(std::signbit(c.minValue));
+        EXPECT_EQ(c.maxValue, 9.5f);
+        EXPECT_EQ(c.nonFiniteCount, 0u);
+        EXPECT_EQ(valueAt(c, 3, 1, 2), -5.0f); // (inactive values are kept as they are)
+        EXPECT_EQ(valueAt(c, 3, 1, 3), 1e30f);
+    }
+    const vdbc::Volume d = load("negative");
+    EXPECT_EQ(d.minValue, -5.0f);
+    EXPECT_EQ(d.maxValue, 0.0f);
+    EXPECT_TRUE(std::signbit(d.maxValue));
+}
+
 TEST(VolumeLoader, AllBackgroundVolumesRefused)
 {
     TempDir dir;

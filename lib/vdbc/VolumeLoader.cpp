@@ -44,6 +44,9 @@
 #include <sstream>
 #include <vector>
 
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <unistd.h>
@@ -1076,6 +1079,89 @@ openvdb::FloatGrid::Ptr convertToFloat(const GridT& in)
 
 /// Min/max, non-finite count and "anything but background" over the active values of @a grid
 /// (voxels and tiles). With @a zeroNonFinite, non-finite values become 0 (and count as 0).
+/// ValueScan::add() of a leaf's active values in index order, in loops the compiler
+/// vectorises, when every value of the leaf (active or not) is finite; false, with @a s
+/// unchanged, otherwise. The same result as one add() per active value: the running minimum
+/// keeps the first of equal values (so of 0 and -0, the first in index order), and so does
+/// this: it takes the leaf's smallest and largest active value, then, where one is a zero, the
+/// first active zero in index order.
+bool scanFiniteLeaf(const float* values, const openvdb::FloatTree::LeafNodeType::NodeMaskType& mask,
+                    float bg, ValueScan& s)
+{
+    using LeafT = openvdb::FloatTree::LeafNodeType;
+    constexpr openvdb::Index kN = LeafT::SIZE, kWord = 64;
+    static_assert(kN % kWord == 0, "whole mask words");
+    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    bool other = false; // an active value other than the background
+    bool any = false;
+#ifdef __SSE2__
+    {
+        // |v| <= FLT_MAX for every value (false for NaN and the infinities)
+        const __m128 absMask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+        const __m128 fmax = _mm_set1_ps(std::numeric_limits<float>::max());
+        __m128 ok = _mm_castsi128_ps(_mm_set1_epi32(-1));
+        for (openvdb::Index i = 0; i < kN; i += 4) {
+            ok = _mm_and_ps(ok, _mm_cmple_ps(_mm_and_ps(_mm_loadu_ps(values + i), absMask), fmax));
+        }
+        if (_mm_movemask_ps(ok) != 0xf) return false;
+    }
+    __m128 l4 = _mm_set1_ps(lo), h4 = _mm_set1_ps(hi), other4 = _mm_setzero_ps();
+    const __m128 bg4 = _mm_set1_ps(bg);
+#else
+    for (openvdb::Index i = 0; i < kN; ++i) {
+        if (!(std::fabs(values[i]) <= std::numeric_limits<float>::max())) return false;
+    }
+#endif
+    for (openvdb::Index w = 0; w < kN / kWord; ++w) {
+        uint64_t bits = mask.getWord<uint64_t>(w);
+        if (bits == 0) continue;
+        any = true;
+        const float* v = values + w * kWord;
+        if (bits == ~uint64_t(0)) {
+#ifdef __SSE2__
+            // (minps/maxps: of two equal values the second; only zeros differ, fixed below)
+            for (openvdb::Index i = 0; i < kWord; i += 4) {
+                const __m128 x = _mm_loadu_ps(v + i);
+                l4 = _mm_min_ps(x, l4);
+                h4 = _mm_max_ps(x, h4);
+                other4 = _mm_or_ps(other4, _mm_cmpneq_ps(x, bg4));
+            }
+            continue;
+#endif
+        }
+        for (; bits; bits &= bits - 1) {
+            const float x = v[openvdb::util::FindLowestOn(bits)];
+            lo = x < lo ? x : lo;
+            hi = x > hi ? x : hi;
+            other = other || x != bg;
+        }
+    }
+    if (!any) return true;
+#ifdef __SSE2__
+    alignas(16) float ls[4], hs[4];
+    _mm_store_ps(ls, l4);
+    _mm_store_ps(hs, h4);
+    for (int j = 0; j < 4; ++j) {
+        lo = ls[j] < lo ? ls[j] : lo;
+        hi = hs[j] > hi ? hs[j] : hi;
+    }
+    other = other || _mm_movemask_ps(other4) != 0;
+#endif
+    // Of equal values only 0 and -0 differ in their bits: take the first active one
+    auto firstZero = [&]() {
+        for (openvdb::Index i = 0; i < kN; ++i) {
+            if (mask.isOn(i) && values[i] == 0.0f) return values[i];
+        }
+        return 0.0f; // (not reached: a zero is active)
+    };
+    if (lo == 0.0f) lo = firstZero();
+    if (hi == 0.0f) hi = firstZero();
+    s.lo = std::min(s.lo, lo);
+    s.hi = std::max(s.hi, hi);
+    if (other) s.anyNonBackground = true;
+    return true;
+}
+
 ValueScan scanActiveValues(openvdb::FloatGrid& grid, bool zeroNonFinite)
 {
     openvdb::FloatTree& tree = grid.tree();
@@ -1110,6 +1196,8 @@ ValueScan scanActiveValues(openvdb::FloatGrid& grid, bool zeroNonFinite)
             for (auto leaf = range.begin(); leaf; ++leaf) {
                 const LeafT::NodeMaskType& mask = leaf->getValueMask();
                 float* values = leaf->buffer().data();
+                if (scanFiniteLeaf(values, mask, bg, s)) continue;
+                // A non-finite value in the leaf: one by one (counted, or replaced by 0)
                 const bool full = mask.isOn();
                 for (openvdb::Index i = 0; i < LeafT::SIZE; ++i) {
                     if ((full || mask.isOn(i)) && visit(s, values[i], 1)) values[i] = 0.0f;
