@@ -841,12 +841,18 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
         case 4: return i % 2 ? bg : 7;                     // selected: background and one other
         case 5: return i % 2 ? 7 : 9;                      // selected: two others
         case 6: return i % 3 == 1 ? bg : (i % 2 ? 7 : 9); // three: every value stored
+        case 9: return i % 2 ? 7 : 9;                      // no active voxel: two others
+        case 10: return 7;                                 // (whole words inactive) one other
         default: return bg;                                // the background
         }
     };
-    constexpr int kLeaves = 9; // 0-6 as above, 7 all active, 8 one active voxel
+    // 0-6 as above, 7 all active, 8 one active voxel, 9 none, 10 one mask word all active
+    // (i in [64, 128)), three none (i < 64, [128, 256)) and the rest in part
+    constexpr int kLeaves = 11;
     auto voxel = [](int k, int i) { return Coord(16 * k + (i >> 6), (i >> 3) & 7, i & 7); };
-    auto active = [](int k, int i) { return k == 7 || (k == 8 ? i == 5 : i % 3 == 0); };
+    auto active = [](int k, int i) {
+        return k == 7 || (k == 8 ? i == 5 : k == 9 ? false : k == 10 ? (i >= 64 && i < 128) || (i >= 256 && i % 5 == 0) : i % 3 == 0);
+    };
     auto fill = [&](auto& grid, double unit) {
         using V = typename std::decay_t<decltype(grid)>::ValueType;
         auto acc = grid.getAccessor();
@@ -929,7 +935,7 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
         char byte = 0;
         io.seekg(last);
         io.read(&byte, 1);
-        byte = char(byte ^ 0x01); // voxel 0 of leaf 8, inactive in the topology
+        byte = char(byte ^ 0x02); // voxel 1 of the last leaf, inactive in the topology
         io.seekp(last);
         io.write(&byte, 1);
         io.close();

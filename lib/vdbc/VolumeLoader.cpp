@@ -1402,6 +1402,77 @@ int64_t leafRecordLength(const char* p, const char* end, uint32_t compression, b
     return length <= avail ? length : 0;
 }
 
+/// io::readCompressedValues(is, dest, MaskT::SIZE, valueMask, fromHalf) for a leaf buffer read
+/// in full (not skipped, no delayed-load metadata), the record read the same way (the flags
+/// byte, the inactive values and selection mask it announces, then the values through
+/// io::readData: the same decompression), but the inactive values restored a mask word at a
+/// time and without a branch per voxel, into @a temp's reused storage rather than a fresh
+/// array per leaf. Half-float grids and files older than per-leaf flags go to OpenVDB's.
+/// (OpenVDB's per-voxel loop took a third of embryo's decode time.)
+template<class ValueT, class MaskT>
+void decodeLeafValues(std::istream& is, ValueT* dest, const MaskT& valueMask, bool fromHalf,
+                      std::vector<ValueT>& temp)
+{
+    namespace io = openvdb::io;
+    if (fromHalf || io::getFormatVersion(is) < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) {
+        io::readCompressedValues(is, dest, MaskT::SIZE, valueMask, fromHalf);
+        return;
+    }
+    const uint32_t compression = io::getDataCompression(is);
+    int8_t flags = io::NO_MASK_AND_ALL_VALS;
+    is.read(reinterpret_cast<char*>(&flags), 1);
+    ValueT background = openvdb::zeroVal<ValueT>();
+    if (const void* bg = io::getGridBackgroundValuePtr(is)) background = *static_cast<const ValueT*>(bg);
+    ValueT inactive1 = background;
+    ValueT inactive0 =
+        flags == io::NO_MASK_OR_INACTIVE_VALS ? background : openvdb::math::negative(background);
+    if (flags == io::NO_MASK_AND_ONE_INACTIVE_VAL || flags == io::MASK_AND_ONE_INACTIVE_VAL ||
+        flags == io::MASK_AND_TWO_INACTIVE_VALS) {
+        is.read(reinterpret_cast<char*>(&inactive0), sizeof(ValueT));
+        if (flags == io::MASK_AND_TWO_INACTIVE_VALS) {
+            is.read(reinterpret_cast<char*>(&inactive1), sizeof(ValueT));
+        }
+    }
+    MaskT selection;
+    if (flags == io::MASK_AND_NO_INACTIVE_VALS || flags == io::MASK_AND_ONE_INACTIVE_VAL ||
+        flags == io::MASK_AND_TWO_INACTIVE_VALS) {
+        selection.load(is);
+    }
+    const bool masked = (compression & io::COMPRESS_ACTIVE_MASK) && flags != io::NO_MASK_AND_ALL_VALS;
+    const openvdb::Index count = masked ? valueMask.countOn() : MaskT::SIZE;
+    if (count == MaskT::SIZE) {
+        io::readData<ValueT>(is, dest, count, compression);
+        return;
+    }
+    // The active values, then one more slot, which the branch-free loop below may read (never
+    // use); the storage is never null (io::readData skips the values for a null pointer)
+    temp.resize(size_t(count) + 1);
+    io::readData<ValueT>(is, temp.data(), count, compression);
+    if (!is) return;
+    const ValueT* src = temp.data();
+    constexpr openvdb::Index kWord = 64;
+    for (openvdb::Index w = 0; w < MaskT::SIZE / kWord; ++w) {
+        const uint64_t on = valueMask.template getWord<uint64_t>(w);
+        const uint64_t sel = selection.template getWord<uint64_t>(w);
+        ValueT* d = dest + w * kWord;
+        if (on == ~uint64_t(0)) {
+            std::copy(src, src + kWord, d);
+            src += kWord;
+        } else if (on == 0 && sel == 0) {
+            std::fill(d, d + kWord, inactive0);
+        } else {
+            openvdb::Index k = 0;
+            for (openvdb::Index i = 0; i < kWord; ++i) {
+                const bool a = (on >> i) & 1;
+                const ValueT inactive = (sel >> i) & 1 ? inactive1 : inactive0;
+                d[i] = a ? src[k] : inactive;
+                k += a;
+            }
+            src += k;
+        }
+    }
+}
+
 /// Decode every leaf buffer of @a grid, just read with delayed loading (topology only, each
 /// leaf's values out of core), straight from the file's bytes, on every core. Returns the
 /// number of leaves it decoded; the caller loads whatever is left out of core the usual way.
@@ -1410,7 +1481,7 @@ int64_t leafRecordLength(const char* p, const char* end, uint32_t compression, b
 /// file's modification time (a stat() system call) and allocates a stream buffer, for every
 /// leaf: 17.6 k stat() calls for embryo, 47.9 k for the blob scene of docs/BENCHMARKS.md. Here
 /// one pass over the grid's buffers finds where each leaf's record starts (leafRecordLength(),
-/// the sizes only, from a few bytes of each record), then the leaves are decoded in parallel, each through io::readCompressedValues on a stream set up as OpenVDB
+/// the sizes only, from a few bytes of each record), then the leaves are decoded in parallel, each through decodeLeafValues() (io::readCompressedValues' reading) on a stream set up as OpenVDB
 /// sets it for that grid (file and library version, the grid's compression flags, background,
 /// half floats): the same decoder on the same bytes, so the same values.
 ///
@@ -1470,6 +1541,7 @@ size_t readLeavesDirect(GridT& grid, const std::string& path, const VdbDirectory
         MemoryStreamBuf buf(bytes.data(), bytes.size());
         std::istream is(&buf);
         prepare(is);
+        std::vector<ValueT> temp;
         size_t count = 0;
         for (size_t i = r.begin(); i != r.end(); ++i) {
             LeafT& leaf = leaves.leaf(i);
@@ -1479,7 +1551,7 @@ size_t readLeavesDirect(GridT& grid, const std::string& path, const VdbDirectory
             mask.load(is);
             if (!is || mask != leaf.getValueMask()) continue;
             typename LeafT::Buffer values; // allocated, not filled: every value is decoded
-            io::readCompressedValues(is, values.data(), LeafT::SIZE, mask, fromHalf);
+            decodeLeafValues(is, values.data(), mask, fromHalf, temp);
             if (!is) {
                 is.clear();
                 continue;
