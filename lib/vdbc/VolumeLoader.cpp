@@ -1406,7 +1406,7 @@ int64_t leafRecordLength(const char* p, const char* end, uint32_t compression, b
 /// in full (not skipped, no delayed-load metadata), the record read the same way (the flags
 /// byte, the inactive values and selection mask it announces, then the values through
 /// io::readData: the same decompression), but the inactive values restored a mask word at a
-/// time and without a branch per voxel, into @a temp's reused storage rather than a fresh
+/// time (the active ones by their set bits, no branch per voxel), into @a temp's reused storage rather than a fresh
 /// array per leaf. Half-float grids and files older than per-leaf flags go to OpenVDB's.
 /// (OpenVDB's per-voxel loop took a third of embryo's decode time.)
 template<class ValueT, class MaskT>
@@ -1444,9 +1444,9 @@ void decodeLeafValues(std::istream& is, ValueT* dest, const MaskT& valueMask, bo
         io::readData<ValueT>(is, dest, count, compression);
         return;
     }
-    // The active values, then one more slot, which the branch-free loop below may read (never
-    // use); the storage is never null (io::readData skips the values for a null pointer)
-    temp.resize(size_t(count) + 1);
+    // The active values; the storage is never null (io::readData skips the values for a null
+    // pointer)
+    temp.resize(std::max<size_t>(count, 1));
     io::readData<ValueT>(is, temp.data(), count, compression);
     if (!is) return;
     const ValueT* src = temp.data();
@@ -1458,18 +1458,17 @@ void decodeLeafValues(std::istream& is, ValueT* dest, const MaskT& valueMask, bo
         if (on == ~uint64_t(0)) {
             std::copy(src, src + kWord, d);
             src += kWord;
-        } else if (on == 0 && sel == 0) {
+            continue;
+        }
+        // The inactive values of the word first (selected by index, not by a branch), then
+        // the active values over them, one per set bit
+        if (sel == 0) {
             std::fill(d, d + kWord, inactive0);
         } else {
-            openvdb::Index k = 0;
-            for (openvdb::Index i = 0; i < kWord; ++i) {
-                const bool a = (on >> i) & 1;
-                const ValueT inactive = (sel >> i) & 1 ? inactive1 : inactive0;
-                d[i] = a ? src[k] : inactive;
-                k += a;
-            }
-            src += k;
+            const ValueT inactive[2] = {inactive0, inactive1};
+            for (openvdb::Index i = 0; i < kWord; ++i) d[i] = inactive[(sel >> i) & 1];
         }
+        for (uint64_t bits = on; bits; bits &= bits - 1) d[openvdb::util::FindLowestOn(bits)] = *src++;
     }
 }
 
