@@ -1077,14 +1077,12 @@ openvdb::FloatGrid::Ptr convertToFloat(const GridT& in)
     return out;
 }
 
-/// Min/max, non-finite count and "anything but background" over the active values of @a grid
-/// (voxels and tiles). With @a zeroNonFinite, non-finite values become 0 (and count as 0).
-/// ValueScan::add() of a leaf's active values in index order, in loops the compiler
-/// vectorises, when every value of the leaf (active or not) is finite; false, with @a s
-/// unchanged, otherwise. The same result as one add() per active value: the running minimum
-/// keeps the first of equal values (so of 0 and -0, the first in index order), and so does
-/// this: it takes the leaf's smallest and largest active value, then, where one is a zero, the
-/// first active zero in index order.
+/// ValueScan::add() of a leaf's active values in index order, four at a time in SSE2 lanes over
+/// whole mask words and by the set bits of the others, when every value of the leaf (active
+/// or not) is finite; false, with @a s unchanged, otherwise. The same result as one add() per
+/// active value: the running minimum keeps the first of equal values (so of 0 and -0, the
+/// first in index order), and so does this: it takes the leaf's smallest and largest active
+/// value, then, where one is a zero, the first active zero in index order.
 bool scanFiniteLeaf(const float* values, const openvdb::FloatTree::LeafNodeType::NodeMaskType& mask,
                     float bg, ValueScan& s)
 {
@@ -1162,6 +1160,8 @@ bool scanFiniteLeaf(const float* values, const openvdb::FloatTree::LeafNodeType:
     return true;
 }
 
+/// Min/max, non-finite count and "anything but background" over the active values of @a grid
+/// (voxels and tiles). With @a zeroNonFinite, non-finite values become 0 (and count as 0).
 ValueScan scanActiveValues(openvdb::FloatGrid& grid, bool zeroNonFinite)
 {
     openvdb::FloatTree& tree = grid.tree();
@@ -1403,12 +1403,12 @@ int64_t leafRecordLength(const char* p, const char* end, uint32_t compression, b
 }
 
 /// io::readCompressedValues(is, dest, MaskT::SIZE, valueMask, fromHalf) for a leaf buffer read
-/// in full (not skipped, no delayed-load metadata), the record read the same way (the flags
-/// byte, the inactive values and selection mask it announces, then the values through
-/// io::readData: the same decompression), but the inactive values restored a mask word at a
-/// time (the active ones by their set bits, no branch per voxel), into @a temp's reused storage rather than a fresh
+/// in full (not skipped, no delayed-load metadata): the record is read the same way (the
+/// flags byte, the inactive values and selection mask it announces, then the values through
+/// io::readData: the same decompression), but the inactive values are restored a mask word at
+/// a time and the active values stored by their set bits (OpenVDB's loop branches per
+/// voxel), and the active values go through @a temp's reused storage rather than a fresh
 /// array per leaf. Half-float grids and files older than per-leaf flags go to OpenVDB's.
-/// (OpenVDB's per-voxel loop took a third of embryo's decode time.)
 template<class ValueT, class MaskT>
 void decodeLeafValues(std::istream& is, ValueT* dest, const MaskT& valueMask, bool fromHalf,
                       std::vector<ValueT>& temp)
@@ -1480,9 +1480,11 @@ void decodeLeafValues(std::istream& is, ValueT* dest, const MaskT& valueMask, bo
 /// file's modification time (a stat() system call) and allocates a stream buffer, for every
 /// leaf: 17.6 k stat() calls for embryo, 47.9 k for the blob scene of docs/BENCHMARKS.md. Here
 /// one pass over the grid's buffers finds where each leaf's record starts (leafRecordLength(),
-/// the sizes only, from a few bytes of each record), then the leaves are decoded in parallel, each through decodeLeafValues() (io::readCompressedValues' reading) on a stream set up as OpenVDB
-/// sets it for that grid (file and library version, the grid's compression flags, background,
-/// half floats): the same decoder on the same bytes, so the same values.
+/// the sizes only, from a few bytes of each record), then the leaves are decoded in parallel,
+/// each through decodeLeafValues() on a stream set up as OpenVDB sets it for that grid (file
+/// and library version, the grid's compression flags, background, half floats): OpenVDB's
+/// reading of the record and its decompression on the same bytes, so the same values (tests:
+/// every value against OpenVDB's eager read).
 ///
 /// The pass must end exactly at the grid's end (its descriptor's end position) and each
 /// leaf's value mask in the buffers must equal the one read with the topology; otherwise
