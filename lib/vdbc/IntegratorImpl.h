@@ -105,7 +105,7 @@ struct SkipStructure
         // the leaves on every core; then marked, on every core too with BlockOccupancy
         std::vector<const FloatLeaf*> leaves;
         leaves.reserve(grid.tree().leafCount());
-        for (auto leaf = grid.tree().cbeginLeaf(); leaf; ++leaf) leaves.push_back(leaf.getLeaf());
+        grid.tree().getNodes(leaves);
         std::vector<openvdb::CoordBBox> boxes(leaves.size());
         tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64),
                           [&](const tbb::blocked_range<size_t>& r) {
@@ -387,7 +387,7 @@ public:
         float m = fold(0.0f, tree.background());
         std::vector<const openvdb::FloatTree::LeafNodeType*> leaves;
         leaves.reserve(tree.leafCount());
-        for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(leaf.getLeaf());
+        tree.getNodes(leaves);
         std::vector<float> perLeaf(leaves.size());
         tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64),
                           [&](const tbb::blocked_range<size_t>& r) {
