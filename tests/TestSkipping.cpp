@@ -703,3 +703,251 @@ TEST(Skipping, MarkedBlocksAreWhatTheStencilsReadAndOneVoxelMore)
         }
     }
 }
+
+TEST(Skipping, MarkedBlocksWithoutTheMarginAreWhatTheStencilsRead)
+{
+    // Margin 0: one voxel v outside the set marks exactly the blocks that meet
+    // [v - reach, v + reach - 1] per axis, the floor(p) whose stencil reads v
+    const openvdb::CoordBBox domain(Coord(-40), Coord(40));
+    for (int reach : {1, 2}) {
+        for (int off = 0; off < 4; ++off) {
+            const Coord v(off - 4, 8 + off, -off);
+            auto grid = openvdb::FloatGrid::create(0.0f);
+            grid->tree().setValue(v, 1.0f);
+            const detail::SkipStructure skip(*grid, domain, reach, detail::SkipValues{},
+                                             BlockOccupancy::kDefaultMaxGroups, 0);
+            ASSERT_TRUE(skip.blocks);
+            ASSERT_EQ(skip.margin, 0);
+            for (auto b = skip.blocks->blocks().begin(); b; ++b) {
+                bool meets = true;
+                for (int a = 0; a < 3; ++a) {
+                    const int lo = (*b)[a] * 4, hi = lo + 3;
+                    meets = meets && hi >= v[a] - reach && lo <= v[a] + reach - 1;
+                }
+                ASSERT_EQ(meets, skip.blocks->isMarked(*b))
+                    << "reach " << reach << " voxel " << v << " block " << *b;
+            }
+        }
+    }
+    // The sparse mask of huge domains keeps the margin
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->tree().setValue(Coord(3), 1.0f);
+    const detail::SkipStructure sparse(*grid, domain, 1, detail::SkipValues{}, 0, 0);
+    EXPECT_FALSE(sparse.blocks);
+    EXPECT_EQ(sparse.margin, 1);
+}
+
+TEST(Skipping, MarginFreeExactOnlyForRaysAlongOneAxisWithin2To18Voxels)
+{
+    using S = detail::SkipStructure;
+    const double lim = double(1 << 18);
+    EXPECT_TRUE(S::marginFreeExact(IsRay{Vec3d(3.5, -7.25, 400.0), Vec3d(0.0, 0.0, -1.0)}, 10.0, 300.0));
+    EXPECT_TRUE(S::marginFreeExact(IsRay{Vec3d(-1e9, 1e9, -lim), Vec3d(-0.0, 0.0, 0.5)}, 0.0, 2.0 * lim));
+    EXPECT_TRUE(S::marginFreeExact(IsRay{Vec3d(1.0, lim, 2.0), Vec3d(0.0, -3.0, 0.0)}, 0.0, lim / 3.0));
+    // Two axes moving, or none
+    EXPECT_FALSE(S::marginFreeExact(IsRay{Vec3d(0.5), Vec3d(1e-300, 0.0, 1.0)}, 0.0, 10.0));
+    EXPECT_FALSE(S::marginFreeExact(IsRay{Vec3d(0.5), Vec3d(0.0)}, 0.0, 10.0));
+    // Beyond 2^18 voxels: the eye, or the reach of the ray along its axis
+    EXPECT_FALSE(S::marginFreeExact(IsRay{Vec3d(0.0, 0.0, std::nextafter(lim, 1e300)), Vec3d(0.0, 0.0, -1.0)}, 0.0, 1.0));
+    EXPECT_FALSE(S::marginFreeExact(IsRay{Vec3d(0.0), Vec3d(2.0, 0.0, 0.0)}, 0.0, lim / 2.0 + 1.0));
+    EXPECT_FALSE(S::marginFreeExact(IsRay{Vec3d(0.0), Vec3d(1.0, 0.0, 0.0)}, -lim - 1.0, 0.0));
+    // Not a number, or an infinite direction
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_FALSE(S::marginFreeExact(IsRay{Vec3d(0.0, 0.0, nan), Vec3d(0.0, 0.0, 1.0)}, 0.0, 1.0));
+    EXPECT_FALSE(S::marginFreeExact(IsRay{Vec3d(0.0), Vec3d(0.0, 0.0, 1.0)}, 0.0, nan));
+    EXPECT_FALSE(S::marginFreeExact(IsRay{Vec3d(0.0), Vec3d(0.0, std::numeric_limits<double>::infinity(), 0.0)}, 0.0, 1.0));
+}
+
+TEST(Skipping, WithoutTheMarginNoPositionInAGapReadsData)
+{
+    // The margin-free structure over thin data (single voxels, slabs one voxel thick, small
+    // boxes, at every offset within the 4^3 blocks) and rays along each axis in both
+    // directions, from eyes on integers, halves and random points, with direction lengths
+    // 1, 0.5, 3 and 1/3 (anisotropic voxels). Times: regular runs of several steps, and every
+    // span end and the tolerance around it, each +- a few ulps. Wherever a time is in a gap
+    // (integrateRay's rule: outside every span by more than 1e-9 voxels), the trilinear
+    // stencil at the position eye + dir t reads no voxel outside the set
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    auto acc = grid->getAccessor();
+    std::mt19937_64 rng(5);
+    std::uniform_int_distribution<int> coord(-30, 30);
+    for (int i = 0; i < 60; ++i) acc.setValueOn(Coord(coord(rng), coord(rng), coord(rng)), 1.0f);
+    for (int i = -30; i <= 30; i += 3)
+        for (int j = -30; j <= 30; j += 2) acc.setValueOn(Coord(i, j, 7), 0.5f); // a sparse slab
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 2; ++j)
+            for (int k = 0; k < 5; ++k) acc.setValueOn(Coord(-9 + i, 13 + j, -21 + k), 0.25f);
+    const openvdb::CoordBBox domain(Coord(-32), Coord(32));
+    const detail::SkipStructure skip(*grid, domain, 1, detail::SkipValues{},
+                                     BlockOccupancy::kDefaultMaxGroups, 0);
+    ASSERT_EQ(skip.margin, 0);
+    const auto readsData = [&](const Vec3d& p) {
+        const Coord c(int(std::floor(p[0])), int(std::floor(p[1])), int(std::floor(p[2])));
+        for (int i = 0; i < 2; ++i)
+            for (int j = 0; j < 2; ++j)
+                for (int k = 0; k < 2; ++k)
+                    if (acc.getValue(c.offsetBy(i, j, k)) != 0.0f) return true;
+        return false;
+    };
+    std::uniform_real_distribution<double> u01(0.0, 1.0);
+    const Vec3d lo = domain.min().asVec3d(), hi = domain.max().asVec3d();
+    long tested = 0, nearEnds = 0, data = 0;
+    for (int r = 0; r < 1200; ++r) {
+        const int axis = r % 3;
+        const double len[4] = {1.0, 0.5, 3.0, 1.0 / 3.0};
+        Vec3d dir(0.0);
+        dir[axis] = ((r / 3) % 2 ? -1.0 : 1.0) * len[(r / 6) % 4];
+        Vec3d eye;
+        for (int a = 0; a < 3; ++a) {
+            const double x = -31.0 + 62.0 * u01(rng);
+            eye[a] = r % 5 == 0 ? std::floor(x) : (r % 5 == 1 ? std::floor(x) + 0.5 : x);
+        }
+        eye[axis] = dir[axis] > 0.0 ? -100.25 - 50.0 * u01(rng) : 100.0 + 50.0 * u01(rng);
+        const IsRay ray{eye, dir};
+        double t0, t1;
+        if (!clipToBox(ray, lo, hi, t0, t1)) continue;
+        ASSERT_TRUE(detail::SkipStructure::marginFreeExact(ray, t0, t1));
+        GapList gaps;
+        skip.findSpans(ray, t0, t1, nullptr, gaps);
+        const double tol = 1e-9 / ray.dir.length();
+        std::vector<double> times;
+        for (double step : {1.0, 0.5, 0.25, 0.3, 1.0 / 3.0}) {
+            const double dt = step / ray.dir.length();
+            for (uint64_t k = 0; t0 + double(k) * dt <= t1; ++k) times.push_back(t0 + double(k) * dt);
+        }
+        // Every span end and the tolerance around it, a few ulps either way
+        GapList copy = gaps;
+        std::vector<double> ends;
+        for (double t = t0; t <= t1;) {
+            copy.rewind();
+            if (copy.inGap(t, 0.0)) {
+                const double e = copy.gapEnd(0.0);
+                if (!(e <= t1)) break;
+                ends.push_back(e);
+                t = std::nextafter(e, 1e300);
+            } else {
+                const double e = copy.spanEnd(0.0);
+                ends.push_back(e);
+                t = std::nextafter(e, 1e300);
+            }
+        }
+        for (double e : ends) {
+            for (double c : {e, e - tol, e + tol}) {
+                double x = c;
+                for (int u = 0; u < 6; ++u) x = std::nextafter(x, -1e300);
+                for (int u = 0; u < 13; ++u, x = std::nextafter(x, 1e300)) {
+                    times.push_back(x);
+                    ++nearEnds;
+                }
+            }
+        }
+        std::sort(times.begin(), times.end());
+        gaps.rewind();
+        for (double t : times) {
+            if (t < t0 || t > t1) continue;
+            const Vec3d p = ray.pos(t);
+            const bool d = readsData(p);
+            data += d;
+            ++tested;
+            if (gaps.inGap(t, tol)) {
+                ASSERT_FALSE(d) << "ray " << r << " eye " << eye << " dir " << dir << " t " << t << " p " << p;
+            }
+        }
+    }
+    EXPECT_GT(tested, 100000);
+    EXPECT_GT(nearEnds, 20000);
+    EXPECT_GT(data, 5000);
+}
+
+TEST(Skipping, OrthographicViewsAlongAnAxisSkipWithoutTheMarginBitIdentical)
+{
+    // The default view and the views along the other axes: regular sampling with trilinear
+    // or nearest reconstruction skips without the margin (summary: skipMargin 0), and the
+    // output is the same bit for bit as without skipping, at steps that put samples on and
+    // next to voxel faces; the other algorithms, an oblique view and a perspective one keep
+    // the margin (1)
+    for (const std::string path : {std::string("volumes/cortex_smoke_fog.vdb"),
+                                   std::string("volumes/hipip_ironProt_64x64x64_uint8.nhdr")}) {
+        const Volume vol = loadVolume(std::string(VDBC_SOURCE_DIR) + "/" + path, LoadOptions{});
+        Vec3d lo(1e300), hi(-1e300);
+        expandWorldBounds(vol, lo, hi);
+        const TransferFunction tf = TransferFunction::fromPresetOrFile("default");
+        struct View
+        {
+            Vec3d dir;
+            Projection proj;
+        };
+        for (const View& v : {View{Vec3d(0.0, 0.0, -1.0), Projection::Orthographic},
+                              View{Vec3d(0.0, 0.0, 1.0), Projection::Orthographic},
+                              View{Vec3d(-1.0, 0.0, 0.0), Projection::Orthographic},
+                              View{Vec3d(0.0, 1.0, 0.0), Projection::Orthographic},
+                              View{Vec3d(0.0, 0.6, -0.8), Projection::Orthographic},
+                              View{Vec3d(0.0, 0.0, -1.0), Projection::Perspective}}) {
+            const Camera cam = sceneCamera({path, v.dir, 57, 43}, v.proj, lo, hi);
+            const bool along = v.proj == Projection::Orthographic &&
+                               ((v.dir[0] != 0.0) + (v.dir[1] != 0.0) + (v.dir[2] != 0.0)) == 1;
+            for (const std::string spec : {"regular:step=1", "regular:step=0.5", "regular:step=0.3",
+                                           "regular:recon=nearest,step=0.25",
+                                           "regular:value=color,step=0.7", "regular:recon=cubic",
+                                           "cellface"}) {
+                const bool marginFree = along && spec.rfind("regular", 0) == 0 &&
+                                        spec.find("cubic") == std::string::npos;
+                for (Direction dir : {Direction::FrontToBack, Direction::BackToFront}) {
+                    RenderSettings s = sceneSettings(vol, dir, 0.95);
+                    const std::string what = path + " " + spec + " view " +
+                                             std::to_string(v.dir[0]) + "," + std::to_string(v.dir[1]) + "," +
+                                             std::to_string(v.dir[2]) +
+                                             (v.proj == Projection::Perspective ? " perspective" : "");
+                    s.skipEmpty = true;
+                    const auto on = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+                    ASSERT_TRUE(on->acceleration().skipping) << what;
+                    EXPECT_EQ(on->acceleration().skipMargin, marginFree ? 0 : 1) << what;
+                    const SideResult a = renderSides({on.get()}, {"A"}, cam, s).front();
+                    s.skipEmpty = false;
+                    const auto off = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+                    const SideResult b = renderSides({off.get()}, {"A"}, cam, s).front();
+                    expectIdentical(a.image, b.image, what);
+                }
+            }
+        }
+    }
+}
+
+TEST(Skipping, ViewFarFromTheOriginKeepsTheMargin)
+{
+    // Data near the origin, an orthographic view along z from 3e5 voxels away (beyond the
+    // 2^18 voxels of SkipStructure::marginFreeExact): the margin stays, the output is exact
+    openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
+    auto acc = grid->getAccessor();
+    for (int x = 0; x < 6; ++x)
+        for (int y = 0; y < 6; ++y)
+            for (int z = 0; z < 6; ++z) acc.setValueOn(Coord(x, y, z), 0.2f + 0.1f * float((x + 2 * y + 3 * z) % 7));
+    acc.setValueOn(Coord(20, 20, 20), 0.5f);
+    Volume vol;
+    vol.grid = grid;
+    vol.isBBox = grid->evalActiveVoxelBoundingBox();
+    vol.minValue = 0.2f;
+    vol.maxValue = 0.8f;
+    for (double eyeZ : {3e5, 100.0}) {
+        CameraSpec cs;
+        cs.width = cs.height = 16;
+        cs.eye = Vec3d(10.5, 10.5, eyeZ);
+        cs.lookat = Vec3d(10.5, 10.5, 0.0);
+        cs.orthoWidth = 24.0;
+        Vec3d lo(1e300), hi(-1e300);
+        expandWorldBounds(vol, lo, hi);
+        const Camera cam = makeCamera(cs, lo, hi);
+        const TransferFunction tf = vdbc::test::linearTf();
+        RenderSettings s;
+        s.integrator.thresholds = {0.05, 0.5};
+        s.skipEmpty = true;
+        const auto on = makeSideIntegrator(vol, parseAlgorithmSpec("regular"), cam, tf, s);
+        ASSERT_TRUE(on->acceleration().skipping);
+        EXPECT_EQ(on->acceleration().skipMargin, eyeZ > 262144.0 ? 1 : 0) << eyeZ;
+        const SideResult a = renderSides({on.get()}, {"A"}, cam, s).front();
+        s.skipEmpty = false;
+        const auto off = makeSideIntegrator(vol, parseAlgorithmSpec("regular"), cam, tf, s);
+        const SideResult b = renderSides({off.get()}, {"A"}, cam, s).front();
+        expectIdentical(a.image, b.image, "eye z " + std::to_string(eyeZ));
+    }
+}

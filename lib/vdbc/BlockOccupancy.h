@@ -44,7 +44,8 @@
 ///   - Callers keep a margin of at least one voxel between marked data and what a gap may
 ///     read (Render's skipping marks one voxel beyond what its stencils read, on either
 ///     side: detail::SkipStructure): a position that rounding puts just outside the marked
-///     region is then still exact.
+///     region is then still exact. Without the margin only rays along one axis within 2^18
+///     voxels of the origin are exact (detail::SkipStructure::marginFreeExact).
 ///
 /// Memory: 4 bytes per group of the domain (a 1024^3 domain: 16 KiB) plus about 9 KiB per
 /// partly marked group. make() declines domains of more than @a maxGroups groups (the caller then

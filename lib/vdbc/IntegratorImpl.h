@@ -40,9 +40,12 @@ using SharedBricks = std::shared_ptr<const BrickMap>;
 /// that turns them into a ray's spans. A stencil of reach r at position p reads the voxels
 /// floor(p) + [1 - r, r] (trilinear and nearest: r = 1, floor(p) and floor(p) + 1; quadratic
 /// and cubic: r = 2, floor(p) - 1 .. floor(p) + 2), so it reads v only if floor(p) lies in
-/// [v - r, v + r - 1]; the marked blocks hold that range and one voxel more on either side,
-/// which absorbs the rounding of the traversal's block boundaries. So outside the marked
-/// blocks every voxel a stencil can read is in the set. Blocks are marked per leaf of the
+/// [v - r, v + r - 1]; the marked blocks hold that range and a margin of one voxel more on
+/// either side, which absorbs the rounding of the traversal's block boundaries and of the
+/// sample positions. So outside the marked blocks every voxel a stencil can read is in the
+/// set. Without the margin (@a margin 0, the flat traversal only) the marked region is that
+/// range alone; that is exact only for the rays marginFreeExact() accepts, and the
+/// integrator gives every other ray no gaps (see marginFreeExact()). Blocks are marked per leaf of the
 /// volume (the bounding box of its values outside the set, widened so) and per tile, without
 /// a morphology pass. Two traversals, the same blocks:
 ///   - BlockOccupancy (4^3 blocks, a flat two-level DDA) over the domain, for domains of up to
@@ -69,19 +72,22 @@ struct SkipStructure
     openvdb::BoolGrid::Ptr mask;                ///< the sparse mask (huge domains) ...
     std::unique_ptr<Intersector> intersector;   ///< ... and its intersector (null: empty)
     SkipValues values;
+    int margin = 1; ///< voxels marked beyond what the stencils read, on either side (0 or 1)
 
     /// @a skip must hold the grid's background (the value of everything outside the leaves
     /// and tiles; IntegratorBase::enableSkipping ensures it). @a domain: the voxels rays are
-    /// clipped to.
+    /// clipped to. @a marginVoxels: 1, or 0 for no margin (taken only with the flat traversal;
+    /// the sparse mask keeps 1).
     SkipStructure(const openvdb::FloatGrid& grid, const openvdb::CoordBBox& domain, int reach,
                   const SkipValues& skip,
-                  size_t maxGroups = BlockOccupancy::kDefaultMaxGroups)
+                  size_t maxGroups = BlockOccupancy::kDefaultMaxGroups, int marginVoxels = 1)
         : blocks(BlockOccupancy::make(domain, maxGroups))
         , values(skip)
+        , margin(blocks && marginVoxels == 0 ? 0 : 1)
     {
         using FloatLeaf = openvdb::FloatTree::LeafNodeType;
         constexpr int kDim = int(FloatLeaf::DIM);
-        const int padLo = reach + 1, padHi = reach; // see the struct's comment
+        const int padLo = reach + margin, padHi = reach - 1 + margin; // see the struct's comment
         std::optional<openvdb::BoolGrid::Accessor> sparseAcc; // the sparse mask's, if any
         if (!blocks) {
             mask = openvdb::BoolGrid::create(false);
@@ -185,6 +191,31 @@ struct SkipStructure
         return openvdb::CoordBBox(Coord(xLo, yLo, zLo), Coord(xHi, yHi, zHi));
     }
 
+    /// Whether skipping without the margin is exact for @a ray over [t0, t1]. The ray must move
+    /// along one axis a only (dir zero on the other two: there its positions are the eye's
+    /// coordinates, exactly, and the traversal reads the eye's voxel column exactly), and
+    /// |eye[a]| and |dir[a]| max(|t0|, |t1|) must be at most 2^18 voxels. Then along a, the
+    /// block faces' ray times ((face - eye) / dir, three roundings) and the sample positions
+    /// (eye + dir t, two roundings) are each within 3 u 2^18 voxels (u = 2^-53) of the exact
+    /// ones, 2e-10 together, less than the 1e-9 voxels by which a sample must lie outside
+    /// every span to be in a gap (GapList::inGap with integrateRay's tolerance): a sample in a
+    /// gap has its position outside the marked region, and so reads only voxels of the set.
+    static bool marginFreeExact(const IsRay& ray, double t0, double t1)
+    {
+        constexpr double kLimit = double(1 << 18);
+        int moving = -1;
+        for (int a = 0; a < 3; ++a) {
+            if (ray.dir[a] == 0.0) continue;
+            if (moving >= 0) return false;
+            moving = a;
+        }
+        if (moving < 0) return false;
+        const double d = std::abs(ray.dir[moving]);
+        // (false for a NaN or an infinity)
+        return std::abs(ray.eye[moving]) <= kLimit && d * std::abs(t0) <= kLimit &&
+               d * std::abs(t1) <= kLimit;
+    }
+
     /// The ray's spans in [t0, t1] (inside @a domain) into @a gaps.
     template<class GapsT>
     void findSpans(const IsRay& ray, double t0, double t1, Intersector* rayIntersector,
@@ -272,6 +303,10 @@ public:
     {
         int reach;          ///< its stencil's (stencilReach)
         bool transparentOk; ///< it can skip values the transfer function makes transparent
+        /// its samples' positions are eye + dir t at the times it tests against the gaps,
+        /// and its stencil reads exactly floor(p) + [1 - reach, reach]: regular sampling with
+        /// nearest or trilinear reconstruction (SkipStructure::marginFreeExact)
+        bool marginFreeOk = false;
     };
 
     /// Builds the voxel copy (or takes @a shared) and, with @a skip, the skipping structure.
@@ -304,7 +339,7 @@ public:
         // copy's table) run while the other keeps the second core busy (the copy's first
         // touch of its pages, mostly). Both are deterministic whatever the schedule.
         tbb::parallel_invoke(buildBricks, [&] {
-            enableSkipping(settings, skip->reach, skip->transparentOk);
+            enableSkipping(settings, *skip);
         });
     }
 
@@ -347,8 +382,10 @@ public:
     ///        transparent: regular sampling, and a sample that is transparent wherever its
     ///        stencil's voxels are (colour interpolation, or data interpolation that stays
     ///        inside the voxels' range: nearest, trilinear)
-    void enableSkipping(const RenderSettings& settings, int reach, bool transparentOk)
+    void enableSkipping(const RenderSettings& settings, const SkipRequest& request)
     {
+        const int reach = request.reach;
+        const bool transparentOk = request.transparentOk;
         const float bg = mVolume.grid->background();
         if (!settings.skipEmpty) return;
         // VolumeRayIntersector, the traversal of domains too large for the flat one, needs
@@ -366,7 +403,28 @@ public:
         if (!skip) return;
         // Nothing to skip anywhere in the domain (a dense volume): march without gaps
         if (SkipStructure::everyBlockHoldsData(*mVolume.grid, mVolume.isBBox, *skip)) return;
-        mSkip = std::make_unique<SkipStructure>(*mVolume.grid, mVolume.isBBox, reach, *skip);
+        // Without the margin where every ray of the view allows it (marginFreeExact): an
+        // orthographic view along an axis of index space (the default view), whose rays share
+        // one direction, within 2^18 voxels of the origin (the corner rays, which bound every
+        // ray's eye and clipped times). Such a view reads about a tenth fewer samples on
+        // small features (two voxels fewer per crossing). A ray that does not qualify after
+        // all gets no gaps (findGapsOf): the same output, without skipping
+        int margin = 1;
+        if (request.marginFreeOk && mCamera.projection() == Projection::Orthographic) {
+            bool all = true;
+            for (int y : {0, mCamera.height() - 1}) {
+                for (int x : {0, mCamera.width() - 1}) {
+                    const IsRay ray = isRay(x, y);
+                    double t0, t1;
+                    // (a corner ray that misses the domain: its eye alone)
+                    if (!clipToBox(ray, mIsLo, mIsHi, t0, t1)) t0 = t1 = 0.0;
+                    all = all && SkipStructure::marginFreeExact(ray, t0, t1);
+                }
+            }
+            if (all) margin = 0;
+        }
+        mSkip = std::make_unique<SkipStructure>(*mVolume.grid, mVolume.isBBox, reach, *skip,
+                                                BlockOccupancy::kDefaultMaxGroups, margin);
         // Nothing to skip anywhere in the domain: march without gaps (the same samples)
         if (mSkip->coversAll(mVolume.isBBox)) mSkip.reset();
     }
@@ -453,6 +511,8 @@ public:
     GapList* findGapsOf(AccessorTask& task, const IsRay& ray, double t0, double t1) const
     {
         if (!mSkip) return nullptr;
+        // Without the margin, only the rays for which that is exact have gaps
+        if (mSkip->margin == 0 && !SkipStructure::marginFreeExact(ray, t0, t1)) return nullptr;
         // A ray with the key of a recent ray of this task has its spans
         // (BlockOccupancy::RayKey): the rays of an orthographic view along an axis that pass
         // through one voxel column, in this row of the tile and the rows before. Only a ray
@@ -488,6 +548,7 @@ public:
         AccelerationInfo a;
         a.skipping = mSkip != nullptr;
         a.skipsTransparent = mSkip && !mSkip->values.zeros;
+        a.skipMargin = mSkip ? mSkip->margin : 0;
         if (mBricks) {
             const BrickMap::Storage st = mBricks->storage();
             a.bricks = st == BrickMap::Storage::U8 ? "u8" : st == BrickMap::Storage::U16 ? "u16" : "f32";
@@ -541,7 +602,7 @@ public:
                     const RenderSettings& settings, const SharedBricks& shared,
                     const SamplingT& sampling)
         : IntegratorBase(volume, camera, tf, settings, shared,
-                         SkipRequest{stencilReach<Recon>(), kTransparentOk})
+                         SkipRequest{stencilReach<Recon>(), kTransparentOk, kMarginFreeOk})
         , mSampling(sampling)
     {
     }
@@ -566,6 +627,13 @@ private:
         std::is_same_v<SamplingT, RegularSampling> &&
         (EvaluatorT::kMode != ValueMode::Data || std::is_same_v<Recon, NearestRecon> ||
          std::is_same_v<Recon, TrilinearRecon>);
+
+    /// Skipping without the margin may be exact (SkipRequest::marginFreeOk): regular
+    /// sampling (positions eye + dir t, RegularSampling::marchSpans) with nearest or trilinear
+    /// reconstruction (the voxels floor(p) and floor(p) + 1 per axis)
+    static constexpr bool kMarginFreeOk =
+        std::is_same_v<SamplingT, RegularSampling> &&
+        (std::is_same_v<Recon, NearestRecon> || std::is_same_v<Recon, TrilinearRecon>);
 
     SamplingT mSampling;
 };

@@ -504,6 +504,7 @@ Report runJob(const Job& job)
     auto accelJson = [](const AccelerationInfo& a) {
         Json j = {{"skipping", a.skipping ? (a.skipsTransparent ? "zeros+transparent" : "zeros")
                                           : "none"}};
+        if (a.skipping) j["skipMargin"] = a.skipMargin;
         if (a.bricks.empty()) {
             j["bricks"] = "none";
         } else {

@@ -110,6 +110,7 @@ struct AccelerationInfo
 {
     bool skipping = false;   ///< an empty-space skipping structure is in use
     bool skipsTransparent = false; ///< it skips TF-transparent values, not only zeros
+    int skipMargin = 0;      ///< voxels marked beyond the stencils' reach (0 or 1; skipping)
     std::string bricks;      ///< voxel copy storage (BrickMap.h): "u8", "u16", "f32"; empty: none
     std::string brickLayout; ///< "bricks" (9^3 per block) or "dense" (one array of the box)
     size_t brickCount = 0;   ///< bricks (layout "bricks")
