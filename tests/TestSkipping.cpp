@@ -866,7 +866,7 @@ TEST(Skipping, OrthographicViewsAlongAnAxisSkipWithoutTheMarginBitIdentical)
     // output is the same bit for bit as without skipping, at steps that put samples on and
     // next to voxel faces; the other algorithms, an oblique view and a perspective one keep
     // the margin (1)
-    for (const std::string path : {std::string("volumes/cortex_smoke_fog.vdb"),
+    for (const std::string& path : {std::string("volumes/cortex_smoke_fog.vdb"),
                                    std::string("volumes/hipip_ironProt_64x64x64_uint8.nhdr")}) {
         const Volume vol = loadVolume(std::string(VDBC_SOURCE_DIR) + "/" + path, LoadOptions{});
         Vec3d lo(1e300), hi(-1e300);
