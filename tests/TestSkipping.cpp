@@ -32,6 +32,31 @@ void expectIdentical(const Image& a, const Image& b, const std::string& what)
     }
 }
 
+/// A volume over @a grid: its active voxels' bounding box, the value range [lo, hi].
+Volume volumeOf(const openvdb::FloatGrid::Ptr& grid, float lo, float hi)
+{
+    Volume vol;
+    vol.grid = grid;
+    vol.isBBox = grid->evalActiveVoxelBoundingBox();
+    vol.minValue = lo;
+    vol.maxValue = hi;
+    return vol;
+}
+
+/// An orthographic camera of @a res^2 pixels from @a eye towards @a lookat, @a width world
+/// units wide, over @a vol.
+Camera placedCamera(const Volume& vol, int res, const Vec3d& eye, const Vec3d& lookat, double width)
+{
+    CameraSpec cs;
+    cs.width = cs.height = res;
+    cs.eye = eye;
+    cs.lookat = lookat;
+    cs.orthoWidth = width;
+    Vec3d lo(1e300), hi(-1e300);
+    expandWorldBounds(vol, lo, hi);
+    return makeCamera(cs, lo, hi);
+}
+
 struct Scene
 {
     std::string path;
@@ -591,22 +616,11 @@ TEST(Skipping, HugeDomainFallbackRendersBitIdentical)
                 acc.setValueOn(Coord(x, y, 16000 + z), 0.9f - 0.1f * float((x * y + z) % 5));
             }
     acc.setValueOn(Coord(17000, 17000, 17000), 0.5f);
-    Volume vol;
-    vol.grid = grid;
-    vol.isBBox = grid->evalActiveVoxelBoundingBox();
-    vol.minValue = 0.2f;
-    vol.maxValue = 0.9f;
+    const Volume vol = volumeOf(grid, 0.2f, 0.9f);
     ASSERT_EQ(vol.isBBox, openvdb::CoordBBox(Coord(0), Coord(17000)));
     ASSERT_FALSE(BlockOccupancy::fits(vol.isBBox));
 
-    CameraSpec cs;
-    cs.width = cs.height = 12;
-    cs.eye = Vec3d(2.5, 2.5, 17100.0);
-    cs.lookat = Vec3d(2.5, 2.5, 0.0);
-    cs.orthoWidth = 7.0;
-    Vec3d lo(1e300), hi(-1e300);
-    expandWorldBounds(vol, lo, hi);
-    const Camera cam = makeCamera(cs, lo, hi);
+    const Camera cam = placedCamera(vol, 12, Vec3d(2.5, 2.5, 17100.0), Vec3d(2.5, 2.5, 0.0), 7.0);
     const TransferFunction tf = vdbc::test::linearTf();
     for (const char* spec : {"regular", "regular:recon=cubic", "cellface"}) {
         RenderSettings s;
@@ -676,56 +690,33 @@ TEST(Skipping, LeafBoxIsTheBoundingBoxOfTheValuesOutsideTheSet)
     }
 }
 
-TEST(Skipping, MarkedBlocksAreWhatTheStencilsReadAndOneVoxelMore)
+TEST(Skipping, MarkedBlocksAreWhatTheStencilsReadAndTheMargin)
 {
-    // One voxel v outside the set: exactly the 4^3 blocks that meet [v - reach - 1, v + reach]
-    // per axis are marked (a stencil of reach r at p reads floor(p) + [1 - r, r], so it reads
-    // v only from floor(p) in [v - r, v + r - 1]; one voxel more on either side absorbs the
-    // traversal's rounding). Every offset of v within a block, both reaches
+    // One voxel v outside the set: exactly the 4^3 blocks that meet [v - reach - m, v + reach
+    // - 1 + m] per axis are marked, m the margin (a stencil of reach r at p reads floor(p) +
+    // [1 - r, r], so it reads v only from floor(p) in [v - r, v + r - 1]; with the margin 1,
+    // one voxel more on either side absorbs the traversal's rounding). Every offset of v
+    // within a block, both reaches, both margins
     const openvdb::CoordBBox domain(Coord(-40), Coord(40));
-    for (int reach : {1, 2}) {
-        for (int off = 0; off < 4; ++off) {
-            const Coord v(off - 4, 8 + off, -off);
-            auto grid = openvdb::FloatGrid::create(0.0f);
-            grid->tree().setValue(v, 1.0f);
-            const detail::SkipStructure skip(*grid, domain, reach, detail::SkipValues{});
-            ASSERT_TRUE(skip.blocks);
-            const openvdb::CoordBBox& blocks = skip.blocks->blocks();
-            for (auto b = blocks.begin(); b; ++b) {
-                bool meets = true;
-                for (int a = 0; a < 3; ++a) {
-                    const int lo = (*b)[a] * 4, hi = lo + 3;
-                    meets = meets && hi >= v[a] - reach - 1 && lo <= v[a] + reach;
+    for (int margin : {1, 0}) {
+        for (int reach : {1, 2}) {
+            for (int off = 0; off < 4; ++off) {
+                const Coord v(off - 4, 8 + off, -off);
+                auto grid = openvdb::FloatGrid::create(0.0f);
+                grid->tree().setValue(v, 1.0f);
+                const detail::SkipStructure skip(*grid, domain, reach, detail::SkipValues{},
+                                                 BlockOccupancy::kDefaultMaxGroups, margin);
+                ASSERT_TRUE(skip.blocks);
+                ASSERT_EQ(skip.margin, margin);
+                for (auto b = skip.blocks->blocks().begin(); b; ++b) {
+                    bool meets = true;
+                    for (int a = 0; a < 3; ++a) {
+                        const int lo = (*b)[a] * 4, hi = lo + 3;
+                        meets = meets && hi >= v[a] - reach - margin && lo <= v[a] + reach - 1 + margin;
+                    }
+                    ASSERT_EQ(meets, skip.blocks->isMarked(*b)) << "margin " << margin << " reach "
+                                                                << reach << " voxel " << v << " block " << *b;
                 }
-                ASSERT_EQ(meets, skip.blocks->isMarked(*b))
-                    << "reach " << reach << " voxel " << v << " block " << *b;
-            }
-        }
-    }
-}
-
-TEST(Skipping, MarkedBlocksWithoutTheMarginAreWhatTheStencilsRead)
-{
-    // Margin 0: one voxel v outside the set marks exactly the blocks that meet
-    // [v - reach, v + reach - 1] per axis, the floor(p) whose stencil reads v
-    const openvdb::CoordBBox domain(Coord(-40), Coord(40));
-    for (int reach : {1, 2}) {
-        for (int off = 0; off < 4; ++off) {
-            const Coord v(off - 4, 8 + off, -off);
-            auto grid = openvdb::FloatGrid::create(0.0f);
-            grid->tree().setValue(v, 1.0f);
-            const detail::SkipStructure skip(*grid, domain, reach, detail::SkipValues{},
-                                             BlockOccupancy::kDefaultMaxGroups, 0);
-            ASSERT_TRUE(skip.blocks);
-            ASSERT_EQ(skip.margin, 0);
-            for (auto b = skip.blocks->blocks().begin(); b; ++b) {
-                bool meets = true;
-                for (int a = 0; a < 3; ++a) {
-                    const int lo = (*b)[a] * 4, hi = lo + 3;
-                    meets = meets && hi >= v[a] - reach && lo <= v[a] + reach - 1;
-                }
-                ASSERT_EQ(meets, skip.blocks->isMarked(*b))
-                    << "reach " << reach << " voxel " << v << " block " << *b;
             }
         }
     }
@@ -923,20 +914,9 @@ TEST(Skipping, ViewFarFromTheOriginKeepsTheMargin)
         for (int y = 0; y < 6; ++y)
             for (int z = 0; z < 6; ++z) acc.setValueOn(Coord(x, y, z), 0.2f + 0.1f * float((x + 2 * y + 3 * z) % 7));
     acc.setValueOn(Coord(20, 20, 20), 0.5f);
-    Volume vol;
-    vol.grid = grid;
-    vol.isBBox = grid->evalActiveVoxelBoundingBox();
-    vol.minValue = 0.2f;
-    vol.maxValue = 0.8f;
+    const Volume vol = volumeOf(grid, 0.2f, 0.8f);
     for (double eyeZ : {3e5, 100.0}) {
-        CameraSpec cs;
-        cs.width = cs.height = 16;
-        cs.eye = Vec3d(10.5, 10.5, eyeZ);
-        cs.lookat = Vec3d(10.5, 10.5, 0.0);
-        cs.orthoWidth = 24.0;
-        Vec3d lo(1e300), hi(-1e300);
-        expandWorldBounds(vol, lo, hi);
-        const Camera cam = makeCamera(cs, lo, hi);
+        const Camera cam = placedCamera(vol, 16, Vec3d(10.5, 10.5, eyeZ), Vec3d(10.5, 10.5, 0.0), 24.0);
         const TransferFunction tf = vdbc::test::linearTf();
         RenderSettings s;
         s.integrator.thresholds = {0.05, 0.5};
