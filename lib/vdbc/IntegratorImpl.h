@@ -45,9 +45,9 @@ using SharedBricks = std::shared_ptr<const BrickMap>;
 /// sample positions. So outside the marked blocks every voxel a stencil can read is in the
 /// set. Without the margin (@a margin 0, the flat traversal only) the marked region is that
 /// range alone; that is exact only for the rays marginFreeExact() accepts, and the
-/// integrator gives every other ray no gaps (see marginFreeExact()). Blocks are marked per leaf of the
-/// volume (the bounding box of its values outside the set, widened so) and per tile, without
-/// a morphology pass. Two traversals, the same blocks:
+/// integrator gives every other ray no gaps. Blocks are marked per leaf of the volume (the
+/// bounding box of its values outside the set, widened so) and per tile, without a
+/// morphology pass. Two traversals, the same blocks:
 ///   - BlockOccupancy (4^3 blocks, a flat two-level DDA) over the domain, for domains of up to
 ///     @a maxGroups 64^3 groups (BlockOccupancy::kDefaultMaxGroups: 64 MB of table, a
 ///     16384^3 domain);
@@ -403,12 +403,12 @@ public:
         if (!skip) return;
         // Nothing to skip anywhere in the domain (a dense volume): march without gaps
         if (SkipStructure::everyBlockHoldsData(*mVolume.grid, mVolume.isBBox, *skip)) return;
-        // Without the margin where every ray of the view allows it (marginFreeExact): an
+        // Without the margin where the view's rays allow it (marginFreeExact): an
         // orthographic view along an axis of index space (the default view), whose rays share
-        // one direction, within 2^18 voxels of the origin (the corner rays, which bound every
-        // ray's eye and clipped times). Such a view reads about a tenth fewer samples on
-        // small features (two voxels fewer per crossing). A ray that does not qualify after
-        // all gets no gaps (findGapsOf): the same output, without skipping
+        // one direction, within 2^18 voxels of the origin, judged by its four corner rays.
+        // Such a view reads about a tenth fewer samples on small features (two voxels fewer
+        // per crossing). findGapsOf checks every ray again: one that does not qualify gets no
+        // gaps, the same output without skipping
         int margin = 1;
         if (request.marginFreeOk && mCamera.projection() == Projection::Orthographic) {
             bool all = true;
