@@ -161,6 +161,19 @@ public:
         }
     }
 
+    /// The one axis along which @a dir moves (finitely), when it is parallel to the other two;
+    /// else -1.
+    static int soleAxis(const openvdb::Vec3d& dir)
+    {
+        int axis = -1;
+        for (int a = 0; a < 3; ++a) {
+            if (dir[a] == 0.0) continue;
+            if (axis >= 0 || !std::isfinite(dir[a])) return -1;
+            axis = a;
+        }
+        return axis;
+    }
+
     /// spans() by the DDA at both levels whatever the direction, a call per marked block (no
     /// run of whole blocks joined): the reference that spans() of a ray along an axis is
     /// tested against.
@@ -181,18 +194,6 @@ private:
         return inv;
     }
 
-    /// The one axis along which @a dir moves (finitely), when it is parallel to the other two;
-    /// else -1.
-    static int soleAxis(const openvdb::Vec3d& dir)
-    {
-        int axis = -1;
-        for (int a = 0; a < 3; ++a) {
-            if (dir[a] == 0.0) continue;
-            if (axis >= 0 || !std::isfinite(dir[a])) return -1;
-            axis = a;
-        }
-        return axis;
-    }
 
     /// Group @a g's part of the walk, [ta, tb]: nothing if it is empty, one piece if it is
     /// full, else the ray clipped to the box of its marked blocks handed to

@@ -203,12 +203,7 @@ struct SkipStructure
     static bool marginFreeExact(const IsRay& ray, double t0, double t1)
     {
         constexpr double kLimit = double(1 << 18);
-        int moving = -1;
-        for (int a = 0; a < 3; ++a) {
-            if (ray.dir[a] == 0.0) continue;
-            if (moving >= 0) return false;
-            moving = a;
-        }
+        const int moving = BlockOccupancy::soleAxis(ray.dir);
         if (moving < 0) return false;
         const double d = std::abs(ray.dir[moving]);
         // (false for a NaN or an infinity)
@@ -377,15 +372,13 @@ public:
                                               mSettings.simd);
     }
 
-    /// Build the skipping structure when the settings ask for it and the grid allows it.
-    /// @param transparentOk the integrator can skip values the transfer function makes
-    ///        transparent: regular sampling, and a sample that is transparent wherever its
-    ///        stencil's voxels are (colour interpolation, or data interpolation that stays
-    ///        inside the voxels' range: nearest, trilinear)
+    /// Build the skipping structure when the settings ask for it and the grid allows it, for
+    /// @a request's stencil reach. Its transparentOk: the integrator can skip values the
+    /// transfer function makes transparent (regular sampling, and a sample that is transparent
+    /// wherever its stencil's voxels are: colour interpolation, or data interpolation that
+    /// stays inside the voxels' range, nearest and trilinear); its marginFreeOk: see below.
     void enableSkipping(const RenderSettings& settings, const SkipRequest& request)
     {
-        const int reach = request.reach;
-        const bool transparentOk = request.transparentOk;
         const float bg = mVolume.grid->background();
         if (!settings.skipEmpty) return;
         // VolumeRayIntersector, the traversal of domains too large for the flat one, needs
@@ -394,7 +387,7 @@ public:
         std::optional<SkipValues> skip;
         // Transparent values: only when no metric needs the values themselves (the per-ray
         // minimum and maximum are over every sample, and skipped samples are not read)
-        if (transparentOk && !settings.integrator.valueRange) skip = transparentValues();
+        if (request.transparentOk && !settings.integrator.valueRange) skip = transparentValues();
         // The skippable set must hold the background (the value of everything outside the
         // tree's leaves and tiles); when the transparent interval, shrunk by its margin, does
         // not (a TF transparent only at the background's value itself), skip the zeros
@@ -423,8 +416,8 @@ public:
             }
             if (all) margin = 0;
         }
-        mSkip = std::make_unique<SkipStructure>(*mVolume.grid, mVolume.isBBox, reach, *skip,
-                                                BlockOccupancy::kDefaultMaxGroups, margin);
+        mSkip = std::make_unique<SkipStructure>(*mVolume.grid, mVolume.isBBox, request.reach,
+                                                *skip, BlockOccupancy::kDefaultMaxGroups, margin);
         // Nothing to skip anywhere in the domain: march without gaps (the same samples)
         if (mSkip->coversAll(mVolume.isBBox)) mSkip.reset();
     }
