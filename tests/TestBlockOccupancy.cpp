@@ -377,7 +377,8 @@ TEST(BlockOccupancy, RaysWithEqualKeysGetTheSameSpans)
 }
 
 // A ray that moves along one axis alone takes spans()'s column walk (the group's marks along
-// the ray as 16 bits, a run of whole blocks as one piece) instead of the DDA. Its spans must
+// the ray as 16 bits, a run of whole blocks as one piece; none where finish()'s column map
+// has no marked block in its column) instead of the DDA. Its spans must
 // be the DDA's to the bit once touching pieces are joined (what GapList::addSpan does): on a
 // domain with negative corners, full and partly marked groups, whole and partly covered
 // blocks; rays in both directions along each axis, eyes on voxel planes, on block and group
@@ -412,7 +413,7 @@ TEST(BlockOccupancy, RaysAlongAnAxisGetTheSpansOfTheWalk)
         });
         return s;
     };
-    int compared = 0, nonEmpty = 0, fewerCalls = 0;
+    int compared = 0, nonEmpty = 0, fewerCalls = 0, unmarkedColumns = 0;
     for (int r = 0; r < 20000; ++r) {
         const int along = r % 3;
         Vec3d dir(0.0);
@@ -454,10 +455,83 @@ TEST(BlockOccupancy, RaysAlongAnAxisGetTheSpansOfTheWalk)
         }
         EXPECT_LE(calls, ddaCalls);
         fewerCalls += calls < ddaCalls;
+        unmarkedColumns += !o->columnMarked(along, eye); // spans() took no walk
         ++compared;
         nonEmpty += !s.empty();
     }
     EXPECT_GT(compared, 16000);
     EXPECT_GT(nonEmpty, 8000);
     EXPECT_GT(fewerCalls, 2000); // runs of whole blocks were joined
+    EXPECT_GT(unmarkedColumns, 1000); // columns without a marked block: no walk
+}
+
+// finish()'s column maps: columnMarked(a, eye) is false exactly for the columns of blocks along
+// axis a (inside the domain) of which no block is marked, found here block by block with
+// isMarked(); true before finish(), outside the domain, and after a later mark until finish()
+// runs again. On a domain with negative corners, a full group, boxes reaching outside the
+// domain and eyes anywhere inside each column.
+TEST(BlockOccupancy, ColumnMapsHoldTheColumnsWithAMarkedBlock)
+{
+    std::mt19937_64 rng(23);
+    std::uniform_real_distribution<double> u01(0.0, 1.0);
+    const CoordBBox domain(Coord(-37, -20, -70), Coord(100, 90, 60));
+    auto o = BlockOccupancy::make(domain);
+    ASSERT_TRUE(o);
+    std::vector<CoordBBox> boxes;
+    boxes.emplace_back(Coord(0, 0, 0), Coord(63, 63, 63)); // a full group
+    boxes.emplace_back(Coord(95, -30, 50), Coord(130, -15, 80)); // partly outside
+    for (int i = 0; i < 60; ++i) {
+        const Coord lo = randomVoxel(domain, rng, u01);
+        boxes.emplace_back(lo, lo.offsetBy(int(u01(rng) * 6), int(u01(rng) * 6), int(u01(rng) * 6)));
+    }
+    const CoordBBox blocks = o->blocks();
+    // Every column of axis a, with an eye at a random point of it (eye[a] anywhere)
+    auto check = [&](bool built) {
+        int marked = 0, unmarked = 0;
+        for (int a = 0; a < 3; ++a) {
+            const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
+            for (int bu = blocks.min()[u]; bu <= blocks.max()[u]; ++bu)
+                for (int bv = blocks.min()[v]; bv <= blocks.max()[v]; ++bv) {
+                    bool any = false;
+                    Coord b;
+                    b[u] = bu;
+                    b[v] = bv;
+                    for (b[a] = blocks.min()[a]; b[a] <= blocks.max()[a] && !any; ++b[a]) {
+                        any = o->isMarked(b);
+                    }
+                    Vec3d eye;
+                    eye[a] = -1000.0 + 2000.0 * u01(rng);
+                    eye[u] = double(bu * kB) + u01(rng) * kB;
+                    eye[v] = double(bv * kB) + u01(rng) * kB;
+                    ASSERT_EQ(o->columnMarked(a, eye), any || !built)
+                        << "axis " << a << " column " << bu << "," << bv;
+                    (any ? marked : unmarked) += 1;
+                }
+            // Outside the domain on either side, on either axis: true
+            Vec3d eye(0.0);
+            eye[u] = double((blocks.max()[u] + 1) * kB) + 0.5;
+            EXPECT_TRUE(o->columnMarked(a, eye));
+            eye[u] = double(blocks.min()[u] * kB) - 0.5;
+            EXPECT_TRUE(o->columnMarked(a, eye));
+            eye[u] = 0.0;
+            eye[v] = double(blocks.min()[v] * kB) - 1e-9;
+            EXPECT_TRUE(o->columnMarked(a, eye));
+        }
+        EXPECT_GT(marked, 500);
+        EXPECT_GT(unmarked, 500);
+    };
+    o->markVoxels(boxes.data(), boxes.size());
+    check(false); // before finish(): every column may hold marks
+    o->finish();
+    check(true);
+    EXPECT_TRUE(o->columnMarked(2, Vec3d(10.0, 10.0, 0.0))); // inside the full group
+    // A later mark drops the maps; finish() builds them again, with the new block
+    const Coord lone(-30, 80, -60);
+    const Vec3d through(lone.x() + 0.5, lone.y() + 0.5, 0.0);
+    ASSERT_FALSE(o->columnMarked(2, through)) << "the test needs a column without marks there";
+    o->markVoxels(CoordBBox(lone, lone));
+    check(false);
+    o->finish();
+    check(true);
+    EXPECT_TRUE(o->columnMarked(2, through));
 }

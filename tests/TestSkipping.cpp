@@ -931,3 +931,117 @@ TEST(Skipping, ViewFarFromTheOriginKeepsTheMargin)
         expectIdentical(a.image, b.image, "eye z " + std::to_string(eyeZ));
     }
 }
+
+// A ray with no span reads only zeros, so its record depends on its times and direction alone,
+// and a task hands the record of its last such ray to the next one with the same t0, t1 and
+// direction (TypedIntegrator::integrate). Every pixel's record through one task (which reuses)
+// is the record of a fresh task (which cannot), field by field and bit for bit: views along
+// three axes (rays beside the data share their times), an oblique orthographic view (rays of a
+// row share them) and a perspective one (no two rays share a direction: no reuse), regular
+// sampling at steps on and off the voxels, nearest and colour interpolation, both directions,
+// and a transfer function whose zero is not transparent (empty rays composite, and reach a
+// threshold).
+TEST(Skipping, RaysBesideTheDataShareOneRecordBitForBit)
+{
+    openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
+    auto acc = grid->getAccessor();
+    for (int x = 0; x < 6; ++x)
+        for (int y = 0; y < 6; ++y)
+            for (int z = 0; z < 6; ++z) {
+                acc.setValueOn(Coord(5 + x, 8 + y, 30 + z), 0.2f + 0.1f * float((x + 2 * y + 3 * z) % 7));
+                acc.setValueOn(Coord(33 + x, 36 + y, 9 + z), 0.8f - 0.1f * float((3 * x + y + z) % 5));
+            }
+    acc.setValueOn(Coord(0, 0, 0), 0.0f); // the domain: 48^3 voxels, mostly zeros
+    acc.setValueOn(Coord(47, 47, 47), 0.0f);
+    const Volume vol = volumeOf(grid, 0.0f, 0.8f);
+    const TransferFunction clear = vdbc::test::linearTf();
+    const TransferFunction foggy({ControlPoint{0.0f, Rgba{0.2f, 0.3f, 0.4f, 0.02f}},
+                                  ControlPoint{1.0f, Rgba{1.0f, 1.0f, 1.0f, 0.5f}}},
+                                 "foggy");
+    auto bits = [](auto v) {
+        uint64_t b = 0;
+        std::memcpy(&b, &v, sizeof v);
+        return b;
+    };
+    struct View
+    {
+        Vec3d eye, lookat;
+        bool perspective;
+        bool shares; ///< rays beside the data share their times and direction
+    };
+    const Vec3d c(24.0, 24.0, 24.0);
+    for (const View& v : {View{c + Vec3d(0, 0, 90), c, false, true},
+                          View{c - Vec3d(90, 0, 0), c, false, true},
+                          View{c + Vec3d(0, 90, 0), c, false, true},
+                          View{c + Vec3d(0, 54, 72), c, false, true},
+                          View{c + Vec3d(7, 9, 80), c, true, false}}) {
+        CameraSpec cs;
+        cs.width = 37;
+        cs.height = 29;
+        cs.eye = v.eye;
+        cs.lookat = v.lookat;
+        cs.orthoWidth = 60.0;
+        cs.projection = v.perspective ? Projection::Perspective : Projection::Orthographic;
+        if (v.eye[0] == c[0] && v.eye[2] == c[2]) cs.up = Vec3d(0.0, 0.0, 1.0); // the view along y
+        Vec3d lo(1e300), hi(-1e300);
+        expandWorldBounds(vol, lo, hi);
+        const Camera cam = makeCamera(cs, lo, hi);
+        for (const TransferFunction* tf : {&clear, &foggy}) {
+            for (const char* spec : {"regular:step=1", "regular:step=0.37", "regular:recon=nearest",
+                                     "regular:value=color,step=0.5"}) {
+                for (Direction dir : {Direction::FrontToBack, Direction::BackToFront}) {
+                    RenderSettings s;
+                    s.rangeLo = 0.0f;
+                    s.rangeHi = 0.8f;
+                    s.integrator.thresholds = {0.05, 0.3, 0.9};
+                    s.integrator.direction = dir;
+                    s.skipEmpty = true;
+                    const std::string what = std::string(spec) + " " + tf->name() + " eye " +
+                                             std::to_string(v.eye[0]) + "," + std::to_string(v.eye[1]) +
+                                             "," + std::to_string(v.eye[2]) +
+                                             (dir == Direction::BackToFront ? " btf" : " ftb");
+                    const auto side = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, *tf, s);
+                    ASSERT_TRUE(side->acceleration().skipping) << what;
+                    const auto shared = side->makeTask();
+                    auto* t = dynamic_cast<detail::IntegratorBase::AccessorTask*>(shared.get());
+                    ASSERT_TRUE(t) << what;
+                    int emptyRays = 0;
+                    for (int y = 0; y < cam.height(); ++y) {
+                        for (int x = 0; x < cam.width(); ++x) {
+                            RayRecord a, b;
+                            side->integrate(*shared, x, y, a, nullptr);
+                            const auto fresh = side->makeTask();
+                            side->integrate(*fresh, x, y, b, nullptr);
+                            const std::string at = what + " pixel " + std::to_string(x) + "," + std::to_string(y);
+                            ASSERT_EQ(a.hit, b.hit) << at;
+                            ASSERT_EQ(a.nSamples, b.nSamples) << at;
+                            for (int k = 0; k < 4; ++k) {
+                                ASSERT_EQ(bits((&a.color.r)[k]), bits((&b.color.r)[k])) << at;
+                            }
+                            ASSERT_EQ(bits(a.minValue), bits(b.minValue)) << at;
+                            ASSERT_EQ(bits(a.maxValue), bits(b.maxValue)) << at;
+                            ASSERT_EQ(bits(a.entry), bits(b.entry)) << at;
+                            ASSERT_EQ(bits(a.exit), bits(b.exit)) << at;
+                            for (int i = 0; i < 3; ++i) {
+                                ASSERT_EQ(a.tau[i].reached, b.tau[i].reached) << at << " tau " << i;
+                                ASSERT_EQ(a.tau[i].samples, b.tau[i].samples) << at << " tau " << i;
+                                ASSERT_EQ(bits(a.tau[i].eyeDist), bits(b.tau[i].eyeDist)) << at;
+                                ASSERT_EQ(bits(a.tau[i].volDist), bits(b.tau[i].volDist)) << at;
+                            }
+                            emptyRays += a.hit && a.maxValue == 0.0f;
+                            if (tf == &foggy && a.hit && a.maxValue == 0.0f && a.exit - a.entry > 30.0) {
+                                EXPECT_TRUE(a.tau[0].reached) << at; // empty rays composite
+                            }
+                        }
+                    }
+                    EXPECT_GT(emptyRays, 200) << what;
+                    if (v.shares) {
+                        EXPECT_GT(t->emptyRay.reuses, uint64_t(emptyRays / 2)) << what;
+                    } else {
+                        EXPECT_EQ(t->emptyRay.reuses, uint64_t(0)) << what;
+                    }
+                }
+            }
+        }
+    }
+}

@@ -134,6 +134,7 @@ void BlockOccupancy::markVoxels(const CoordBBox& voxels)
 
 void BlockOccupancy::markVoxels(const CoordBBox* voxels, size_t count)
 {
+    mColumns = {}; // built again by finish()
     // 1. In order, on one core: each group a box meets becomes full or gets its mask (cheap:
     //    a few groups per box)
     const size_t firstNew = mSubBoxes.size();
@@ -214,6 +215,59 @@ void BlockOccupancy::finish()
                 int64_t whole = 0;
                 for (size_t w = 1; w < m.size(); w += 2) whole += __builtin_popcountll(m[w]);
                 if (whole == inDomain) e = kFull;
+            }
+    // The column maps, one axis a task (each writes its own map)
+    tbb::parallel_for(0, 3, [this](int a) { buildColumns(a); });
+}
+
+void BlockOccupancy::buildColumns(int a)
+{
+    constexpr int n = 1 << kLog2Group;
+    const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
+    const Coord bDim = mBlocks.dim();
+    std::vector<uint64_t>& map = mColumns[size_t(a)];
+    map.assign((size_t(bDim[u]) * size_t(bDim[v]) + 63) / 64, 0);
+    auto set = [&](int bu, int bv) {
+        const size_t bit = columnBit(a, bu, bv);
+        map[bit >> 6] |= uint64_t(1) << (bit & 63);
+    };
+    const Coord gLo = mBlocks.min() >> kLog2Group;
+    for (int x = 0; x < mGroupDim[0]; ++x)
+        for (int y = 0; y < mGroupDim[1]; ++y)
+            for (int z = 0; z < mGroupDim[2]; ++z) {
+                const Coord g = gLo + Coord(x, y, z);
+                const int32_t e = mGroups[groupIndex(g)];
+                if (e == kEmpty) continue;
+                const Coord g0 = firstBlock(g);
+                if (e == kFull) { // every block of the group inside the domain
+                    const Coord inLo = Coord::maxComponent(g0, mBlocks.min());
+                    const Coord inHi = Coord::minComponent(g0.offsetBy(n - 1), mBlocks.max());
+                    for (int bu = inLo[u]; bu <= inHi[u]; ++bu)
+                        for (int bv = inLo[v]; bv <= inHi[v]; ++bv) set(bu, bv);
+                    continue;
+                }
+                // The group's marks projected along a: proj[i] bit j for the blocks at
+                // (g0[u] + i, g0[v] + j). Mask chunk (i, j) holds the 16 blocks (i, j, 0..15)
+                // of x, y, z; blocks outside the domain are never marked
+                const Mask& m = mMasks[size_t(e)];
+                uint32_t proj[n] = {};
+                for (int i = 0; i < n; ++i)
+                    for (int j = 0; j < n; ++j) {
+                        const int c = i * n + j;
+                        const uint32_t chunk = uint32_t(m[size_t(2 * (c >> 2))] >> (16 * (c & 3))) & 0xFFFFu;
+                        if (a == 2) {
+                            proj[i] |= uint32_t(chunk != 0) << j;
+                        } else if (a == 1) {
+                            proj[i] |= chunk;
+                        } else {
+                            proj[j] |= chunk;
+                        }
+                    }
+                for (int i = 0; i < n; ++i) {
+                    for (uint32_t bits = proj[i]; bits; bits &= bits - 1u) {
+                        set(g0[u] + i, g0[v] + __builtin_ctz(bits));
+                    }
+                }
             }
 }
 

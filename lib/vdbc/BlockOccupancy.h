@@ -32,6 +32,14 @@
 ///     own beside the mark) as one piece. The times are the DDA's own (spansAlong() derives
 ///     them from the DDA's rule), so the pieces, once those that touch are joined, are
 ///     spansByDda()'s bit for bit (tested on every axis and direction).
+///   - finish() also projects the marks along each axis: per axis a bit per column of blocks
+///     (the blocks that share their coordinates on the other two axes), set when one of the
+///     column's blocks is marked (columnMarked()). A ray along one axis whose column has no
+///     marked block has no span; spansAlong() returns at once for it, instead of walking the
+///     column's groups. (On the blob scene most rays of the default view pass no blob.)
+///     Along z it then asks for the marks and voxel boxes of the column's partly marked groups
+///     at once (prefetch), so that their cache misses overlap rather than come one by one.
+///     Memory: a bit per column and axis (a 1024^3 domain: 3 x 8 KiB).
 ///   - spans() reads the ray's eye only as floor(eye[a]) on an axis that the ray is parallel
 ///     to (dir[a] == 0: the walk's cell on that axis, and the slab tests of the boxes' faces,
 ///     which lie on integer planes), and exactly on the others. So two rays with equal
@@ -103,6 +111,24 @@ public:
     openvdb::CoordBBox voxelBox(const openvdb::Coord& b) const;
     /// The blocks of the domain, inclusive (block coordinates).
     const openvdb::CoordBBox& blocks() const { return mBlocks; }
+    /// Whether the column of blocks along axis @a a through @a eye (its blocks on the other
+    /// two axes, floor(eye / 4)) may hold a marked block: false only when the column lies in
+    /// the domain and none of its blocks is marked (finish() builds the maps; before it, and
+    /// outside the domain, true).
+    VDBC_ALWAYS_INLINE bool columnMarked(int a, const openvdb::Vec3d& eye) const
+    {
+        const std::vector<uint64_t>& map = mColumns[size_t(a)];
+        if (map.empty()) return true;
+        const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
+        constexpr double kInvBlock = 1.0 / double(kBlockDim);
+        const double bu = std::floor(eye[u] * kInvBlock), bv = std::floor(eye[v] * kInvBlock);
+        if (!(bu >= double(mBlocks.min()[u]) && bu <= double(mBlocks.max()[u]) &&
+              bv >= double(mBlocks.min()[v]) && bv <= double(mBlocks.max()[v]))) {
+            return true;
+        }
+        const size_t bit = columnBit(a, int(bu), int(bv));
+        return (map[bit >> 6] >> (bit & 63)) & 1u;
+    }
 
     /// What spans() reads of a ray (see the file's contract): dir and [t0, t1] exactly, the
     /// eye exactly on axes where dir is not 0 and as its floor on the others. Two rays with
@@ -284,8 +310,26 @@ private:
     void spansAlong(int a, const openvdb::Vec3d& eye, const openvdb::Vec3d& dir,
                     const openvdb::Vec3d& inv, double t0, double t1, F& f) const
     {
+        // A column without a marked block has no span: one bit instead of the walk
+        if (!columnMarked(a, eye)) return;
         const int step = dir[a] > 0.0 ? 1 : -1;
         const openvdb::Coord gLo = mBlocks.min() >> kLog2Group, gHi = mBlocks.max() >> kLog2Group;
+        if (a == 2) {
+            // The walk waits on the first read of each partly marked group's marks and voxel
+            // boxes (its own cache lines, a group apart): asked for all of the column's
+            // groups at once, so that the misses overlap. Along z the column's 16 marks and 16
+            // voxel boxes are contiguous (bits and entries (i * 16 + j) * 16 + k)
+            const openvdb::Coord c = startCell<kLog2Block>(eye, dir, t0, mBlocks.min(), mBlocks.max());
+            openvdb::Coord g = c >> kLog2Group;
+            const int base = bitIndex(c - firstBlock(g)) & ~((1 << kLog2Group) - 1);
+            for (int z = gLo[2]; z <= gHi[2]; ++z) {
+                g[2] = z;
+                const int32_t e = mGroups[groupIndex(g)];
+                if (e < 0) continue;
+                __builtin_prefetch(&mMasks[size_t(e)][size_t(2 * (base >> 6))]);
+                __builtin_prefetch(&(*mSubBoxes[size_t(e)])[size_t(base)]);
+            }
+        }
         walkAlong<kLog2Block + kLog2Group>(a, step, eye, dir, inv, t0, t1, gLo, gHi,
                                            [&](const openvdb::Coord& g, double ta, double tb) {
             visitGroup(g, ta, tb, eye, dir, inv, f,
@@ -354,6 +398,17 @@ private:
             });
         });
     }
+
+    /// The bit of the column map of axis @a a for the blocks (@a bu, @a bv) on its other two
+    /// axes (u < v), inside the domain.
+    size_t columnBit(int a, int bu, int bv) const
+    {
+        const int u = a == 0 ? 1 : 0, v = a == 2 ? 1 : 2;
+        return size_t(bu - mBlocks.min()[u]) * size_t(mBlocks.dim()[v]) +
+               size_t(bv - mBlocks.min()[v]);
+    }
+    /// finish()'s column map of axis @a a.
+    void buildColumns(int a);
 
     static constexpr int32_t kEmpty = -1, kFull = -2;
     static constexpr int kGroupBlocks = 1 << (3 * kLog2Group); ///< 4096
@@ -531,6 +586,9 @@ private:
     std::vector<Mask> mMasks;            ///< the blocks of partly marked groups
     std::vector<std::unique_ptr<SubBoxes>> mSubBoxes; ///< per mask: its blocks' voxel boxes
     std::vector<openvdb::CoordBBox> mMarkedBoxes; ///< per mask: the box of its marked blocks
+    /// Per axis a, after finish(): a bit per column of blocks along a (columnBit()), set when
+    /// one of the column's blocks is marked. Empty before finish() and after a later mark.
+    std::array<std::vector<uint64_t>, 3> mColumns;
 };
 
 } // namespace vdbc

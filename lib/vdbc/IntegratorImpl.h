@@ -364,6 +364,16 @@ public:
         /// The list findGaps() returned last (gaps or a cache slot; null without skipping),
         /// for tests that look at a ray's gaps
         const GapList* lastGaps = nullptr;
+        /// The record of the last ray without a span (TypedIntegrator::integrate), by the
+        /// times and direction it depends on alone
+        struct EmptyRay
+        {
+            bool valid = false;
+            double t0 = 0.0, t1 = 0.0;
+            Vec3d dir;
+            RayRecord rec;
+            uint64_t reuses = 0; ///< rays that took it (for tests)
+        } emptyRay;
     };
 
     std::unique_ptr<Task> makeTask() const override
@@ -605,9 +615,33 @@ public:
     {
         clipAndIntegrate(task, x, y, record,
                          [&](AccessorTask& t, const IsRay& ray, double t0, double t1) {
+            GapList* gaps = findGaps(t, ray, t0, t1);
+            if constexpr (std::is_same_v<SamplingT, RegularSampling>) {
+                // A ray without a span reads only zeros (every sample, the exit's too, lies in
+                // the one gap, and reconstructs 0 there whatever its position), at the times
+                // t0 + k dt and t1: its record depends on t0, t1 and the direction alone. The
+                // rays of an orthographic view that pass beside the data share those, so the
+                // record of the last such ray of the task is taken for the next one
+                if (gaps && !record && gaps->size() == 0 && gaps->zeros()) {
+                    typename AccessorTask::EmptyRay& e = t.emptyRay;
+                    if (e.valid && e.t0 == t0 && e.t1 == t1 && e.dir == ray.dir) {
+                        rec = e.rec;
+                        ++e.reuses;
+                        return;
+                    }
+                    integrateRay<SamplingT, EvaluatorT>(ray, t0, t1, mSampling, t.bricked,
+                                                        mClassify, mSettings, t.buffer, record,
+                                                        rec, gaps);
+                    e.valid = true;
+                    e.t0 = t0;
+                    e.t1 = t1;
+                    e.dir = ray.dir;
+                    e.rec = rec;
+                    return;
+                }
+            }
             integrateRay<SamplingT, EvaluatorT>(ray, t0, t1, mSampling, t.bricked, mClassify,
-                                                mSettings, t.buffer, record, rec,
-                                                findGaps(t, ray, t0, t1));
+                                                mSettings, t.buffer, record, rec, gaps);
         });
     }
 
