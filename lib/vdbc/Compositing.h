@@ -24,6 +24,10 @@
 #include <limits>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace vdbc {
 
 /// At most this many thresholds per run (fixed-size records, no allocation per ray).
@@ -200,6 +204,59 @@ public:
             j = 1;
             if (!more) return 1;
         }
+#if defined(__SSE2__)
+        // composite() sample by sample, its operations lane by lane (the same roundings): the
+        // sums as (r, g) and (b, A) pairs, so that the serial chains stay in registers
+        static_assert(sizeof(Rgba) == 4 * sizeof(float), "Rgba is four floats");
+        __m128d rg = _mm_set_pd(mSums.g, mSums.r), ba = _mm_set_pd(mSums.a, mSums.b);
+        double t = mSums.t;
+        double prevT = mPrevT;
+        __m128 prev = _mm_loadu_ps(&mPrev.r);
+        float prevA = mPrev.a;
+        uint32_t count = mCount;
+        double nextTau = mNextTau;
+        const double stopT = mStopT;
+        const __m128 half = _mm_set1_ps(0.5f);
+        const __m128d one = _mm_set1_pd(1.0);
+        for (; j < n && more; ++j) {
+            ++count;
+            const __m128 c = _mm_loadu_ps(&cs[j].r);
+            const float cA = cs[j].a;
+            const double a = 0.5 * (double(prevA) + double(cA)); // meanOpacity()
+            const double dt = ts[j] - prevT;
+            if (std::abs(dt) > 0.0 && a > 0.0) {
+                const SegmentOpacity& seg = pre[j];
+                const double wT = t * seg.alpha;
+                const __m128 mc = _mm_mul_ps(half, _mm_add_ps(prev, c)); // meanColour()
+                const __m128d w = _mm_set1_pd(wT);
+                const __m128d baBefore = ba;
+                const double tBefore = t;
+                rg = _mm_add_pd(rg, _mm_mul_pd(w, _mm_cvtps_pd(mc)));
+                // b += wT b_mean; A += wT (wT * 1 is wT)
+                ba = _mm_add_pd(ba, _mm_mul_pd(w, _mm_unpacklo_pd(_mm_cvtps_pd(_mm_movehl_ps(mc, mc)), one)));
+                if (seg.trans > 0.0) {
+                    t *= seg.trans;
+                } else {
+                    ba = _mm_move_sd(one, ba); // an opaque segment: exactly opaque
+                    t = 0.0;
+                }
+                if (t <= nextTau) {
+                    mCount = count;
+                    storeSums(rg, ba, t);
+                    crossThresholds(prevT, dt, a, tBefore, _mm_cvtsd_f64(_mm_unpackhi_pd(baBefore, baBefore)));
+                    nextTau = mNextTau;
+                }
+            }
+            more = t > stopT;
+            prevT = ts[j];
+            prev = c;
+            prevA = cA;
+        }
+        mCount = count;
+        storeSums(rg, ba, t);
+        mPrevT = prevT;
+        _mm_storeu_ps(&mPrev.r, prev);
+#else
         Sums sums = mSums; // in registers for the batch
         double prevT = mPrevT;
         Rgba prev = mPrev;
@@ -213,6 +270,7 @@ public:
         mSums = sums;
         mPrevT = prevT;
         mPrev = prev;
+#endif
         return j;
     }
 
@@ -264,6 +322,17 @@ private:
         double t = 1.0;
         double r = 0.0, g = 0.0, b = 0.0;
     };
+
+#if defined(__SSE2__)
+    void storeSums(__m128d rg, __m128d ba, double t)
+    {
+        _mm_storel_pd(&mSums.r, rg);
+        _mm_storeh_pd(&mSums.g, rg);
+        _mm_storel_pd(&mSums.b, ba);
+        _mm_storeh_pd(&mSums.a, ba);
+        mSums.t = t;
+    }
+#endif
 
     /// Composite a segment into @a sums: mSums, or a batch's copy of it in registers
     /// (addPoints), which is written back to mSums before a threshold is located. @a pre: the
