@@ -397,6 +397,86 @@ TEST(Simd, SegmentOpacitiesAreTheScalarOnesAtStepsOfOneAndHalfAUnit)
     EXPECT_FALSE(segmentOpacities8(0.0, 0.5f, ts, as, 1.0, seg, 0u)) << "no lane";
 }
 
+// RayAccumulator::addPoints (the batched compositing of the SIMD path, its sums in pairs of
+// registers) against addPoint() sample by sample: the same record to the bit, over rays of
+// regular samples at one and half a unit with opacities 0, 1 (an exactly opaque segment), tiny
+// and random, thresholds crossed inside batches and stop opacities that end a ray inside one.
+TEST(Simd, BatchedCompositingIsAddPointBitForBit)
+{
+    auto bits64 = [](double v) {
+        uint64_t b;
+        std::memcpy(&b, &v, sizeof b);
+        return b;
+    };
+    std::mt19937 rng(29);
+    std::uniform_real_distribution<float> u01(0.0f, 1.0f);
+    int batches = 0, stoppedInside = 0, opaque = 0;
+    for (double stop : {0.95, 0.999, 1.0}) {
+        for (double r : {1.0, 0.5}) {
+            for (int trial = 0; trial < 400; ++trial) {
+                IntegratorSettings s;
+                s.opacityUnit = 0.8;
+                s.thresholds = {0.02, 0.3, 0.9, 0.999};
+                const double dt = r * s.opacityUnit, t0 = 5.0 * u01(rng);
+                const int n = 1 + int(rng() % 60);
+                const int kind = trial % 4; // the opacities of this ray
+                std::vector<double> ts(size_t(n) + 8);
+                std::vector<Rgba> cs(size_t(n) + 8);
+                for (int k = 0; k < n + 8; ++k) {
+                    ts[size_t(k)] = t0 + double(k) * dt;
+                    const int pick = int(rng() % 8);
+                    float a = kind == 0 ? 0.05f * u01(rng) : u01(rng);
+                    if (pick == 0) a = 0.0f;
+                    if (pick == 1 && kind == 3) a = 1.0f;
+                    if (pick == 2) a = 1e-7f * u01(rng);
+                    cs[size_t(k)] = Rgba{u01(rng), u01(rng), u01(rng), a};
+                }
+                RayRecord one, batched;
+                RayAccumulator a(s, one, t0, true, stop), b(s, batched, t0, true, stop);
+                int takenOne = 0;
+                while (takenOne < n && a.addPoint(ts[size_t(takenOne)], cs[size_t(takenOne)])) ++takenOne;
+                takenOne = std::min(takenOne + 1, n);
+                int takenBatched = 0;
+                bool more = true;
+                while (takenBatched < n && more) {
+                    const int m = std::min(8, n - takenBatched);
+                    float as[8];
+                    for (int j = 0; j < 8; ++j) as[j] = cs[size_t(takenBatched + j)].a;
+                    SegmentOpacity pre[8];
+                    if (b.nextSegments8(&ts[size_t(takenBatched)], as, m, pre)) {
+                        const int got = b.addPoints(&ts[size_t(takenBatched)], &cs[size_t(takenBatched)], pre, m, more);
+                        stoppedInside += !more && got < m;
+                        takenBatched += got;
+                        ++batches;
+                    } else {
+                        more = b.addPoint(ts[size_t(takenBatched)], cs[size_t(takenBatched)]);
+                        ++takenBatched;
+                    }
+                }
+                a.finishImage();
+                b.finishImage();
+                const std::string what = "stop " + std::to_string(stop) + " r " + std::to_string(r) +
+                                         " trial " + std::to_string(trial);
+                ASSERT_EQ(takenBatched, takenOne) << what;
+                ASSERT_EQ(a.count(), b.count()) << what;
+                for (int k = 0; k < 4; ++k) {
+                    ASSERT_EQ(bits((&one.color.r)[k]), bits((&batched.color.r)[k])) << what << " channel " << k;
+                }
+                for (int i = 0; i < 4; ++i) {
+                    ASSERT_EQ(one.tau[i].reached, batched.tau[i].reached) << what << " tau " << i;
+                    ASSERT_EQ(one.tau[i].samples, batched.tau[i].samples) << what << " tau " << i;
+                    ASSERT_EQ(bits64(one.tau[i].eyeDist), bits64(batched.tau[i].eyeDist)) << what << " tau " << i;
+                    ASSERT_EQ(bits64(one.tau[i].volDist), bits64(batched.tau[i].volDist)) << what << " tau " << i;
+                }
+                opaque += one.color.a == 1.0f;
+            }
+        }
+    }
+    EXPECT_GT(batches, 3000);
+    EXPECT_GT(stoppedInside, 50);
+    EXPECT_GT(opaque, 50);
+}
+
 TEST(Simd, ValueRangeIsTheSequentialMinimumAndMaximum)
 {
     // ValueRange (RayIntegrator.h) takes full batches in per-lane accumulators: the result
