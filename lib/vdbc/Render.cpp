@@ -4,15 +4,22 @@
 
 #include <tbb/blocked_range2d.h>
 #include <tbb/combinable.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <cstdint>
+#include <cstring>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <mutex>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace vdbc {
 
@@ -67,6 +74,49 @@ void storeRecord(const RayRecord& rec, int numTau, float* const* planes, size_t 
         q[3][p] = t.reached ? 1.0f : 0.0f;
     }
 }
+
+/// A tile's planes: the records of its pixels, plane by plane (the image's planes' layout,
+/// a null plane where the image has none), then copied into the image's planes with
+/// non-temporal stores (the image is not read again by the ray loop).
+struct TileFilm
+{
+    std::vector<float> values;
+    std::vector<float*> planes;
+
+    /// Planes of @a n pixels for the image's @a imagePlanes.
+    void begin(const std::vector<float*>& imagePlanes, int n)
+    {
+        values.resize(imagePlanes.size() * size_t(n));
+        planes.resize(imagePlanes.size());
+        for (size_t c = 0; c < imagePlanes.size(); ++c) {
+            planes[c] = imagePlanes[c] ? values.data() + c * size_t(n) : nullptr;
+        }
+    }
+
+    /// Copy the tile (@a tw x @a th pixels at @a x0, @a y0) into the image's planes, rows of
+    /// @a width pixels.
+    void flush(const std::vector<float*>& imagePlanes, size_t width, int x0, int y0, int tw,
+               int th) const
+    {
+        for (size_t c = 0; c < imagePlanes.size(); ++c) {
+            if (!imagePlanes[c]) continue;
+            for (int j = 0; j < th; ++j) {
+                const float* src = planes[c] + size_t(j) * size_t(tw);
+                float* dst = imagePlanes[c] + size_t(y0 + j) * width + size_t(x0);
+#if defined(__SSE2__)
+                if ((reinterpret_cast<uintptr_t>(dst) & 15u) == 0 && tw % 4 == 0) {
+                    for (int i = 0; i < tw; i += 4) _mm_stream_ps(dst + i, _mm_loadu_ps(src + i));
+                    continue;
+                }
+#endif
+                std::memcpy(dst, src, size_t(tw) * sizeof(float));
+            }
+        }
+#if defined(__SSE2__)
+        _mm_sfence(); // the streamed stores before the tile counts as done
+#endif
+    }
+};
 
 // The groups in canonical order, and what each selects
 struct GroupName
@@ -247,7 +297,9 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
     std::atomic<size_t> tilesDone{0};
     std::mutex progressMutex;
 
+    tbb::enumerable_thread_specific<std::vector<TileFilm>> films;
     auto body = [&](const tbb::blocked_range2d<int>& r) {
+        std::vector<TileFilm>& tileFilm = films.local();
         // One task state per side and one observer scratch per task, reused for every pixel
         std::vector<std::unique_ptr<SideIntegrator::Task>> tasks;
         for (const SideIntegrator* side : sides) tasks.push_back(side->makeTask());
@@ -258,9 +310,17 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
         VoxelLists& myVoxels = voxels.local();
         RayRecord recs[2]; // reset per pixel, as far as the accumulator writes them
         const int numReset = std::min(int(settings.integrator.thresholds.size()), kMaxThresholds);
+        // The tile's records go to planes of the tile's own first (in the cache), which are
+        // then streamed to the image (TileFilm): the image's planes, many megabytes, do not
+        // push the voxels out of the caches
+        const int x0 = r.cols().begin(), y0 = r.rows().begin();
+        const int tw = int(r.cols().size()), th = int(r.rows().size());
+        tileFilm.resize(size_t(numSides));
+        for (int s = 0; s < numSides; ++s) tileFilm[size_t(s)].begin(planes[size_t(s)], tw * th);
         for (int y = r.rows().begin(); y != r.rows().end(); ++y) {
             for (int x = r.cols().begin(); x != r.cols().end(); ++x) {
                 const size_t p = size_t(y) * size_t(width) + size_t(x);
+                const size_t tp = size_t(y - y0) * size_t(tw) + size_t(x - x0);
                 for (int s = 0; s < numSides; ++s) {
                     RayRecord& rec = recs[s];
                     rec.reset(numReset);
@@ -272,7 +332,7 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
                                 sides[size_t(s)]->isPosition(x, y, rec.tau[i].eyeDist)));
                         }
                     }
-                    storeRecord(rec, numTau, planes[size_t(s)].data(), p);
+                    storeRecord(rec, numTau, tileFilm[size_t(s)].planes.data(), tp);
                     results[size_t(s)].hitMask[p] = rec.hit ? 1 : 0;
                     samplePtrs[s] = &samples[size_t(s)];
                 }
@@ -281,6 +341,9 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
                     observer->observe(*scratch, p, recPtrs, samplePtrs, numSides);
                 }
             }
+        }
+        for (int s = 0; s < numSides; ++s) {
+            tileFilm[size_t(s)].flush(planes[size_t(s)], size_t(width), x0, y0, tw, th);
         }
         if (settings.progress) {
             std::lock_guard<std::mutex> lock(progressMutex);
