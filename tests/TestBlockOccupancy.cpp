@@ -46,6 +46,23 @@ Coord randomVoxel(const CoordBBox& domain, Rng& rng, U& u01)
     return v;
 }
 
+/// Boxes to mark in @a domain: a full group (voxels 0..63), @a second, then @a count boxes at
+/// random voxels, up to @a size voxels further on each axis (every tenth up to @a bigSize).
+template<class Rng, class U>
+std::vector<CoordBBox> groupAndRandomBoxes(const CoordBBox& domain, const CoordBBox& second,
+                                           int count, int size, int bigSize, Rng& rng, U& u01)
+{
+    std::vector<CoordBBox> boxes;
+    boxes.emplace_back(Coord(0, 0, 0), Coord(63, 63, 63));
+    boxes.push_back(second);
+    for (int i = 0; i < count; ++i) {
+        const Coord lo = randomVoxel(domain, rng, u01);
+        const int n = i % 10 == 0 ? bigSize : size;
+        boxes.emplace_back(lo, lo.offsetBy(int(u01(rng) * n), int(u01(rng) * n), int(u01(rng) * n)));
+    }
+    return boxes;
+}
+
 } // namespace
 
 TEST(BlockOccupancy, OneMarkedVoxelGivesItsExactSpan)
@@ -391,14 +408,9 @@ TEST(BlockOccupancy, RaysAlongAnAxisGetTheSpansOfTheWalk)
     const CoordBBox domain(Coord(-70, -45, -33), Coord(150, 100, 140));
     auto o = BlockOccupancy::make(domain);
     ASSERT_TRUE(o);
-    std::vector<CoordBBox> boxes;
-    boxes.emplace_back(Coord(0, 0, 0), Coord(63, 63, 63)); // a full group
-    boxes.emplace_back(Coord(-64, -40, 64), Coord(-1, 10, 100)); // runs of whole blocks
-    for (int i = 0; i < 700; ++i) {
-        const Coord lo = randomVoxel(domain, rng, u01);
-        const int n = i % 10 == 0 ? 30 : 9;
-        boxes.emplace_back(lo, lo.offsetBy(int(u01(rng) * n), int(u01(rng) * n), int(u01(rng) * n)));
-    }
+    // A full group, runs of whole blocks, small boxes
+    const std::vector<CoordBBox> boxes = groupAndRandomBoxes(
+        domain, CoordBBox(Coord(-64, -40, 64), Coord(-1, 10, 100)), 700, 9, 30, rng, u01);
     o->markVoxels(boxes.data(), boxes.size());
     o->finish();
     const Vec3d lo = domain.min().asVec3d(), hi = domain.max().asVec3d();
@@ -477,13 +489,9 @@ TEST(BlockOccupancy, ColumnMapsHoldTheColumnsWithAMarkedBlock)
     const CoordBBox domain(Coord(-37, -20, -70), Coord(100, 90, 60));
     auto o = BlockOccupancy::make(domain);
     ASSERT_TRUE(o);
-    std::vector<CoordBBox> boxes;
-    boxes.emplace_back(Coord(0, 0, 0), Coord(63, 63, 63)); // a full group
-    boxes.emplace_back(Coord(95, -30, 50), Coord(130, -15, 80)); // partly outside
-    for (int i = 0; i < 60; ++i) {
-        const Coord lo = randomVoxel(domain, rng, u01);
-        boxes.emplace_back(lo, lo.offsetBy(int(u01(rng) * 6), int(u01(rng) * 6), int(u01(rng) * 6)));
-    }
+    // A full group, a box partly outside the domain, small boxes
+    const std::vector<CoordBBox> boxes = groupAndRandomBoxes(
+        domain, CoordBBox(Coord(95, -30, 50), Coord(130, -15, 80)), 60, 6, 6, rng, u01);
     const CoordBBox blocks = o->blocks();
     // Every column of axis a, with an eye at a random point of it (eye[a] anywhere)
     auto check = [&](bool built) {

@@ -32,6 +32,19 @@ void expectIdentical(const Image& a, const Image& b, const std::string& what)
     }
 }
 
+/// Set the 6^3 voxels from @a origin on, voxel (x, y, z) of the box to @a f(x, y, z): a small
+/// feature of a hand-made volume.
+template<class Acc, class F>
+void setBox6(Acc& acc, const Coord& origin, F&& f)
+{
+    for (int x = 0; x < 6; ++x)
+        for (int y = 0; y < 6; ++y)
+            for (int z = 0; z < 6; ++z) acc.setValueOn(origin.offsetBy(x, y, z), f(x, y, z));
+}
+
+/// The first small feature of the hand-made volumes: 0.2 .. 0.8.
+float ramp7(int x, int y, int z) { return 0.2f + 0.1f * float((x + 2 * y + 3 * z) % 7); }
+
 /// A volume over @a grid: its active voxels' bounding box, the value range [lo, hi].
 Volume volumeOf(const openvdb::FloatGrid::Ptr& grid, float lo, float hi)
 {
@@ -609,12 +622,8 @@ TEST(Skipping, HugeDomainFallbackRendersBitIdentical)
     // whole render, with skipping and without, must be the same bit for bit
     openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
     auto acc = grid->getAccessor();
-    for (int x = 0; x < 6; ++x)
-        for (int y = 0; y < 6; ++y)
-            for (int z = 0; z < 6; ++z) {
-                acc.setValueOn(Coord(x, y, z), 0.2f + 0.1f * float((x + 2 * y + 3 * z) % 7));
-                acc.setValueOn(Coord(x, y, 16000 + z), 0.9f - 0.1f * float((x * y + z) % 5));
-            }
+    setBox6(acc, Coord(0, 0, 0), ramp7);
+    setBox6(acc, Coord(0, 0, 16000), [](int x, int y, int z) { return 0.9f - 0.1f * float((x * y + z) % 5); });
     acc.setValueOn(Coord(17000, 17000, 17000), 0.5f);
     const Volume vol = volumeOf(grid, 0.2f, 0.9f);
     ASSERT_EQ(vol.isBBox, openvdb::CoordBBox(Coord(0), Coord(17000)));
@@ -910,9 +919,7 @@ TEST(Skipping, ViewFarFromTheOriginKeepsTheMargin)
     // 2^18 voxels of SkipStructure::marginFreeExact): the margin stays, the output is exact
     openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
     auto acc = grid->getAccessor();
-    for (int x = 0; x < 6; ++x)
-        for (int y = 0; y < 6; ++y)
-            for (int z = 0; z < 6; ++z) acc.setValueOn(Coord(x, y, z), 0.2f + 0.1f * float((x + 2 * y + 3 * z) % 7));
+    setBox6(acc, Coord(0, 0, 0), ramp7);
     acc.setValueOn(Coord(20, 20, 20), 0.5f);
     const Volume vol = volumeOf(grid, 0.2f, 0.8f);
     for (double eyeZ : {3e5, 100.0}) {
@@ -945,12 +952,8 @@ TEST(Skipping, RaysBesideTheDataShareOneRecordBitForBit)
 {
     openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
     auto acc = grid->getAccessor();
-    for (int x = 0; x < 6; ++x)
-        for (int y = 0; y < 6; ++y)
-            for (int z = 0; z < 6; ++z) {
-                acc.setValueOn(Coord(5 + x, 8 + y, 30 + z), 0.2f + 0.1f * float((x + 2 * y + 3 * z) % 7));
-                acc.setValueOn(Coord(33 + x, 36 + y, 9 + z), 0.8f - 0.1f * float((3 * x + y + z) % 5));
-            }
+    setBox6(acc, Coord(5, 8, 30), ramp7);
+    setBox6(acc, Coord(33, 36, 9), [](int x, int y, int z) { return 0.8f - 0.1f * float((3 * x + y + z) % 5); });
     acc.setValueOn(Coord(0, 0, 0), 0.0f); // the domain: 48^3 voxels, mostly zeros
     acc.setValueOn(Coord(47, 47, 47), 0.0f);
     const Volume vol = volumeOf(grid, 0.0f, 0.8f);
