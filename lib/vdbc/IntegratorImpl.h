@@ -616,32 +616,30 @@ public:
         clipAndIntegrate(task, x, y, record,
                          [&](AccessorTask& t, const IsRay& ray, double t0, double t1) {
             GapList* gaps = findGaps(t, ray, t0, t1);
+            bool empty = false;
             if constexpr (std::is_same_v<SamplingT, RegularSampling>) {
                 // A ray without a span reads only zeros (every sample, the exit's too, lies in
                 // the one gap, and reconstructs 0 there whatever its position), at the times
                 // t0 + k dt and t1: its record depends on t0, t1 and the direction alone. The
                 // rays of an orthographic view that pass beside the data share those, so the
                 // record of the last such ray of the task is taken for the next one
-                if (gaps && !record && gaps->size() == 0 && gaps->zeros()) {
-                    typename AccessorTask::EmptyRay& e = t.emptyRay;
-                    if (e.valid && e.t0 == t0 && e.t1 == t1 && e.dir == ray.dir) {
-                        rec = e.rec;
-                        ++e.reuses;
-                        return;
-                    }
-                    integrateRay<SamplingT, EvaluatorT>(ray, t0, t1, mSampling, t.bricked,
-                                                        mClassify, mSettings, t.buffer, record,
-                                                        rec, gaps);
-                    e.valid = true;
-                    e.t0 = t0;
-                    e.t1 = t1;
-                    e.dir = ray.dir;
-                    e.rec = rec;
-                    return;
-                }
+                empty = gaps && !record && gaps->size() == 0 && gaps->zeros();
+            }
+            typename AccessorTask::EmptyRay& e = t.emptyRay;
+            if (empty && e.valid && e.t0 == t0 && e.t1 == t1 && e.dir == ray.dir) {
+                rec = e.rec;
+                ++e.reuses;
+                return;
             }
             integrateRay<SamplingT, EvaluatorT>(ray, t0, t1, mSampling, t.bricked, mClassify,
                                                 mSettings, t.buffer, record, rec, gaps);
+            if (empty) {
+                e.valid = true;
+                e.t0 = t0;
+                e.t1 = t1;
+                e.dir = ray.dir;
+                e.rec = rec;
+            }
         });
     }
 

@@ -9,11 +9,11 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
-#include <cstdint>
-#include <cstring>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <mutex>
 
