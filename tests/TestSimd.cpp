@@ -24,6 +24,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -400,7 +401,8 @@ TEST(Simd, SegmentOpacitiesAreTheScalarOnesAtStepsOfOneAndHalfAUnit)
 // RayAccumulator::addPoints (the batched compositing of the SIMD path, its sums in pairs of
 // registers) against addPoint() sample by sample: the same record to the bit, over rays of
 // regular samples at one and half a unit with opacities 0, 1 (an exactly opaque segment), tiny
-// and random, thresholds crossed inside batches and stop opacities that end a ray inside one.
+// and random, runs of zeros (addPoints composites their segments without a test), thresholds
+// crossed inside batches and stop opacities that end a ray inside one. The double sums too.
 TEST(Simd, BatchedCompositingIsAddPointBitForBit)
 {
     auto bits64 = [](double v) {
@@ -410,7 +412,7 @@ TEST(Simd, BatchedCompositingIsAddPointBitForBit)
     };
     std::mt19937 rng(29);
     std::uniform_real_distribution<float> u01(0.0f, 1.0f);
-    int batches = 0, stoppedInside = 0, opaque = 0;
+    int batches = 0, stoppedInside = 0, opaque = 0, zeroRuns = 0;
     for (double stop : {0.95, 0.999, 1.0}) {
         for (double r : {1.0, 0.5}) {
             for (int trial = 0; trial < 400; ++trial) {
@@ -419,7 +421,10 @@ TEST(Simd, BatchedCompositingIsAddPointBitForBit)
                 s.thresholds = {0.02, 0.3, 0.9, 0.999};
                 const double dt = r * s.opacityUnit, t0 = 5.0 * u01(rng);
                 const int n = 1 + int(rng() % 60);
-                const int kind = trial % 4; // the opacities of this ray
+                const int kind = trial % 5; // the opacities of this ray
+                // kind 4: runs of transparent samples (segments of mean opacity 0), the first
+                // at the ray's start, between random ones
+                const int run = 1 + int(rng() % 12);
                 std::vector<double> ts(size_t(n) + 8);
                 std::vector<Rgba> cs(size_t(n) + 8);
                 for (int k = 0; k < n + 8; ++k) {
@@ -429,6 +434,7 @@ TEST(Simd, BatchedCompositingIsAddPointBitForBit)
                     if (pick == 0) a = 0.0f;
                     if (pick == 1 && kind == 3) a = 1.0f;
                     if (pick == 2) a = 1e-7f * u01(rng);
+                    if (kind == 4 && (k / run) % 2 == 0) a = 0.0f;
                     cs[size_t(k)] = Rgba{u01(rng), u01(rng), u01(rng), a};
                 }
                 RayRecord one, batched;
@@ -453,6 +459,7 @@ TEST(Simd, BatchedCompositingIsAddPointBitForBit)
                         ++takenBatched;
                     }
                 }
+                const std::array<double, 5> sumsOne = a.sums(), sumsBatched = b.sums();
                 a.finishImage();
                 b.finishImage();
                 const std::string what = "stop " + std::to_string(stop) + " r " + std::to_string(r) +
@@ -462,6 +469,10 @@ TEST(Simd, BatchedCompositingIsAddPointBitForBit)
                 for (int k = 0; k < 4; ++k) {
                     ASSERT_EQ(bits((&one.color.r)[k]), bits((&batched.color.r)[k])) << what << " channel " << k;
                 }
+                for (int k = 0; k < 5; ++k) {
+                    ASSERT_EQ(bits64(sumsOne[size_t(k)]), bits64(sumsBatched[size_t(k)])) << what << " sum " << k;
+                }
+                zeroRuns += kind == 4;
                 for (int i = 0; i < 4; ++i) {
                     ASSERT_EQ(one.tau[i].reached, batched.tau[i].reached) << what << " tau " << i;
                     ASSERT_EQ(one.tau[i].samples, batched.tau[i].samples) << what << " tau " << i;
@@ -475,6 +486,7 @@ TEST(Simd, BatchedCompositingIsAddPointBitForBit)
     EXPECT_GT(batches, 3000);
     EXPECT_GT(stoppedInside, 50);
     EXPECT_GT(opaque, 50);
+    EXPECT_GT(zeroRuns, 400);
 }
 
 TEST(Simd, ValueRangeIsTheSequentialMinimumAndMaximum)

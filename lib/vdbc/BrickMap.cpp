@@ -202,8 +202,12 @@ struct Cells8
     __m256i cell[3];
 };
 
-__attribute__((target("avx2"))) inline void cells8(const Vec3d& eye, const Vec3d& dir, double base,
-                                                   uint64_t k, double dt, Cells8& c)
+/// cells8 (Cells8) and lerpCorners8 are always inlined: called, their registers of corners
+/// and weights went through the stack (3 % of the cortex smoke's ray loop).
+__attribute__((target("avx2"), always_inline)) inline void cells8(const Vec3d& eye,
+                                                                  const Vec3d& dir, double base,
+                                                                  uint64_t k, double dt,
+                                                                  Cells8& c)
 {
     const __m256d kd = _mm256_set1_pd(double(k)), dtv = _mm256_set1_pd(dt),
                   basev = _mm256_set1_pd(base);
@@ -245,8 +249,8 @@ __attribute__((target("avx2"))) inline void cells8(const Vec3d& eye, const Vec3d
 
 /// The trilinear values of eight cells from their corners, d[di][dj][dk] in eight lanes:
 /// z, then y, then x (TrilinearRecon::sample), into vs.
-__attribute__((target("avx2"))) inline void lerpCorners8(const __m256 (&d)[2][2][2],
-                                                         const __m256d (&w)[3][2], float* vs)
+__attribute__((target("avx2"), always_inline)) inline void lerpCorners8(
+    const __m256 (&d)[2][2][2], const __m256d (&w)[3][2], float* vs)
 {
     const __m256 c00 = lerp8(d[0][0][0], d[0][0][1], w[2][0], w[2][1]);
     const __m256 c01 = lerp8(d[0][1][0], d[0][1][1], w[2][0], w[2][1]);

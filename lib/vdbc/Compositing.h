@@ -19,6 +19,7 @@
 
 #include "TransferFunction.h"
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -224,7 +225,13 @@ public:
             const float cA = cs[j].a;
             const double a = 0.5 * (double(prevA) + double(cA)); // meanOpacity()
             const double dt = ts[j] - prevT;
-            if (std::abs(dt) > 0.0 && a > 0.0) {
+            // Unlike composite(), no test of a > 0: where a is 0, pre[j] is exactly {0, 1}
+            // (segmentOpacities8), so the block adds +0 to the sums (the mean colour is
+            // finite and not negative, the sums are never -0) and leaves t as it is, and t
+            // is still above nextTau (the last test of it failed, or crossThresholds() has
+            // settled every threshold t reaches). The same bits, without a branch that the
+            // data decides at every start and end of a run of transparent samples.
+            if (std::abs(dt) > 0.0) {
                 const SegmentOpacity& seg = pre[j];
                 const double wT = t * seg.alpha;
                 const __m128 mc = _mm_mul_ps(half, _mm_add_ps(prev, c)); // meanColour()
@@ -302,6 +309,9 @@ public:
     uint32_t count() const { return mCount; }
     /// The opacity accumulated so far.
     float opacity() const { return float(std::min(mSums.a, 1.0)); }
+    /// The running sums in double: premultiplied r, g, b, opacity A and transmittance T (in
+    /// that order; tests compare them to the bit).
+    std::array<double, 5> sums() const { return {mSums.r, mSums.g, mSums.b, mSums.a, mSums.t}; }
 
 private:
     /// The segment between point samples @a p and @a c: its mean colour, and its mean opacity
