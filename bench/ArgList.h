@@ -2,7 +2,7 @@
 /// @brief The command-line list parser the bench helpers share ("256,256,256", "512x512").
 #pragma once
 
-#include <vdbc/Exceptions.h>
+#include <vdbc/core/Exceptions.h>
 
 #include <array>
 #include <cstddef>

@@ -26,9 +26,9 @@
 /// samples, and against openvdb_box's values: same_bits (the fraction of samples whose float
 /// is the same bits) and max_abs_diff. setup_ms: building what the backend reads (the copy;
 /// NanoVDB's conversion; 0 where it reads the tree as loaded).
-#include <vdbc/BrickMap.h>
-#include <vdbc/Reconstruction.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/access/BrickMap.h>
+#include <vdbc/integrate/Reconstruction.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <nanovdb/NanoVDB.h>
 #include <nanovdb/util/OpenToNanoVDB.h>

@@ -21,11 +21,11 @@
 /// the same thing).
 #include "ArgList.h"
 
-#include <vdbc/Camera.h>
-#include <vdbc/Compositing.h>
-#include <vdbc/Exceptions.h>
-#include <vdbc/TransferFunction.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/scene/Camera.h>
+#include <vdbc/integrate/Compositing.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/scene/TransferFunction.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfFrameBuffer.h>

@@ -10,11 +10,11 @@
 /// skipping: nothing to skip), and reports `per_sample` (wall time / samples taken, the
 /// per-ray set-up included) and `samples_per_ray`. The view is oblique, so that cell-face and
 /// slice sampling meet all three axes, and the stop opacity is 1 (every ray runs through).
-#include <vdbc/Algorithm.h>
-#include <vdbc/Camera.h>
-#include <vdbc/Render.h>
-#include <vdbc/TransferFunction.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/scene/Algorithm.h>
+#include <vdbc/scene/Camera.h>
+#include <vdbc/render/Render.h>
+#include <vdbc/scene/TransferFunction.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <benchmark/benchmark.h>
 

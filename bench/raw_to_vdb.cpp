@@ -16,8 +16,8 @@
 /// valueMax, background.
 #include "ArgList.h"
 
-#include <vdbc/Exceptions.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>

@@ -1,8 +1,97 @@
-# The vdbc library: every stage of load -> reconstruct -> sample -> integrate -> metrics -> write.
-file(GLOB VDBC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vdbc/*.cpp)
-file(GLOB VDBC_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vdbc/*.h)
+# The vdbc library, one folder per stage; each folder includes only from the folders above it
+# in this list (docs/DESIGN.md).
 
-add_library(vdbc STATIC ${VDBC_SOURCES} ${VDBC_HEADERS})
+# core: errors, the image and volume types, inlining and SIMD helpers, atomic file replacement
+set(VDBC_CORE_SOURCES
+  vdbc/core/AtomicFile.cpp
+  vdbc/core/AtomicFile.h
+  vdbc/core/Exceptions.h
+  vdbc/core/Image.h
+  vdbc/core/Inline.h
+  vdbc/core/Simd.h
+  vdbc/core/Volume.h
+)
+# scene: what is rendered: algorithm specs, camera, transfer function
+set(VDBC_SCENE_SOURCES
+  vdbc/scene/Algorithm.cpp
+  vdbc/scene/Algorithm.h
+  vdbc/scene/Camera.cpp
+  vdbc/scene/Camera.h
+  vdbc/scene/TransferFunction.cpp
+  vdbc/scene/TransferFunction.h
+)
+# io: one file per format: volumes in (.vdb, raw, NRRD, MetaImage), EXR, VDB grids and PNG out
+set(VDBC_IO_SOURCES
+  vdbc/io/ExrIO.cpp
+  vdbc/io/ExrIO.h
+  vdbc/io/GridIO.cpp
+  vdbc/io/GridIO.h
+  vdbc/io/Preview.cpp
+  vdbc/io/Preview.h
+  vdbc/io/VolumeLoader.cpp
+  vdbc/io/VolumeLoader.h
+)
+# integrate: the one ray integrator: sampling, reconstruction, compositing
+set(VDBC_INTEGRATE_SOURCES
+  vdbc/integrate/Compositing.cpp
+  vdbc/integrate/Compositing.h
+  vdbc/integrate/RayIntegrator.h
+  vdbc/integrate/Reconstruction.h
+  vdbc/integrate/Sampling.h
+)
+# access: fast voxel access for the ray loops: the dense/bricked voxel copy
+set(VDBC_ACCESS_SOURCES
+  vdbc/access/BrickMap.cpp
+  vdbc/access/BrickMap.h
+)
+# skip: empty-space skipping: block occupancy and the spans of a ray through it
+set(VDBC_SKIP_SOURCES
+  vdbc/skip/BlockOccupancy.cpp
+  vdbc/skip/BlockOccupancy.h
+)
+# render: tiles of rays through each side's integrator, the variant chosen once per render
+set(VDBC_RENDER_SOURCES
+  vdbc/render/Dispatch.cpp
+  vdbc/render/DispatchRayCast.cpp
+  vdbc/render/DispatchSlices.cpp
+  vdbc/render/IntegratorImpl.h
+  vdbc/render/Render.cpp
+  vdbc/render/Render.h
+)
+# compare: image statistics, sample-vector metrics
+set(VDBC_COMPARE_SOURCES
+  vdbc/compare/Metrics.cpp
+  vdbc/compare/Metrics.h
+  vdbc/compare/SampleVectors.cpp
+  vdbc/compare/SampleVectors.h
+  vdbc/compare/VectorMetrics.cpp
+  vdbc/compare/VectorMetrics.h
+)
+# pipeline: the job: its stages from options to files, the summary
+set(VDBC_PIPELINE_SOURCES
+  vdbc/pipeline/Pipeline.cpp
+  vdbc/pipeline/Pipeline.h
+)
+# bench: the bench command: run time against error, analytic scenes
+set(VDBC_BENCH_SOURCES
+  vdbc/bench/AnalyticScenes.cpp
+  vdbc/bench/AnalyticScenes.h
+  vdbc/bench/Bench.cpp
+  vdbc/bench/Bench.h
+)
+
+add_library(vdbc STATIC
+  ${VDBC_CORE_SOURCES}
+  ${VDBC_SCENE_SOURCES}
+  ${VDBC_IO_SOURCES}
+  ${VDBC_INTEGRATE_SOURCES}
+  ${VDBC_ACCESS_SOURCES}
+  ${VDBC_SKIP_SOURCES}
+  ${VDBC_RENDER_SOURCES}
+  ${VDBC_COMPARE_SOURCES}
+  ${VDBC_PIPELINE_SOURCES}
+  ${VDBC_BENCH_SOURCES}
+)
 add_library(vdbc::vdbc ALIAS vdbc)
 target_include_directories(vdbc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(vdbc PUBLIC VDBC_VERSION="${PROJECT_VERSION}")

@@ -1,6 +1,26 @@
 # One GoogleTest binary with every Test*.cpp; gtest_discover_tests gives one CTest entry per test.
 include(GoogleTest)
-file(GLOB VDBC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/Test*.cpp)
+set(VDBC_TEST_SOURCES
+  TestAlgorithms.cpp
+  TestAnalyticScenes.cpp
+  TestBench.cpp
+  TestBlockOccupancy.cpp
+  TestBrickMap.cpp
+  TestCli.cpp
+  TestConvergence.cpp
+  TestExrIO.cpp
+  TestGridIO.cpp
+  TestPreview.cpp
+  TestRayIntegrator.cpp
+  TestReconstruction.cpp
+  TestSampleVectors.cpp
+  TestScene.cpp
+  TestSimd.cpp
+  TestSkipping.cpp
+  TestStability.cpp
+  TestVectorMetrics.cpp
+  TestVolumeLoader.cpp
+)
 add_executable(vdbc_tests ${VDBC_TEST_SOURCES})
 target_include_directories(vdbc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(vdbc_tests PRIVATE vdbc::vdbc GTest::gtest_main nlohmann_json::nlohmann_json ZLIB::ZLIB vdbc_warnings)

@@ -3,9 +3,9 @@
 #include "support/Crossings.h"
 #include "support/Scenes.h"
 
-#include <vdbc/RayIntegrator.h>
-#include <vdbc/Render.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/integrate/RayIntegrator.h>
+#include <vdbc/render/Render.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <gtest/gtest.h>
 

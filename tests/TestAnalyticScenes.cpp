@@ -2,9 +2,9 @@
 // its volume against its field, and the renderer converging to each.
 #include "support/Accuracy.h"
 
-#include <vdbc/AnalyticScenes.h>
-#include <vdbc/Exceptions.h>
-#include <vdbc/Render.h>
+#include <vdbc/bench/AnalyticScenes.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/render/Render.h>
 
 #include <gtest/gtest.h>
 

@@ -2,10 +2,10 @@
 // exact or the fine reference, observed orders, and the files it writes.
 #include "support/TempDir.h"
 
-#include <vdbc/Algorithm.h>
-#include <vdbc/Bench.h>
-#include <vdbc/Exceptions.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/scene/Algorithm.h>
+#include <vdbc/bench/Bench.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>

@@ -1,7 +1,7 @@
 // BlockOccupancy: the flat two-level block marks of empty-space skipping and the DDA that turns
 // them into a ray's spans, against hand-computed spans and a brute-force walk along the ray.
-#include <vdbc/BlockOccupancy.h>
-#include <vdbc/Sampling.h>
+#include <vdbc/skip/BlockOccupancy.h>
+#include <vdbc/integrate/Sampling.h>
 
 #include <gtest/gtest.h>
 

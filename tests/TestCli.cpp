@@ -2,8 +2,8 @@
 #include "support/Run.h"
 #include "support/TempDir.h"
 
-#include <vdbc/ExrIO.h>
-#include <vdbc/Pipeline.h>
+#include <vdbc/io/ExrIO.h>
+#include <vdbc/pipeline/Pipeline.h>
 
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfInputFile.h>

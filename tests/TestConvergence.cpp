@@ -3,9 +3,9 @@
 // opacity correction on the homogeneous box. docs/ACCURACY.md derives every expected order.
 #include "support/Accuracy.h"
 
-#include <vdbc/AnalyticScenes.h>
-#include <vdbc/RayIntegrator.h>
-#include <vdbc/Render.h>
+#include <vdbc/bench/AnalyticScenes.h>
+#include <vdbc/integrate/RayIntegrator.h>
+#include <vdbc/render/Render.h>
 
 #include <gtest/gtest.h>
 

@@ -3,8 +3,8 @@
 /// byte-for-byte determinism and the atomic-write guarantees of writeExr, and its ZIP blocks
 /// decoded by hand (zlib) as the file format defines them.
 
-#include <vdbc/Exceptions.h>
-#include <vdbc/ExrIO.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/io/ExrIO.h>
 
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfHeader.h>

@@ -2,8 +2,8 @@
 /// @brief Image -> 2D FloatGrid conversion (y-flip, mask, name, metadata), hit-count grids and
 /// .vdb round trip.
 
-#include <vdbc/Exceptions.h>
-#include <vdbc/GridIO.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/io/GridIO.h>
 
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>

@@ -2,8 +2,8 @@
 /// @brief Colour maps against published values, preview conversion, PNG round trip and the
 /// atomic-write guarantees of writePng.
 
-#include <vdbc/Exceptions.h>
-#include <vdbc/Preview.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/io/Preview.h>
 
 #include "support/TempDir.h"
 

@@ -3,9 +3,9 @@
 #include "support/HitGrids.h"
 #include "support/Scenes.h"
 
-#include <vdbc/Exceptions.h>
-#include <vdbc/RayIntegrator.h>
-#include <vdbc/Render.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/integrate/RayIntegrator.h>
+#include <vdbc/render/Render.h>
 
 #include <gtest/gtest.h>
 

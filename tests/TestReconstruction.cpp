@@ -1,7 +1,7 @@
 // The exact integer helpers of Reconstruction.h, NearestRecon against tools::PointSampler, and
 // LeafCacheAccessor against the plain tree accessor it wraps: every value bit for bit, on grids
 // with leaves, tiles and background, including negative coordinates and leaf borders.
-#include <vdbc/Reconstruction.h>
+#include <vdbc/integrate/Reconstruction.h>
 
 #include "support/Bits.h"
 

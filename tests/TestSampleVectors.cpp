@@ -1,9 +1,9 @@
 // The sample-vector metrics wired into the renderer: both sides' vectors per pixel.
 #include "support/Scenes.h"
 
-#include <vdbc/Render.h>
-#include <vdbc/SampleVectors.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/render/Render.h>
+#include <vdbc/compare/SampleVectors.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <gtest/gtest.h>
 

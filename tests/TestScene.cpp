@@ -1,9 +1,9 @@
 // Camera, transfer function, algorithm specs and image metrics.
-#include <vdbc/Algorithm.h>
-#include <vdbc/Camera.h>
-#include <vdbc/Exceptions.h>
-#include <vdbc/Metrics.h>
-#include <vdbc/TransferFunction.h>
+#include <vdbc/scene/Algorithm.h>
+#include <vdbc/scene/Camera.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/compare/Metrics.h>
+#include <vdbc/scene/TransferFunction.h>
 
 #include <gtest/gtest.h>
 

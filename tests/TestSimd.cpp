@@ -11,15 +11,15 @@
 #include "support/HitGrids.h"
 #include "support/Scenes.h"
 
-#include <vdbc/Algorithm.h>
-#include <vdbc/BrickMap.h>
-#include <vdbc/Camera.h>
-#include <vdbc/Compositing.h>
-#include <vdbc/RayIntegrator.h>
-#include <vdbc/Reconstruction.h>
-#include <vdbc/Render.h>
-#include <vdbc/TransferFunction.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/scene/Algorithm.h>
+#include <vdbc/access/BrickMap.h>
+#include <vdbc/scene/Camera.h>
+#include <vdbc/integrate/Compositing.h>
+#include <vdbc/integrate/RayIntegrator.h>
+#include <vdbc/integrate/Reconstruction.h>
+#include <vdbc/render/Render.h>
+#include <vdbc/scene/TransferFunction.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <gtest/gtest.h>
 

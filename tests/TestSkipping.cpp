@@ -3,10 +3,10 @@
 #include "support/Scenes.h"
 #include "support/TempDir.h"
 
-#include <vdbc/IntegratorImpl.h>
-#include <vdbc/Render.h>
-#include <vdbc/SampleVectors.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/render/IntegratorImpl.h>
+#include <vdbc/render/Render.h>
+#include <vdbc/compare/SampleVectors.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <gtest/gtest.h>
 

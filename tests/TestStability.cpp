@@ -4,12 +4,12 @@
 #include "support/Accuracy.h"
 #include "support/Scenes.h"
 
-#include <vdbc/AnalyticScenes.h>
-#include <vdbc/Compositing.h>
-#include <vdbc/Exceptions.h>
-#include <vdbc/RayIntegrator.h>
-#include <vdbc/Render.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/bench/AnalyticScenes.h>
+#include <vdbc/integrate/Compositing.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/integrate/RayIntegrator.h>
+#include <vdbc/render/Render.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <gtest/gtest.h>
 

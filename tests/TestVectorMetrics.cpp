@@ -1,7 +1,7 @@
 // Sample-vector metrics (lib/vdbc/VectorMetrics.h): every expected value is worked out by hand
 // in the comments next to it, from the definitions in docs/METRICS.md.
-#include <vdbc/Exceptions.h>
-#include <vdbc/VectorMetrics.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/compare/VectorMetrics.h>
 
 #include <gtest/gtest.h>
 

@@ -6,8 +6,8 @@
 /// from the sidecar .txt files of the shipped volumes, never from the loader's output.
 #include "support/TempDir.h"
 
-#include <vdbc/Exceptions.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Dense.h>

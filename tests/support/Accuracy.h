@@ -3,8 +3,8 @@
 /// against the exact answer, and observed orders.
 #pragma once
 
-#include <vdbc/AnalyticScenes.h>
-#include <vdbc/Render.h>
+#include <vdbc/bench/AnalyticScenes.h>
+#include <vdbc/render/Render.h>
 
 #include <cmath>
 #include <string>

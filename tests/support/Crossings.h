@@ -2,7 +2,7 @@
 /// @brief An independent, brute-force count of a ray's integer-plane crossings (tests only).
 #pragma once
 
-#include <vdbc/Sampling.h>
+#include <vdbc/integrate/Sampling.h>
 
 #include <algorithm>
 #include <cmath>

@@ -5,8 +5,8 @@
 
 #include "Bits.h"
 
-#include <vdbc/GridIO.h>
-#include <vdbc/Render.h>
+#include <vdbc/io/GridIO.h>
+#include <vdbc/render/Render.h>
 
 #include <gtest/gtest.h>
 

@@ -2,9 +2,9 @@
 /// @brief Analytic test volumes with closed-form answers, built in memory.
 #pragma once
 
-#include <vdbc/Camera.h>
-#include <vdbc/TransferFunction.h>
-#include <vdbc/VolumeLoader.h>
+#include <vdbc/scene/Camera.h>
+#include <vdbc/scene/TransferFunction.h>
+#include <vdbc/io/VolumeLoader.h>
 
 #include <cmath>
 

@@ -11,8 +11,8 @@
 /// Both are FloatGrid "density" of class fog volume. Files are written to a temporary name and
 /// renamed; the random UUID OpenVDB writes into each file header is replaced by a fixed one so
 /// that regenerating gives byte-identical files.
-#include "vdbc/AtomicFile.h"
-#include "vdbc/Exceptions.h"
+#include <vdbc/core/AtomicFile.h>
+#include <vdbc/core/Exceptions.h>
 
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Count.h>

@@ -1,6 +1,6 @@
 #include "Options.h"
 
-#include <vdbc/Exceptions.h>
+#include <vdbc/core/Exceptions.h>
 
 #include <boost/program_options.hpp>
 

@@ -5,8 +5,8 @@
 /// the run.ini that repeats the run. Unknown options and bad values throw vdbc::UsageError.
 #pragma once
 
-#include <vdbc/Bench.h>
-#include <vdbc/Pipeline.h>
+#include <vdbc/bench/Bench.h>
+#include <vdbc/pipeline/Pipeline.h>
 
 #include <string>
 #include <vector>

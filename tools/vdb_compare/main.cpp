@@ -7,7 +7,7 @@
 
 #include "Options.h"
 
-#include <vdbc/Exceptions.h>
+#include <vdbc/core/Exceptions.h>
 
 #include <chrono>
 #include <cstdio>

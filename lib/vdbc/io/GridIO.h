@@ -1,0 +1,62 @@
+/// @file GridIO.h
+/// @brief Metric images and hit locations as OpenVDB grids (metrics.vdb).
+///
+/// A metric image becomes a 2D FloatGrid: pixel (x, y) is voxel (x, height-1-y, 0), so that
+/// +y is up as in any VDB viewer; only pixels whose mask is non-zero are active (a ray that met
+/// the volume). Grid transform: unit voxel size, identity. The grid's name is the channel name
+/// with '.' replaced by '_' ("A_tau0_volDist"); its class is GRID_UNKNOWN and its string
+/// metadata "vdbc_channel" holds the original channel name. Background 0: inactive voxels read 0.
+/// A hit grid counts, per voxel of a volume's index space, the rays that reached a threshold
+/// there (hitCountGrid()).
+#pragma once
+
+#include "vdbc/core/Image.h"
+
+#include <openvdb/openvdb.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace vdbc {
+
+/// @param mask width*height bytes, non-zero = active; may be empty (all active).
+/// @throw std::invalid_argument if channel or mask sizes do not match width*height.
+openvdb::FloatGrid::Ptr imageToGrid(const Channel& channel, int width, int height,
+                                    const std::vector<uint8_t>& mask);
+
+/// The same grid as imageToGrid(), but its tree exists only while the grid is written:
+/// io::File builds it (when it takes the grid's statistics or writes its topology) and it is
+/// released once the grid's voxels are written. metrics.vdb holds dozens of metric images;
+/// 2D grids in 8^3 leaves take about 8x the memory of the image, so written this way the
+/// peak is one grid, not all of them. @a channel and @a mask must outlive the grid.
+/// @throw std::invalid_argument as imageToGrid().
+openvdb::GridBase::Ptr lazyImageGrid(const Channel& channel, int width, int height,
+                                     std::shared_ptr<const std::vector<uint8_t>> mask);
+
+/// The hit grid of one threshold: in the index space of @a transform (the volume's), each
+/// voxel of @a voxels (SideResult::hitVoxels, one entry per ray) active with the number of
+/// times it occurs; background 0. Named @a name ("A_tau0_hits"), no other metadata.
+openvdb::FloatGrid::Ptr hitCountGrid(const std::vector<openvdb::Coord>& voxels,
+                                     const openvdb::math::Transform& transform,
+                                     const std::string& name);
+
+/// The same grid as hitCountGrid(), built only while it is written (as lazyImageGrid()): the
+/// counting happens in the write, and the peak is one grid. @a voxels must outlive the grid.
+openvdb::GridBase::Ptr lazyHitCountGrid(const std::vector<openvdb::Coord>& voxels,
+                                        const openvdb::math::Transform& transform,
+                                        const std::string& name);
+
+/// Write @a grids with @a fileMetadata atomically (TempFile): the bytes of io::File::write but
+/// for the header's random UUID. Grids with unique, non-empty names and trees of their own are
+/// serialised several at a time (each as an archive of its own, on TBB's workers, at most as
+/// many at once as there are workers: lazy grids build their trees then) and their records
+/// put together in order; other sets go through io::File::write. The records of lazy grids
+/// are written here (with OpenVDB 10), each leaf compressed once instead of twice and its
+/// inactive values not scanned. The grids must not change meanwhile.
+/// @throw OutputError naming the file.
+void writeVdb(const std::string& path, const openvdb::GridPtrVec& grids,
+              const openvdb::MetaMap& fileMetadata);
+
+} // namespace vdbc

@@ -1,0 +1,393 @@
+#include "vdbc/render/Render.h"
+
+#include "vdbc/core/Exceptions.h"
+
+#include <tbb/blocked_range2d.h>
+#include <tbb/combinable.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <mutex>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+namespace vdbc {
+
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+constexpr int kTile = 16;
+
+// Offsets of the fixed channels within a side's full channel list
+enum FixedChannel { kR, kG, kB, kA, kNSamples, kMinValue, kMaxValue, kEntry, kExit, kNumFixed };
+constexpr int kPerTau = 4; // samples, eyeDist, volDist, reached
+const char* const kFixedNames[kNumFixed] = {"R",        "G",        "B",
+                                            "A",        "nSamples", "minValue",
+                                            "maxValue", "entryDist", "exitDist"};
+
+/// Whether @a metrics selects the fixed channel @a c (R, G, B, A always).
+bool selected(int c, const MetricSelection& metrics)
+{
+    switch (c) {
+    case kNSamples: return metrics.samples;
+    case kMinValue:
+    case kMaxValue: return metrics.range;
+    case kEntry:
+    case kExit: return metrics.span;
+    default: return true;
+    }
+}
+
+/// Store one ray's record into the planes at pixel index @a p; a null plane is a channel
+/// that is not selected.
+void storeRecord(const RayRecord& rec, int numTau, float* const* planes, size_t p)
+{
+    planes[kR][p] = rec.color.r;
+    planes[kG][p] = rec.color.g;
+    planes[kB][p] = rec.color.b;
+    planes[kA][p] = rec.color.a;
+    if (planes[kNSamples]) planes[kNSamples][p] = float(rec.nSamples);
+    if (planes[kMinValue]) {
+        planes[kMinValue][p] = rec.hit ? rec.minValue : kNaN;
+        planes[kMaxValue][p] = rec.hit ? rec.maxValue : kNaN;
+    }
+    if (planes[kEntry]) {
+        planes[kEntry][p] = rec.hit ? float(rec.entry) : kNaN;
+        planes[kExit][p] = rec.hit ? float(rec.exit) : kNaN;
+    }
+    for (int i = 0; i < numTau; ++i) {
+        const ThresholdRecord& t = rec.tau[i];
+        float* const* q = planes + kNumFixed + kPerTau * i;
+        q[0][p] = t.reached ? float(t.samples) : kNaN;
+        q[1][p] = t.reached ? float(t.eyeDist) : kNaN;
+        q[2][p] = t.reached ? float(t.volDist) : kNaN;
+        q[3][p] = t.reached ? 1.0f : 0.0f;
+    }
+}
+
+/// A tile's planes: the records of its pixels, plane by plane (the image's planes' layout,
+/// a null plane where the image has none), then copied into the image's planes with
+/// non-temporal stores (the image is not read again by the ray loop).
+struct TileFilm
+{
+    std::vector<float> values;
+    std::vector<float*> planes;
+
+    /// Planes of @a n pixels for the image's @a imagePlanes.
+    void begin(const std::vector<float*>& imagePlanes, int n)
+    {
+        values.resize(imagePlanes.size() * size_t(n));
+        planes.resize(imagePlanes.size());
+        for (size_t c = 0; c < imagePlanes.size(); ++c) {
+            planes[c] = imagePlanes[c] ? values.data() + c * size_t(n) : nullptr;
+        }
+    }
+
+    /// Copy the tile (@a tw x @a th pixels at @a x0, @a y0) into the image's planes, rows of
+    /// @a width pixels.
+    void flush(const std::vector<float*>& imagePlanes, size_t width, int x0, int y0, int tw,
+               int th) const
+    {
+        for (size_t c = 0; c < imagePlanes.size(); ++c) {
+            if (!imagePlanes[c]) continue;
+            for (int j = 0; j < th; ++j) {
+                const float* src = planes[c] + size_t(j) * size_t(tw);
+                float* dst = imagePlanes[c] + size_t(y0 + j) * width + size_t(x0);
+#if defined(__SSE2__)
+                if ((reinterpret_cast<uintptr_t>(dst) & 15u) == 0 && tw % 4 == 0) {
+                    for (int i = 0; i < tw; i += 4) _mm_stream_ps(dst + i, _mm_loadu_ps(src + i));
+                    continue;
+                }
+#endif
+                std::memcpy(dst, src, size_t(tw) * sizeof(float));
+            }
+        }
+#if defined(__SSE2__)
+        _mm_sfence(); // the streamed stores before the tile counts as done
+#endif
+    }
+};
+
+// The groups in canonical order, and what each selects
+struct GroupName
+{
+    const char* name;
+    bool MetricSelection::*flag; // null: image (always)
+};
+const GroupName kGroups[] = {{"image", nullptr},
+                             {"samples", &MetricSelection::samples},
+                             {"range", &MetricSelection::range},
+                             {"span", &MetricSelection::span},
+                             {"tau", &MetricSelection::tau}};
+
+std::string trim(const std::string& s)
+{
+    const size_t first = s.find_first_not_of(" \t\r\n");
+    if (first == std::string::npos) return std::string();
+    const size_t last = s.find_last_not_of(" \t\r\n");
+    return s.substr(first, last - first + 1);
+}
+
+} // namespace
+
+std::vector<std::string> MetricSelection::groups() const
+{
+    std::vector<std::string> out;
+    for (const GroupName& g : kGroups) {
+        if (!g.flag || this->*g.flag) out.push_back(g.name);
+    }
+    return out;
+}
+
+std::vector<std::string> metricGroupNames()
+{
+    std::vector<std::string> out;
+    for (const GroupName& g : kGroups) out.push_back(g.name);
+    out.push_back("all");
+    return out;
+}
+
+MetricSelection parseMetricSelection(const std::string& list)
+{
+    std::string valid;
+    for (const std::string& n : metricGroupNames()) valid += (valid.empty() ? "" : ", ") + n;
+    if (trim(list).empty()) {
+        throw UsageError("--metrics '" + list + "' names no metric group; valid choices: " + valid);
+    }
+    MetricSelection m = MetricSelection::imageOnly();
+    size_t start = 0;
+    for (int index = 1;; ++index) {
+        const size_t comma = list.find(',', start);
+        const std::string item =
+            trim(list.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+        if (item.empty()) {
+            throw UsageError("--metrics '" + list + "' has an empty item (number " +
+                             std::to_string(index) + "); valid choices: " + valid);
+        }
+        if (item == "all") {
+            m = MetricSelection::all();
+        } else {
+            bool known = false;
+            for (const GroupName& g : kGroups) {
+                if (item != g.name) continue;
+                known = true;
+                if (g.flag) m.*g.flag = true;
+            }
+            if (!known) {
+                throw UsageError("--metrics '" + list + "': unknown metric group '" + item +
+                                 "'; valid choices: " + valid);
+            }
+        }
+        if (comma == std::string::npos) break;
+        start = comma + 1;
+    }
+    return m;
+}
+
+std::vector<std::string> sideChannelNames(int numThresholds, const MetricSelection& metrics)
+{
+    std::vector<std::string> names;
+    for (int c = 0; c < kNumFixed; ++c) {
+        if (selected(c, metrics)) names.push_back(kFixedNames[c]);
+    }
+    if (!metrics.tau) return names;
+    for (int i = 0; i < numThresholds; ++i) {
+        const std::string t = "tau" + std::to_string(i) + ".";
+        for (const char* n : {"samples", "eyeDist", "volDist", "reached"}) names.push_back(t + n);
+    }
+    return names;
+}
+
+IntegratorSettings effectiveIntegratorSettings(const RenderSettings& settings)
+{
+    IntegratorSettings in = settings.integrator;
+    in.valueRange = in.valueRange && settings.metrics.range;
+    in.trackThresholds = in.trackThresholds && settings.metrics.tau;
+    return in;
+}
+
+void validateSettings(const RenderSettings& s)
+{
+    const IntegratorSettings& in = s.integrator;
+    // Without the tau group the thresholds are not tracked: whatever they are, they are unused
+    const std::vector<double> none;
+    const std::vector<double>& thresholds = s.metrics.tau ? in.thresholds : none;
+    if (s.metrics.tau &&
+        (in.thresholds.empty() || in.thresholds.size() > size_t(kMaxThresholds))) {
+        throw UsageError("give between 1 and " + std::to_string(kMaxThresholds) +
+                         " --threshold values");
+    }
+    if (!(in.stopOpacity > 0.0 && in.stopOpacity <= 1.0)) {
+        throw UsageError("--stop-opacity " + std::to_string(in.stopOpacity) +
+                         " is invalid: it must lie in (0, 1]");
+    }
+    for (double t : thresholds) {
+        if (!(t >= 0.0 && t <= 1.0)) {
+            throw UsageError("--threshold " + std::to_string(t) + " must lie in [0, 1]");
+        }
+        if (t > in.stopOpacity) {
+            throw UsageError("--threshold " + std::to_string(t) + " exceeds --stop-opacity " +
+                             std::to_string(in.stopOpacity) +
+                             ": rays stop before reaching it; raise --stop-opacity");
+        }
+    }
+    if (!(in.opacityUnit > 0.0) || !std::isfinite(in.opacityUnit)) {
+        throw UsageError("--opacity-unit must be a positive world length");
+    }
+    if (!(s.rangeHi > s.rangeLo) || !std::isfinite(s.rangeLo) || !std::isfinite(s.rangeHi)) {
+        throw UsageError("value range " + std::to_string(s.rangeLo) + ".." +
+                         std::to_string(s.rangeHi) + " is empty: --range LO,HI needs LO < HI");
+    }
+    if (s.threads < 0) throw UsageError("--threads must be 0 (all) or positive");
+}
+
+std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& sides,
+                                    const std::vector<std::string>& prefixes, const Camera& camera,
+                                    const RenderSettings& settings, const PixelObserver* observer)
+{
+    validateSettings(settings);
+    const int width = camera.width(), height = camera.height();
+    const MetricSelection& metrics = settings.metrics;
+    // The thresholds are tracked (and stored) only with the tau group
+    const int numTau = metrics.tau ? int(settings.integrator.thresholds.size()) : 0;
+    const int numSides = int(sides.size());
+    // The voxels where each threshold was reached, only where metrics.vdb will count them
+    const int numHitLists = settings.collectHits ? numTau : 0;
+
+    // Allocate every side's selected planes, in the order of sideChannelNames(); the planes of
+    // unselected channels stay null
+    std::vector<SideResult> results(static_cast<size_t>(numSides));
+    std::vector<std::vector<float*>> planes(static_cast<size_t>(numSides));
+    for (int s = 0; s < numSides; ++s) {
+        SideResult& r = results[size_t(s)];
+        r.image.width = width;
+        r.image.height = height;
+        const std::string prefix = prefixes[size_t(s)] + ".";
+        for (int c = 0; c < kNumFixed; ++c) {
+            planes[size_t(s)].push_back(selected(c, metrics)
+                                            ? r.image.addChannel(prefix + kFixedNames[c])
+                                            : nullptr);
+        }
+        for (int i = 0; i < numTau; ++i) {
+            const std::string t = prefix + "tau" + std::to_string(i) + ".";
+            for (const char* n : {"samples", "eyeDist", "volDist", "reached"}) {
+                planes[size_t(s)].push_back(r.image.addChannel(t + n));
+            }
+        }
+        r.hitMask.assign(r.image.pixelCount(), 0);
+    }
+    // The ray loop's clock starts once the film exists (SideResult::seconds)
+    const auto start = std::chrono::steady_clock::now();
+
+    // Per-thread lists of the voxels where each threshold was reached, per side
+    using VoxelLists = std::vector<std::vector<openvdb::Coord>>;
+    tbb::combinable<VoxelLists> voxels(
+        [&] { return VoxelLists(size_t(numSides * numTau)); });
+    const size_t numTiles = size_t((height + kTile - 1) / kTile) * size_t((width + kTile - 1) / kTile);
+    std::atomic<size_t> tilesDone{0};
+    std::mutex progressMutex;
+
+    tbb::enumerable_thread_specific<std::vector<TileFilm>> films;
+    auto body = [&](const tbb::blocked_range2d<int>& r) {
+        std::vector<TileFilm>& tileFilm = films.local();
+        // One task state per side and one observer scratch per task, reused for every pixel
+        std::vector<std::unique_ptr<SideIntegrator::Task>> tasks;
+        for (const SideIntegrator* side : sides) tasks.push_back(side->makeTask());
+        std::unique_ptr<PixelObserver::Scratch> scratch =
+            observer ? observer->makeScratch() : nullptr;
+        std::vector<std::vector<RaySample>> samples(static_cast<size_t>(numSides));
+        const std::vector<RaySample>* samplePtrs[2] = {nullptr, nullptr};
+        VoxelLists& myVoxels = voxels.local();
+        RayRecord recs[2]; // reset per pixel, as far as the accumulator writes them
+        const int numReset = std::min(int(settings.integrator.thresholds.size()), kMaxThresholds);
+        // The tile's records go to planes of the tile's own first (in the cache), which are
+        // then streamed to the image (TileFilm): the image's planes, many megabytes, do not
+        // push the voxels out of the caches
+        const int x0 = r.cols().begin(), y0 = r.rows().begin();
+        const int tw = int(r.cols().size()), th = int(r.rows().size());
+        tileFilm.resize(size_t(numSides));
+        for (int s = 0; s < numSides; ++s) tileFilm[size_t(s)].begin(planes[size_t(s)], tw * th);
+        for (int y = r.rows().begin(); y != r.rows().end(); ++y) {
+            for (int x = r.cols().begin(); x != r.cols().end(); ++x) {
+                const size_t p = size_t(y) * size_t(width) + size_t(x);
+                const size_t tp = size_t(y - y0) * size_t(tw) + size_t(x - x0);
+                for (int s = 0; s < numSides; ++s) {
+                    RayRecord& rec = recs[s];
+                    rec.reset(numReset);
+                    sides[size_t(s)]->integrate(*tasks[size_t(s)], x, y, rec,
+                                                observer ? &samples[size_t(s)] : nullptr);
+                    for (int i = 0; i < numHitLists; ++i) {
+                        if (rec.tau[i].reached) {
+                            myVoxels[size_t(s * numTau + i)].push_back(openvdb::Coord::round(
+                                sides[size_t(s)]->isPosition(x, y, rec.tau[i].eyeDist)));
+                        }
+                    }
+                    storeRecord(rec, numTau, tileFilm[size_t(s)].planes.data(), tp);
+                    results[size_t(s)].hitMask[p] = rec.hit ? 1 : 0;
+                    samplePtrs[s] = &samples[size_t(s)];
+                }
+                if (observer) {
+                    const RayRecord* recPtrs[2] = {&recs[0], &recs[1]};
+                    observer->observe(*scratch, p, recPtrs, samplePtrs, numSides);
+                }
+            }
+        }
+        for (int s = 0; s < numSides; ++s) {
+            tileFilm[size_t(s)].flush(planes[size_t(s)], size_t(width), x0, y0, tw, th);
+        }
+        if (settings.progress) {
+            std::lock_guard<std::mutex> lock(progressMutex);
+            settings.progress(++tilesDone, numTiles);
+        }
+    };
+    const int threads = settings.threads > 0 ? settings.threads : tbb::task_arena::automatic;
+    tbb::task_arena arena(threads);
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range2d<int>(0, height, kTile, 0, width, kTile), body,
+                          tbb::simple_partitioner());
+    });
+
+    // The per-thread voxel lists, joined per side and threshold (counted into grids later:
+    // GridIO.h, hitCountGrid())
+    for (int s = 0; s < numSides; ++s) {
+        SideResult& r = results[size_t(s)];
+        r.hitTransform = sides[size_t(s)]->volume().grid->transform().copy();
+        r.hitVoxels.resize(size_t(numHitLists));
+        for (int i = 0; i < numHitLists; ++i) {
+            std::vector<openvdb::Coord>& all = r.hitVoxels[size_t(i)];
+            size_t n = 0;
+            voxels.combine_each(
+                [&](const VoxelLists& lists) { n += lists[size_t(s * numTau + i)].size(); });
+            all.reserve(n);
+            voxels.combine_each([&](const VoxelLists& lists) {
+                const std::vector<openvdb::Coord>& l = lists[size_t(s * numTau + i)];
+                all.insert(all.end(), l.begin(), l.end());
+            });
+        }
+    }
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    for (SideResult& r : results) r.seconds = seconds;
+    return results;
+}
+
+SideResult renderSide(const Volume& volume, const AlgorithmSpec& spec, const Camera& camera,
+                      const TransferFunction& tf, const RenderSettings& settings,
+                      const std::string& prefix)
+{
+    validateSettings(settings);
+    const auto integrator = makeSideIntegrator(volume, spec, camera, tf, settings);
+    return std::move(renderSides({integrator.get()}, {prefix}, camera, settings).front());
+}
+
+} // namespace vdbc
