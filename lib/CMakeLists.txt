@@ -69,8 +69,12 @@ set(VDBC_COMPARE_SOURCES
 )
 # pipeline: the job: its stages from options to files, the summary
 set(VDBC_PIPELINE_SOURCES
+  vdbc/pipeline/Outputs.cpp
   vdbc/pipeline/Pipeline.cpp
   vdbc/pipeline/Pipeline.h
+  vdbc/pipeline/Stages.cpp
+  vdbc/pipeline/Stages.h
+  vdbc/pipeline/Summary.cpp
 )
 # bench: the bench command: run time against error, analytic scenes
 set(VDBC_BENCH_SOURCES
@@ -102,3 +106,9 @@ target_link_libraries(vdbc
 target_link_libraries(vdbc PUBLIC vdbc_sanitize)
 # OpenVDB's headers cost 5-30 s per translation unit: parse them once.
 target_precompile_headers(vdbc PRIVATE <openvdb/openvdb.h>)
+
+# cli: the option layer of every subcommand, shared by the tool and the Python module
+add_library(vdbc_cli STATIC vdbc/cli/Options.cpp vdbc/cli/Options.h)
+add_library(vdbc::cli ALIAS vdbc_cli)
+target_link_libraries(vdbc_cli PUBLIC vdbc::vdbc PRIVATE Boost::program_options vdbc_warnings)
+target_precompile_headers(vdbc_cli REUSE_FROM vdbc)

@@ -10,6 +10,7 @@ set(VDBC_TEST_SOURCES
   TestConvergence.cpp
   TestExrIO.cpp
   TestGridIO.cpp
+  TestOptions.cpp
   TestPreview.cpp
   TestRayIntegrator.cpp
   TestReconstruction.cpp
@@ -23,7 +24,7 @@ set(VDBC_TEST_SOURCES
 )
 add_executable(vdbc_tests ${VDBC_TEST_SOURCES})
 target_include_directories(vdbc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(vdbc_tests PRIVATE vdbc::vdbc GTest::gtest_main nlohmann_json::nlohmann_json ZLIB::ZLIB vdbc_warnings)
+target_link_libraries(vdbc_tests PRIVATE vdbc::vdbc vdbc::cli GTest::gtest_main nlohmann_json::nlohmann_json ZLIB::ZLIB vdbc_warnings)
 target_precompile_headers(vdbc_tests REUSE_FROM vdbc)
 target_compile_definitions(vdbc_tests PRIVATE
   VDBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -1,8 +1,5 @@
-add_executable(vdb_compare
-  vdb_compare/main.cpp
-  vdb_compare/Options.cpp
-  vdb_compare/Options.h)
-target_link_libraries(vdb_compare PRIVATE vdbc::vdbc Boost::program_options nlohmann_json::nlohmann_json vdbc_warnings)
+add_executable(vdb_compare vdb_compare/main.cpp)
+target_link_libraries(vdb_compare PRIVATE vdbc::cli nlohmann_json::nlohmann_json vdbc_warnings)
 target_precompile_headers(vdb_compare REUSE_FROM vdbc)
 if(VDBC_USE_MIMALLOC)
   # Debian's libmimalloc overrides malloc/free/new/delete: linked ahead of libstdc++ and libc

@@ -5,8 +5,7 @@
 /// 0 success, 1 differences over --fail-above, 2 usage or input error, 3 output error,
 /// 4 internal error.
 
-#include "Options.h"
-
+#include <vdbc/cli/Options.h>
 #include <vdbc/core/Exceptions.h>
 
 #include <chrono>
@@ -101,17 +100,23 @@ int main(int argc, char** argv)
     mallopt(M_TRIM_THRESHOLD, 1 << 30);
 #endif
     try {
-        vdbc_cli::ParsedCommand pc = vdbc_cli::parseCommandLine(argc, argv);
+        vdbc::cli::ParsedCommand pc = vdbc::cli::parseCommandLine(argc, argv);
         switch (pc.command) {
-        case vdbc_cli::Command::Help: std::cout << vdbc_cli::usageText(pc.helpTopic); return kOk;
-        case vdbc_cli::Command::Version:
+        case vdbc::cli::Command::Help:
+            if (pc.helpIsError) {
+                std::cerr << vdbc::cli::usageText("") << "\nvdb_compare: usage error: no command given\n";
+                return kUsageOrInput;
+            }
+            std::cout << vdbc::cli::usageText(pc.helpTopic);
+            return kOk;
+        case vdbc::cli::Command::Version:
             std::cout << "vdb_compare " << VDBC_VERSION << "\nallocator: " << allocatorText() << "\n";
             return kOk;
-        case vdbc_cli::Command::List: std::cout << vdbc_cli::listText(); return kOk;
+        case vdbc::cli::Command::List: std::cout << vdbc::cli::listText(); return kOk;
         default: break;
         }
 
-        if (pc.command == vdbc_cli::Command::Bench) {
+        if (pc.command == vdbc::cli::Command::Bench) {
             if (!pc.quiet) pc.bench.log = [](const std::string& m) { std::cerr << m << "\n"; };
             const vdbc::BenchReport report = vdbc::runBench(pc.bench);
             if (!pc.quiet) std::cout << report.table;

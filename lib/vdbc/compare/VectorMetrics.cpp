@@ -3,6 +3,7 @@
 #include "vdbc/compare/VectorMetrics.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
 
 #include <algorithm>
 #include <climits>
@@ -27,15 +28,6 @@ const VectorChannel kAllChannels[] = {VectorChannel::Data,    VectorChannel::Red
                                       VectorChannel::Opacity, VectorChannel::AccumOpacity};
 const Extrapolation kAllRules[] = {Extrapolation::Hold, Extrapolation::Zero,
                                    Extrapolation::Linear};
-
-/// @a s without leading and trailing blanks.
-std::string trim(const std::string& s)
-{
-    const size_t first = s.find_first_not_of(" \t\r\n");
-    if (first == std::string::npos) return std::string();
-    const size_t last = s.find_last_not_of(" \t\r\n");
-    return s.substr(first, last - first + 1);
-}
 
 /// @a s split at every @a sep, keeping empty fields ("a:" gives "a" and "").
 std::vector<std::string> split(const std::string& s, char sep)

@@ -12,6 +12,7 @@
 #include "vdbc/io/VolumeLoader.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
 
 #include <openvdb/io/Compression.h>
 #include <openvdb/io/GridDescriptor.h>
@@ -63,21 +64,6 @@ namespace fs = std::filesystem;
 /// @a s in single quotes, the way every message names files and values.
 std::string q(const std::string& s) { return "'" + s + "'"; }
 
-std::string toLower(std::string s)
-{
-    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-}
-
-std::string trim(const std::string& s)
-{
-    const char* ws = " \t\r\n\f\v";
-    const size_t b = s.find_first_not_of(ws);
-    if (b == std::string::npos) return std::string();
-    const size_t e = s.find_last_not_of(ws);
-    return s.substr(b, e - b + 1);
-}
-
 /// Whitespace-separated words of @a s.
 std::vector<std::string> words(const std::string& s)
 {
@@ -124,14 +110,6 @@ bool parseTriple(const std::vector<std::string>& items, std::array<double, 3>& o
 std::string joinDims(const std::array<int64_t, 3>& d, const char* sep)
 {
     return std::to_string(d[0]) + sep + std::to_string(d[1]) + sep + std::to_string(d[2]);
-}
-
-/// @a items joined by ", ".
-std::string joinList(const std::vector<std::string>& items)
-{
-    std::string out;
-    for (const std::string& s : items) out += (out.empty() ? "" : ", ") + s;
-    return out;
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -651,7 +629,7 @@ public:
         }
         if (!missing.empty()) {
             throw InputError(q(mPath) + " lacks the required field" + (missing.size() > 1 ? "s " : " ") +
-                             joinList(missing));
+                             join(missing, ", "));
         }
     }
 
@@ -1062,7 +1040,7 @@ std::string describeGrids(const openvdb::GridPtrVec& grids)
         }
         items.push_back(q(g->getName()) + " (" + g->valueType() + cls + ")");
     }
-    return joinList(items);
+    return join(items, ", ");
 }
 
 /// A float grid with the topology, values, transform, background and metadata of @a in.

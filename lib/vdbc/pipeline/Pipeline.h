@@ -74,7 +74,12 @@ struct Report
     std::vector<std::string> files;
 };
 
-/// Run @a job. @throw UsageError, InputError, OutputError (see Exceptions.h).
+/// @throw UsageError for a setting of @a job that no volume can make valid (runJob calls it
+/// first, before any I/O)
+void validateJob(const Job& job);
+
+/// Run @a job: the stages of pipeline/Stages.h in order. @throw UsageError, InputError,
+/// OutputError (see Exceptions.h).
 Report runJob(const Job& job);
 
 } // namespace vdbc

@@ -1,6 +1,7 @@
 #include "vdbc/render/Render.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
 
 #include <tbb/blocked_range2d.h>
 #include <tbb/combinable.h>
@@ -130,14 +131,6 @@ const GroupName kGroups[] = {{"image", nullptr},
                              {"span", &MetricSelection::span},
                              {"tau", &MetricSelection::tau}};
 
-std::string trim(const std::string& s)
-{
-    const size_t first = s.find_first_not_of(" \t\r\n");
-    if (first == std::string::npos) return std::string();
-    const size_t last = s.find_last_not_of(" \t\r\n");
-    return s.substr(first, last - first + 1);
-}
-
 } // namespace
 
 std::vector<std::string> MetricSelection::groups() const
@@ -159,8 +152,7 @@ std::vector<std::string> metricGroupNames()
 
 MetricSelection parseMetricSelection(const std::string& list)
 {
-    std::string valid;
-    for (const std::string& n : metricGroupNames()) valid += (valid.empty() ? "" : ", ") + n;
+    const std::string valid = join(metricGroupNames(), ", ");
     if (trim(list).empty()) {
         throw UsageError("--metrics '" + list + "' names no metric group; valid choices: " + valid);
     }
@@ -185,7 +177,8 @@ MetricSelection parseMetricSelection(const std::string& list)
             }
             if (!known) {
                 throw UsageError("--metrics '" + list + "': unknown metric group '" + item +
-                                 "'; valid choices: " + valid);
+                                 "'" + didYouMean(item, metricGroupNames()) +
+                                 "; valid choices: " + valid);
             }
         }
         if (comma == std::string::npos) break;
@@ -228,16 +221,16 @@ void validateSettings(const RenderSettings& s)
                          " --threshold values");
     }
     if (!(in.stopOpacity > 0.0 && in.stopOpacity <= 1.0)) {
-        throw UsageError("--stop-opacity " + std::to_string(in.stopOpacity) +
+        throw UsageError("--stop-opacity " + shortest(in.stopOpacity) +
                          " is invalid: it must lie in (0, 1]");
     }
     for (double t : thresholds) {
         if (!(t >= 0.0 && t <= 1.0)) {
-            throw UsageError("--threshold " + std::to_string(t) + " must lie in [0, 1]");
+            throw UsageError("--threshold " + shortest(t) + " must lie in [0, 1]");
         }
         if (t > in.stopOpacity) {
-            throw UsageError("--threshold " + std::to_string(t) + " exceeds --stop-opacity " +
-                             std::to_string(in.stopOpacity) +
+            throw UsageError("--threshold " + shortest(t) + " exceeds --stop-opacity " +
+                             shortest(in.stopOpacity) +
                              ": rays stop before reaching it; raise --stop-opacity");
         }
     }
@@ -245,8 +238,8 @@ void validateSettings(const RenderSettings& s)
         throw UsageError("--opacity-unit must be a positive world length");
     }
     if (!(s.rangeHi > s.rangeLo) || !std::isfinite(s.rangeLo) || !std::isfinite(s.rangeHi)) {
-        throw UsageError("value range " + std::to_string(s.rangeLo) + ".." +
-                         std::to_string(s.rangeHi) + " is empty: --range LO,HI needs LO < HI");
+        throw UsageError("value range " + shortest(s.rangeLo) + ".." +
+                         shortest(s.rangeHi) + " is empty: --range LO,HI needs LO < HI");
     }
     if (s.threads < 0) throw UsageError("--threads must be 0 (all) or positive");
 }

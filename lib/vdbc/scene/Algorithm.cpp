@@ -1,6 +1,7 @@
 #include "vdbc/scene/Algorithm.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
 
 #include <cmath>
 #include <sstream>
@@ -147,14 +148,15 @@ AlgorithmSpec parseAlgorithmSpec(const std::string& text)
     const size_t colon = text.find(':');
     const std::string name = text.substr(0, colon);
     const Preset* preset = nullptr;
-    std::string names;
+    std::vector<std::string> names;
     for (const Preset& p : presets()) {
         if (p.info.name == name) preset = &p;
-        names += (names.empty() ? "" : ", ") + p.info.name;
+        names.push_back(p.info.name);
     }
     if (!preset) {
-        throw UsageError("unknown algorithm '" + name + "' in spec '" + text +
-                         "'; valid algorithms: " + names + " (see `vdb_compare list`)");
+        throw UsageError("unknown algorithm '" + name + "' in spec '" + text + "'" +
+                         didYouMean(name, names) + "; valid algorithms: " + join(names, ", ") +
+                         " (see `vdb_compare list`)");
     }
     AlgorithmSpec spec = preset->spec;
 
@@ -171,14 +173,14 @@ AlgorithmSpec parseAlgorithmSpec(const std::string& text)
         const std::string key = pair.substr(0, eq);
         const std::string value = eq == std::string::npos ? "" : pair.substr(eq + 1);
         bool known = false;
-        std::string keys;
+        std::vector<std::string> keys;
         for (const AlgorithmKey& k : preset->info.keys) {
             known = known || k.key == key;
-            keys += (keys.empty() ? "" : ", ") + k.key;
+            keys.push_back(k.key);
         }
         if (!known) {
             throw UsageError("algorithm '" + name + "' has no key '" + key + "' (spec '" + text +
-                             "'); valid keys: " + keys);
+                             "')" + didYouMean(key, keys) + "; valid keys: " + join(keys, ", "));
         }
         if (eq == std::string::npos || value.empty()) {
             throw UsageError("key '" + key + "' in spec '" + text + "' needs a value (" + key +

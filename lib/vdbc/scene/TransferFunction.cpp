@@ -1,6 +1,7 @@
 #include "vdbc/scene/TransferFunction.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
 
 #include <cmath>
 #include <fstream>
@@ -241,10 +242,10 @@ TransferFunction TransferFunction::fromPresetOrFile(const std::string& nameOrPat
     }
     std::ifstream f(nameOrPath);
     if (!f) {
-        std::string names;
-        for (const auto& kv : p) names += (names.empty() ? "" : ", ") + kv.first;
-        throw InputError("transfer function '" + nameOrPath +
-                         "' is neither a built-in preset (" + names + ") nor a readable file");
+        const std::vector<std::string> names = presetNames();
+        throw InputError("transfer function '" + nameOrPath + "' is neither a built-in preset" +
+                         didYouMean(nameOrPath, names) + " (" + join(names, ", ") +
+                         ") nor a readable file");
     }
     std::ostringstream s;
     s << f.rdbuf();
