@@ -741,6 +741,6 @@ TEST(Cli, OutputFilesCanBeLeftOutAndUncompressedExrHoldsTheSamePixels)
 
     r = runTool(args + " --exr-compression piz -o " + bad.path());
     EXPECT_EQ(r.exitCode, 2) << r.output;
-    EXPECT_EQ(contains(r.output, "--exr-compression 'piz' is invalid; valid choices: zip, none"), "");
+    EXPECT_EQ(contains(r.output, "--exr-compression 'piz' is invalid (did you mean 'zip'?); valid choices: zip, none"), "");
     EXPECT_FALSE(fs::exists(bad.path() + "/summary.json"));
 }

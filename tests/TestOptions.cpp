@@ -184,9 +184,12 @@ TEST(Options, BenchSharesTheSceneOptionsOfCompare)
     const ParsedCommand defaults = parse({"bench", "--scene", "box", "-o", "x"});
     EXPECT_EQ(defaults.bench.camera.width, vdbc::defaultBenchCamera().width);
     EXPECT_EQ(defaults.bench.stopOpacity, vdbc::BenchJob{}.stopOpacity);
-    for (const char* cmd : {"bench", "compare"}) {
-        const std::string msg = usageError({cmd, kHipip, "--b", "cellface", "--res", "1.5x2", "-o", "x"});
-        EXPECT_NE(msg.find("needs two positive integers"), std::string::npos) << cmd << ": " << msg;
+    for (const std::vector<std::string>& args :
+         {std::vector<std::string>{"bench", kHipip, "--res", "1.5x2", "-o", "x"},
+          std::vector<std::string>{"compare", kHipip, "--b", "cellface", "--res", "1.5x2", "-o", "x"}}) {
+        const std::string msg = usageError(args);
+        EXPECT_NE(msg.find("--res '1.5x2' needs two positive integers"), std::string::npos)
+            << args[0] << ": " << msg;
     }
 }
 

@@ -552,13 +552,7 @@ BenchReport runBench(const BenchJob& job)
             job.opacityUnit ? *job.opacityUnit : std::min({vs[0], vs[1], vs[2]});
         wsLo = Vec3d(std::numeric_limits<double>::max());
         wsHi = Vec3d(-std::numeric_limits<double>::max());
-        const Vec3d a = base.volume.isBBox.min().asVec3d(), b = base.volume.isBBox.max().asVec3d();
-        for (int i = 0; i < 8; ++i) {
-            const Vec3d c((i & 1) ? b[0] : a[0], (i & 2) ? b[1] : a[1], (i & 4) ? b[2] : a[2]);
-            const Vec3d w = base.volume.grid->transform().indexToWorld(c);
-            wsLo = minComponent(wsLo, w);
-            wsHi = maxComponent(wsHi, w);
-        }
+        expandWorldBounds(base.volume, wsLo, wsHi);
         report.source = job.volumePath;
     }
     base.settings.integrator.stopOpacity = job.stopOpacity;

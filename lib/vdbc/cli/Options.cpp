@@ -348,6 +348,18 @@ po::parsed_options parseTokens(const std::vector<std::string>& tokens,
     }
 }
 
+/// po::store, whose value errors ("the argument ('lots') for option '--brick-mb' is invalid")
+/// become UsageErrors prefixed by @a where
+void storeOptions(const po::parsed_options& parsed, po::variables_map& vm, const char* cmdName,
+                  const std::string& where)
+{
+    try {
+        po::store(parsed, vm);
+    } catch (const po::error& e) {
+        throw UsageError(where + e.what() + " (see `vdb_compare help " + cmdName + "`)");
+    }
+}
+
 /// Largest --config file read (a run.ini is a few hundred bytes)
 constexpr std::uintmax_t kMaxConfigBytes = 1 << 20;
 
@@ -418,6 +430,8 @@ po::parsed_options configOptions(const std::string& path, const po::variables_ma
             tokens.push_back(l.value);
         }
         po::parsed_options one = parseTokens(tokens, desc, false, command, cmdName, where);
+        po::variables_map check; // the value's own error names the file and the line
+        storeOptions(one, check, cmdName, where);
         for (auto& o : one.options) merged.options.push_back(std::move(o));
         if (l.key == "output") outputLine = l.line;
     }
@@ -693,7 +707,7 @@ std::vector<std::string> commandNames()
 std::string usageText(const std::string& topic)
 {
     const CommandInfo* one = findCommand(topic);
-    if (!topic.empty() && topic != "list" && !one) {
+    if (!topic.empty() && topic != "list" && topic != "all" && !one) {
         throw UsageError("help: unknown command '" + topic + "'" + didYouMean(topic, commandNames()) +
                          "; valid commands: " + join(commandNames(), ", "));
     }
@@ -705,16 +719,20 @@ std::string usageText(const std::string& topic)
     }
     if (!one) {
         s << "  vdb_compare list        algorithms, their keys and defaults, TF presets\n"
-             "  vdb_compare help [COMMAND]   this text, or one command's options\n"
+             "  vdb_compare help [COMMAND|all]   this text, or the options of one or every command\n"
              "  vdb_compare --version\n";
     }
     s << "\nexit codes: 0 success, 1 differences over --fail-above, 2 usage or input error,\n"
          "            3 output error, 4 internal error\n";
-    if (one) s << "\n" << commandOptions(one->command);
-    else if (topic != "list") {
+    if (one) {
+        s << "\n" << commandOptions(one->command);
+    } else if (topic == "all") {
         for (const CommandInfo& c : kCommands) {
             s << "\n" << c.name << " options:\n" << commandOptions(c.command);
         }
+    } else {
+        s << "\n`vdb_compare help COMMAND` (or `vdb_compare COMMAND -h`) lists a command's "
+             "options, `vdb_compare help all` every command's.\n";
     }
     return s.str();
 }
@@ -769,7 +787,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     const po::options_description desc = commandOptions(info->command);
     const std::vector<std::string> tokens(argv + 2, argv + argc);
     po::variables_map vm;
-    po::store(parseTokens(tokens, desc, true, info->command, info->name, ""), vm);
+    storeOptions(parseTokens(tokens, desc, true, info->command, info->name, ""), vm, info->name, "");
     if (vm["help"].as<bool>()) {
         pc.command = Command::Help;
         pc.helpTopic = info->name;
@@ -778,7 +796,8 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     std::optional<int> outputLine;
     if (vm.count("config")) {
         const std::string cfg = text(vm, "config");
-        po::store(configOptions(cfg, vm, desc, info->command, info->name, outputLine), vm);
+        storeOptions(configOptions(cfg, vm, desc, info->command, info->name, outputLine), vm,
+                     info->name, cfg + ": ");
         // Re-running a run.ini without -o would write over the run it describes
         if (outputLine) {
             const fs::path dir = text(vm, "output");
