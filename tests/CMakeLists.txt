@@ -35,3 +35,10 @@ if(VDBC_USE_MIMALLOC)
 endif()
 add_dependencies(vdbc_tests vdb_compare vdbc_make_volumes)
 gtest_discover_tests(vdbc_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The folders of lib/vdbc/ include only from the folders before them (docs/DESIGN.md)
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME Layering.FoldersIncludeOnlyFromBelow
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.py ${PROJECT_SOURCE_DIR})
+endif()
