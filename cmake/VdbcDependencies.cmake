@@ -8,6 +8,7 @@ find_package(OpenVDB REQUIRED)                 # libopenvdb-dev -> OpenVDB::open
 find_package(Imath CONFIG REQUIRED)            # libimath-dev
 find_package(OpenEXR 3 CONFIG REQUIRED)        # libopenexr-dev -> OpenEXR::OpenEXR
 find_package(PNG REQUIRED)                     # libpng-dev: PNG previews
+find_package(Freetype REQUIRED)                # libfreetype-dev: text in figures (font: fonts-dejavu-core)
 find_package(ZLIB REQUIRED)                    # zlib1g-dev: gzip-encoded NRRD / compressed MHD
 find_package(nlohmann_json 3 CONFIG REQUIRED)  # nlohmann-json3-dev: summary.json
 find_package(Boost 1.71 REQUIRED COMPONENTS program_options)

@@ -17,6 +17,8 @@ set(VDBC_SCENE_SOURCES
   vdbc/scene/Algorithm.h
   vdbc/scene/Camera.cpp
   vdbc/scene/Camera.h
+  vdbc/scene/CameraMatrices.cpp
+  vdbc/scene/CameraMatrices.h
   vdbc/scene/TransferFunction.cpp
   vdbc/scene/TransferFunction.h
 )
@@ -24,6 +26,8 @@ set(VDBC_SCENE_SOURCES
 set(VDBC_IO_SOURCES
   vdbc/io/ExrIO.cpp
   vdbc/io/ExrIO.h
+  vdbc/io/Figure.cpp
+  vdbc/io/Figure.h
   vdbc/io/GridIO.cpp
   vdbc/io/GridIO.h
   vdbc/io/Preview.cpp
@@ -97,7 +101,7 @@ target_include_directories(vdbc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(vdbc PUBLIC VDBC_VERSION="${PROJECT_VERSION}")
 target_link_libraries(vdbc
   PUBLIC OpenVDB::openvdb TBB::tbb OpenEXR::OpenEXR Imath::Imath
-  PRIVATE OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE PNG::PNG ZLIB::ZLIB nlohmann_json::nlohmann_json
+  PRIVATE OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE PNG::PNG Freetype::Freetype ZLIB::ZLIB nlohmann_json::nlohmann_json
           vdbc_warnings vdbc_sanitize)
 target_link_libraries(vdbc PUBLIC vdbc_sanitize)
 # OpenVDB's headers cost 5-30 s per translation unit: parse them once.

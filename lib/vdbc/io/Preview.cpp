@@ -68,6 +68,45 @@ constexpr ControlPoint kViridis[] = {
     {255.f / 255.f, 0.993248f, 0.906157f, 0.143936f},
 };
 
+// Magma control points: every 8th entry (and the last) of the 256-entry table `_magma_data` of
+// the same source (van der Walt and Smith's colormaps.py, CC0), chosen as for viridis; linear
+// interpolation between them stays within two 8-bit levels of the full table.
+constexpr ControlPoint kMagma[] = {
+    {0.f / 255.f, 0.001462f, 0.000466f, 0.013866f},
+    {8.f / 255.f, 0.013708f, 0.011771f, 0.068667f},
+    {16.f / 255.f, 0.039608f, 0.031090f, 0.133515f},
+    {24.f / 255.f, 0.074257f, 0.052017f, 0.202660f},
+    {32.f / 255.f, 0.113094f, 0.065492f, 0.276784f},
+    {40.f / 255.f, 0.159018f, 0.068354f, 0.352688f},
+    {48.f / 255.f, 0.211718f, 0.061992f, 0.418647f},
+    {56.f / 255.f, 0.265447f, 0.060237f, 0.461840f},
+    {64.f / 255.f, 0.316654f, 0.071690f, 0.485380f},
+    {72.f / 255.f, 0.366012f, 0.090314f, 0.497960f},
+    {80.f / 255.f, 0.414709f, 0.110431f, 0.504662f},
+    {88.f / 255.f, 0.463508f, 0.129893f, 0.507652f},
+    {96.f / 255.f, 0.512831f, 0.148179f, 0.507648f},
+    {104.f / 255.f, 0.562866f, 0.165368f, 0.504692f},
+    {112.f / 255.f, 0.613617f, 0.181811f, 0.498536f},
+    {120.f / 255.f, 0.664915f, 0.198075f, 0.488836f},
+    {128.f / 255.f, 0.716387f, 0.214982f, 0.475290f},
+    {136.f / 255.f, 0.767398f, 0.233705f, 0.457755f},
+    {144.f / 255.f, 0.816914f, 0.255895f, 0.436461f},
+    {152.f / 255.f, 0.863320f, 0.283729f, 0.412403f},
+    {160.f / 255.f, 0.904281f, 0.319610f, 0.388137f},
+    {168.f / 255.f, 0.937221f, 0.364929f, 0.368567f},
+    {176.f / 255.f, 0.960949f, 0.418323f, 0.359630f},
+    {184.f / 255.f, 0.976690f, 0.476226f, 0.364466f},
+    {192.f / 255.f, 0.986700f, 0.535582f, 0.382210f},
+    {200.f / 255.f, 0.992785f, 0.594891f, 0.410283f},
+    {208.f / 255.f, 0.996096f, 0.653659f, 0.446213f},
+    {216.f / 255.f, 0.997325f, 0.711848f, 0.488154f},
+    {224.f / 255.f, 0.996898f, 0.769591f, 0.534892f},
+    {232.f / 255.f, 0.995131f, 0.827052f, 0.585701f},
+    {240.f / 255.f, 0.992440f, 0.884330f, 0.640099f},
+    {248.f / 255.f, 0.989434f, 0.941470f, 0.697519f},
+    {255.f / 255.f, 0.987053f, 0.991438f, 0.749504f},
+};
+
 // Moreland's cool-warm diverging map: the 33 control points (u = k / 32) of the 8-bit table
 // in K. Moreland, "Diverging Color Maps for Scientific Visualization", ISVC 2009, computed by
 // interpolation in his Msh colour space from blue (59,76,192) through (221,221,221) to red
@@ -159,6 +198,7 @@ bool encodePng(FILE* fp, const Rgb8Image& img, png_bytep* rows, PngWriteHandles&
     png_set_IHDR(h.png, h.info, png_uint_32(img.width), png_uint_32(img.height), 8,
                  PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
                  PNG_FILTER_TYPE_DEFAULT);
+    png_set_sRGB_gAMA_and_cHRM(h.png, h.info, PNG_sRGB_INTENT_PERCEPTUAL);
     png_write_info(h.png, h.info);
     png_write_image(h.png, rows);
     png_write_end(h.png, nullptr);
@@ -167,7 +207,7 @@ bool encodePng(FILE* fp, const Rgb8Image& img, png_bytep* rows, PngWriteHandles&
 
 /// Read the header and set up transformations to 8-bit RGB. Returns false on a libpng error.
 bool decodePngHeader(FILE* fp, PngReadHandles& h, PngState& state, png_uint_32& width,
-                     png_uint_32& height, size_t& rowBytes)
+                     png_uint_32& height, size_t& rowBytes, bool& srgb)
 {
     if (setjmp(state.jmp)) return false;
     png_init_io(h.png, fp);
@@ -176,6 +216,8 @@ bool decodePngHeader(FILE* fp, PngReadHandles& h, PngState& state, png_uint_32& 
     width = png_get_image_width(h.png, h.info);
     height = png_get_image_height(h.png, h.info);
     const int colorType = png_get_color_type(h.png, h.info);
+    int intent = 0;
+    srgb = png_get_sRGB(h.png, h.info, &intent) != 0;
 
     // Normalise every colour type to 8-bit RGB
     png_set_strip_16(h.png);
@@ -222,6 +264,37 @@ struct FileCloser
 
 } // namespace
 
+ColorMap parseColorMap(const std::string& name, const std::string& option)
+{
+    for (ColorMap m : {ColorMap::Viridis, ColorMap::Magma, ColorMap::CoolWarm, ColorMap::Rainbow}) {
+        if (name == colorMapName(m)) return m;
+    }
+    throw UsageError(option + " '" + name + "' is not a colour map: choose viridis, magma, " +
+                     "coolwarm or rainbow");
+}
+
+const char* colorMapName(ColorMap map)
+{
+    switch (map) {
+    case ColorMap::Viridis: return "viridis";
+    case ColorMap::Magma: return "magma";
+    case ColorMap::CoolWarm: return "coolwarm";
+    case ColorMap::Rainbow: return "rainbow";
+    }
+    return "viridis";
+}
+
+bool isDivergingMap(ColorMap map) { return map == ColorMap::CoolWarm; }
+
+float srgbEncode(float v)
+{
+    if (!(v > 0.0f)) return 0.0f; // also NaN
+    if (v >= 1.0f) return 1.0f;
+    return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+}
+
+uint8_t srgbByte(float linear) { return toByte(srgbEncode(linear)); }
+
 void colorMapLookup(ColorMap map, float u, uint8_t out[3])
 {
     // NaN is black in every map
@@ -229,10 +302,28 @@ void colorMapLookup(ColorMap map, float u, uint8_t out[3])
         out[0] = out[1] = out[2] = 0;
         return;
     }
-    if (map == ColorMap::Sequential) {
-        lookup(kViridis, u, out);
-    } else {
-        lookup(kCoolWarm, u, out);
+    switch (map) {
+    case ColorMap::Viridis: lookup(kViridis, u, out); return;
+    case ColorMap::Magma: lookup(kMagma, u, out); return;
+    case ColorMap::CoolWarm: lookup(kCoolWarm, u, out); return;
+    case ColorMap::Rainbow: {
+        // HSV with S = V = 1 and hue h = 240 (1 - u) degrees: the six 60-degree sectors of
+        // the hexcone; from blue (u = 0) through cyan, green, yellow to red (u = 1)
+        const float h = 4.0f * (1.0f - std::clamp(u, 0.0f, 1.0f)); // in sectors, [0, 4]
+        const int sector = std::min(int(h), 3);
+        const float f = h - float(sector);
+        float r = 0, g = 0, b = 0;
+        switch (sector) {
+        case 0: r = 1; g = f; break;        // red -> yellow
+        case 1: r = 1 - f; g = 1; break;    // yellow -> green
+        case 2: g = 1; b = f; break;        // green -> cyan
+        default: g = 1 - f; b = 1; break;   // cyan -> blue
+        }
+        out[0] = toByte(r);
+        out[1] = toByte(g);
+        out[2] = toByte(b);
+        return;
+    }
     }
 }
 
@@ -278,9 +369,9 @@ Rgb8Image colorPreview(const float* r, const float* g, const float* b, int width
     for (size_t i = 0; i < n; ++i) {
         // A pixel with a NaN in any plane is black (NaN marks a pixel as invalid)
         if (std::isnan(r[i]) || std::isnan(g[i]) || std::isnan(b[i])) continue;
-        img.rgb[3 * i + 0] = toByte(r[i]);
-        img.rgb[3 * i + 1] = toByte(g[i]);
-        img.rgb[3 * i + 2] = toByte(b[i]);
+        img.rgb[3 * i + 0] = srgbByte(r[i]);
+        img.rgb[3 * i + 1] = srgbByte(g[i]);
+        img.rgb[3 * i + 2] = srgbByte(b[i]);
     }
     return img;
 }
@@ -322,7 +413,7 @@ void writePng(const std::string& path, const Rgb8Image& img)
     tmp.commit();
 }
 
-Rgb8Image readPng(const std::string& path)
+Rgb8Image readPng(const std::string& path, bool* srgb)
 {
     FileCloser file;
     file.fp = std::fopen(path.c_str(), "rb");
@@ -345,7 +436,8 @@ Rgb8Image readPng(const std::string& path)
     // Header, then the rows into a buffer allocated here (outside any setjmp frame)
     png_uint_32 width = 0, height = 0;
     size_t rowBytes = 0;
-    if (!decodePngHeader(file.fp, handles, state, width, height, rowBytes)) {
+    bool hasSrgb = false;
+    if (!decodePngHeader(file.fp, handles, state, width, height, rowBytes, hasSrgb)) {
         throw InputError("cannot read '" + path + "': " + state.message);
     }
     if (rowBytes != size_t(width) * 3) {
@@ -360,6 +452,7 @@ Rgb8Image readPng(const std::string& path)
     if (!decodePngRows(handles, state, rows.data())) {
         throw InputError("cannot read '" + path + "': " + state.message);
     }
+    if (srgb) *srgb = hasSrgb;
     return img;
 }
 
