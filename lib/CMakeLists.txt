@@ -26,7 +26,6 @@ set(VDBC_SCENE_SOURCES
 set(VDBC_IO_SOURCES
   vdbc/io/ExrIO.cpp
   vdbc/io/ExrIO.h
-  vdbc/io/Figure.cpp
   vdbc/io/Figure.h
   vdbc/io/GridIO.cpp
   vdbc/io/GridIO.h
@@ -73,6 +72,8 @@ set(VDBC_COMPARE_SOURCES
 )
 # pipeline: the job: its stages from options to files, the summary
 set(VDBC_PIPELINE_SOURCES
+  vdbc/pipeline/ResultFiles.cpp
+  vdbc/pipeline/ResultFiles.h
   vdbc/pipeline/Pipeline.cpp
   vdbc/pipeline/Pipeline.h
 )
@@ -97,11 +98,17 @@ add_library(vdbc STATIC
   ${VDBC_BENCH_SOURCES}
 )
 add_library(vdbc::vdbc ALIAS vdbc)
+# Figure.cpp alone includes FreeType's headers: compiled on its own so that the include path
+# of the other sources (and their ccache entries) does not depend on FreeType's
+add_library(vdbc_figure OBJECT vdbc/io/Figure.cpp)
+target_include_directories(vdbc_figure PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${FREETYPE_INCLUDE_DIRS})
+target_link_libraries(vdbc_figure PRIVATE vdbc_warnings vdbc_sanitize)
+target_sources(vdbc PRIVATE $<TARGET_OBJECTS:vdbc_figure>)
 target_include_directories(vdbc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(vdbc PUBLIC VDBC_VERSION="${PROJECT_VERSION}")
 target_link_libraries(vdbc
   PUBLIC OpenVDB::openvdb TBB::tbb OpenEXR::OpenEXR Imath::Imath
-  PRIVATE OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE PNG::PNG Freetype::Freetype ZLIB::ZLIB nlohmann_json::nlohmann_json
+  PRIVATE OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE PNG::PNG ${FREETYPE_LIBRARIES} ZLIB::ZLIB nlohmann_json::nlohmann_json
           vdbc_warnings vdbc_sanitize)
 target_link_libraries(vdbc PUBLIC vdbc_sanitize)
 # OpenVDB's headers cost 5-30 s per translation unit: parse them once.

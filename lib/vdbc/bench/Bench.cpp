@@ -310,11 +310,13 @@ std::string ordersCsv(const std::vector<ConvergenceOrder>& orders)
     return s.str();
 }
 
-/// One curve of a plot: a title and its (x, y) points.
+/// One curve of a plot: a title and its (x, y) points; with xRange (one [lo, hi] per point:
+/// the measured min and max of x) the points carry horizontal error bars.
 struct Curve
 {
     std::string title;
     std::vector<std::pair<double, double>> points;
+    std::vector<std::pair<double, double>> xRange;
 };
 
 std::string gnuplotQuote(const std::string& s)
@@ -339,7 +341,12 @@ std::string plotCurves(const std::string& dir, const std::string& name, const st
     std::ostringstream dat;
     for (const Curve& c : curves) {
         dat << "# " << c.title << "\n";
-        for (const auto& p : c.points) dat << std::setprecision(12) << p.first << ' ' << p.second << '\n';
+        for (size_t i = 0; i < c.points.size(); ++i) {
+            const auto& p = c.points[i];
+            dat << std::setprecision(12) << p.first << ' ' << p.second;
+            if (i < c.xRange.size()) dat << ' ' << c.xRange[i].first << ' ' << c.xRange[i].second;
+            dat << '\n';
+        }
         dat << "\n\n";
     }
     std::ostringstream gp;
@@ -355,7 +362,8 @@ std::string plotCurves(const std::string& dir, const std::string& name, const st
     for (size_t i = 0; i < curves.size(); ++i) {
         // Eight colours, then dashed lines; a different point type for every curve
         gp << (i ? ", \\\n     " : "") << "'" << name << ".dat' index " << i
-           << " using 1:2 with linespoints lw 2 lt " << (i % 8 + 1) << " dt " << (i / 8 + 1)
+           << (curves[i].xRange.empty() ? " using 1:2 with linespoints" : " using 1:2:3:4 with xerrorlines")
+           << " lw 2 lt " << (i % 8 + 1) << " dt " << (i / 8 + 1)
            << " pt " << (i % 13 + 1) << " title " << gnuplotQuote(curves[i].title) << " noenhanced";
     }
     gp << "\n";
@@ -816,12 +824,13 @@ BenchReport runBench(const BenchJob& job)
                 if (!byAlgo.count(r.algorithm)) order.push_back(r.algorithm);
                 byAlgo[r.algorithm].title = r.algorithm;
                 byAlgo[r.algorithm].points.emplace_back(r.medianSeconds, r.error.rms);
+                byAlgo[r.algorithm].xRange.emplace_back(r.minSeconds, r.maxSeconds);
             }
             std::vector<Curve> curves;
             for (const std::string& a : order) curves.push_back(byAlgo[a]);
             const std::string m = plotCurves(
                 job.outDir, "bench", "run time against error: " + report.source,
-                "median render time (s)", "RMS error over RGBA (" +
+                "median render time (s), bars: min..max of the repeats", "RMS error over RGBA (" +
                     std::string(analytic ? "exact reference" : "fine reference") + ")",
                 curves, job.plot, report.files);
             if (!m.empty()) messages.push_back(m);

@@ -13,8 +13,13 @@
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfFloatAttribute.h>
+#include <OpenEXR/ImfIntAttribute.h>
+#include <OpenEXR/ImfMatrixAttribute.h>
+#include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStringAttribute.h>
 #include <OpenEXR/openexr.h>
+#include <Imath/half.h>
 
 #include <libdeflate.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -306,6 +311,103 @@ void writeExr(const std::string& path, const Image& image, const StringAttribute
     }
     out.finish(); // the offset table; errors show here too
     tmp.commit();
+}
+
+void writeExrFile(const std::string& path, const Image& image, const ExrOptions& options,
+                  const std::vector<Channel>& extra)
+{
+    validate(image);
+    for (const Channel& c : extra) {
+        if (c.data.size() != image.pixelCount() || image.find(c.name)) {
+            throw std::invalid_argument("writeExrFile: extra channel '" + c.name +
+                                        "' has the wrong size or a name already used");
+        }
+    }
+    Imf::Header header(image.width, image.height);
+    header.compression() = options.compression == ExrCompression::None ? Imf::NO_COMPRESSION
+                                                                       : Imf::ZIP_COMPRESSION;
+    std::set<std::string> names;
+    for (const ExrAttribute& a : options.attributes) {
+        if (header.find(a.name) != header.end() || a.name == "type" || a.name == "name") {
+            throw OutputError("cannot write '" + path + "': attribute name '" + a.name +
+                              "' is reserved by OpenEXR");
+        }
+        if (!names.insert(a.name).second) {
+            throw OutputError("cannot write '" + path + "': duplicate attribute '" + a.name + "'");
+        }
+    }
+    for (const ExrAttribute& a : options.attributes) {
+        if (auto* s = std::get_if<std::string>(&a.value)) {
+            header.insert(a.name, Imf::StringAttribute(*s));
+        } else if (auto* i = std::get_if<int>(&a.value)) {
+            header.insert(a.name, Imf::IntAttribute(*i));
+        } else if (auto* f = std::get_if<float>(&a.value)) {
+            header.insert(a.name, Imf::FloatAttribute(*f));
+        } else {
+            header.insert(a.name, Imf::M44fAttribute(std::get<Imath::M44f>(a.value)));
+        }
+    }
+    Imf::FrameBuffer frameBuffer;
+    std::vector<std::vector<half>> halves; // the HALF channels' pixels, rounded to nearest
+    halves.reserve(image.channels.size() + extra.size());
+    auto add = [&](const Channel& c) {
+        const size_t w = size_t(image.width);
+        if (options.halfChannels.count(c.name) != 0) {
+            header.channels().insert(c.name, Imf::Channel(Imf::HALF));
+            halves.emplace_back(c.data.begin(), c.data.end());
+            frameBuffer.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves.back().data()),
+                                                  sizeof(half), sizeof(half) * w));
+        } else {
+            header.channels().insert(c.name, Imf::Channel(Imf::FLOAT));
+            frameBuffer.insert(c.name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(c.data.data())),
+                                                  sizeof(float), sizeof(float) * w));
+        }
+    };
+    for (const Channel& c : image.channels) add(c);
+    for (const Channel& c : extra) add(c);
+    TempFile tmp(path);
+    try {
+        const int threads = options.threads > 0 ? options.threads
+                                                : int(std::max(1u, std::thread::hardware_concurrency()));
+        Imf::OutputFile file(tmp.path().c_str(), header, threads > 1 ? threads : 0);
+        file.setFrameBuffer(frameBuffer);
+        file.writePixels(image.height);
+    } catch (const std::exception& e) {
+        throw OutputError("cannot write '" + path + "': " + e.what());
+    }
+    tmp.commit();
+}
+
+std::set<std::string> defaultHalfChannels(const std::vector<std::string>& names)
+{
+    std::set<std::string> half;
+    for (const std::string& n : names) {
+        const size_t dot = n.rfind('.');
+        const std::string last = dot == std::string::npos ? n : n.substr(dot + 1);
+        const std::string layer = dot == std::string::npos ? "" : n.substr(0, dot);
+        const bool colour = last == "R" || last == "G" || last == "B" || last == "A";
+        if (colour && (layer.empty() || layer == "A" || layer == "B")) half.insert(n);
+    }
+    return half;
+}
+
+std::vector<Channel> topLevelRgba(const Image& image, const std::string& side)
+{
+    std::vector<Channel> out;
+    for (const char* n : {"R", "G", "B", "A"}) {
+        const Channel* src = image.find(side + "." + n);
+        if (!src) throw std::invalid_argument("topLevelRgba: no channel '" + side + "." + n + "'");
+        out.push_back(Channel{n, src->data});
+    }
+    return out;
+}
+
+std::vector<std::string> channelNames(const Image& image, const std::vector<Channel>& extra)
+{
+    std::vector<std::string> names;
+    for (const Channel& c : image.channels) names.push_back(c.name);
+    for (const Channel& c : extra) names.push_back(c.name);
+    return names;
 }
 
 Image readExr(const std::string& path, StringAttributes* attributes)

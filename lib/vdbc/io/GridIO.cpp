@@ -220,6 +220,91 @@ openvdb::FloatGrid::Ptr hitCountGrid(const std::vector<openvdb::Coord>& voxels,
     return grid;
 }
 
+namespace {
+
+void describeHits(openvdb::GridBase& grid, const HitGridInfo& info, const std::string& description)
+{
+    grid.insertMeta("vdbc_side", openvdb::StringMetadata(info.side));
+    grid.insertMeta("vdbc_metric", openvdb::StringMetadata("tau" + std::to_string(info.thresholdIndex) + ".hits"));
+    grid.insertMeta("vdbc_threshold", openvdb::FloatMetadata(float(info.threshold)));
+    grid.insertMeta("vdbc_threshold_index", openvdb::Int32Metadata(info.thresholdIndex));
+    grid.insertMeta("vdbc_unit", openvdb::StringMetadata("rays"));
+    grid.insertMeta("vdbc_description", openvdb::StringMetadata(description));
+}
+
+std::string tauText(const HitGridInfo& info)
+{
+    std::ostringstream s;
+    s << "tau" << info.thresholdIndex << " = " << info.threshold;
+    return s.str();
+}
+
+} // namespace
+
+openvdb::GridBase::Ptr lazyHitGrid(const std::vector<openvdb::Coord>& voxels,
+                                   const openvdb::math::Transform& transform,
+                                   const HitGridInfo& info)
+{
+    openvdb::GridBase::Ptr grid = lazyHitCountGrid(
+        voxels, transform, info.side + "_tau" + std::to_string(info.thresholdIndex) + "_hits");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    describeHits(*grid, info,
+                 "side " + info.side + ": number of rays whose accumulated opacity reached " +
+                     tauText(info) + " in this voxel (the voxel nearest the point)");
+    return grid;
+}
+
+openvdb::GridBase::Ptr lazyHitDiffGrid(const std::vector<openvdb::Coord>& voxelsA,
+                                       const openvdb::math::Transform& transformA,
+                                       const std::vector<openvdb::Coord>& voxelsB,
+                                       const openvdb::math::Transform& transformB,
+                                       int thresholdIndex, double threshold)
+{
+    const bool same = transformA == transformB;
+    openvdb::math::Transform::Ptr tA = transformA.copy(), tB = transformB.copy();
+    auto grid = std::make_shared<LazyGrid>([&voxelsA, &voxelsB, same, tA, tB](openvdb::FloatTree& tree) {
+        // B's counts, then A's subtracted (integer counts: exact), then the zeros turned off
+        std::vector<openvdb::Coord> mapped;
+        const std::vector<openvdb::Coord>* b = &voxelsB;
+        if (!same) {
+            mapped.resize(voxelsB.size());
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, voxelsB.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t i = r.begin(); i != r.end(); ++i) {
+                    mapped[i] = openvdb::Coord::round(tA->worldToIndex(tB->indexToWorld(voxelsB[i])));
+                }
+            });
+            b = &mapped;
+        }
+        fillCounts(tree, *b);
+        openvdb::FloatTree counts(0.0f);
+        fillCounts(counts, voxelsA);
+        openvdb::tree::ValueAccessor<openvdb::FloatTree> acc(tree);
+        for (auto it = counts.cbeginValueOn(); it; ++it) {
+            const openvdb::Coord c = it.getCoord();
+            const float v = acc.getValue(c) - *it;
+            if (v == 0.0f) {
+                acc.setValueOff(c, 0.0f);
+            } else {
+                acc.setValueOn(c, v);
+            }
+        }
+        // Leaves left with no active voxel go (every inactive value is the background 0)
+        std::vector<openvdb::Coord> empty;
+        for (auto it = tree.cbeginLeaf(); it; ++it) {
+            if (it->isEmpty()) empty.push_back(it->origin());
+        }
+        for (const openvdb::Coord& o : empty) delete tree.stealNode<openvdb::FloatTree::LeafNodeType>(o, 0.0f, false);
+    });
+    grid->setTransform(transformA.copy());
+    grid->setName("diff_tau" + std::to_string(thresholdIndex) + "_hits");
+    grid->setGridClass(openvdb::GRID_UNKNOWN);
+    const HitGridInfo info{"B-A", thresholdIndex, threshold};
+    describeHits(*grid, info,
+                 "rays of B minus rays of A whose accumulated opacity reached " + tauText(info) +
+                     " in this voxel; active where the sides differ");
+    return grid;
+}
+
 openvdb::GridBase::Ptr lazyHitCountGrid(const std::vector<openvdb::Coord>& voxels,
                                         const openvdb::math::Transform& transform,
                                         const std::string& name)
@@ -449,12 +534,12 @@ void placeRecord(std::string& archive, size_t prefix, int64_t at)
 } // namespace
 
 void writeVdb(const std::string& path, const openvdb::GridPtrVec& grids,
-              const openvdb::MetaMap& fileMetadata)
+              const openvdb::MetaMap& fileMetadata, VdbWriter writer)
 {
     openvdb::initialize();
     TempFile tmp(path);
     try {
-        if (!separable(grids)) {
+        if (writer == VdbWriter::OpenVDB || !separable(grids)) {
             openvdb::io::File file(tmp.path());
             file.write(grids, fileMetadata);
             file.close();

@@ -48,8 +48,42 @@ openvdb::GridBase::Ptr lazyHitCountGrid(const std::vector<openvdb::Coord>& voxel
                                         const openvdb::math::Transform& transform,
                                         const std::string& name);
 
-/// Write @a grids with @a fileMetadata atomically (TempFile): the bytes of io::File::write but
-/// for the header's random UUID. Grids with unique, non-empty names and trees of their own are
+/// What a hit grid of metrics.vdb means, as its metadata says it (vdb_print -l shows it).
+struct HitGridInfo
+{
+    std::string side;      ///< "A", "B", or "B-A" for the difference grid
+    int thresholdIndex = 0; ///< i of tau<i>
+    double threshold = 0.0; ///< the value of tau_i
+};
+
+/// The hit grid of one side and threshold, as metrics.vdb holds it (built while written, as
+/// lazyHitCountGrid()): named "<side>_tau<i>_hits", class GRID_FOG_VOLUME (a density of rays:
+/// every active voxel holds the number >= 1 of rays whose opacity reached tau_i there),
+/// metadata vdbc_side (string), vdbc_metric = "tau<i>.hits" (string), vdbc_threshold (float),
+/// vdbc_threshold_index (int), vdbc_unit = "rays" (string), vdbc_description (a sentence).
+openvdb::GridBase::Ptr lazyHitGrid(const std::vector<openvdb::Coord>& voxels,
+                                   const openvdb::math::Transform& transform,
+                                   const HitGridInfo& info);
+
+/// Where the two sides' hits differ, in @a transformA's index space: each voxel's value is
+/// (rays of B) - (rays of A) that reached tau_i there, active only where that is non-zero
+/// (background 0). B's voxels are mapped through world space (voxel centre, rounded to the
+/// nearest voxel of A) when the transforms differ. Named "diff_tau<i>_hits", class
+/// GRID_UNKNOWN (signed counts are no fog density), metadata as lazyHitGrid() with
+/// vdbc_side "B-A". Built while written; the lists must outlive the grid.
+openvdb::GridBase::Ptr lazyHitDiffGrid(const std::vector<openvdb::Coord>& voxelsA,
+                                       const openvdb::math::Transform& transformA,
+                                       const std::vector<openvdb::Coord>& voxelsB,
+                                       const openvdb::math::Transform& transformB,
+                                       int thresholdIndex, double threshold);
+
+/// Which writer writeVdb() uses: OpenVDB's io::File (the default), or the parallel writer
+/// of this file, which writes the same bytes but for the header's random UUID and was kept
+/// for metrics.vdb with 2D image grids (--vdb-images); see docs/OUTPUTS.md for the numbers.
+enum class VdbWriter { OpenVDB, Parallel };
+
+/// Write @a grids with @a fileMetadata atomically (TempFile). VdbWriter::OpenVDB: io::File::write.
+/// VdbWriter::Parallel: the bytes of io::File::write but for the header's random UUID. Grids with unique, non-empty names and trees of their own are
 /// serialised several at a time (each as an archive of its own, on TBB's workers, at most as
 /// many at once as there are workers: lazy grids build their trees then) and their records
 /// put together in order; other sets go through io::File::write. The records of lazy grids
@@ -57,6 +91,6 @@ openvdb::GridBase::Ptr lazyHitCountGrid(const std::vector<openvdb::Coord>& voxel
 /// inactive values not scanned. The grids must not change meanwhile.
 /// @throw OutputError naming the file.
 void writeVdb(const std::string& path, const openvdb::GridPtrVec& grids,
-              const openvdb::MetaMap& fileMetadata);
+              const openvdb::MetaMap& fileMetadata, VdbWriter writer = VdbWriter::Parallel);
 
 } // namespace vdbc

@@ -26,6 +26,7 @@
 #include "vdbc/scene/TransferFunction.h"
 #include "vdbc/compare/VectorMetrics.h"
 #include "vdbc/io/VolumeLoader.h"
+#include "vdbc/pipeline/ResultFiles.h"
 
 #include <functional>
 #include <optional>
@@ -61,6 +62,7 @@ struct Job
     bool writeExrFile = true;       ///< compare.exr / render.exr
     bool writeVdbFile = true;       ///< metrics.vdb (off: the tau hit voxels are not collected)
     ExrCompression exrCompression = ExrCompression::Zip;
+    OutputSettings outputs;         ///< EXR layout, metrics.vdb's grids, the pictures (ResultFiles.h)
     std::vector<std::pair<std::string, std::string>> extraFiles; ///< name -> content
     std::vector<std::pair<std::string, std::string>> settingsEcho; ///< recorded in the summary
     std::function<void(const std::string&)> log;    ///< progress lines (may be empty)
