@@ -177,6 +177,12 @@ TEST(Outputs, SymmetricRangeIsThe99thPercentileOfMagnitudes)
     EXPECT_EQ(r.lo, -99.0);
     EXPECT_EQ(r.hi, 99.0);
     EXPECT_NE(r.rule.find("99th percentile of |d|"), std::string::npos) << r.rule;
+    // 50 values: rank ceil(49.5) = 50, the largest
+    std::vector<float> e;
+    for (int i = 1; i <= 50; ++i) e.push_back(-float(i));
+    EXPECT_EQ(vdbc::symmetricRobustRange(e.data(), nullptr, e.size()).hi, 50.0);
+    // and the 90th percentile of 1..50: rank 45
+    EXPECT_EQ(vdbc::symmetricRobustRange(e.data(), nullptr, e.size(), 90.0).hi, 45.0);
     // One outlier among zeros: the percentile is 0, so the range is max |d|
     std::vector<float> z(1000, 0.0f);
     z[17] = -5.0f;

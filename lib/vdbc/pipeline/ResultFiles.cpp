@@ -302,24 +302,9 @@ public:
         return withTitle(img, t.str());
     }
 
-    void checkName(const std::string& option, const std::string& n) const
-    {
-        if (std::find(mIn.names.begin(), mIn.names.end(), n) != mIn.names.end()) return;
-        std::string list;
-        for (const std::string& m : mIn.names) list += (list.empty() ? "" : ", ") + m;
-        throw UsageError(option + " '" + n + "' is not a channel of this run: choose one of " + list);
-    }
-
     std::vector<std::string> run()
     {
-        for (const std::string& n : mS.sheet) checkName("--sheet", n);
-        for (const std::string& n : mS.heightFields) checkName("--height-field", n);
-        if (!mS.scatter.empty()) checkName("--scatter", mS.scatter);
-        for (const auto& r : mS.previewRanges) {
-            const std::string n = r.first.rfind("diff.", 0) == 0 ? r.first.substr(5) : r.first;
-            if (n == "luminance" || n == "signedRGB") continue;
-            checkName("--preview-range", n);
-        }
+        checkPictureNames(mIn.names, mS);
         for (char side : sides()) write(std::string(1, side), [this, side] { return colour(side); });
         if (mIn.compare) {
             write("diff.luminance", [this] { return luminanceDiff(); });
@@ -412,6 +397,24 @@ private:
 };
 
 } // namespace
+
+void checkPictureNames(const std::vector<std::string>& names, const OutputSettings& s)
+{
+    auto check = [&](const std::string& option, const std::string& n) {
+        if (std::find(names.begin(), names.end(), n) != names.end()) return;
+        std::string list;
+        for (const std::string& m : names) list += (list.empty() ? "" : ", ") + m;
+        throw UsageError(option + " '" + n + "' is not a channel of this run: choose one of " + list);
+    };
+    for (const std::string& n : s.sheet) check("--sheet", n);
+    for (const std::string& n : s.heightFields) check("--height-field", n);
+    if (!s.scatter.empty()) check("--scatter", s.scatter);
+    for (const auto& r : s.previewRanges) {
+        const std::string n = r.first.rfind("diff.", 0) == 0 ? r.first.substr(5) : r.first;
+        if (r.first == "diff.luminance" || r.first == "diff.signedRGB") continue;
+        check("--preview-range", n);
+    }
+}
 
 std::vector<std::string> writePictures(const std::string& dir, const PictureInputs& in,
                                        const OutputSettings& settings)

@@ -89,6 +89,11 @@ struct PictureInputs
 std::vector<std::string> writePictures(const std::string& dir, const PictureInputs& in,
                                        const OutputSettings& settings);
 
+/// Refuse a --sheet / --height-field / --scatter / --preview-range name that is not one of
+/// @a names (the run's side channels), naming the option and the channels there are.
+/// @throw UsageError
+void checkPictureNames(const std::vector<std::string>& names, const OutputSettings& settings);
+
 /// The states of a channel's pixels: NoVolume where @a mask is 0 (null: none), NotReached
 /// where the value is NaN, else Value.
 std::vector<PixelState> pixelStates(const Channel& channel, const std::vector<uint8_t>* mask);

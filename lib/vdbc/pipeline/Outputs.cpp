@@ -1,0 +1,158 @@
+#include "vdbc/pipeline/Stages.h"
+
+#include "vdbc/core/AtomicFile.h"
+#include "vdbc/core/Text.h"
+#include "vdbc/io/ExrIO.h"
+#include "vdbc/io/GridIO.h"
+#include "vdbc/io/Preview.h"
+#include "vdbc/pipeline/ResultFiles.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <iomanip>
+#include <sstream>
+
+namespace vdbc {
+namespace pipeline {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+/// The shortest text that reads back as exactly @a x as a float (0.1, not 0.100000001)
+std::string shortestFloat(float x)
+{
+    for (int digits = 1; digits <= 9; ++digits) {
+        std::ostringstream s;
+        s << std::setprecision(digits) << x;
+        if (std::strtof(s.str().c_str(), nullptr) == x) return s.str();
+    }
+    return shortest(x);
+}
+
+/// The settings echoed into every file's metadata (as strings; ResultFiles.h's
+/// writeResultExr() stores the numbers of the EXR's as float attributes)
+StringAttributes fileAttributes(const Job& job, const Scene& scene, const Rendered& r)
+{
+    const bool compare = job.mode == JobMode::Compare;
+    const RenderSettings& settings = scene.settings;
+    StringAttributes attrs = {{"vdbc.version", VDBC_VERSION},
+                              {"vdbc.command", compare ? "compare" : "render"},
+                              {"vdbc.A.volume", r.pathA},
+                              {"vdbc.A.spec", job.specA.canonical()},
+                              {"vdbc.camera", scene.camera.describe()},
+                              {"vdbc.transferFunction", job.tf.toText()},
+                              {"vdbc.range", shortestFloat(settings.rangeLo) + "," + shortestFloat(settings.rangeHi)},
+                              {"vdbc.opacityUnit", shortest(settings.integrator.opacityUnit)},
+                              {"vdbc.stopOpacity", shortest(settings.integrator.stopOpacity)},
+                              {"vdbc.direction", settings.integrator.direction ==
+                                                         Direction::FrontToBack
+                                                     ? "front-to-back"
+                                                     : "back-to-front"}};
+    if (compare) {
+        attrs.push_back({"vdbc.B.volume", r.pathB});
+        attrs.push_back({"vdbc.B.spec", job.specB.canonical()});
+    }
+    if (!job.vectorMetrics.empty()) {
+        std::string list;
+        for (const VectorMetricSpec& m : job.vectorMetrics) list += (list.empty() ? "" : ",") + m.canonical();
+        attrs.push_back({"vdbc.vectorMetrics", list});
+        attrs.push_back({"vdbc.vectorStop", shortest(scene.vectorStop)});
+    }
+    for (int i = 0; i < scene.numTau; ++i) {
+        attrs.push_back({"vdbc.tau" + std::to_string(i),
+                         shortest(settings.integrator.thresholds[size_t(i)])});
+    }
+    std::string groupList;
+    for (const std::string& g : settings.metrics.groups()) groupList += (groupList.empty() ? "" : ",") + g;
+    // Written for a subset only: the files of the default selection stay as they were
+    if (!settings.metrics.isAll()) attrs.push_back({"vdbc.metrics", groupList});
+    return attrs;
+}
+
+/// preview/*.png: the pictures of ResultFiles.h (colour images, differences, every metric
+/// with its colour bar, plots, sheet, height fields), then the vector metrics
+void writePreviews(const Job& job, const Scene& scene, const Rendered& r, const Statistics& st,
+                   const Image& all, const std::function<void(const fs::path&)>& record)
+{
+    const bool compare = job.mode == JobMode::Compare;
+    const fs::path out(job.outDir);
+    const int w = all.width, h = all.height;
+    PictureInputs in;
+    in.all = &all;
+    in.compare = compare;
+    in.names = scene.names;
+    in.maskA = &r.a.hitMask;
+    in.maskB = compare ? &r.b.hitMask : nullptr;
+    in.labelA = "A " + job.specA.canonical();
+    in.labelB = "B " + job.specB.canonical();
+    for (const std::string& p : writePictures((out / "preview").string(), in, job.outputs)) record(p);
+    auto png = [&](const std::string& name, const Rgb8Image& img) {
+        const fs::path p = out / "preview" / (name + ".png");
+        writePng(p.string(), img);
+        record(p);
+    };
+    // Vector metrics: dot products of non-negative channels on 0..1 (sequential), correlations
+    // and dot products of data that can be negative on -1..1 (diverging)
+    for (const VectorMetricSpec& m : job.vectorMetrics) {
+        const Channel* c = all.find(m.name());
+        const bool sequential = m.kind == VectorKind::Dot &&
+                                (isUnitRangeChannel(m.channel) || r.minValue >= 0.0f);
+        png(m.name(), scalarPreview(c->data.data(), w, h, sequential ? 0.0f : -1.0f, 1.0f,
+                                    sequential ? ColorMap::Sequential : ColorMap::Diverging));
+    }
+}
+
+} // namespace
+
+void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statistics& stats,
+                  Report& report)
+{
+    const bool compare = job.mode == JobMode::Compare;
+    const fs::path out(job.outDir);
+    auto record = [&](const fs::path& p) { report.files.push_back(p.lexically_relative(out).string()); };
+    if (job.writePreviews) checkPictureNames(scene.names, job.outputs); // before any file
+    const StringAttributes attrs = fileAttributes(job, scene, rendered);
+
+    // One image with every channel: A, then B, then B - A, then the vector metrics
+    Image all;
+    all.width = scene.camera.width();
+    all.height = scene.camera.height();
+    for (Image* img : {&rendered.a.image, &rendered.b.image, &stats.cmp.diff, &rendered.vectors}) {
+        for (Channel& c : img->channels) all.channels.push_back(std::move(c));
+        img->channels.clear();
+    }
+    // The EXR, then metrics.vdb, each on the TBB workers (the EXR's blocks of scanlines
+    // compressed in parallel, the grids serialised a few at a time), one after the other: the
+    // peak memory of one writer at a time
+    const fs::path exrPath = out / (compare ? "compare.exr" : "render.exr");
+    const fs::path vdbPath = out / "metrics.vdb";
+    openvdb::GridPtrVec grids;
+    openvdb::MetaMap meta;
+    if (job.writeVdbFile) {
+        grids = resultGrids(all, rendered.a, compare ? &rendered.b : nullptr,
+                            scene.settings.integrator.thresholds, job.outputs);
+        for (const auto& kv : attrs) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
+    }
+    if (job.writeExrFile) {
+        writeResultExr(exrPath.string(), all, compare, scene.camera, attrs, job.outputs,
+                       scene.settings.threads, job.exrCompression);
+        record(exrPath);
+    }
+    if (job.writeVdbFile) {
+        writeVdb(vdbPath.string(), grids, meta, job.outputs.vdbWriter);
+        record(vdbPath);
+    }
+    if (job.writePreviews) writePreviews(job, scene, rendered, stats, all, record);
+
+    // Extra files (the tool's run.ini)
+    for (const auto& kv : job.extraFiles) {
+        const fs::path p = out / kv.first;
+        writeTextFile(p.string(), kv.second);
+        record(p);
+    }
+}
+
+} // namespace pipeline
+} // namespace vdbc
