@@ -10,6 +10,7 @@ set(VDBC_TEST_SOURCES
   TestConvergence.cpp
   TestExrIO.cpp
   TestOutputs.cpp
+  TestOutputsCli.cpp
   TestGridIO.cpp
   TestOptions.cpp
   TestPreview.cpp

@@ -324,11 +324,14 @@ std::vector<std::string> sorted(std::vector<std::string> v)
     return v;
 }
 
-/// The channel names of @a img, sorted.
+/// The layered channel names of @a img ("A.R", "diff.nSamples", ...), sorted; the top-level
+/// R, G, B, A (the candidate side's copy) are left out.
 std::vector<std::string> channelNames(const vdbc::Image& img)
 {
     std::vector<std::string> names;
-    for (const vdbc::Channel& c : img.channels) names.push_back(c.name);
+    for (const vdbc::Channel& c : img.channels) {
+        if (c.name.find('.') != std::string::npos) names.push_back(c.name);
+    }
     return sorted(names);
 }
 
@@ -444,8 +447,8 @@ TEST(Cli, MetricsImageWritesOnlyRgbaWithTheSamePixels)
         const vdbc::Image img = vdbc::readExr(image.path() + exr);
         EXPECT_EQ(channelNames(img), prefixed(prefixes, kRgba)) << cmd;
         EXPECT_EQ(sameBits(img, vdbc::readExr(full.path() + exr)), "") << cmd;
-        // metrics.vdb: the same channels, and no hit grids
-        EXPECT_EQ(gridNames(image.path() + "/metrics.vdb"), prefixed(prefixes, kRgba, '_')) << cmd;
+        // metrics.vdb: no hit grids without the tau group (and no 2D images by default)
+        EXPECT_EQ(gridNames(image.path() + "/metrics.vdb"), std::vector<std::string>{}) << cmd;
         // Previews: no metric preview
         EXPECT_TRUE(fs::exists(image.path() + "/preview/A.png"));
         EXPECT_TRUE(fs::exists(image.path() + "/preview/A.A.png"));
@@ -493,15 +496,17 @@ TEST(Cli, MetricsEachGroupAloneGivesExactlyItsChannelsWithTheSameValues)
             const vdbc::Image img = vdbc::readExr(dir.path() + "/compare.exr");
             EXPECT_EQ(channelNames(img), prefixed({"A", "B", "diff"}, side)) << group << " " << sides;
             EXPECT_EQ(sameBits(img, all), "") << group << " " << sides;
-            std::vector<std::string> grids = prefixed({"A", "B", "diff"}, side, '_');
+            std::vector<std::string> grids;
             if (group == "tau") {
-                for (const char* g : {"A_tau0_hits", "A_tau1_hits", "B_tau0_hits", "B_tau1_hits"}) {
+                for (const char* g : {"A_tau0_hits", "A_tau1_hits", "B_tau0_hits", "B_tau1_hits",
+                                      "diff_tau0_hits", "diff_tau1_hits"}) {
                     grids.push_back(g);
                 }
             }
             EXPECT_EQ(gridNames(dir.path() + "/metrics.vdb"), sorted(grids)) << group;
             if (group == "tau") {
-                for (const char* g : {"A_tau0_hits", "A_tau1_hits", "B_tau0_hits", "B_tau1_hits"}) {
+                for (const char* g : {"A_tau0_hits", "A_tau1_hits", "B_tau0_hits", "B_tau1_hits",
+                                      "diff_tau0_hits"}) {
                     EXPECT_EQ(sameGrid(dir.path() + "/metrics.vdb", full.path() + "/metrics.vdb", g),
                               "") << sides;
                 }
@@ -734,7 +739,7 @@ TEST(Cli, OutputFilesCanBeLeftOutAndUncompressedExrHoldsTheSamePixels)
     EXPECT_TRUE(fs::exists(noExr.path() + "/preview/A.png"));
     const std::vector<std::string> grids = gridNames(full.path() + "/metrics.vdb");
     EXPECT_EQ(gridNames(noExr.path() + "/metrics.vdb"), grids);
-    for (const char* g : {"A_R", "diff_tau1_volDist", "B_tau0_eyeDist"}) {
+    for (const char* g : {"A_tau0_hits", "B_tau1_hits", "diff_tau1_hits"}) {
         EXPECT_EQ(sameGrid(full.path() + "/metrics.vdb", noExr.path() + "/metrics.vdb", g), "");
     }
     EXPECT_NE(std::find(grids.begin(), grids.end(), "A_tau1_hits"), grids.end());

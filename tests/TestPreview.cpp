@@ -134,14 +134,15 @@ TEST(Preview, DegenerateRangeGivesMiddleColour)
 
 TEST(Preview, ColorPreviewRoundsAndClamps)
 {
-    // Pixel 0: 0.5 -> 127.5 rounds to 128; 1/255 -> 1; 0 -> 0.
+    // sRGB-encoded (IEC 61966-2-1, by hand): pixel 0: 0.5 -> 1.055 * 0.5^(1/2.4) - 0.055 =
+    // 0.73536 -> 187.5 -> 188; 1/255 -> 0.04984 -> 12.7 -> 13; 0 -> 0.
     // Pixel 1: clamped, 1.5 -> 255, -0.2 -> 0, 1 -> 255.
     // Pixel 2: a NaN in one plane blackens the pixel.
     const std::vector<float> r = {0.5f, 1.5f, 0.3f};
     const std::vector<float> g = {1.0f / 255.0f, -0.2f, kNaN};
     const std::vector<float> b = {0.0f, 1.0f, 0.3f};
     const vdbc::Rgb8Image img = vdbc::colorPreview(r.data(), g.data(), b.data(), 3, 1);
-    const std::vector<uint8_t> expected = {128, 1, 0, 255, 0, 255, 0, 0, 0};
+    const std::vector<uint8_t> expected = {188, 13, 0, 255, 0, 255, 0, 0, 0};
     EXPECT_EQ(img.rgb, expected);
 }
 

@@ -5,6 +5,7 @@
 #include "vdbc/cli/OutputOptions.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
 #include "vdbc/io/Preview.h"
 
 #include <iomanip>
@@ -83,21 +84,14 @@ void echoOutputOptions(const OutputSettings& out,
                        const std::function<void(const std::string&, const std::string&)>& put)
 {
     const OutputSettings defaults;
-    auto list = [](const std::vector<std::string>& v) {
-        std::string s;
-        for (const std::string& x : v) s += (s.empty() ? "" : ",") + x;
-        return s;
-    };
     if (out.exrFloat) put("exr-float", "true");
     if (out.vdbImages) put("vdb-images", "true");
     if (out.colormap != defaults.colormap) put("colormap", colorMapName(out.colormap));
     for (const auto& r : out.previewRanges) {
-        std::ostringstream s;
-        s << std::setprecision(17) << r.first << "=" << r.second.first << "," << r.second.second;
-        put("preview-range", s.str());
+        put("preview-range", r.first + "=" + shortest(r.second.first) + "," + shortest(r.second.second));
     }
-    if (!out.sheet.empty()) put("sheet", list(out.sheet));
-    if (!out.heightFields.empty()) put("height-field", list(out.heightFields));
+    if (!out.sheet.empty()) put("sheet", join(out.sheet, ","));
+    if (!out.heightFields.empty()) put("height-field", join(out.heightFields, ","));
     if (!out.scatter.empty()) put("scatter", out.scatter);
     if (!out.plots) put("no-plots", "true");
 }

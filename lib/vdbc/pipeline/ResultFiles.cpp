@@ -274,13 +274,14 @@ public:
         const float *dr = channel("diff.R").data.data(), *dg = channel("diff.G").data.data(),
                     *db = channel("diff.B").data.data();
         for (size_t p = 0; p < luma.data.size(); ++p) luma.data[p] = 0.2126f * dr[p] + 0.7152f * dg[p] + 0.0722f * db[p];
-        const std::vector<PixelState> st = pixelStates(luma, nullptr);
+        const std::vector<PixelState> st = pixelStates(luma, &mMaskAny); // (both rays missed: black)
         ColorBar bar;
         bar.title = "B - A  luminance (Rec. 709, linear)";
         bar.map = ColorMap::CoolWarm;
         const auto* r = findRange(mS, "diff.luminance");
         bar.range = r ? ScalarRange{r->first, r->second, "--preview-range"}
                       : symmetricRobustRange(luma.data.data(), st.data(), luma.data.size());
+        bar.noVolume = std::any_of(st.begin(), st.end(), [](PixelState p) { return p == PixelState::NoVolume; });
         return withColorBar(mapScalar(luma.data.data(), st.data(), mW, mH, bar.range, bar.map), bar);
     }
 
@@ -293,7 +294,8 @@ public:
         }
         const auto* r = findRange(mS, "diff.signedRGB");
         const ScalarRange range = r ? ScalarRange{-r->second, r->second, "--preview-range"}
-                                    : symmetricRobustRange(mag.data.data(), nullptr, mag.data.size());
+                                    : symmetricRobustRange(mag.data.data(), pixelStates(mag, &mMaskAny).data(),
+                                                           mag.data.size());
         const double scale = range.hi > 0 ? range.hi : 1.0;
         const Rgb8Image img = signedRgbDifference(dr.data.data(), dg.data.data(), db.data.data(), mW, mH, scale);
         std::ostringstream t;
