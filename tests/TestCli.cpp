@@ -119,9 +119,26 @@ TEST(Cli, OneThreadAndManyGiveIdenticalFiles)
                              " --b cellface --res 40x36 --view-dir 0.2,1,-0.4 --threshold 0.1,0.5 -q";
     ASSERT_EQ(runTool(args + " --threads 1 -o " + one.path()).exitCode, 0);
     ASSERT_EQ(runTool(args + " --threads 2 -o " + many.path()).exitCode, 0);
-    for (const char* f : {"compare.exr", "preview/A.png", "preview/diff.tau1.eyeDist.png"}) {
+    for (const char* f : {"preview/A.png", "preview/diff.tau1.eyeDist.png", "metrics.vdb"}) {
+        if (std::string(f) == "metrics.vdb") continue; // (its header holds a random UUID)
         EXPECT_TRUE(readFile(one.path() + "/" + f) == readFile(many.path() + "/" + f)) << f;
     }
+    // compare.exr: the same channels bit for bit and the same attributes, but for "comments",
+    // which holds the command line (--threads, -o)
+    vdbc::StringAttributes attrsOne, attrsMany;
+    const vdbc::Image a = vdbc::readExr(one.path() + "/compare.exr", &attrsOne);
+    const vdbc::Image b = vdbc::readExr(many.path() + "/compare.exr", &attrsMany);
+    ASSERT_EQ(a.channels.size(), b.channels.size());
+    for (size_t c = 0; c < a.channels.size(); ++c) {
+        EXPECT_EQ(a.channels[c].name, b.channels[c].name);
+        EXPECT_EQ(0, std::memcmp(a.channels[c].data.data(), b.channels[c].data.data(),
+                                 a.channels[c].data.size() * sizeof(float))) << a.channels[c].name;
+    }
+    auto withoutComments = [](vdbc::StringAttributes v) {
+        v.erase(std::remove_if(v.begin(), v.end(), [](const auto& kv) { return kv.first == "comments"; }), v.end());
+        return v;
+    };
+    EXPECT_EQ(withoutComments(attrsOne), withoutComments(attrsMany));
 }
 
 TEST(Cli, RunIniRepeatsTheRunExactly)
@@ -326,7 +343,7 @@ std::vector<std::string> sorted(std::vector<std::string> v)
 
 /// The layered channel names of @a img ("A.R", "diff.nSamples", ...), sorted; the top-level
 /// R, G, B, A (the candidate side's copy) are left out.
-std::vector<std::string> channelNames(const vdbc::Image& img)
+std::vector<std::string> layeredChannelNames(const vdbc::Image& img)
 {
     std::vector<std::string> names;
     for (const vdbc::Channel& c : img.channels) {
@@ -422,7 +439,7 @@ TEST(Cli, MetricsDefaultIsEveryChannelInTheDocumentedOrder)
         "R", "G", "B", "A", "nSamples", "minValue", "maxValue", "entryDist", "exitDist",
         "tau0.samples", "tau0.eyeDist", "tau0.volDist", "tau0.reached",
         "tau1.samples", "tau1.eyeDist", "tau1.volDist", "tau1.reached"};
-    EXPECT_EQ(channelNames(vdbc::readExr(dir.path() + "/compare.exr")),
+    EXPECT_EQ(layeredChannelNames(vdbc::readExr(dir.path() + "/compare.exr")),
               prefixed({"A", "B", "diff"}, side));
     const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
     EXPECT_EQ(summary["effective"]["metrics"],
@@ -445,7 +462,7 @@ TEST(Cli, MetricsImageWritesOnlyRgbaWithTheSamePixels)
         const std::vector<std::string> prefixes =
             compare ? std::vector<std::string>{"A", "B", "diff"} : std::vector<std::string>{"A"};
         const vdbc::Image img = vdbc::readExr(image.path() + exr);
-        EXPECT_EQ(channelNames(img), prefixed(prefixes, kRgba)) << cmd;
+        EXPECT_EQ(layeredChannelNames(img), prefixed(prefixes, kRgba)) << cmd;
         EXPECT_EQ(sameBits(img, vdbc::readExr(full.path() + exr)), "") << cmd;
         // metrics.vdb: no hit grids without the tau group (and no 2D images by default)
         EXPECT_EQ(gridNames(image.path() + "/metrics.vdb"), std::vector<std::string>{}) << cmd;
@@ -494,7 +511,7 @@ TEST(Cli, MetricsEachGroupAloneGivesExactlyItsChannelsWithTheSameValues)
             std::vector<std::string> side = kRgba;
             side.insert(side.end(), channels.begin(), channels.end());
             const vdbc::Image img = vdbc::readExr(dir.path() + "/compare.exr");
-            EXPECT_EQ(channelNames(img), prefixed({"A", "B", "diff"}, side)) << group << " " << sides;
+            EXPECT_EQ(layeredChannelNames(img), prefixed({"A", "B", "diff"}, side)) << group << " " << sides;
             EXPECT_EQ(sameBits(img, all), "") << group << " " << sides;
             std::vector<std::string> grids;
             if (group == "tau") {
@@ -523,7 +540,7 @@ TEST(Cli, MetricsEachGroupAloneGivesExactlyItsChannelsWithTheSameValues)
         side.push_back("nSamples");
         side.insert(side.end(), groups[3].second.begin(), groups[3].second.end());
         const vdbc::Image img = vdbc::readExr(two.path() + "/compare.exr");
-        EXPECT_EQ(channelNames(img), prefixed({"A", "B", "diff"}, side));
+        EXPECT_EQ(layeredChannelNames(img), prefixed({"A", "B", "diff"}, side));
         EXPECT_EQ(sameBits(img, all), "");
         const auto summary = nlohmann::json::parse(readFile(two.path() + "/summary.json"));
         EXPECT_EQ(summary["effective"]["metrics"], nlohmann::json({"image", "samples", "tau"}));
@@ -545,7 +562,7 @@ TEST(Cli, MetricsImageKeepsTheVectorMetrics)
                           "vec.dot.accum.index", "vec.mask.dot.accum.index"}) {
         expected.push_back(v);
     }
-    EXPECT_EQ(channelNames(img), sorted(expected));
+    EXPECT_EQ(layeredChannelNames(img), sorted(expected));
     EXPECT_EQ(sameBits(img, vdbc::readExr(full.path() + "/compare.exr")), "");
 }
 
@@ -724,7 +741,7 @@ TEST(Cli, OutputFilesCanBeLeftOutAndUncompressedExrHoldsTheSamePixels)
     }
     const vdbc::Image fullImg = vdbc::readExr(full.path() + "/compare.exr");
     const vdbc::Image noneImg = vdbc::readExr(none.path() + "/compare.exr");
-    EXPECT_EQ(channelNames(noneImg), channelNames(fullImg));
+    EXPECT_EQ(layeredChannelNames(noneImg), layeredChannelNames(fullImg));
     EXPECT_EQ(sameBits(noneImg, fullImg), "");
     // The statistics do not depend on which files are written
     for (const char* key : {"sides", "difference"}) {

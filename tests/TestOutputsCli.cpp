@@ -26,6 +26,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -95,7 +96,10 @@ TEST(OutputsCli, CompareExrLayoutTypesAndAttributes)
     }
     const vdbc::Image img = vdbc::readExr(path);
     for (const char* n : {"R", "G", "B", "A"}) {
-        EXPECT_EQ(img.find(n)->data, img.find(std::string("B.") + n)->data) << n; // candidate = B
+        const auto& top = img.find(n)->data;
+        const auto& b = img.find(std::string("B.") + n)->data; // the candidate side
+        ASSERT_EQ(top.size(), b.size());
+        EXPECT_EQ(std::memcmp(top.data(), b.data(), top.size() * sizeof(float)), 0) << n;
     }
     const auto* software = h.findTypedAttribute<Imf::StringAttribute>("software");
     ASSERT_NE(software, nullptr);
@@ -120,8 +124,10 @@ TEST(OutputsCli, CompareExrLayoutTypesAndAttributes)
     ASSERT_EQ(runTool(kArgs + " --exr-float -o " + f.path()).exitCode, 0);
     Imf::InputFile inF((f.path() + "/compare.exr").c_str());
     EXPECT_EQ(inF.header().channels().findChannel("R")->type, Imf::FLOAT);
-    EXPECT_EQ(vdbc::readExr(f.path() + "/compare.exr").find("A.tau0.volDist")->data,
-              img.find("A.tau0.volDist")->data);
+    const auto& fv = vdbc::readExr(f.path() + "/compare.exr").find("A.tau0.volDist")->data;
+    const auto& hv = img.find("A.tau0.volDist")->data;
+    ASSERT_EQ(fv.size(), hv.size());
+    EXPECT_EQ(std::memcmp(fv.data(), hv.data(), fv.size() * sizeof(float)), 0);
 }
 
 TEST(OutputsCli, MetricsVdbHoldsTheHitGridsOfTheEXRsRays)
@@ -151,7 +157,9 @@ TEST(OutputsCli, MetricsVdbHoldsTheHitGridsOfTheEXRsRays)
     // --vdb-images: the 2D images too
     TempDir im;
     ASSERT_EQ(runTool(kArgs + " --vdb-images -o " + im.path()).exitCode, 0);
-    EXPECT_FALSE(std::isnan(sumOfGrid(im.path() + "/metrics.vdb", "A_tau0_volDist")));
+    double samples = 0;
+    for (float v : img.find("A.nSamples")->data) samples += v;
+    EXPECT_EQ(sumOfGrid(im.path() + "/metrics.vdb", "A_nSamples"), samples); // 2D, active where hit
     EXPECT_EQ(sumOfGrid(im.path() + "/metrics.vdb", "A_tau0_hits"), reachedA);
 }
 
@@ -262,9 +270,14 @@ TEST(OutputsCli, SheetHeightFieldsPlotsAndTheirErrors)
     }
     // The sheet: three rows (A | B | B - A, then the two metrics), each three panels wide
     const vdbc::Rgb8Image sheet = vdbc::readPng(dir.path() + "/preview/sheet.png");
-    const vdbc::Rgb8Image panel = vdbc::readPng(dir.path() + "/preview/A.tau0.volDist.png");
-    EXPECT_GE(sheet.width, 3 * panel.width);
-    EXPECT_GE(sheet.height, 2 * panel.height + 32);
+    int rowWidth = 0, rowHeight = 0;
+    for (const char* p : {"A.tau0.volDist.png", "B.tau0.volDist.png", "diff.tau0.volDist.png"}) {
+        const vdbc::Rgb8Image panel = vdbc::readPng(dir.path() + "/preview/" + p);
+        rowWidth += panel.width;
+        rowHeight = std::max(rowHeight, panel.height);
+    }
+    EXPECT_GE(sheet.width, rowWidth);
+    EXPECT_GE(sheet.height, 2 * rowHeight + 32);
     EXPECT_NE(readText(dir.path() + "/run.ini").find("sheet = tau0.volDist,nSamples\n"), std::string::npos);
 
     // Unknown names and bad values: usage errors naming the option, before any file

@@ -9,6 +9,7 @@
 #include "vdbc/io/Preview.h"
 
 #include <iomanip>
+#include <set>
 #include <sstream>
 
 namespace po = boost::program_options;
@@ -98,9 +99,19 @@ void echoOutputOptions(const OutputSettings& out,
 
 std::string commandLineText(int argc, const char* const* argv)
 {
-    std::string s;
-    for (int i = 0; i < argc; ++i) {
+    // Left out: the output folder and the switches documented to leave every output as it is
+    // (so that those runs still write byte-identical EXRs)
+    const std::set<std::string> withValue = {"-o", "--output", "--threads", "--brick-mb"};
+    const std::set<std::string> alone = {"-q", "--quiet", "--timings", "--no-skip", "--no-simd"};
+    std::string s = "vdb_compare";
+    for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i] ? argv[i] : "";
+        const std::string key = a.substr(0, a.find('='));
+        if (alone.count(a)) continue;
+        if (withValue.count(key)) {
+            if (key == a) ++i; // the value is the next argument
+            continue;
+        }
         const bool plain = !a.empty() && a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
                                                              "0123456789_-+=.,:/@%") == std::string::npos;
         std::string q = a;
@@ -109,7 +120,7 @@ std::string commandLineText(int argc, const char* const* argv)
             for (char c : a) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
             q += "'";
         }
-        s += (i ? " " : "") + q;
+        s += " " + q;
     }
     return s;
 }

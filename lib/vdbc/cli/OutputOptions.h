@@ -24,8 +24,10 @@ void applyOutputOptions(const boost::program_options::variables_map& vm, OutputS
 void echoOutputOptions(const OutputSettings& out,
                        const std::function<void(const std::string&, const std::string&)>& put);
 
-/// The command line as one string for the EXR's "comments" (arguments with spaces or shell
-/// characters single-quoted).
+/// The command line as one string for the EXR's "comments": "vdb_compare" and the arguments
+/// (those with spaces or shell characters single-quoted), without the output folder (-o) and
+/// the switches that leave every output as it is (--threads, --brick-mb, --no-skip,
+/// --no-simd, --timings, -q), so that such runs still write byte-identical EXRs.
 std::string commandLineText(int argc, const char* const* argv);
 
 } // namespace cli

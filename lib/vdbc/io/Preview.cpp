@@ -199,6 +199,11 @@ bool encodePng(FILE* fp, const Rgb8Image& img, png_bytep* rows, PngWriteHandles&
                  PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
                  PNG_FILTER_TYPE_DEFAULT);
     png_set_sRGB_gAMA_and_cHRM(h.png, h.info, PNG_sRGB_INTENT_PERCEPTUAL);
+    // Fast rather than small: zlib level 1 and the SUB filter only (libpng's default tries all
+    // five filters on every row at level 6, several times slower on colour-mapped pictures of
+    // flat regions, for files about a third smaller)
+    png_set_compression_level(h.png, 1);
+    png_set_filter(h.png, PNG_FILTER_TYPE_BASE, PNG_FILTER_SUB);
     png_write_info(h.png, h.info);
     png_write_image(h.png, rows);
     png_write_end(h.png, nullptr);
