@@ -217,6 +217,26 @@ TEST(OutputsCli, PreviewPixelsAreTheirChannelsThroughTheMap)
     EXPECT_GT(values, 10);
     EXPECT_GT(missed, 10);
 
+    // B.tau0.eyeDist.png: the range is both sides' (here B's minimum is below A's, so a range
+    // of one side alone would map B's pixels differently)
+    const auto& ea = img.find("A.tau0.eyeDist")->data;
+    const auto& eb = img.find("B.tau0.eyeDist")->data;
+    double loA = INFINITY, loB = INFINITY, hiAB = -INFINITY;
+    for (float x : ea)
+        if (std::isfinite(x)) loA = std::min(loA, double(x)), hiAB = std::max(hiAB, double(x));
+    for (float x : eb)
+        if (std::isfinite(x)) loB = std::min(loB, double(x)), hiAB = std::max(hiAB, double(x));
+    ASSERT_LT(loB, loA);
+    const vdbc::Rgb8Image pe = vdbc::readPng(dir.path() + "/preview/B.tau0.eyeDist.png");
+    for (int y = 0; y < h; ++y) {
+        for (int x = 0; x < w; ++x) {
+            const float v = eb[size_t(y * w + x)];
+            if (!std::isfinite(v)) continue;
+            ASSERT_EQ(pixel(pe, vdbc::kPanelMargin + x, vdbc::kTitleHeight + y),
+                      mapped(vdbc::ColorMap::Viridis, (v - loB) / (hiAB - loB))) << x << "," << y;
+        }
+    }
+
     // diff.tau0.volDist.png: cool-warm over [-m, m], m the 99th percentile (nearest rank) of |d|
     const auto& d = img.find("diff.tau0.volDist")->data;
     std::vector<double> mags;
