@@ -64,6 +64,21 @@ std::vector<int> mapped(vdbc::ColorMap map, double u)
     return {c[0], c[1], c[2]};
 }
 
+/// Every finite value of @a values (w x h) is drawn in @a panel's picture as @a map at u(value).
+template <class U>
+void expectMapped(const vdbc::Rgb8Image& panel, const std::vector<float>& values, int w, int h,
+                  vdbc::ColorMap map, U u)
+{
+    for (int y = 0; y < h; ++y) {
+        for (int x = 0; x < w; ++x) {
+            const float v = values[size_t(y * w + x)];
+            if (!std::isfinite(v)) continue;
+            ASSERT_EQ(pixel(panel, vdbc::kPanelMargin + x, vdbc::kTitleHeight + y), mapped(map, u(v)))
+                << x << "," << y;
+        }
+    }
+}
+
 double sumOfGrid(const std::string& path, const std::string& name, std::string* cls = nullptr)
 {
     openvdb::initialize();
@@ -228,14 +243,7 @@ TEST(OutputsCli, PreviewPixelsAreTheirChannelsThroughTheMap)
         if (std::isfinite(x)) loB = std::min(loB, double(x)), hiAB = std::max(hiAB, double(x));
     ASSERT_LT(loB, loA);
     const vdbc::Rgb8Image pe = vdbc::readPng(dir.path() + "/preview/B.tau0.eyeDist.png");
-    for (int y = 0; y < h; ++y) {
-        for (int x = 0; x < w; ++x) {
-            const float v = eb[size_t(y * w + x)];
-            if (!std::isfinite(v)) continue;
-            ASSERT_EQ(pixel(pe, vdbc::kPanelMargin + x, vdbc::kTitleHeight + y),
-                      mapped(vdbc::ColorMap::Viridis, (v - loB) / (hiAB - loB))) << x << "," << y;
-        }
-    }
+    expectMapped(pe, eb, w, h, vdbc::ColorMap::Viridis, [&](float v) { return (v - loB) / (hiAB - loB); });
 
     // diff.tau0.volDist.png: cool-warm over [-m, m], m the 99th percentile (nearest rank) of |d|
     const auto& d = img.find("diff.tau0.volDist")->data;
@@ -246,15 +254,8 @@ TEST(OutputsCli, PreviewPixelsAreTheirChannelsThroughTheMap)
     const double m = mags[size_t(std::ceil(0.99 * double(mags.size()))) - 1];
     ASSERT_GT(m, 0.0);
     const vdbc::Rgb8Image dp = vdbc::readPng(dir.path() + "/preview/diff.tau0.volDist.png");
-    for (int y = 0; y < h; ++y) {
-        for (int x = 0; x < w; ++x) {
-            const float v = d[size_t(y * w + x)];
-            if (!std::isfinite(v)) continue;
-            const double u = std::clamp((v + m) / (2 * m), 0.0, 1.0);
-            ASSERT_EQ(pixel(dp, vdbc::kPanelMargin + x, vdbc::kTitleHeight + y),
-                      mapped(vdbc::ColorMap::CoolWarm, u)) << x << "," << y;
-        }
-    }
+    expectMapped(dp, d, w, h, vdbc::ColorMap::CoolWarm,
+                 [&](float v) { return std::clamp((v + m) / (2 * m), 0.0, 1.0); });
     // The bar beside it: +m at the top, -m at the bottom
     const int barX = vdbc::kPanelMargin + w + vdbc::kBarGap + 2;
     EXPECT_EQ(pixel(dp, barX, vdbc::kTitleHeight), mapped(vdbc::ColorMap::CoolWarm, 1.0));
@@ -266,14 +267,7 @@ TEST(OutputsCli, PreviewPixelsAreTheirChannelsThroughTheMap)
     ASSERT_EQ(runTool(kArgs + " --exr-float --colormap magma --preview-range tau0.volDist=0,100 -o " +
                       r2.path()).exitCode, 0);
     const vdbc::Rgb8Image p2 = vdbc::readPng(r2.path() + "/preview/B.tau0.volDist.png");
-    for (int y = 0; y < h; ++y) {
-        for (int x = 0; x < w; ++x) {
-            const float v = vb[size_t(y * w + x)];
-            if (!std::isfinite(v)) continue;
-            ASSERT_EQ(pixel(p2, vdbc::kPanelMargin + x, vdbc::kTitleHeight + y),
-                      mapped(vdbc::ColorMap::Magma, v / 100.0)) << x << "," << y;
-        }
-    }
+    expectMapped(p2, vb, w, h, vdbc::ColorMap::Magma, [](float v) { return v / 100.0; });
     EXPECT_NE(readText(r2.path() + "/run.ini").find("colormap = magma\n"), std::string::npos);
     EXPECT_NE(readText(r2.path() + "/run.ini").find("preview-range = tau0.volDist=0,100\n"), std::string::npos);
 }
