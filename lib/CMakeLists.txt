@@ -17,6 +17,8 @@ set(VDBC_SCENE_SOURCES
   vdbc/scene/Algorithm.h
   vdbc/scene/Camera.cpp
   vdbc/scene/Camera.h
+  vdbc/scene/CameraMatrices.cpp
+  vdbc/scene/CameraMatrices.h
   vdbc/scene/TransferFunction.cpp
   vdbc/scene/TransferFunction.h
 )
@@ -24,6 +26,7 @@ set(VDBC_SCENE_SOURCES
 set(VDBC_IO_SOURCES
   vdbc/io/ExrIO.cpp
   vdbc/io/ExrIO.h
+  vdbc/io/Figure.h
   vdbc/io/GridIO.cpp
   vdbc/io/GridIO.h
   vdbc/io/Preview.cpp
@@ -72,6 +75,8 @@ set(VDBC_PIPELINE_SOURCES
   vdbc/pipeline/Outputs.cpp
   vdbc/pipeline/Pipeline.cpp
   vdbc/pipeline/Pipeline.h
+  vdbc/pipeline/ResultFiles.cpp
+  vdbc/pipeline/ResultFiles.h
   vdbc/pipeline/Stages.cpp
   vdbc/pipeline/Stages.h
   vdbc/pipeline/Summary.cpp
@@ -97,18 +102,25 @@ add_library(vdbc STATIC
   ${VDBC_BENCH_SOURCES}
 )
 add_library(vdbc::vdbc ALIAS vdbc)
+# Figure.cpp alone includes FreeType's headers: compiled on its own so that the include path
+# of the other sources (and their ccache entries) does not depend on FreeType's
+add_library(vdbc_figure OBJECT vdbc/io/Figure.cpp)
+target_include_directories(vdbc_figure PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${FREETYPE_INCLUDE_DIRS})
+target_link_libraries(vdbc_figure PRIVATE vdbc_warnings vdbc_sanitize)
+target_sources(vdbc PRIVATE $<TARGET_OBJECTS:vdbc_figure>)
 target_include_directories(vdbc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(vdbc PUBLIC VDBC_VERSION="${PROJECT_VERSION}")
 target_link_libraries(vdbc
   PUBLIC OpenVDB::openvdb TBB::tbb OpenEXR::OpenEXR Imath::Imath
-  PRIVATE OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE PNG::PNG ZLIB::ZLIB nlohmann_json::nlohmann_json
+  PRIVATE OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE PNG::PNG ${FREETYPE_LIBRARIES} ZLIB::ZLIB nlohmann_json::nlohmann_json
           vdbc_warnings vdbc_sanitize)
 target_link_libraries(vdbc PUBLIC vdbc_sanitize)
 # OpenVDB's headers cost 5-30 s per translation unit: parse them once.
 target_precompile_headers(vdbc PRIVATE <openvdb/openvdb.h>)
 
 # cli: the option layer of every subcommand, shared by the tool and the Python module
-add_library(vdbc_cli STATIC vdbc/cli/Options.cpp vdbc/cli/Options.h)
+add_library(vdbc_cli STATIC vdbc/cli/Options.cpp vdbc/cli/Options.h vdbc/cli/OutputOptions.cpp
+            vdbc/cli/OutputOptions.h)
 add_library(vdbc::cli ALIAS vdbc_cli)
 target_link_libraries(vdbc_cli PUBLIC vdbc::vdbc PRIVATE Boost::program_options vdbc_warnings)
 target_precompile_headers(vdbc_cli REUSE_FROM vdbc)

@@ -9,6 +9,8 @@ set(VDBC_TEST_SOURCES
   TestCli.cpp
   TestConvergence.cpp
   TestExrIO.cpp
+  TestOutputs.cpp
+  TestOutputsCli.cpp
   TestGridIO.cpp
   TestOptions.cpp
   TestPreview.cpp

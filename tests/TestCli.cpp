@@ -119,9 +119,26 @@ TEST(Cli, OneThreadAndManyGiveIdenticalFiles)
                              " --b cellface --res 40x36 --view-dir 0.2,1,-0.4 --threshold 0.1,0.5 -q";
     ASSERT_EQ(runTool(args + " --threads 1 -o " + one.path()).exitCode, 0);
     ASSERT_EQ(runTool(args + " --threads 2 -o " + many.path()).exitCode, 0);
-    for (const char* f : {"compare.exr", "preview/A.png", "preview/diff.tau1.eyeDist.png"}) {
+    for (const char* f : {"preview/A.png", "preview/diff.tau1.eyeDist.png", "metrics.vdb"}) {
+        if (std::string(f) == "metrics.vdb") continue; // (its header holds a random UUID)
         EXPECT_TRUE(readFile(one.path() + "/" + f) == readFile(many.path() + "/" + f)) << f;
     }
+    // compare.exr: the same channels bit for bit and the same attributes, but for "comments",
+    // which holds the command line (--threads, -o)
+    vdbc::StringAttributes attrsOne, attrsMany;
+    const vdbc::Image a = vdbc::readExr(one.path() + "/compare.exr", &attrsOne);
+    const vdbc::Image b = vdbc::readExr(many.path() + "/compare.exr", &attrsMany);
+    ASSERT_EQ(a.channels.size(), b.channels.size());
+    for (size_t c = 0; c < a.channels.size(); ++c) {
+        EXPECT_EQ(a.channels[c].name, b.channels[c].name);
+        EXPECT_EQ(0, std::memcmp(a.channels[c].data.data(), b.channels[c].data.data(),
+                                 a.channels[c].data.size() * sizeof(float))) << a.channels[c].name;
+    }
+    auto withoutComments = [](vdbc::StringAttributes v) {
+        v.erase(std::remove_if(v.begin(), v.end(), [](const auto& kv) { return kv.first == "comments"; }), v.end());
+        return v;
+    };
+    EXPECT_EQ(withoutComments(attrsOne), withoutComments(attrsMany));
 }
 
 TEST(Cli, RunIniRepeatsTheRunExactly)
@@ -324,11 +341,14 @@ std::vector<std::string> sorted(std::vector<std::string> v)
     return v;
 }
 
-/// The channel names of @a img, sorted.
-std::vector<std::string> channelNames(const vdbc::Image& img)
+/// The layered channel names of @a img ("A.R", "diff.nSamples", ...), sorted; the top-level
+/// R, G, B, A (the candidate side's copy) are left out.
+std::vector<std::string> layeredChannelNames(const vdbc::Image& img)
 {
     std::vector<std::string> names;
-    for (const vdbc::Channel& c : img.channels) names.push_back(c.name);
+    for (const vdbc::Channel& c : img.channels) {
+        if (c.name.find('.') != std::string::npos) names.push_back(c.name);
+    }
     return sorted(names);
 }
 
@@ -419,7 +439,7 @@ TEST(Cli, MetricsDefaultIsEveryChannelInTheDocumentedOrder)
         "R", "G", "B", "A", "nSamples", "minValue", "maxValue", "entryDist", "exitDist",
         "tau0.samples", "tau0.eyeDist", "tau0.volDist", "tau0.reached",
         "tau1.samples", "tau1.eyeDist", "tau1.volDist", "tau1.reached"};
-    EXPECT_EQ(channelNames(vdbc::readExr(dir.path() + "/compare.exr")),
+    EXPECT_EQ(layeredChannelNames(vdbc::readExr(dir.path() + "/compare.exr")),
               prefixed({"A", "B", "diff"}, side));
     const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
     EXPECT_EQ(summary["effective"]["metrics"],
@@ -442,10 +462,10 @@ TEST(Cli, MetricsImageWritesOnlyRgbaWithTheSamePixels)
         const std::vector<std::string> prefixes =
             compare ? std::vector<std::string>{"A", "B", "diff"} : std::vector<std::string>{"A"};
         const vdbc::Image img = vdbc::readExr(image.path() + exr);
-        EXPECT_EQ(channelNames(img), prefixed(prefixes, kRgba)) << cmd;
+        EXPECT_EQ(layeredChannelNames(img), prefixed(prefixes, kRgba)) << cmd;
         EXPECT_EQ(sameBits(img, vdbc::readExr(full.path() + exr)), "") << cmd;
-        // metrics.vdb: the same channels, and no hit grids
-        EXPECT_EQ(gridNames(image.path() + "/metrics.vdb"), prefixed(prefixes, kRgba, '_')) << cmd;
+        // metrics.vdb: no hit grids without the tau group (and no 2D images by default)
+        EXPECT_EQ(gridNames(image.path() + "/metrics.vdb"), std::vector<std::string>{}) << cmd;
         // Previews: no metric preview
         EXPECT_TRUE(fs::exists(image.path() + "/preview/A.png"));
         EXPECT_TRUE(fs::exists(image.path() + "/preview/A.A.png"));
@@ -491,17 +511,19 @@ TEST(Cli, MetricsEachGroupAloneGivesExactlyItsChannelsWithTheSameValues)
             std::vector<std::string> side = kRgba;
             side.insert(side.end(), channels.begin(), channels.end());
             const vdbc::Image img = vdbc::readExr(dir.path() + "/compare.exr");
-            EXPECT_EQ(channelNames(img), prefixed({"A", "B", "diff"}, side)) << group << " " << sides;
+            EXPECT_EQ(layeredChannelNames(img), prefixed({"A", "B", "diff"}, side)) << group << " " << sides;
             EXPECT_EQ(sameBits(img, all), "") << group << " " << sides;
-            std::vector<std::string> grids = prefixed({"A", "B", "diff"}, side, '_');
+            std::vector<std::string> grids;
             if (group == "tau") {
-                for (const char* g : {"A_tau0_hits", "A_tau1_hits", "B_tau0_hits", "B_tau1_hits"}) {
+                for (const char* g : {"A_tau0_hits", "A_tau1_hits", "B_tau0_hits", "B_tau1_hits",
+                                      "diff_tau0_hits", "diff_tau1_hits"}) {
                     grids.push_back(g);
                 }
             }
             EXPECT_EQ(gridNames(dir.path() + "/metrics.vdb"), sorted(grids)) << group;
             if (group == "tau") {
-                for (const char* g : {"A_tau0_hits", "A_tau1_hits", "B_tau0_hits", "B_tau1_hits"}) {
+                for (const char* g : {"A_tau0_hits", "A_tau1_hits", "B_tau0_hits", "B_tau1_hits",
+                                      "diff_tau0_hits"}) {
                     EXPECT_EQ(sameGrid(dir.path() + "/metrics.vdb", full.path() + "/metrics.vdb", g),
                               "") << sides;
                 }
@@ -518,7 +540,7 @@ TEST(Cli, MetricsEachGroupAloneGivesExactlyItsChannelsWithTheSameValues)
         side.push_back("nSamples");
         side.insert(side.end(), groups[3].second.begin(), groups[3].second.end());
         const vdbc::Image img = vdbc::readExr(two.path() + "/compare.exr");
-        EXPECT_EQ(channelNames(img), prefixed({"A", "B", "diff"}, side));
+        EXPECT_EQ(layeredChannelNames(img), prefixed({"A", "B", "diff"}, side));
         EXPECT_EQ(sameBits(img, all), "");
         const auto summary = nlohmann::json::parse(readFile(two.path() + "/summary.json"));
         EXPECT_EQ(summary["effective"]["metrics"], nlohmann::json({"image", "samples", "tau"}));
@@ -540,7 +562,7 @@ TEST(Cli, MetricsImageKeepsTheVectorMetrics)
                           "vec.dot.accum.index", "vec.mask.dot.accum.index"}) {
         expected.push_back(v);
     }
-    EXPECT_EQ(channelNames(img), sorted(expected));
+    EXPECT_EQ(layeredChannelNames(img), sorted(expected));
     EXPECT_EQ(sameBits(img, vdbc::readExr(full.path() + "/compare.exr")), "");
 }
 
@@ -719,7 +741,7 @@ TEST(Cli, OutputFilesCanBeLeftOutAndUncompressedExrHoldsTheSamePixels)
     }
     const vdbc::Image fullImg = vdbc::readExr(full.path() + "/compare.exr");
     const vdbc::Image noneImg = vdbc::readExr(none.path() + "/compare.exr");
-    EXPECT_EQ(channelNames(noneImg), channelNames(fullImg));
+    EXPECT_EQ(layeredChannelNames(noneImg), layeredChannelNames(fullImg));
     EXPECT_EQ(sameBits(noneImg, fullImg), "");
     // The statistics do not depend on which files are written
     for (const char* key : {"sides", "difference"}) {
@@ -734,7 +756,7 @@ TEST(Cli, OutputFilesCanBeLeftOutAndUncompressedExrHoldsTheSamePixels)
     EXPECT_TRUE(fs::exists(noExr.path() + "/preview/A.png"));
     const std::vector<std::string> grids = gridNames(full.path() + "/metrics.vdb");
     EXPECT_EQ(gridNames(noExr.path() + "/metrics.vdb"), grids);
-    for (const char* g : {"A_R", "diff_tau1_volDist", "B_tau0_eyeDist"}) {
+    for (const char* g : {"A_tau0_hits", "B_tau1_hits", "diff_tau1_hits"}) {
         EXPECT_EQ(sameGrid(full.path() + "/metrics.vdb", noExr.path() + "/metrics.vdb", g), "");
     }
     EXPECT_NE(std::find(grids.begin(), grids.end(), "A_tau1_hits"), grids.end());

@@ -2,6 +2,7 @@
 
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/core/Text.h"
+#include "vdbc/cli/OutputOptions.h"
 
 #include <boost/program_options.hpp>
 
@@ -214,6 +215,7 @@ po::options_description outputOptions(bool images)
              "compare.exr / render.exr pixels: zip (deflated blocks of 16 scanlines) | none "
              "(stored as they are: larger, faster to write; the same floats)")
             ("timings", po::bool_switch(), "report stage times (also in summary.json)");
+        addOutputOptions(g); // --exr-float, --vdb-images, --colormap, ... (OutputOptions.h)
     }
     g.add_options()
         ("quiet,q", po::bool_switch(), "no progress or table output")
@@ -629,6 +631,7 @@ void applyJob(const po::variables_map& vm, Command command, const char* cmdName,
                                                 {{"zip", ExrCompression::Zip},
                                                  {"none", ExrCompression::None}});
     job.timings = vm["timings"].as<bool>();
+    applyOutputOptions(vm, job.outputs);
 }
 
 /// The effective settings of a compare or render run, as a config file that repeats it; the
@@ -683,6 +686,7 @@ std::string runIni(const po::variables_map& vm, const char* cmdName, Job& job)
     if (!job.render.integrator.simd) put("no-simd", "true");
     if (given(vm, "brick-mb")) put("brick-mb", shortest(vm["brick-mb"].as<double>()));
     if (job.timings) put("timings", "true");
+    echoOutputOptions(job.outputs, put);
     return ini.str();
 }
 
@@ -822,6 +826,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         return pc;
     }
     applyJob(vm, info->command, info->name, pc.job);
+    pc.job.outputs.commandLine = commandLineText(argc, argv);
     pc.runIni = runIni(vm, info->name, pc.job);
     pc.job.extraFiles.emplace_back("run.ini", pc.runIni);
     return pc;

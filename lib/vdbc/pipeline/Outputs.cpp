@@ -1,12 +1,17 @@
 #include "vdbc/pipeline/Stages.h"
 
 #include "vdbc/core/AtomicFile.h"
+#include "vdbc/core/Text.h"
 #include "vdbc/io/ExrIO.h"
 #include "vdbc/io/GridIO.h"
 #include "vdbc/io/Preview.h"
+#include "vdbc/pipeline/ResultFiles.h"
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
+#include <iomanip>
+#include <sstream>
 
 namespace vdbc {
 namespace pipeline {
@@ -15,7 +20,19 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// The settings echoed into every file's metadata
+/// The shortest text that reads back as exactly @a x as a float (0.1, not 0.100000001)
+std::string shortestFloat(float x)
+{
+    for (int digits = 1; digits <= 9; ++digits) {
+        std::ostringstream s;
+        s << std::setprecision(digits) << x;
+        if (std::strtof(s.str().c_str(), nullptr) == x) return s.str();
+    }
+    return shortest(x);
+}
+
+/// The settings echoed into every file's metadata (as strings; ResultFiles.h's
+/// writeResultExr() stores the numbers of the EXR's as float attributes)
 StringAttributes fileAttributes(const Job& job, const Scene& scene, const Rendered& r)
 {
     const bool compare = job.mode == JobMode::Compare;
@@ -26,9 +43,9 @@ StringAttributes fileAttributes(const Job& job, const Scene& scene, const Render
                               {"vdbc.A.spec", job.specA.canonical()},
                               {"vdbc.camera", scene.camera.describe()},
                               {"vdbc.transferFunction", job.tf.toText()},
-                              {"vdbc.range", fmt(settings.rangeLo, 9) + "," + fmt(settings.rangeHi, 9)},
-                              {"vdbc.opacityUnit", fmt(settings.integrator.opacityUnit, 17)},
-                              {"vdbc.stopOpacity", fmt(settings.integrator.stopOpacity, 17)},
+                              {"vdbc.range", shortestFloat(settings.rangeLo) + "," + shortestFloat(settings.rangeHi)},
+                              {"vdbc.opacityUnit", shortest(settings.integrator.opacityUnit)},
+                              {"vdbc.stopOpacity", shortest(settings.integrator.stopOpacity)},
                               {"vdbc.direction", settings.integrator.direction ==
                                                          Direction::FrontToBack
                                                      ? "front-to-back"
@@ -41,11 +58,11 @@ StringAttributes fileAttributes(const Job& job, const Scene& scene, const Render
         std::string list;
         for (const VectorMetricSpec& m : job.vectorMetrics) list += (list.empty() ? "" : ",") + m.canonical();
         attrs.push_back({"vdbc.vectorMetrics", list});
-        attrs.push_back({"vdbc.vectorStop", fmt(scene.vectorStop, 17)});
+        attrs.push_back({"vdbc.vectorStop", shortest(scene.vectorStop)});
     }
     for (int i = 0; i < scene.numTau; ++i) {
         attrs.push_back({"vdbc.tau" + std::to_string(i),
-                         fmt(settings.integrator.thresholds[size_t(i)], 17)});
+                         shortest(settings.integrator.thresholds[size_t(i)])});
     }
     std::string groupList;
     for (const std::string& g : settings.metrics.groups()) groupList += (groupList.empty() ? "" : ",") + g;
@@ -54,101 +71,28 @@ StringAttributes fileAttributes(const Job& job, const Scene& scene, const Render
     return attrs;
 }
 
-/// metrics.vdb's grids: the 2D metric grids (active where the ray met the volume) and the 3D
-/// hit grids. Every grid is built one at a time while the file is written (lazyImageGrid,
-/// lazyHitCountGrid): all at once the 2D grids would take about 8x the memory of the images.
-openvdb::GridPtrVec metricGrids(bool compare, const Image& all, const SideResult& a,
-                                const SideResult& b)
-{
-    openvdb::GridPtrVec grids;
-    using Mask = std::vector<uint8_t>;
-    auto maskA = std::make_shared<const Mask>(a.hitMask);
-    auto maskB = std::make_shared<const Mask>(compare ? b.hitMask : Mask{});
-    Mask any(a.hitMask);
-    if (compare) {
-        for (size_t p = 0; p < any.size(); ++p) any[p] |= b.hitMask[p];
-    }
-    auto maskAny = std::make_shared<const Mask>(std::move(any));
-    for (const Channel& c : all.channels) {
-        if (c.name.rfind("vec.", 0) == 0) {
-            // Active where the metric is defined (its mask channel), the mask where a ray hit
-            auto valid = std::make_shared<Mask>(*maskAny);
-            if (c.name.rfind("vec.mask.", 0) != 0) {
-                const Channel* m = all.find("vec.mask." + c.name.substr(4));
-                for (size_t p = 0; p < valid->size(); ++p) (*valid)[p] = m->data[p] > 0.5f;
-            }
-            grids.push_back(lazyImageGrid(c, all.width, all.height, std::move(valid)));
-            continue;
-        }
-        grids.push_back(lazyImageGrid(c, all.width, all.height,
-                                      c.name[0] == 'A' ? maskA
-                                                       : (c.name[0] == 'B' ? maskB : maskAny)));
-    }
-    // The hit grids are counted from the voxel lists while they are written, too
-    auto addHitGrids = [&](const std::string& prefix, const SideResult& side) {
-        for (size_t i = 0; i < side.hitVoxels.size(); ++i) {
-            grids.push_back(lazyHitCountGrid(side.hitVoxels[i], *side.hitTransform,
-                                             prefix + "_tau" + std::to_string(i) + "_hits"));
-        }
-    };
-    addHitGrids("A", a);
-    if (compare) addHitGrids("B", b);
-    return grids;
-}
-
-/// preview/*.png: the colour images, the signed luminance difference, every metric of each side
-/// and of B - A, the vector metrics
+/// preview/*.png: the pictures of ResultFiles.h (colour images, differences, every metric
+/// with its colour bar, plots, sheet, height fields), then the vector metrics
 void writePreviews(const Job& job, const Scene& scene, const Rendered& r, const Statistics& st,
                    const Image& all, const std::function<void(const fs::path&)>& record)
 {
     const bool compare = job.mode == JobMode::Compare;
     const fs::path out(job.outDir);
     const int w = all.width, h = all.height;
-    auto plane = [&](const std::string& n) { return all.find(n)->data.data(); };
+    PictureInputs in;
+    in.all = &all;
+    in.compare = compare;
+    in.names = scene.names;
+    in.maskA = &r.a.hitMask;
+    in.maskB = compare ? &r.b.hitMask : nullptr;
+    in.labelA = "A " + job.specA.canonical();
+    in.labelB = "B " + job.specB.canonical();
+    for (const std::string& p : writePictures((out / "preview").string(), in, job.outputs)) record(p);
     auto png = [&](const std::string& name, const Rgb8Image& img) {
         const fs::path p = out / "preview" / (name + ".png");
         writePng(p.string(), img);
         record(p);
     };
-    const std::vector<const char*> sides =
-        compare ? std::vector<const char*>{"A", "B"} : std::vector<const char*>{"A"};
-    for (const char* side : sides) {
-        const std::string s(side);
-        png(s, colorPreview(plane(s + ".R"), plane(s + ".G"), plane(s + ".B"), w, h));
-    }
-    if (compare) {
-        // Signed difference of luminance (Rec. 709 weights on premultiplied RGB)
-        std::vector<float> luma(all.pixelCount());
-        float m = 0.0f;
-        const float *dr = plane("diff.R"), *dg = plane("diff.G"), *db = plane("diff.B");
-        for (size_t p = 0; p < luma.size(); ++p) {
-            luma[p] = 0.2126f * dr[p] + 0.7152f * dg[p] + 0.0722f * db[p];
-            m = std::max(m, std::abs(luma[p]));
-        }
-        png("diff.luminance", scalarPreview(luma.data(), w, h, -m, m, ColorMap::Diverging));
-    }
-    for (size_t i = 0; i < scene.names.size(); ++i) {
-        // Sequential maps share one range across the sides so that they compare by eye
-        const std::string& n = scene.names[i];
-        double lo = st.a[i].min, hi = st.a[i].max;
-        if (compare && st.b[i].count) {
-            lo = st.a[i].count ? std::min(lo, st.b[i].min) : st.b[i].min;
-            hi = st.a[i].count ? std::max(hi, st.b[i].max) : st.b[i].max;
-        }
-        const bool colour = n == "R" || n == "G" || n == "B" || n == "A";
-        if (colour) lo = 0.0, hi = 1.0;
-        for (const char* side : sides) {
-            if (colour && n != "A") continue; // the colour preview shows R, G, B
-            const std::string c = std::string(side) + "." + n;
-            png(c, scalarPreview(plane(c), w, h, float(lo), float(hi), ColorMap::Sequential));
-        }
-        if (compare) {
-            const ChannelStats& d = st.cmp.diffStats[i];
-            const double m = d.count ? std::max(std::abs(d.min), std::abs(d.max)) : 0.0;
-            png("diff." + n, scalarPreview(plane("diff." + n), w, h, float(-m), float(m),
-                                           ColorMap::Diverging));
-        }
-    }
     // Vector metrics: dot products of non-negative channels on 0..1 (sequential), correlations
     // and dot products of data that can be negative on -1..1 (diverging)
     for (const VectorMetricSpec& m : job.vectorMetrics) {
@@ -168,6 +112,7 @@ void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statis
     const bool compare = job.mode == JobMode::Compare;
     const fs::path out(job.outDir);
     auto record = [&](const fs::path& p) { report.files.push_back(p.lexically_relative(out).string()); };
+    if (job.writePreviews) checkPictureNames(scene.names, job.outputs); // before any file
     const StringAttributes attrs = fileAttributes(job, scene, rendered);
 
     // One image with every channel: A, then B, then B - A, then the vector metrics
@@ -186,15 +131,17 @@ void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statis
     openvdb::GridPtrVec grids;
     openvdb::MetaMap meta;
     if (job.writeVdbFile) {
-        grids = metricGrids(compare, all, rendered.a, rendered.b);
+        grids = resultGrids(all, rendered.a, compare ? &rendered.b : nullptr,
+                            scene.settings.integrator.thresholds, job.outputs);
         for (const auto& kv : attrs) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
     }
     if (job.writeExrFile) {
-        writeExr(exrPath.string(), all, attrs, scene.settings.threads, job.exrCompression);
+        writeResultExr(exrPath.string(), all, compare, scene.camera, attrs, job.outputs,
+                       scene.settings.threads, job.exrCompression);
         record(exrPath);
     }
     if (job.writeVdbFile) {
-        writeVdb(vdbPath.string(), grids, meta);
+        writeVdb(vdbPath.string(), grids, meta, job.outputs.vdbWriter);
         record(vdbPath);
     }
     if (job.writePreviews) writePreviews(job, scene, rendered, stats, all, record);
