@@ -827,6 +827,17 @@ Volume loadNrrd(const std::string& path, const LoadOptions& options)
             }
             src.layout.spacing[a] = dirs[a][a];
         }
+        // An axis with a space direction has no spacing of its own (NRRD: only "nan" there)
+        if (fields.has("spacings")) {
+            for (const std::string& item : words(fields.value("spacings"))) {
+                double s = 0.0;
+                if (!parseDouble(item, s) || !std::isnan(s)) {
+                    fields.fail("spacings", "gives a spacing for an axis that has space directions "
+                                            "(line " + std::to_string(fields.line("spacedirections").number) +
+                                            "), which give its spacing: only 'nan' may be given there");
+                }
+            }
+        }
     } else if (fields.has("spacings")) {
         const std::vector<std::string> items = words(fields.value("spacings"));
         if (items.size() != 3) fields.fail("spacings", "needs 3 spacings for dimension 3");
