@@ -9,6 +9,7 @@ set(VDBC_TEST_SOURCES
   TestCli.cpp
   TestConvergence.cpp
   TestExrIO.cpp
+  TestOutputs.cpp
   TestGridIO.cpp
   TestPreview.cpp
   TestRayIntegrator.cpp

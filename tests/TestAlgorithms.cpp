@@ -9,8 +9,12 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <functional>
+#include <limits>
 #include <random>
+#include <tuple>
 
 using namespace vdbc;
 
@@ -118,6 +122,271 @@ INSTANTIATE_TEST_SUITE_P(
         }
         return n;
     });
+
+// ------------------------------------------------------------------------------------------
+// Non-constant oracles for every variant: a field that varies across the rays (linear in x
+// and y, constant along the view axis z), under a linear and under a step transfer function.
+// Every sample of a ray then has the same value and colour, whatever the sampling positions,
+// so the pixel is Beer-Lambert of one sample's (a, rgb), and that sample is worked out here
+// from the reconstruction's documented stencil: the exact field where the reconstruction
+// reproduces linear fields (trilinear, quadratic, cubic, the face triangles), the nearest
+// voxel, or the stencil's classified voxels for colour interpolation. Splatting: every domain
+// voxel within the radius is a slab of its own colour, its footprint (the closed form below,
+// from the documented sigma and radius) normalised over the ray, composited in depth order.
+
+namespace {
+
+constexpr int kN = 9; // the domain [0, 8]^3, seen by downZ(kN): rays along -z, L = 8
+
+/// The field of the oracles: linear in x and y, constant in z.
+double rampValue(double x, double y) { return 0.15 + 0.045 * x + 0.035 * y; }
+
+/// World x, y of the ray of pixel (px, py) of downZ(kN, 8): eye (4, 4, 19), image 6.4 wide,
+/// +y up, rows from the top.
+double pixelX(int px) { return 0.8 + (px + 0.5) * 0.8; }
+double pixelY(int py) { return 7.2 - (py + 0.5) * 0.8; }
+
+/// Piecewise-linear RGBA of control points (u, r, g, b, a), clamped at the ends.
+struct Tf
+{
+    std::vector<std::array<double, 5>> points;
+    std::array<double, 4> operator()(double u) const
+    {
+        if (u <= points.front()[0]) return {points.front()[1], points.front()[2], points.front()[3], points.front()[4]};
+        for (size_t i = 1; i < points.size(); ++i) {
+            if (u <= points[i][0]) {
+                const auto& p = points[i - 1];
+                const auto& q = points[i];
+                const double w = (u - p[0]) / (q[0] - p[0]);
+                return {p[1] + w * (q[1] - p[1]), p[2] + w * (q[2] - p[2]), p[3] + w * (q[3] - p[3]),
+                        p[4] + w * (q[4] - p[4])};
+            }
+        }
+        const auto& b = points.back();
+        return {b[1], b[2], b[3], b[4]};
+    }
+    TransferFunction toTransferFunction(const std::string& name) const
+    {
+        std::vector<ControlPoint> cps;
+        for (const auto& p : points) {
+            cps.push_back({float(p[0]), Rgba{float(p[1]), float(p[2]), float(p[3]), float(p[4])}});
+        }
+        return TransferFunction(cps, name);
+    }
+};
+
+/// rgb = a = u (linearTf()).
+Tf linearOracleTf() { return Tf{{{0, 0, 0, 0, 0}, {1, 1, 1, 1, 1}}}; }
+/// A sharp step at u = 0.5 (opacity 0.08 -> 0.55, red 0.2 -> 0.9) over 0.49 .. 0.51.
+Tf stepOracleTf()
+{
+    return Tf{{{0, 0.2, 0.5, 0.1, 0.08}, {0.49, 0.2, 0.5, 0.1, 0.08}, {0.51, 0.9, 0.3, 0.6, 0.55},
+               {1, 0.9, 0.3, 0.6, 0.55}}};
+}
+
+/// Catmull-Rom weights of the points -1, 0, 1, 2 at fraction t.
+std::array<double, 4> catmullRom(double t)
+{
+    return {0.5 * (-t + 2 * t * t - t * t * t), 0.5 * (2 - 5 * t * t + 3 * t * t * t),
+            0.5 * (t + 4 * t * t - 3 * t * t * t), 0.5 * (-t * t + t * t * t)};
+}
+
+/// The voxels (i, j) and weights with which @a spec reconstructs at (x, y) (z plays no part:
+/// the field is constant along it and every stencil's z weights sum to 1).
+std::vector<std::tuple<int, int, double>> stencilXY(const AlgorithmSpec& spec, double x, double y)
+{
+    const int i = int(std::floor(x)), j = int(std::floor(y));
+    const double u = x - i, v = y - j;
+    switch (spec.recon) {
+    case Reconstruction::Nearest: return {{int(std::lround(x)), int(std::lround(y)), 1.0}};
+    case Reconstruction::Trilinear:
+        return {{i, j, (1 - u) * (1 - v)}, {i + 1, j, u * (1 - v)}, {i, j + 1, (1 - u) * v}, {i + 1, j + 1, u * v}};
+    case Reconstruction::Triangle:
+        // The face triangles split along u = v (the ray crosses faces z = k)
+        if (u >= v) return {{i, j, 1 - u}, {i + 1, j, u - v}, {i + 1, j + 1, v}};
+        return {{i, j, 1 - v}, {i, j + 1, v - u}, {i + 1, j + 1, u}};
+    case Reconstruction::Cubic: {
+        std::vector<std::tuple<int, int, double>> out;
+        const auto wx = catmullRom(u), wy = catmullRom(v);
+        for (int b = 0; b < 4; ++b)
+            for (int a = 0; a < 4; ++a) out.emplace_back(i - 1 + a, j - 1 + b, wx[a] * wy[b]);
+        return out;
+    }
+    case Reconstruction::Quadratic: break;
+    }
+    throw std::runtime_error("no stencil oracle for " + spec.canonical());
+}
+
+double clamp01(double x) { return std::min(std::max(x, 0.0), 1.0); }
+
+/// One sample's (r, g, b, a) at (x, y) for a ray-casting variant, from the documented models.
+std::array<double, 4> sampleOracle(const AlgorithmSpec& spec, const Tf& tf, double x, double y)
+{
+    if (spec.value == ValueInterp::Data) {
+        if (spec.recon == Reconstruction::Nearest) return tf(rampValue(std::lround(x), std::lround(y)));
+        return tf(rampValue(x, y)); // every other reconstruction reproduces a linear field
+    }
+    double r = 0, g = 0, b = 0, a = 0;
+    for (const auto& [i, j, w] : stencilXY(spec, x, y)) {
+        const auto c = tf(rampValue(i, j));
+        const double wc = spec.opacityWeighted ? w * c[3] : w;
+        r += wc * c[0];
+        g += wc * c[1];
+        b += wc * c[2];
+        a += w * c[3];
+    }
+    if (spec.opacityWeighted) {
+        r /= a;
+        g /= a;
+        b /= a;
+    }
+    return {clamp01(r), clamp01(g), clamp01(b), clamp01(a)};
+}
+
+/// The kernel's footprint on a line at distance @a d from its centre: the integral over
+/// s in [-l, l], l = sqrt(R^2 - d^2), of exp(-(d^2 + s^2) / 2 sigma^2) - exp(-R^2 / 2 sigma^2),
+/// = sigma sqrt(2 pi) exp(-d^2 / 2 sigma^2) erf(l / (sigma sqrt 2)) - 2 l exp(-R^2 / 2 sigma^2).
+double footprintOracle(double d, double radius, double sigma)
+{
+    if (d >= radius) return 0.0;
+    const double l = std::sqrt(radius * radius - d * d);
+    return sigma * std::sqrt(2 * M_PI) * std::exp(-d * d / (2 * sigma * sigma)) * std::erf(l / (sigma * std::sqrt(2.0))) -
+           2 * l * std::exp(-radius * radius / (2 * sigma * sigma));
+}
+
+/// A pixel's expected A, R and threshold distances: slabs (width in voxels, r, g, b, a) in
+/// order, each of opacity 1 - (1 - a)^width (unit 1), laid end to end from the entry.
+struct PixelOracle
+{
+    double alpha = 0.0, red = 0.0;
+    std::vector<double> volDist; ///< NaN where not reached
+};
+
+PixelOracle compositeSlabs(const std::vector<std::array<double, 5>>& slabs, const std::vector<double>& taus)
+{
+    PixelOracle o;
+    o.volDist.assign(taus.size(), std::numeric_limits<double>::quiet_NaN());
+    double logT = 0.0, begin = 0.0;
+    for (const auto& s : slabs) {
+        const double la = std::log1p(-s[4]); // ln(1 - a) per unit
+        const double seg = s[0] * la;
+        for (size_t i = 0; i < taus.size(); ++i) {
+            const double target = std::log1p(-taus[i]);
+            if (std::isnan(o.volDist[i]) && logT + seg <= target && la < 0.0) {
+                o.volDist[i] = begin + (target - logT) / la;
+            }
+        }
+        o.red += std::exp(logT) * (1.0 - std::exp(seg)) * s[1];
+        logT += seg;
+        begin += s[0];
+    }
+    o.alpha = 1.0 - std::exp(logT);
+    return o;
+}
+
+/// The oracle of pixel (px, py) for @a spec under @a tf.
+PixelOracle pixelOracle(const AlgorithmSpec& spec, const Tf& tf, int px, int py, const std::vector<double>& taus,
+                        const std::function<double(int, int, int)>& voxel, double radius = 2.0,
+                        double sigma = 0.8)
+{
+    const double x = pixelX(px), y = pixelY(py), L = kN - 1;
+    std::vector<std::array<double, 5>> slabs;
+    if (spec.sampling != Sampling::Splat) {
+        const auto c = sampleOracle(spec, tf, x, y);
+        slabs.push_back({L, c[0], c[1], c[2], c[3]});
+        return compositeSlabs(slabs, taus);
+    }
+    // Splatting: every voxel of the domain within the radius, in depth order (front layer
+    // z = 8 first; within a layer, x fastest), its footprint normalised to sum to L
+    double sum = 0.0;
+    std::vector<std::pair<double, double>> slabValue; // footprint, voxel value
+    for (int k = kN - 1; k >= 0; --k)
+        for (int j = 0; j < kN; ++j)
+            for (int i = 0; i < kN; ++i) {
+                const double d = std::hypot(i - x, j - y);
+                const double f = footprintOracle(d, radius, sigma);
+                if (!(f > 0.0)) continue;
+                sum += f;
+                slabValue.emplace_back(f, voxel(i, j, k));
+            }
+    for (const auto& [f, v] : slabValue) {
+        const auto c = tf(v);
+        slabs.push_back({f * L / sum, c[0], c[1], c[2], c[3]});
+    }
+    return compositeSlabs(slabs, taus);
+}
+
+} // namespace
+
+TEST_P(EveryVariant, RampAcrossTheRaysGivesTheReconstructionsClosedForm)
+{
+    const VariantCase& vc = GetParam();
+    const AlgorithmSpec spec = parseAlgorithmSpec(vc.spec);
+    const Volume vol = vdbc::test::haloVolume(kN, 2, [](int i, int j, int) { return float(rampValue(i, j)); });
+    const std::vector<double> taus = {0.11, 0.5, 0.9};
+    // Splatting: the documented default kernel (radius 2, sigma 0.8) unless the spec sets one
+    const bool documentedKernel = vc.spec == "splat";
+    const double radius = documentedKernel ? 2.0 : spec.radius, sigma = documentedKernel ? 0.8 : spec.sigma;
+    int checked = 0, reached = 0;
+    for (const auto& [tf, name] : {std::make_pair(linearOracleTf(), "linear"), std::make_pair(stepOracleTf(), "step")}) {
+        const SideResult r = renderSide(vol, spec, downZ(kN), tf.toTransferFunction(name), exactSettings(taus), "A");
+        for (int py = 0; py < 8; ++py) {
+            for (int px = 0; px < 8; ++px) {
+                // Pixels whose data value lies within the step's ramp are too sensitive to check
+                if (std::string(name) == "step" && std::abs(rampValue(pixelX(px), pixelY(py)) - 0.5) < 0.02) continue;
+                SCOPED_TRACE(std::string(name) + " pixel " + std::to_string(px) + "," + std::to_string(py));
+                const PixelOracle o = pixelOracle(spec, tf, px, py, taus, [](int i, int j, int) { return rampValue(i, j); },
+                                                  radius, sigma);
+                ++checked;
+                EXPECT_NEAR(at(r, "A", px, py), o.alpha, vc.alphaTol * 10);
+                EXPECT_NEAR(at(r, "R", px, py), o.red, vc.alphaTol * 10);
+                for (size_t i = 0; i < taus.size(); ++i) {
+                    const float d = at(r, "tau" + std::to_string(i) + ".volDist", px, py);
+                    if (std::isnan(o.volDist[i])) {
+                        EXPECT_TRUE(std::isnan(d)) << "tau " << taus[i] << ": " << d;
+                    } else {
+                        ++reached;
+                        EXPECT_NEAR(d, o.volDist[i], vc.distTol * 10) << "tau " << taus[i];
+                    }
+                }
+            }
+        }
+    }
+    EXPECT_GT(checked, 100);
+    EXPECT_GT(reached, 100);
+}
+
+TEST(Splatting, SingleVoxelIsItsFootprintsSlab)
+{
+    // One voxel of value 0.8 at (4, 4, 4), 0 elsewhere (transparent under the linear TF): each
+    // ray's image is the voxel's slab alone, of width footprint(d) * L / sum of the footprints
+    // of every domain voxel within the radius (closed form, documented sigma 0.8, radius 2)
+    const Volume vol = vdbc::test::denseVolume(kN, kN, kN, [](int i, int j, int k) {
+        return i == 4 && j == 4 && k == 4 ? 0.8f : 0.0f;
+    });
+    const AlgorithmSpec spec = parseAlgorithmSpec("splat");
+    const std::vector<double> taus = {0.05};
+    const SideResult r = renderSide(vol, spec, downZ(kN), linearTf(), exactSettings(taus), "A");
+    int inside = 0;
+    for (int py = 0; py < 8; ++py) {
+        for (int px = 0; px < 8; ++px) {
+            SCOPED_TRACE("pixel " + std::to_string(px) + "," + std::to_string(py));
+            const double d = std::hypot(pixelX(px) - 4.0, pixelY(py) - 4.0);
+            const PixelOracle o = pixelOracle(spec, linearOracleTf(), px, py, taus, [](int i, int j, int k) {
+                return i == 4 && j == 4 && k == 4 ? 0.8 : 0.0;
+            });
+            EXPECT_NEAR(at(r, "A", px, py), o.alpha, 1e-6);
+            EXPECT_NEAR(at(r, "R", px, py), 0.8 * o.alpha, 1e-6);
+            if (d < 2.0) {
+                ++inside;
+                EXPECT_GT(o.alpha, 1e-3);
+            } else {
+                EXPECT_EQ(o.alpha, 0.0);
+            }
+        }
+    }
+    EXPECT_GE(inside, 12);
+}
 
 // ------------------------------------------------------------------------------------------
 // Data against colour interpolation
@@ -417,49 +686,90 @@ TEST(Reconstruction, TriangleIsBarycentricOnTheFace)
 // ------------------------------------------------------------------------------------------
 // Splatting
 
-TEST(Splatting, FootprintEqualsNumericQuadrature)
+namespace {
+
+/// The kernel of the default splat spec (documented: radius 2, sigma 0.8 voxels).
+SplatKernel defaultKernel()
 {
-    const SplatKernel k{2.0, 0.8};
-    for (double r : {0.0, 0.3, 1.0, 1.7, 1.99}) {
-        // Midpoint rule on the chord [-sqrt(R^2 - r^2), +...]
+    const AlgorithmSpec spec = parseAlgorithmSpec("splat");
+    return SplatKernel{spec.radius, spec.sigma};
+}
+
+/// The documented kernel, written here: exp(-r^2 / 2 sigma^2) - exp(-R^2 / 2 sigma^2) inside R.
+double kernelOracle(double r, double radius = 2.0, double sigma = 0.8)
+{
+    return r < radius ? std::exp(-r * r / (2 * sigma * sigma)) - std::exp(-radius * radius / (2 * sigma * sigma)) : 0.0;
+}
+
+/// Its integral over space in closed form: 4 pi int_0^R r^2 k(r) dr
+/// = (2 pi)^(3/2) sigma^3 erf(R / (sigma sqrt 2)) - 4 pi sigma^2 R e - 4/3 pi R^3 e,
+/// e = exp(-R^2 / 2 sigma^2).
+double kernelVolumeOracle(double radius = 2.0, double sigma = 0.8)
+{
+    const double e = std::exp(-radius * radius / (2 * sigma * sigma));
+    return std::pow(2 * M_PI, 1.5) * sigma * sigma * sigma * std::erf(radius / (sigma * std::sqrt(2.0))) -
+           4 * M_PI * sigma * sigma * radius * e - 4.0 / 3.0 * M_PI * radius * radius * radius * e;
+}
+
+} // namespace
+
+TEST(Splatting, FootprintEqualsTheDocumentedKernelsIntegral)
+{
+    // Against the documented kernel written here (sigma 0.8, radius 2): its values, its
+    // footprint by midpoint quadrature of that kernel, and the closed form of the footprint
+    const SplatKernel k = defaultKernel();
+    for (double r : {0.0, 0.3, 0.8, 1.0, 1.7, 1.99}) {
+        EXPECT_NEAR(k.value(r), kernelOracle(r), 1e-15) << r;
         const double l = std::sqrt(4.0 - r * r);
         const int n = 200000;
         double sum = 0.0;
         for (int i = 0; i < n; ++i) {
             const double s = -l + (i + 0.5) * 2.0 * l / n;
-            sum += k.value(std::sqrt(r * r + s * s)) * 2.0 * l / n;
+            sum += kernelOracle(std::sqrt(r * r + s * s)) * 2.0 * l / n;
         }
         EXPECT_NEAR(k.footprint(r), sum, 1e-7) << r;
+        EXPECT_NEAR(k.footprint(r), footprintOracle(r, 2.0, 0.8), 1e-12) << r;
     }
+    // Values a wrong sigma or radius could not give: the centre's footprint
+    // 0.8 sqrt(2 pi) erf(2 / (0.8 sqrt 2)) - 4 exp(-3.125)
+    EXPECT_NEAR(k.footprint(0.0), 0.8 * std::sqrt(2 * M_PI) * std::erf(2.0 / (0.8 * std::sqrt(2.0))) - 4.0 * std::exp(-3.125), 1e-12);
     EXPECT_EQ(k.footprint(2.0), 0.0);
+    EXPECT_EQ(k.value(2.0), 0.0);
 }
 
 TEST(Splatting, KernelsFormAPartitionOfUnity)
 {
-    // Sum over the lattice of k(x - v), divided by the kernel's integral over space (so a
-    // unit-density field has density 1), is 1 up to the Gaussian's ripple
-    const SplatKernel k{2.0, 0.8};
-    // Integral of k over R^3 by shells: 4 pi int_0^R r^2 k(r) dr
-    double integral = 0.0;
+    // Sum over the lattice of k(x - v), divided by the kernel's integral over space in closed
+    // form (so a unit-density field has density 1), is 1 up to the Gaussian's ripple; so is
+    // the sum of the footprints of the lattice columns around a line along z, per unit length
+    const SplatKernel k = defaultKernel();
+    const double volume = kernelVolumeOracle();
+    // The closed form against shells of the documented kernel
+    double shells = 0.0;
     const int n = 100000;
     for (int i = 0; i < n; ++i) {
         const double r = (i + 0.5) * 2.0 / n;
-        integral += 4.0 * M_PI * r * r * k.value(r) * 2.0 / n;
+        shells += 4.0 * M_PI * r * r * kernelOracle(r) * 2.0 / n;
     }
+    EXPECT_NEAR(volume, shells, 1e-9);
     std::mt19937 rng(3);
     std::uniform_real_distribution<double> u(0.0, 1.0);
-    double worst = 0.0;
+    double worst = 0.0, worstLine = 0.0;
     for (int s = 0; s < 50; ++s) {
         const Vec3d x(u(rng), u(rng), u(rng));
-        double sum = 0.0;
+        double sum = 0.0, line = 0.0;
         for (int i = -3; i <= 3; ++i)
-            for (int j = -3; j <= 3; ++j)
+            for (int j = -3; j <= 3; ++j) {
+                line += k.footprint(std::hypot(x[0] - i, x[1] - j));
                 for (int l = -3; l <= 3; ++l) sum += k.value((x - Vec3d(i, j, l)).length());
-        worst = std::max(worst, std::abs(sum / integral - 1.0));
+            }
+        worst = std::max(worst, std::abs(sum / volume - 1.0));
+        worstLine = std::max(worstLine, std::abs(line / volume - 1.0));
     }
     // The truncation at R = 2.5 sigma leaves a ripple below 1 %; per-ray normalisation of the
     // footprints removes it for rendering
     EXPECT_LT(worst, 1e-2);
+    EXPECT_LT(worstLine, 1e-2);
 }
 
 TEST(Splatting, SamplePositionsMatchBruteForce)
@@ -501,6 +811,21 @@ TEST(Splatting, SamplePositionsMatchBruteForce)
     for (size_t i = 0; i < record.size(); ++i) {
         EXPECT_NEAR(record[i].t, expected[i].first, 1e-9);
         widthSum += record[i].width;
+    }
+    // Each sample holds its own voxel's value (a neighbour's differs by 0.001 or more): the
+    // (time, value) pairs are the same, compared in one order (samples of equal time, e.g. the
+    // ones clamped to the entry, may come in any order)
+    auto byTimeThenValue = [](std::vector<std::pair<double, float>> v) {
+        for (auto& p : v) p.first = std::round(p.first * 1e6);
+        std::sort(v.begin(), v.end());
+        return v;
+    };
+    std::vector<std::pair<double, float>> got;
+    for (const RaySample& x : record) got.emplace_back(x.t, x.value);
+    const auto g = byTimeThenValue(got), e = byTimeThenValue(expected);
+    for (size_t i = 0; i < g.size(); ++i) {
+        EXPECT_EQ(g[i].first, e[i].first) << "sample " << i;
+        EXPECT_EQ(g[i].second, e[i].second) << "sample " << i;
     }
     // Normalised footprints sum to the ray's length in the domain
     EXPECT_NEAR(widthSum, t1 - t0, 1e-9);

@@ -1,4 +1,5 @@
 // End-to-end checks of the vdb_compare tool: outputs, exit codes, messages, reproducibility.
+#include "support/Files.h"
 #include "support/Run.h"
 #include "support/TempDir.h"
 
@@ -23,7 +24,12 @@
 #include <set>
 #include <thread>
 
+using vdbc::test::channelNames;
+using vdbc::test::gridNames;
+using vdbc::test::keysOf;
 using vdbc::test::readFile;
+using vdbc::test::sameGrid;
+using vdbc::test::sorted;
 using vdbc::test::runTool;
 using vdbc::test::TempDir;
 namespace fs = std::filesystem;
@@ -36,6 +42,16 @@ const std::string kCube = "volumes/cube_4x4x4.vdb";
 std::string contains(const std::string& haystack, const std::string& needle)
 {
     return haystack.find(needle) != std::string::npos ? "" : "missing '" + needle + "' in:\n" + haystack;
+}
+
+/// The error message of a failed run without the command line that the tool echoes after it
+/// ("\n  command: ..."), so that a check finds the message's own words, not the arguments.
+std::string errorMessage(const vdbc::test::RunResult& r)
+{
+    const size_t start = r.output.find("vdb_compare: ");
+    if (start == std::string::npos) return "";
+    const size_t end = r.output.find("\n  command: ", start);
+    return r.output.substr(start, end == std::string::npos ? std::string::npos : end - start);
 }
 
 } // namespace
@@ -71,28 +87,52 @@ TEST(Cli, VersionNamesTheAllocatorInUse)
 
 TEST(Cli, CompareAgainstItselfIsExactlyZero)
 {
-    TempDir dir;
-    const auto r = runTool("compare " + kHipip + " " + kHipip +
-                           " --res 48x40 --view-dir 1,0.5,-1 -q -o " + dir.path());
-    ASSERT_EQ(r.exitCode, 0) << r.output;
-    const vdbc::Image img = vdbc::readExr(dir.path() + "/compare.exr");
-    int diffChannels = 0;
-    for (const vdbc::Channel& c : img.channels) {
-        if (c.name.rfind("diff.", 0) != 0) continue;
-        ++diffChannels;
-        for (float v : c.data) {
-            // 0 where both sides have a value, NaN where neither has (a ray that missed)
-            ASSERT_TRUE(v == 0.0f || std::isnan(v)) << c.name << " " << v;
+    // Both sides rendered, not copied: (1) two different files with the same content (a copy
+    // of hipip's header, pointing at the same samples) under one spec; (2) one volume under
+    // two specs of the same model, cellface and projection with cellface's reconstruction
+    // and value mode (the same sampling, reconstruction and compositing). Every difference is
+    // exactly 0 where both sides have a value, NaN where neither has
+    TempDir copy;
+    const std::string header = copy.file("same.nhdr");
+    std::string text = readFile(std::string(VDBC_SOURCE_DIR) + "/" + kHipip);
+    const std::string raw = "data file: hipip_ironProt_64x64x64_uint8.raw";
+    ASSERT_NE(text.find(raw), std::string::npos) << text;
+    text.replace(text.find(raw), raw.size(),
+                 "data file: " + std::string(VDBC_SOURCE_DIR) + "/volumes/hipip_ironProt_64x64x64_uint8.raw");
+    vdbc::test::writeFile(header, text);
+    const std::vector<std::pair<std::string, std::string>> runs = {
+        {kHipip + " " + header, "--a regular:step=0.37"},
+        {kHipip, "--a cellface --b projection:recon=trilinear,value=data"}};
+    for (const auto& [volumes, specs] : runs) {
+        TempDir dir;
+        const auto r = runTool("compare " + volumes + " " + specs + " --res 48x40 --view-dir 1,0.5,-1 -q -o " + dir.path());
+        ASSERT_EQ(r.exitCode, 0) << r.output;
+        const vdbc::Image img = vdbc::readExr(dir.path() + "/compare.exr");
+        int diffChannels = 0, values = 0;
+        for (const vdbc::Channel& c : img.channels) {
+            if (c.name.rfind("diff.", 0) != 0) continue;
+            ++diffChannels;
+            for (float v : c.data) {
+                // 0 where both sides have a value, NaN where neither has (a ray that missed)
+                ASSERT_TRUE(v == 0.0f || std::isnan(v)) << specs << " " << c.name << " " << v;
+                values += v == 0.0f;
+            }
         }
-    }
-    EXPECT_EQ(diffChannels, 13);
-    const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
-    EXPECT_EQ(summary["difference"]["image"]["rms"].get<double>(), 0.0);
-    EXPECT_EQ(summary["exitCode"].get<int>(), 0);
-    for (const char* f : {"compare.exr", "metrics.vdb", "summary.json", "run.ini",
-                          "preview/A.png", "preview/B.png", "preview/diff.luminance.png",
-                          "preview/A.tau0.volDist.png", "preview/diff.tau0.volDist.png"}) {
-        EXPECT_TRUE(fs::exists(dir.path() + "/" + f)) << f;
+        EXPECT_EQ(diffChannels, 13);
+        EXPECT_GT(values, 13 * 48 * 40 / 4);
+        const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
+        EXPECT_EQ(summary["difference"]["image"]["rms"].get<double>(), 0.0);
+        EXPECT_EQ(summary["exitCode"].get<int>(), 0);
+        // The sides really differ in what was run: two volumes, or two specs
+        const auto& sides = summary["sides"];
+        EXPECT_TRUE(sides["A"]["volume"]["path"] != sides["B"]["volume"]["path"] ||
+                    sides["A"]["spec"] != sides["B"]["spec"])
+            << specs;
+        for (const char* f : {"compare.exr", "metrics.vdb", "summary.json", "run.ini",
+                              "preview/A.png", "preview/B.png", "preview/diff.luminance.png",
+                              "preview/A.tau0.volDist.png", "preview/diff.tau0.volDist.png"}) {
+            EXPECT_TRUE(fs::exists(dir.path() + "/" + f)) << f;
+        }
     }
 }
 
@@ -191,7 +231,7 @@ TEST(Cli, BadInputGivesMessageAndExitCode)
     };
     const std::vector<Case> cases = {
         {"frobnicate", 2, "unknown command 'frobnicate'"},
-        {"compare volumes/nope.vdb --b cellface" + o, 2, "nope.vdb"},
+        {"compare volumes/nope.vdb --b cellface" + o, 2, "input error: cannot open 'volumes/nope.vdb': no such file"},
         {"compare " + kCube + " --b warp" + o, 2, "unknown algorithm 'warp'"},
         {"compare " + kCube + " --b regular:stepp=1" + o, 2, "valid keys: step, recon, value, weighted"},
         {"compare " + kCube + " --b regular:recon=bicubic" + o, 2, "valid: nearest, trilinear, quadratic, cubic, triangle"},
@@ -200,10 +240,10 @@ TEST(Cli, BadInputGivesMessageAndExitCode)
         {"compare " + kCube + " --b cellface --threshold 1.5" + o, 2, "[0, 1]"},
         {"compare " + kCube + " --b cellface --threshold 0.995" + o, 2, "exceeds --stop-opacity"},
         {"compare " + kCube + " --b cellface --projection fisheye" + o, 2, "orthographic"},
-        {"compare " + kCube + " --b cellface --res 0x10" + o, 2, "--res"},
+        {"compare " + kCube + " --b cellface --res 0x10" + o, 2, "usage error: --res '0x10' needs two positive integers WxH"},
         {"compare " + kCube + " --b cellface --tf /nonexistent.tf" + o, 2, "neither a built-in"},
         {"compare " + kCube + " --b cellface --range 5,1" + o, 2, "LO < HI"},
-        {"compare " + kCube + " --b cellface --bogus 3" + o, 2, "bogus"},
+        {"compare " + kCube + " --b cellface --bogus 3" + o, 2, "usage error: unrecognised option '--bogus'"},
         {"compare " + kCube + " --b cellface", 2, "-o DIR"},
         {"compare " + kCube + o, 2, "two volumes, or one volume and --b"},
         {"compare volumes/cortex_sphere_levelset.vdb --b cellface" + o, 2, "--levelset fog"},
@@ -212,7 +252,7 @@ TEST(Cli, BadInputGivesMessageAndExitCode)
     for (const Case& c : cases) {
         const auto r = runTool(c.args);
         EXPECT_EQ(r.exitCode, c.code) << c.args << "\n" << r.output;
-        EXPECT_EQ(contains(r.output, c.message), "") << c.args;
+        EXPECT_EQ(contains(errorMessage(r), c.message), "") << c.args;
     }
 }
 
@@ -223,13 +263,15 @@ TEST(Cli, TransferFunctionErrorsNameTheLine)
     std::ofstream(tf) << "# comment\n0 0 0 0 0\n0.5 1 1 1\n";
     auto r = runTool("compare " + kCube + " --b cellface --tf " + tf + " -o " + dir.path() + "/o");
     EXPECT_EQ(r.exitCode, 2);
-    EXPECT_EQ(contains(r.output, "line 3"), "");
+    EXPECT_EQ(contains(errorMessage(r), "line 3"), "");
     std::ofstream(tf) << "0 0 0 0 0\n0.7 1 1 1 1\n0.6 1 1 1 1\n";
     r = runTool("compare " + kCube + " --b cellface --tf " + tf + " -o " + dir.path() + "/o");
-    EXPECT_EQ(contains(r.output, "strictly increasing"), "");
+    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_EQ(contains(errorMessage(r), "strictly increasing"), "");
     std::ofstream(tf) << "0 0 0 0 0\n1 1 1 1 1.5\n";
     r = runTool("compare " + kCube + " --b cellface --tf " + tf + " -o " + dir.path() + "/o");
-    EXPECT_EQ(contains(r.output, "[0, 1]"), "");
+    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_EQ(contains(errorMessage(r), "[0, 1]"), "");
 }
 
 TEST(Cli, FailedRunLeavesEarlierResultsIntact)
@@ -257,7 +299,7 @@ TEST(Cli, InputIsNeverOverwritten)
     const auto r = runTool("compare " + input + " --b cellface --raw-dims 64,64,64 --raw-type u8 "
                            "--res 8x8 -q -o " + dir.path());
     EXPECT_EQ(r.exitCode, 3) << r.output;
-    EXPECT_EQ(contains(r.output, "overwrite the input"), "");
+    EXPECT_EQ(contains(errorMessage(r), "overwrite the input"), "");
     EXPECT_TRUE(readFile(input) == before);
 }
 
@@ -282,9 +324,10 @@ TEST(Cli, VectorMetricsAreWrittenEverywhere)
     // Bad lists and render refuse with a message
     auto bad = runTool("compare " + kHipip + " --b cellface --vector-metrics dot:purple -o " + dir.path());
     EXPECT_EQ(bad.exitCode, 2);
-    EXPECT_EQ(contains(bad.output, "purple"), "");
+    EXPECT_EQ(contains(errorMessage(bad), "unknown channel 'purple'; valid channels: data,"), "");
     bad = runTool("render " + kHipip + " --vector-metrics dot:red -o " + dir.path());
     EXPECT_EQ(bad.exitCode, 2);
+    EXPECT_EQ(contains(errorMessage(bad), "usage error: --vector-metrics"), "");
 }
 
 TEST(Cli, BenchWritesCsvJsonAndReportsErrors)
@@ -306,10 +349,10 @@ TEST(Cli, BenchWritesCsvJsonAndReportsErrors)
     EXPECT_EQ(j["reach"]["results"][2]["reached"], true);
     const auto bad = runTool("bench --scene nowhere -o " + dir.path());
     EXPECT_EQ(bad.exitCode, 2);
-    EXPECT_EQ(contains(bad.output, "nowhere"), "");
+    EXPECT_EQ(contains(errorMessage(bad), "unknown analytic scene 'nowhere'; valid scenes: box"), "");
     const auto badReach = runTool("bench --scene box --reach 0.01,-1 -o " + dir.path());
     EXPECT_EQ(badReach.exitCode, 2);
-    EXPECT_EQ(contains(badReach.output, "--reach"), "");
+    EXPECT_EQ(contains(errorMessage(badReach), "--reach: every RMS level must be a positive number (got -1)"), "");
 }
 
 namespace {
@@ -317,20 +360,6 @@ namespace {
 // EXR files, io::File's grid names and parsed JSON objects all list their names sorted, so
 // the lists below are compared sorted (the order of the channels in memory is tested in
 // TestRayIntegrator.cpp, Integrator.MetricSelectionKeepsOnlyItsChannels)
-
-std::vector<std::string> sorted(std::vector<std::string> v)
-{
-    std::sort(v.begin(), v.end());
-    return v;
-}
-
-/// The channel names of @a img, sorted.
-std::vector<std::string> channelNames(const vdbc::Image& img)
-{
-    std::vector<std::string> names;
-    for (const vdbc::Channel& c : img.channels) names.push_back(c.name);
-    return sorted(names);
-}
 
 /// @a names for each prefix ("A." + name, "B." + name, ...), sorted; @a sep joins them.
 std::vector<std::string> prefixed(const std::vector<std::string>& prefixes,
@@ -345,51 +374,6 @@ std::vector<std::string> prefixed(const std::vector<std::string>& prefixes,
         }
     }
     return sorted(out);
-}
-
-/// The names of the grids in a .vdb file, sorted.
-std::vector<std::string> gridNames(const std::string& path)
-{
-    openvdb::initialize();
-    openvdb::io::File file(path);
-    file.open(false);
-    std::vector<std::string> names;
-    for (auto it = file.beginName(); it != file.endName(); ++it) names.push_back(*it);
-    file.close();
-    return sorted(names);
-}
-
-/// The keys of a JSON object, sorted.
-std::vector<std::string> keysOf(const nlohmann::json& j)
-{
-    std::vector<std::string> keys;
-    for (auto it = j.begin(); it != j.end(); ++it) keys.push_back(it.key());
-    return sorted(keys);
-}
-
-/// The voxels of grid @a name of @a a and of @a b are the same (coordinates and values' bits).
-std::string sameGrid(const std::string& a, const std::string& b, const std::string& name)
-{
-    openvdb::initialize();
-    openvdb::FloatGrid::Ptr g[2];
-    const std::string paths[2] = {a, b};
-    for (int i = 0; i < 2; ++i) {
-        openvdb::io::File file(paths[i]);
-        file.open(false);
-        g[i] = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid(name));
-        file.close();
-        if (!g[i]) return "no float grid " + name + " in " + paths[i];
-    }
-    if (g[0]->activeVoxelCount() != g[1]->activeVoxelCount()) return name + ": voxel counts differ";
-    auto acc = g[1]->getConstAccessor();
-    for (auto it = g[0]->cbeginValueOn(); it; ++it) {
-        // Bit for bit (a NaN where a threshold was not reached equals itself)
-        const float va = *it, vb = acc.getValue(it.getCoord());
-        if (!acc.isValueOn(it.getCoord()) || std::memcmp(&va, &vb, sizeof(float)) != 0) {
-            return name + " differs at a voxel";
-        }
-    }
-    return "";
 }
 
 /// Every channel of @a subset equals, bit for bit, the channel of the same name in @a full.
@@ -552,14 +536,16 @@ TEST(Cli, MetricsUnknownGroupIsAUsageError)
         const auto r = runTool("compare " + kCube + " --b cellface --metrics " + list + " -o " +
                                dir.path() + "/out");
         EXPECT_EQ(r.exitCode, 2) << list << "\n" << r.output;
-        EXPECT_EQ(contains(r.output, "usage error: --metrics"), "") << list;
-        EXPECT_EQ(contains(r.output, choices), "") << list;
+        EXPECT_EQ(contains(errorMessage(r), "usage error: --metrics"), "") << list;
+        EXPECT_EQ(contains(errorMessage(r), choices), "") << list;
         EXPECT_FALSE(fs::exists(dir.path() + "/out/compare.exr")) << list;
     }
-    EXPECT_EQ(contains(runTool("render " + kCube + " --metrics samples,bogus -o " + dir.path()).output,
-                       "unknown metric group 'bogus'"), "");
-    EXPECT_EQ(contains(runTool("render " + kCube + " --metrics taus -o " + dir.path()).output,
-                       "'taus'"), "");
+    for (const auto& [list, words] : {std::pair<std::string, std::string>{"samples,bogus", "unknown metric group 'bogus'"},
+                                      {"taus", "unknown metric group 'taus'"}}) {
+        const auto r = runTool("render " + kCube + " --metrics " + list + " -o " + dir.path());
+        EXPECT_EQ(r.exitCode, 2) << r.output;
+        EXPECT_EQ(contains(errorMessage(r), words), "");
+    }
 }
 
 TEST(Cli, TransparentSkippingWithoutRangeGivesTheSameRenderExr)
@@ -626,7 +612,11 @@ TEST(Cli, BrickMbZeroGivesTheSameRenderExrAndBadValuesAreUsageErrors)
         TempDir out;
         r = runTool(args + " --brick-mb " + bad + " -o " + out.path() + "/out");
         EXPECT_EQ(r.exitCode, 2) << bad << "\n" << r.output;
-        EXPECT_EQ(contains(r.output, "brick-mb"), "") << bad;
+        EXPECT_EQ(contains(errorMessage(r), std::string(bad) == "lots"
+                                                ? "the argument ('lots') for option '--brick-mb' is invalid"
+                                                : "--brick-mb must be a size in MB between 0 and 1e9, got "),
+                  "")
+            << bad;
         EXPECT_FALSE(fs::exists(out.path() + "/out/render.exr")) << bad;
     }
 }
@@ -741,6 +731,6 @@ TEST(Cli, OutputFilesCanBeLeftOutAndUncompressedExrHoldsTheSamePixels)
 
     r = runTool(args + " --exr-compression piz -o " + bad.path());
     EXPECT_EQ(r.exitCode, 2) << r.output;
-    EXPECT_EQ(contains(r.output, "--exr-compression 'piz' is invalid; valid choices: zip, none"), "");
+    EXPECT_EQ(contains(errorMessage(r), "--exr-compression 'piz' is invalid; valid choices: zip, none"), "");
     EXPECT_FALSE(fs::exists(bad.path() + "/summary.json"));
 }

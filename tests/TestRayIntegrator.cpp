@@ -11,6 +11,8 @@
 
 #include <cmath>
 #include <cstring>
+#include <map>
+#include <random>
 #include <set>
 
 using namespace vdbc;
@@ -312,6 +314,8 @@ TEST(Integrator, MissedRaysAreNaNAndTransparent)
 
 TEST(Integrator, ThreadCountDoesNotChangeABit)
 {
+    // 1, 2 and 7 threads (more than this machine's cores): every channel, the hit mask and
+    // every hit grid voxel by voxel are the same bits
     const Volume vol = vdbc::test::denseVolume(20, 17, 23, [](int i, int j, int k) {
         return float((i * 7 + j * 13 + k * 3) % 11) / 10.0f;
     });
@@ -327,17 +331,15 @@ TEST(Integrator, ThreadCountDoesNotChangeABit)
         s.threads = 1;
         const SideResult one =
             renderSide(vol, parseAlgorithmSpec(specText), cam, linearTf(), s, "A");
-        s.threads = 2;
-        const SideResult many =
-            renderSide(vol, parseAlgorithmSpec(specText), cam, linearTf(), s, "A");
-        ASSERT_EQ(one.image.channels.size(), many.image.channels.size());
-        for (size_t c = 0; c < one.image.channels.size(); ++c) {
-            const auto& x = one.image.channels[c].data;
-            const auto& y = many.image.channels[c].data;
-            EXPECT_EQ(0, std::memcmp(x.data(), y.data(), x.size() * sizeof(float)))
-                << one.image.channels[c].name;
+        ASSERT_EQ(hitGrids(one).size(), 2u);
+        EXPECT_GT(hitGrids(one)[0]->activeVoxelCount(), 100u);
+        for (int threads : {2, 7}) {
+            s.threads = threads;
+            const SideResult many =
+                renderSide(vol, parseAlgorithmSpec(specText), cam, linearTf(), s, "A");
+            vdbc::test::expectIdenticalResults(one, many, std::string(specText) + " threads " + std::to_string(threads),
+                                               "1 thread", "more threads");
         }
-        EXPECT_EQ(hitGrids(one)[0]->activeVoxelCount(), hitGrids(many)[0]->activeVoxelCount());
     }
 }
 
@@ -356,6 +358,84 @@ TEST(Integrator, HitGridCountsEveryRayThatReachedTau)
     EXPECT_EQ(total, 64.0);
     // tau = 0.11 at d = ln 0.89 / ln 0.7 = 0.327 below the face z = 8: voxel z = 8 (round)
     for (auto it = grid->cbeginValueOn(); it; ++it) EXPECT_EQ(it.getCoord().z(), 8);
+}
+
+TEST(Integrator, HitGridVoxelsAreWhereEachRayReachedTauInAllThreeAxes)
+{
+    // u = 0.1 + 0.05 x + 0.02 y, constant along the view axis z (trilinear reproduces it):
+    // the ray through (x, y) has a = u(x, y) per voxel and reaches tau at depth
+    // d = ln(1 - tau) / ln(1 - a) below the face z = 8, so its voxel is
+    // (round x, round y, round(8 - d)). x and y differ for most rays, and every ray has its
+    // own depth: a grid with x and y swapped, or the wrong depth, has other voxels
+    auto u = [](double x, double y) { return 0.1 + 0.05 * x + 0.02 * y; };
+    const Volume vol = vdbc::test::denseVolume(9, 9, 9, [&](int i, int j, int) { return float(u(i, j)); });
+    const std::vector<double> taus = {0.11, 0.5};
+    const SideResult r = renderSide(vol, parseAlgorithmSpec("regular"), downZ(9, 8), linearTf(),
+                                    linearSettings(taus), "A");
+    const auto grids = hitGrids(r);
+    ASSERT_EQ(grids.size(), 2u);
+    for (size_t t = 0; t < taus.size(); ++t) {
+        std::map<openvdb::Coord, int> expected;
+        int ambiguous = 0;
+        for (int py = 0; py < 8; ++py) {
+            for (int px = 0; px < 8; ++px) {
+                // downZ(9, 8): eye (4, 4, 19), 6.4 wide, +y up, rows from the top
+                const double x = 0.8 + (px + 0.5) * 0.8, y = 7.2 - (py + 0.5) * 0.8;
+                const double z = 8.0 - std::log(1.0 - taus[t]) / std::log(1.0 - u(x, y));
+                if (std::abs(z - std::floor(z) - 0.5) < 1e-4) ++ambiguous;
+                ++expected[openvdb::Coord(int(std::lround(x)), int(std::lround(y)), int(std::lround(z)))];
+            }
+        }
+        ASSERT_EQ(ambiguous, 0) << "tau " << taus[t];
+        std::set<int> depths;
+        for (const auto& [c, n] : expected) depths.insert(c.z());
+        EXPECT_GE(depths.size(), 2u) << "tau " << taus[t];
+        EXPECT_EQ(grids[t]->activeVoxelCount(), expected.size()) << "tau " << taus[t];
+        auto acc = grids[t]->getConstAccessor();
+        for (const auto& [c, n] : expected) {
+            EXPECT_TRUE(acc.isValueOn(c)) << "tau " << taus[t] << " voxel " << c;
+            EXPECT_EQ(acc.getValue(c), float(n)) << "tau " << taus[t] << " voxel " << c;
+        }
+    }
+}
+
+TEST(CellFaceSampling, SamplesSnapOntoEveryCoincidentPlane)
+{
+    // Rays through cell edges and vertices: the crossings of two or three planes at one point
+    // are computed per axis and differ by rounding; the sample there must lie exactly on every
+    // one of those planes (the contract of detail::marchPlanes), not only on the first
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> dirU(-1.0, 1.0), frac(0.05, 0.95);
+    std::uniform_int_distribution<int> cell(1, 5);
+    int coincident = 0, samples = 0;
+    for (int n = 0; n < 400; ++n) {
+        // A point with two (edge) or three (vertex) integer coordinates, a ray through it
+        Vec3d c(cell(rng), cell(rng), cell(rng));
+        if (n % 2 == 0) c[n % 3] += frac(rng);
+        Vec3d d(dirU(rng), dirU(rng), dirU(rng));
+        for (int a = 0; a < 3; ++a) {
+            if (std::abs(d[a]) < 0.05) d[a] = 0.3;
+        }
+        const IsRay ray{c - d * (7.3 + frac(rng)), d};
+        double t0, t1;
+        ASSERT_TRUE(clipToBox(ray, Vec3d(0.0), Vec3d(6.0), t0, t1));
+        CellFaceSampling{}.march(ray, t0, t1, [&](double t, const Vec3d& p) {
+            if (t == t0 || t == t1) return true;
+            ++samples;
+            int onPlanes = 0;
+            for (int a = 0; a < 3; ++a) {
+                if (std::abs(p[a] - std::round(p[a])) < 1e-6) {
+                    ++onPlanes;
+                    EXPECT_EQ(p[a], std::round(p[a])) << "ray " << n << " axis " << a << " t " << t;
+                }
+            }
+            EXPECT_GE(onPlanes, 1) << "ray " << n;
+            coincident += onPlanes >= 2;
+            return true;
+        });
+    }
+    EXPECT_GT(coincident, 300);
+    EXPECT_GT(samples, 2000);
 }
 
 namespace {

@@ -1,6 +1,7 @@
 // The sample-vector metrics wired into the renderer: both sides' vectors per pixel.
 #include "support/Scenes.h"
 
+#include <vdbc/integrate/Sampling.h>
 #include <vdbc/render/Render.h>
 #include <vdbc/compare/SampleVectors.h>
 #include <vdbc/io/VolumeLoader.h>
@@ -8,6 +9,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+
+#include <openvdb/tools/Interpolation.h>
 
 using namespace vdbc;
 
@@ -96,17 +100,40 @@ TEST(SampleVectors, RaysThatMissOrStopAtOnceAreMaskedNotZero)
         EXPECT_TRUE(std::isnan(corr->data[p]));
     }
     const Channel* dot = run.vectors.find("vec.dot.data.index");
+    const Channel* dotMask = run.vectors.find("vec.mask.dot.data.index");
     const Channel* hit = run.sides[0].image.find("A.nSamples");
-    for (size_t p = 0; p < dot->data.size(); ++p) {
-        // Both sides start at the same entry point with the same value: cos = 1 where the
-        // value is non-zero; rays that miss have no vector at all
-        if (hit->data[p] == 0.0f) {
-            EXPECT_TRUE(std::isnan(dot->data[p]));
-        }
-        if (!std::isnan(dot->data[p])) {
-            EXPECT_NEAR(dot->data[p], 1.0, 1e-6);
+    // Both sides start at the same entry point with the same value: cos = 1 where the value
+    // there is non-zero, NaN (masked) where it is 0; rays that miss have no vector at all. The
+    // entry values are sampled here with OpenVDB's BoxSampler at each ray's entry point
+    const Camera cam = hipipCamera(24);
+    const auto& map = *vol.grid->transform().baseMap();
+    openvdb::tree::ValueAccessor<const openvdb::FloatTree> acc(vol.grid->tree());
+    int defined = 0, expectedDefined = 0, misses = 0;
+    for (int y = 0; y < cam.height(); ++y) {
+        for (int x = 0; x < cam.width(); ++x) {
+            const size_t p = size_t(y) * size_t(cam.width()) + size_t(x);
+            const WsRay w = cam.ray(x, y);
+            const IsRay ray{map.applyInverseMap(w.eye()), map.applyInverseJacobian(w.dir())};
+            double t0, t1;
+            const bool hits = clipToBox(ray, vol.isBBox.min().asVec3d(), vol.isBBox.max().asVec3d(), t0, t1);
+            EXPECT_EQ(hits, hit->data[p] > 0.0f) << "pixel " << x << "," << y;
+            const bool nonZero = hits && openvdb::tools::BoxSampler::sample(acc, ray.pos(t0)) != 0.0f;
+            expectedDefined += nonZero;
+            misses += !hits;
+            if (nonZero) {
+                EXPECT_NEAR(dot->data[p], 1.0, 1e-6) << "pixel " << x << "," << y;
+                EXPECT_EQ(dotMask->data[p], 1.0f) << "pixel " << x << "," << y;
+            } else {
+                EXPECT_TRUE(std::isnan(dot->data[p])) << "pixel " << x << "," << y;
+                EXPECT_EQ(dotMask->data[p], 0.0f) << "pixel " << x << "," << y;
+            }
+            defined += !std::isnan(dot->data[p]);
         }
     }
+    EXPECT_EQ(defined, expectedDefined);
+    EXPECT_GT(expectedDefined, 0);
+    EXPECT_GT(misses, 0);
+    std::printf("[ info     ] one-sample dot products: %d defined, %d rays missed\n", defined, misses);
 }
 
 TEST(SampleVectors, Figure64DataCorrelationStaysHighWhileColourDotDrops)
@@ -127,9 +154,11 @@ TEST(SampleVectors, Figure64DataCorrelationStaysHighWhileColourDotDrops)
     const auto& dot = run.vectors.find("vec.dot.opacity.index")->data;
     double dotDiffer = 0.0, dotAgree = 0.0, corrDiffer = 0.0;
     int nDiffer = 0, nAgree = 0, nCorr = 0;
+    int nCorrDefined = 0;
     for (size_t p = 0; p < aA.size(); ++p) {
         if (!std::isnan(corr[p])) {
             EXPECT_NEAR(corr[p], 1.0, 1e-6);
+            ++nCorrDefined;
         }
         if (std::isnan(dot[p])) continue;
         const double d = std::abs(double(bA[p]) - double(aA[p]));
@@ -145,6 +174,11 @@ TEST(SampleVectors, Figure64DataCorrelationStaysHighWhileColourDotDrops)
             ++nAgree;
         }
     }
+    // The checks above ran on most rays that hit, not on none (NaN everywhere must fail)
+    int nHit = 0;
+    for (float v : run.sides[0].image.find("A.nSamples")->data) nHit += v > 0.0f;
+    EXPECT_GT(nCorrDefined, nHit / 2);
+    ASSERT_GT(nCorr, 10);
     ASSERT_GT(nDiffer, 20);
     ASSERT_GT(nAgree, 20);
     dotDiffer /= nDiffer;

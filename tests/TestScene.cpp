@@ -54,9 +54,34 @@ TEST(Camera, AutomaticFramingFitsTheBoundingSphere)
     // the shorter side (height) spans the sphere's diameter: half height = r
     EXPECT_NEAR(cam.halfWidth() * 50.0 / 100.0, r, 1e-12);
     EXPECT_NEAR((cam.eye() - Vec3d(1, 1, 1 + r)).length(), 0.0, 1e-12);
-    // Looking straight down the default up vector still works
+    // Looking straight down the default up vector: up becomes +z, so right = forward x up =
+    // (0,-1,0) x (0,0,1) = (-1,0,0). Ray of pixel (x, y): origin eye + u right + v up with
+    // u = ((x + 0.5) / 50 - 1) hw, v = (1 - (y + 0.5) / 25) hw / 2, hw = 2 sqrt 3 (the
+    // height spans the diameter), eye = centre + (0, r, 0); direction (0, -1, 0)
     spec.viewDir = Vec3d(0, -1, 0);
-    EXPECT_NO_THROW(makeCamera(spec, Vec3d(0.0), Vec3d(2.0)));
+    const Camera down = makeCamera(spec, Vec3d(0.0), Vec3d(2.0));
+    const double hw = 2.0 * r;
+    for (const auto& [x, y] : {std::pair<int, int>{0, 0}, {99, 49}, {37, 11}}) {
+        const double u = ((x + 0.5) / 50.0 - 1.0) * hw, v = (1.0 - (y + 0.5) / 25.0) * hw * 0.5;
+        const WsRay ray = down.ray(x, y);
+        EXPECT_NEAR((ray.eye() - Vec3d(1.0 - u, 1.0 + r, 1.0 + v)).length(), 0.0, 1e-12) << x << "," << y;
+        EXPECT_NEAR((ray.dir() - Vec3d(0, -1, 0)).length(), 0.0, 1e-12) << x << "," << y;
+    }
+    // Perspective, the same view, fov 60: every ray starts at the eye, r / sin(h) from the
+    // centre, where h is the shorter side's half angle (tan h = tan 30 deg / 2: the sphere
+    // fits it), and points along forward + u right + v up with u, v in units of tan 30 deg
+    spec.projection = Projection::Perspective;
+    spec.fovDegrees = 60.0;
+    const Camera persp = makeCamera(spec, Vec3d(0.0), Vec3d(2.0));
+    const double t = std::tan(M_PI / 6.0), tMin = 0.5 * t;
+    const double dist = r / (tMin / std::sqrt(1.0 + tMin * tMin));
+    for (const auto& [x, y] : {std::pair<int, int>{0, 0}, {99, 49}, {60, 3}}) {
+        const double u = ((x + 0.5) / 50.0 - 1.0) * t, v = (1.0 - (y + 0.5) / 25.0) * t * 0.5;
+        const WsRay ray = persp.ray(x, y);
+        EXPECT_NEAR((ray.eye() - Vec3d(1.0, 1.0 + dist, 1.0)).length(), 0.0, 1e-12) << x << "," << y;
+        EXPECT_NEAR((ray.dir() - Vec3d(-u, -1.0, v).unit()).length(), 0.0, 1e-12) << x << "," << y;
+    }
+    spec.projection = Projection::Orthographic;
     spec.viewDir = Vec3d(0, 0, 0);
     EXPECT_THROW(makeCamera(spec, Vec3d(0.0), Vec3d(2.0)), UsageError);
 }

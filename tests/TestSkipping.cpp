@@ -75,6 +75,7 @@ struct Scene
     std::string path;
     Vec3d view;
     int width = 48, height = 40;
+    bool zeroBlocks = true; ///< the volume has blocks of zeros, which skipping must find
 };
 
 /// The camera of a scene (48x40 unless it says), framing the world bounds [lo, hi].
@@ -99,58 +100,6 @@ RenderSettings sceneSettings(const Volume& vol, Direction dir, double stop)
     s.integrator.direction = dir;
     s.integrator.opacityUnit = vol.grid->voxelSize()[0];
     return s;
-}
-
-void checkScene(const Scene& scene, const std::vector<std::string>& specs, bool vectors)
-{
-    const Volume vol = loadVolume(std::string(VDBC_SOURCE_DIR) + "/" + scene.path, LoadOptions{});
-    const TransferFunction tf = TransferFunction::fromPresetOrFile("default");
-    Vec3d lo(1e300), hi(-1e300);
-    expandWorldBounds(vol, lo, hi);
-    for (Projection proj : {Projection::Orthographic, Projection::Perspective}) {
-        const Camera cam = sceneCamera(scene, proj, lo, hi);
-        for (const std::string& spec : specs) {
-            for (Direction dir : {Direction::FrontToBack, Direction::BackToFront}) {
-                for (double stop : {0.95, 1.0}) {
-                    RenderSettings s = sceneSettings(vol, dir, stop);
-                    const std::string what = scene.path + " " + spec +
-                                             (dir == Direction::BackToFront ? " btf" : " ftb") +
-                                             " stop " + std::to_string(stop);
-                    Image vecOn, vecOff;
-                    vecOn.width = vecOff.width = cam.width();
-                    vecOn.height = vecOff.height = cam.height();
-                    std::unique_ptr<VectorMetricsObserver> obsOn, obsOff;
-                    if (vectors) {
-                        const auto m = parseVectorMetrics("dot:opacity,corr:data:resample-short");
-                        obsOn = std::make_unique<VectorMetricsObserver>(m, stop, vecOn);
-                        obsOff = std::make_unique<VectorMetricsObserver>(m, stop, vecOff);
-                    }
-                    s.skipEmpty = true;
-                    const auto aOn = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
-                    const auto bOn = makeSideIntegrator(vol, parseAlgorithmSpec("regular"), cam, tf, s);
-                    const auto on = renderSides({aOn.get(), bOn.get()}, {"A", "B"}, cam, s, obsOn.get());
-                    s.skipEmpty = false;
-                    const auto aOff = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
-                    const auto bOff = makeSideIntegrator(vol, parseAlgorithmSpec("regular"), cam, tf, s);
-                    const auto off = renderSides({aOff.get(), bOff.get()}, {"A", "B"}, cam, s, obsOff.get());
-                    expectIdentical(on[0].image, off[0].image, what);
-                    expectIdentical(on[1].image, off[1].image, what + " (B regular)");
-                    if (vectors) expectIdentical(vecOn, vecOff, what + " vectors");
-                }
-            }
-        }
-    }
-}
-
-/// Transparent below 30 % of the value range (two points of opacity 0), then rising.
-TransferFunction transparentBelow30()
-{
-    return TransferFunction({ControlPoint{0.0f, Rgba{0.0f, 0.0f, 0.0f, 0.0f}},
-                             ControlPoint{0.3f, Rgba{0.1f, 0.2f, 0.9f, 0.0f}},
-                             ControlPoint{0.5f, Rgba{0.2f, 0.8f, 0.5f, 0.05f}},
-                             ControlPoint{0.8f, Rgba{0.9f, 0.8f, 0.2f, 0.2f}},
-                             ControlPoint{1.0f, Rgba{1.0f, 0.2f, 0.1f, 0.5f}}},
-                            "transparent-below-0.3");
 }
 
 /// How much of the rays' length in the domain lies in the gaps the integrator found, and
@@ -198,6 +147,76 @@ GapUse gapUse(const SideIntegrator& side, const Camera& cam)
     use.gapFraction = total ? double(inGap) / double(total) : 0.0;
     use.reusedSpans = t->cacheHits;
     return use;
+}
+
+void checkScene(const Scene& scene, const std::vector<std::string>& specs, bool vectors)
+{
+    const Volume vol = loadVolume(std::string(VDBC_SOURCE_DIR) + "/" + scene.path, LoadOptions{});
+    const TransferFunction tf = TransferFunction::fromPresetOrFile("default");
+    Vec3d lo(1e300), hi(-1e300);
+    expandWorldBounds(vol, lo, hi);
+    int skipChecked = 0;
+    for (Projection proj : {Projection::Orthographic, Projection::Perspective}) {
+        const Camera cam = sceneCamera(scene, proj, lo, hi);
+        for (const std::string& spec : specs) {
+            for (Direction dir : {Direction::FrontToBack, Direction::BackToFront}) {
+                for (double stop : {0.95, 1.0}) {
+                    RenderSettings s = sceneSettings(vol, dir, stop);
+                    const std::string what = scene.path + " " + spec +
+                                             (dir == Direction::BackToFront ? " btf" : " ftb") +
+                                             " stop " + std::to_string(stop);
+                    Image vecOn, vecOff;
+                    vecOn.width = vecOff.width = cam.width();
+                    vecOn.height = vecOff.height = cam.height();
+                    std::unique_ptr<VectorMetricsObserver> obsOn, obsOff;
+                    if (vectors) {
+                        const auto m = parseVectorMetrics("dot:opacity,corr:data:resample-short");
+                        obsOn = std::make_unique<VectorMetricsObserver>(m, stop, vecOn);
+                        obsOff = std::make_unique<VectorMetricsObserver>(m, stop, vecOff);
+                    }
+                    s.skipEmpty = true;
+                    const auto aOn = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+                    const auto bOn = makeSideIntegrator(vol, parseAlgorithmSpec("regular"), cam, tf, s);
+                    const auto on = renderSides({aOn.get(), bOn.get()}, {"A", "B"}, cam, s, obsOn.get());
+                    s.skipEmpty = false;
+                    const auto aOff = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+                    const auto bOff = makeSideIntegrator(vol, parseAlgorithmSpec("regular"), cam, tf, s);
+                    const auto off = renderSides({aOff.get(), bOff.get()}, {"A", "B"}, cam, s, obsOff.get());
+                    expectIdentical(on[0].image, off[0].image, what);
+                    expectIdentical(on[1].image, off[1].image, what + " (B regular)");
+                    if (vectors) expectIdentical(vecOn, vecOff, what + " vectors");
+                }
+            }
+            // The equivalence must not hold because nothing was skipped: with skipping on, the
+            // ray-casting integrators (every one but splatting) find gaps of zeros on a good
+            // part of the rays' length (checked in the orthographic view)
+            if (proj != Projection::Orthographic) continue;
+            RenderSettings s = sceneSettings(vol, Direction::FrontToBack, 1.0);
+            s.skipEmpty = true;
+            const auto side = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, s);
+            if (!dynamic_cast<detail::IntegratorBase::AccessorTask*>(side->makeTask().get())) continue;
+            const GapUse use = gapUse(*side, cam);
+            if (scene.zeroBlocks) {
+                EXPECT_GT(use.zeroRays, cam.width() * cam.height() / 10) << scene.path << " " << spec;
+                EXPECT_GT(use.gapFraction, 0.05) << scene.path << " " << spec;
+            } else {
+                EXPECT_EQ(use.gapFraction, 0.0) << scene.path << " " << spec;
+            }
+            ++skipChecked;
+        }
+    }
+    EXPECT_EQ(skipChecked, int(specs.size())) << scene.path;
+}
+
+/// Transparent below 30 % of the value range (two points of opacity 0), then rising.
+TransferFunction transparentBelow30()
+{
+    return TransferFunction({ControlPoint{0.0f, Rgba{0.0f, 0.0f, 0.0f, 0.0f}},
+                             ControlPoint{0.3f, Rgba{0.1f, 0.2f, 0.9f, 0.0f}},
+                             ControlPoint{0.5f, Rgba{0.2f, 0.8f, 0.5f, 0.05f}},
+                             ControlPoint{0.8f, Rgba{0.9f, 0.8f, 0.2f, 0.2f}},
+                             ControlPoint{1.0f, Rgba{1.0f, 0.2f, 0.1f, 0.5f}}},
+                            "transparent-below-0.3");
 }
 
 } // namespace
@@ -399,8 +418,10 @@ TEST(Skipping, HipipIsBitIdentical)
 TEST(Skipping, CtHeadWithAnisotropicSpacingIsBitIdentical)
 {
     // Non-uniform voxels: the block traversal works in index space, so skipping is on as for
-    // any other volume; the output must be the same
-    checkScene({"volumes/headsq_quarter_64x64x93_uint16le.nhdr", Vec3d(0.2, 1.0, -0.3)},
+    // any other volume; the output must be the same. The scan's zeros are scattered in its
+    // noise, never a whole block: zero-skipping finds no gap here (the skipping of its
+    // transparent values is checked in TransparentValuesOnAnisotropicCtHeadAreBitIdentical)
+    checkScene({"volumes/headsq_quarter_64x64x93_uint16le.nhdr", Vec3d(0.2, 1.0, -0.3), 48, 40, false},
                {"regular", "cellface"}, false);
 }
 

@@ -446,7 +446,7 @@ TEST(VectorMetrics, DegenerateCasesAreNaNWithoutFloatingPointExceptions)
     EXPECT_EQ(raised & FE_INVALID, 0) << "invalid operation raised";
     EXPECT_EQ(raised & FE_OVERFLOW, 0) << "overflow raised";
 
-    size_t r = 0;
+    size_t r = 0, asserted = 0;
     for (const Case& c : cases) {
         for (const VectorMetricSpec& s : specs) {
             const double value = results[r++];
@@ -485,10 +485,19 @@ TEST(VectorMetrics, DegenerateCasesAreNaNWithoutFloatingPointExceptions)
                 if (s.variation == VectorVariation::ResampleShort ||
                     (name == "no positions" && positional)) {
                     EXPECT_TRUE(std::isnan(value)) << what;
+                } else if (!positional) {
+                    // By index: "late" pairs 1,2 with 1,2, "no positions" 1,2,3 with 1,2,3
+                    EXPECT_NEAR(value, 1.0, kTol) << what;
+                } else {
+                    continue; // "late" extrapolated: not worked out by hand
                 }
             }
+            ++asserted;
         }
     }
+    // Every case and spec was checked (a value left unchecked, e.g. NaN where none is
+    // expected, cannot pass silently), but the 6 extrapolations of "late"
+    EXPECT_EQ(asserted, cases.size() * specs.size() - 6);
 }
 
 TEST(VectorMetrics, CorrelationIsTwoPassRobustToLargeOffsets)

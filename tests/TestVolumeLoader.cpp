@@ -339,6 +339,14 @@ TEST(VolumeLoader, Raw256CubedLoadsEveryVoxel)
 // ------------------------------------------------------------------------------------------------
 // NRRD
 
+/// The MetaImage header of the 3x4x5 u16 test array, without ElementDataFile.
+const char* kMhdU16Text = "ObjectType = Image\n"
+                          "NDims = 3\n"
+                          "DimSize = 3 4 5\n"
+                          "ElementSpacing = 0.5 2 3\n"
+                          "Offset = 10 -1 0.25\n"
+                          "ElementType = MET_USHORT\n";
+
 const char* kNrrdU16 = "NRRD0004\n"
                        "# a comment\n"
                        "dimension: 3\n"
@@ -493,6 +501,138 @@ TEST(VolumeLoader, NrrdRefusals)
 }
 
 // ------------------------------------------------------------------------------------------------
+// NRRD edge cases (the format's definition, teem.sourceforge.net/nrrd/format.html: line skip and
+// byte skip count from the start of the data, attached or detached; byte skip counts decompressed
+// bytes and -1 means "the last bytes" for raw data only; "nan" is an unknown spacing; an axis
+// with a space direction has no spacing; header lines may end in CRLF; 8-bit data needs no endian)
+
+TEST(VolumeLoader, NrrdAttachedDataWithLineSkipCountsFromTheDataStart)
+{
+    // Two text lines between the header's blank line and the samples: skipped from there (from
+    // the file start they would skip two header lines and misplace the data)
+    TempDir dir;
+    const std::string path = dir.file("ls.nrrd");
+    writeFile(path, concat(std::string(kNrrdU16) + "encoding: raw\nline skip: 2\n\nfirst skipped line\nsecond\n",
+                           arrayBytes(u16Case(), false)));
+    expectArray345(vdbc::loadVolume(path, {}), u16Value);
+    // ... and together with a byte skip after the lines
+    writeFile(path, concat(std::string(kNrrdU16) + "encoding: raw\nline skip: 1\nbyte skip: 4\n\nline\nABCD",
+                           arrayBytes(u16Case(), false)));
+    expectArray345(vdbc::loadVolume(path, {}), u16Value);
+}
+
+TEST(VolumeLoader, NrrdGzipByteSkipCountsDecompressedBytes)
+{
+    // The gzip stream holds 7 bytes of preamble, then the samples: byte skip 7 skips them after
+    // decompression (skipping 7 compressed bytes would break the stream), attached and detached
+    TempDir dir;
+    std::vector<unsigned char> data = {'p', 'r', 'e', 'a', 'm', 'b', 'l'};
+    const auto samples = arrayBytes(u16Case(), false);
+    data.insert(data.end(), samples.begin(), samples.end());
+    const std::string attached = dir.file("bs.nrrd");
+    writeFile(attached, std::string(kNrrdU16) + "encoding: gzip\nbyte skip: 7\n\n");
+    appendGzip(attached, data);
+    expectArray345(vdbc::loadVolume(attached, {}), u16Value);
+    writeFile(dir.file("bs.raw.gz"), std::string());
+    appendGzip(dir.file("bs.raw.gz"), data);
+    const std::string detached = dir.file("bs.nhdr");
+    writeFile(detached, std::string(kNrrdU16) + "encoding: gzip\nbyte skip: 7\ndata file: bs.raw.gz\n");
+    expectArray345(vdbc::loadVolume(detached, {}), u16Value);
+    // byte skip -1 ("the last bytes of the file") is defined for raw data only
+    writeFile(detached, std::string(kNrrdU16) + "encoding: gzip\nbyte skip: -1\ndata file: bs.raw.gz\n");
+    expectError<vdbc::InputError>([&] { vdbc::loadVolume(detached, {}); },
+                                  {"'" + detached + "' line 10: 'byte skip: -1'", "-1 needs encoding raw"});
+}
+
+TEST(VolumeLoader, NrrdSpacingsNanIsAnUnknownSpacingOfOne)
+{
+    TempDir dir;
+    const std::string path = dir.file("nan.nrrd");
+    writeFile(path, concat("NRRD0004\ndimension: 3\ntype: ushort\nsizes: 3 4 5\nendian: little\n"
+                           "spacings: 0.5 nan 3\nencoding: raw\n\n",
+                           arrayBytes(u16Case(), false)));
+    const vdbc::Volume vol = vdbc::loadVolume(path, {});
+    expectArray345(vol, u16Value);
+    EXPECT_TRUE(openvdb::math::isApproxEqual(vol.grid->transform().voxelSize(), openvdb::Vec3d(0.5, 1, 3)))
+        << vol.grid->transform().voxelSize();
+}
+
+TEST(VolumeLoader, NrrdSpacingsBesideSpaceDirectionsMustBeNan)
+{
+    // An axis with a space direction has no spacing (teem refuses a header that sets both):
+    // "nan" spacings are fine and the directions give the voxel size; real ones are refused,
+    // naming the line, rather than one of two contradicting sizes silently chosen
+    TempDir dir;
+    const std::string path = dir.file("both.nrrd");
+    const std::string head = "NRRD0005\ndimension: 3\ntype: ushort\nsizes: 3 4 5\nendian: little\nspace: 3D-right-handed\n"
+                             "space directions: (0.5,0,0) (0,2,0) (0,0,3)\n";
+    writeFile(path, concat(head + "spacings: nan nan nan\nencoding: raw\n\n", arrayBytes(u16Case(), false)));
+    const vdbc::Volume vol = vdbc::loadVolume(path, {});
+    expectArray345(vol, u16Value);
+    EXPECT_TRUE(openvdb::math::isApproxEqual(vol.grid->transform().voxelSize(), openvdb::Vec3d(0.5, 2, 3)));
+    writeFile(path, concat(head + "spacings: 1 1 1\nencoding: raw\n\n", arrayBytes(u16Case(), false)));
+    expectError<vdbc::InputError>([&] { vdbc::loadVolume(path, {}); },
+                                  {"'" + path + "' line 8: 'spacings: 1 1 1'", "space directions"});
+}
+
+TEST(VolumeLoader, NrrdFlippedAxesAreRefused)
+{
+    // A negative spacing in the space directions mirrors an axis, which the loader cannot
+    // represent with a positive voxel size: refused, naming the line
+    TempDir dir;
+    const std::string path = dir.file("flip.nrrd");
+    writeFile(path, concat("NRRD0005\ndimension: 3\ntype: ushort\nsizes: 3 4 5\nendian: little\n"
+                           "space directions: (0.5,0,0) (0,-2,0) (0,0,3)\nencoding: raw\n\n",
+                           arrayBytes(u16Case(), false)));
+    expectError<vdbc::InputError>([&] { vdbc::loadVolume(path, {}); },
+                                  {"'" + path + "' line 6", "flipped axes are not supported"});
+}
+
+TEST(VolumeLoader, NrrdAndMetaImageHeadersWithCrlfLineEnds)
+{
+    // Every header line ends in "\r\n" (written on Windows), the NRRD's blank line too; the
+    // attached samples start right after its "\n"
+    TempDir dir;
+    auto crlf = [](const std::string& text) {
+        std::string out;
+        for (char c : text) out += c == '\n' ? std::string("\r\n") : std::string(1, c);
+        return out;
+    };
+    const std::string nrrd = dir.file("crlf.nrrd");
+    writeFile(nrrd, concat(crlf(std::string(kNrrdU16) + "encoding: raw\n\n"), arrayBytes(u16Case(), false)));
+    const vdbc::Volume a = vdbc::loadVolume(nrrd, {});
+    expectArray345(a, u16Value);
+    EXPECT_TRUE(openvdb::math::isApproxEqual(a.grid->transform().voxelSize(), openvdb::Vec3d(0.5, 2, 3)));
+    writeFile(dir.file("crlf.raw"), arrayBytes(u16Case(), false));
+    writeFile(dir.file("crlf.nhdr"), crlf(std::string(kNrrdU16) + "encoding: raw\ndata file: crlf.raw\n"));
+    expectArray345(vdbc::loadVolume(dir.file("crlf.nhdr"), {}), u16Value);
+    const std::string mha = dir.file("crlf.mha");
+    writeFile(mha, concat(crlf(std::string(kMhdU16Text) + "ElementDataFile = LOCAL\n"), arrayBytes(u16Case(), false)));
+    const vdbc::Volume m = vdbc::loadVolume(mha, {});
+    expectArray345(m, u16Value);
+    EXPECT_TRUE(openvdb::math::isApproxEqual(m.grid->transform().voxelSize(), openvdb::Vec3d(0.5, 2, 3)));
+}
+
+TEST(VolumeLoader, EightBitDataNeedsNoEndian)
+{
+    // Byte order is meaningless for 1-byte samples: no "endian" field (NRRD) is needed
+    TempDir dir;
+    const TypeCase u8 = typeCases()[0];
+    const TypeCase i8 = typeCases()[1];
+    const std::string path = dir.file("u8.nrrd");
+    writeFile(path, concat("NRRD0004\ndimension: 3\ntype: uchar\nsizes: 3 4 5\nencoding: raw\n\n", arrayBytes(u8, false)));
+    expectArray345(vdbc::loadVolume(path, {}), u8.value);
+    writeFile(path, concat("NRRD0004\ndimension: 3\ntype: signed char\nsizes: 3 4 5\nencoding: gzip\n\n",
+                           std::vector<unsigned char>{}));
+    appendGzip(path, arrayBytes(i8, false));
+    expectArray345(vdbc::loadVolume(path, {}), i8.value);
+    // ... while 16-bit data without it is refused
+    writeFile(path, concat("NRRD0004\ndimension: 3\ntype: ushort\nsizes: 3 4 5\nencoding: raw\n\n",
+                           arrayBytes(u16Case(), false)));
+    expectError<vdbc::InputError>([&] { vdbc::loadVolume(path, {}); }, {"endian"});
+}
+
+// ------------------------------------------------------------------------------------------------
 // MetaImage
 
 const char* kMhdU16 = "ObjectType = Image\n"
@@ -585,6 +725,46 @@ TEST(VolumeLoader, MetaImageRefusals)
                                   {"line 2: 'NDims = 2' must be 3"});
     expectError<vdbc::InputError>(load("NDims = 3\nDimSize = 3 4 6\nElementType = MET_USHORT\nElementDataFile = x.raw\n"),
                                   {"holds 120 bytes", "needs 144"});
+}
+
+TEST(VolumeLoader, MetaImageHeaderSizeMinusOneWithCompressedDataIsRefused)
+{
+    // HeaderSize -1 means "the samples are the file's last bytes", which a compressed stream of
+    // unknown length cannot be: refused, naming the line, for LOCAL and detached data
+    TempDir dir;
+    const auto z = zlibCompress(arrayBytes(u16Case(), false));
+    writeFile(dir.file("z.mha"), concat(std::string(kMhdU16) + "CompressedData = True\nHeaderSize = -1\n"
+                                                               "ElementDataFile = LOCAL\n", z));
+    expectError<vdbc::InputError>([&] { vdbc::loadVolume(dir.file("z.mha"), {}); },
+                                  {"'" + dir.file("z.mha") + "' line 8: 'HeaderSize = -1'",
+                                   "-1 cannot be used with CompressedData = True"});
+    writeFile(dir.file("z.zraw"), z);
+    writeFile(dir.file("z.mhd"), std::string(kMhdU16) + "HeaderSize = -1\nCompressedData = True\n"
+                                                        "ElementDataFile = z.zraw\n");
+    expectError<vdbc::InputError>([&] { vdbc::loadVolume(dir.file("z.mhd"), {}); },
+                                  {"line 7: 'HeaderSize = -1'", "CompressedData"});
+}
+
+TEST(VolumeLoader, MetaImageAndNrrdKeysInLowerCase)
+{
+    // MetaImage keys and NRRD field names are matched without regard to case
+    TempDir dir;
+    const auto le = arrayBytes(u16Case(), false);
+    writeFile(dir.file("lc.mha"), concat("objecttype = Image\nndims = 3\ndimsize = 3 4 5\nelementspacing = 0.5 2 3\n"
+                                         "offset = 10 -1 0.25\nelementtype = met_ushort\nelementbyteordermsb = false\n"
+                                         "elementdatafile = local\n",
+                                         le));
+    const vdbc::Volume m = vdbc::loadVolume(dir.file("lc.mha"), {});
+    expectArray345(m, u16Value);
+    EXPECT_TRUE(openvdb::math::isApproxEqual(m.grid->transform().voxelSize(), openvdb::Vec3d(0.5, 2, 3)));
+    EXPECT_TRUE(openvdb::math::isApproxEqual(m.grid->transform().indexToWorld(openvdb::Vec3d(0, 0, 0)),
+                                             openvdb::Vec3d(10, -1, 0.25)));
+    writeFile(dir.file("lc.nrrd"), concat("NRRD0004\nDimension: 3\nTYPE: unsigned short\nSizes: 3 4 5\nEndian: little\n"
+                                          "Spacings: 0.5 2 3\nEncoding: raw\n\n",
+                                          le));
+    const vdbc::Volume n = vdbc::loadVolume(dir.file("lc.nrrd"), {});
+    expectArray345(n, u16Value);
+    EXPECT_TRUE(openvdb::math::isApproxEqual(n.grid->transform().voxelSize(), openvdb::Vec3d(0.5, 2, 3)));
 }
 
 // ------------------------------------------------------------------------------------------------
