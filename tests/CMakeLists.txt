@@ -11,6 +11,7 @@ set(VDBC_TEST_SOURCES
   TestExrIO.cpp
   TestOutputs.cpp
   TestOutputsCli.cpp
+  TestOutputsReadBack.cpp
   TestGridIO.cpp
   TestOptions.cpp
   TestPreview.cpp
