@@ -6,6 +6,7 @@
 #   dense_loop   the limit: a hand-written dense-array ray caster (same rays, samples,
 #                reconstruction, transfer function and compositing as vdb_compare's regular
 #                algorithm, no metrics, no skipping), checked against vdb_compare's render.exr
+#   diff_bench   the grid diff against a per-voxel accessor loop (issue 34's speed targets)
 #   make_blobs   deterministic sparse scene of Gaussian blobs in a 1024^3 box (skipping target),
 #                and --dense: a dense 256^3 u8 raw volume where every voxel is non-zero
 #   vdbc_kernels Google Benchmark: ns per sample for each sampling x reconstruction x value mode
@@ -14,7 +15,7 @@
 #                NanoVDB's headers are found (Debian libnanovdb-dev, header-only)
 #
 # Same compiler flags as vdb_compare (the build type's), so the comparisons are like for like.
-foreach(tool raw_to_vdb dense_loop make_blobs)
+foreach(tool raw_to_vdb dense_loop make_blobs diff_bench)
   add_executable(${tool} ${tool}.cpp)
   target_link_libraries(${tool} PRIVATE vdbc::vdbc vdbc_warnings)
   target_precompile_headers(${tool} REUSE_FROM vdbc)

@@ -67,6 +67,15 @@ set(VDBC_COMPARE_SOURCES
   vdbc/compare/VectorMetrics.cpp
   vdbc/compare/VectorMetrics.h
 )
+# diff: the voxel-level diff of two VDB files: per-grid results, mask and difference grids, gates
+set(VDBC_DIFF_SOURCES
+  vdbc/diff/DiffGate.cpp
+  vdbc/diff/DiffGate.h
+  vdbc/diff/DiffJob.cpp
+  vdbc/diff/DiffJob.h
+  vdbc/diff/GridDiff.cpp
+  vdbc/diff/GridDiff.h
+)
 # pipeline: the job: its stages from options to files, the summary
 set(VDBC_PIPELINE_SOURCES
   vdbc/pipeline/Pipeline.cpp
@@ -89,6 +98,7 @@ add_library(vdbc STATIC
   ${VDBC_SKIP_SOURCES}
   ${VDBC_RENDER_SOURCES}
   ${VDBC_COMPARE_SOURCES}
+  ${VDBC_DIFF_SOURCES}
   ${VDBC_PIPELINE_SOURCES}
   ${VDBC_BENCH_SOURCES}
 )

@@ -9,6 +9,7 @@ set(VDBC_TEST_SOURCES
   TestCli.cpp
   TestConvergence.cpp
   TestExrIO.cpp
+  TestGridDiff.cpp
   TestGridIO.cpp
   TestPreview.cpp
   TestRayIntegrator.cpp
@@ -18,6 +19,7 @@ set(VDBC_TEST_SOURCES
   TestSimd.cpp
   TestSkipping.cpp
   TestStability.cpp
+  TestStepUnits.cpp
   TestVectorMetrics.cpp
   TestVolumeLoader.cpp
 )

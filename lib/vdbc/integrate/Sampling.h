@@ -123,7 +123,9 @@ private:
 /// units). A zero-length span [t0, t0] gives the single sample t0.
 struct RegularSampling
 {
-    double step = 0.5; ///< index units
+    double step = 0.5; ///< index units (world units when world)
+    /// step is a world length: ray times are world lengths (the world direction has unit length)
+    bool world = false;
 
     static const char* name() { return "regular"; }
 
@@ -140,7 +142,7 @@ struct RegularSampling
     template<class F>
     void march(const IsRay& ray, double t0, double t1, F&& visit) const
     {
-        const double dt = step / ray.dir.length();
+        const double dt = world ? step : step / ray.dir.length();
         if (!(t1 - t0 > 0.0)) {
             visit(t0, ray.pos(t0));
             return;
@@ -163,7 +165,7 @@ struct RegularSampling
     void marchSpans(const IsRay& ray, double t0, double t1, GapList* gaps, double tol,
                     T&& treeRun, G&& gapRun, F&& visit) const
     {
-        const double dt = step / ray.dir.length();
+        const double dt = world ? step : step / ray.dir.length();
         if (!(t1 - t0 > 0.0)) {
             visit(t0, ray.pos(t0));
             return;

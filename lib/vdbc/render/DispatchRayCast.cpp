@@ -12,7 +12,7 @@ std::unique_ptr<SideIntegrator> makeRayCastIntegrator(const Volume& volume,
                                                       const SharedBricks& shared)
 {
     if (spec.sampling == Sampling::Regular) {
-        return makeForSampling(volume, spec, camera, tf, settings, shared, RegularSampling{spec.step});
+        return makeForSampling(volume, spec, camera, tf, settings, shared, RegularSampling{spec.step, spec.stepUnits == StepUnits::World});
     }
     return makeForSampling(volume, spec, camera, tf, settings, shared, CellFaceSampling{});
 }

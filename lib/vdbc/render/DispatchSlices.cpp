@@ -40,8 +40,9 @@ std::unique_ptr<SideIntegrator> makeSliceIntegrator(const Volume& volume,
         const Vec3d c((i & 1) ? hi[0] : lo[0], (i & 2) ? hi[1] : lo[1], (i & 4) ? hi[2] : lo[2]);
         c0 = std::min(c0, n.dot(c));
     }
-    // Spacing: `step` voxels along the view direction, in world units
-    const double spacing = spec.step / isForward.length();
+    // Spacing: `step` voxels along the view direction (or `step` world units), in world units
+    const double spacing =
+        spec.stepUnits == StepUnits::World ? spec.step : spec.step / isForward.length();
     return makeForSampling(volume, spec, camera, tf, settings, shared,
                            ViewSliceSampling{n, c0, spacing});
 }

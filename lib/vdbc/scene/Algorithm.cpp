@@ -48,6 +48,10 @@ const std::vector<Preset>& presets()
         const AlgorithmKey weighted{"weighted", "yes",
                                     "color: yes = opacity-weighted (interpolate a*rgb and a), "
                                     "no = interpolate r, g, b, a independently"};
+        const AlgorithmKey units{"units", "voxels",
+                                 "what step counts: voxels (each side's own index units) | world "
+                                 "(a world length: the same spacing for volumes of different "
+                                 "voxel sizes)"};
         auto with = [](AlgorithmKey k, const std::string& def) {
             k.defaultValue = def;
             return k;
@@ -56,7 +60,7 @@ const std::vector<Preset>& presets()
         AlgorithmSpec s;
         s.name = "regular";
         p.push_back({{"regular", "ray casting, regular steps from the ray's entry plus the exit",
-                      {{"step", "0.5", "distance between samples in voxels (index units)"},
+                      {{"step", "0.5", "distance between samples in voxels (index units)"}, units,
                        with(recon, "trilinear"), with(value, "data"), weighted}},
                      s});
         s.name = "cellface";
@@ -71,7 +75,7 @@ const std::vector<Preset>& presets()
         p.push_back({{"texture",
                       "3D-texture slicing: samples on view-aligned planes, trilinear colour "
                       "interpolation",
-                      {{"step", "0.5", "slice spacing in voxels along the view direction"},
+                      {{"step", "0.5", "slice spacing in voxels along the view direction"}, units,
                        with(recon, "trilinear"), with(value, "color"), weighted}},
                      s});
         s.name = "shearwarp";
@@ -137,7 +141,23 @@ std::string AlgorithmSpec::canonical() const
     s << ":recon=" << reconstructionName(recon)
       << ",value=" << (value == ValueInterp::Data ? "data" : "color");
     if (value == ValueInterp::Color) s << ",weighted=" << (opacityWeighted ? "yes" : "no");
-    if (sampling == Sampling::Regular || sampling == Sampling::ViewSlices) s << ",step=" << step;
+    if (sampling == Sampling::Regular || sampling == Sampling::ViewSlices) {
+        s << ",step=" << step;
+        if (stepUnits == StepUnits::World) s << ",units=world";
+    }
+    return s.str();
+}
+
+std::string stepDescription(const AlgorithmSpec& spec, double voxelSize)
+{
+    if (spec.sampling != Sampling::Regular && spec.sampling != Sampling::ViewSlices) return "";
+    std::ostringstream s;
+    s.precision(6);
+    if (spec.stepUnits == StepUnits::World) {
+        s << "step " << spec.step << " world units = " << spec.step / voxelSize << " voxels";
+    } else {
+        s << "step " << spec.step << " voxels = " << spec.step * voxelSize << " world units";
+    }
     return s.str();
 }
 
@@ -205,6 +225,10 @@ AlgorithmSpec parseAlgorithmSpec(const std::string& text)
             else throw invalid("yes, no");
         } else if (key == "step") {
             spec.step = positive(key, value, text);
+        } else if (key == "units") {
+            if (value == "voxels" || value == "index") spec.stepUnits = StepUnits::Voxels;
+            else if (value == "world") spec.stepUnits = StepUnits::World;
+            else throw invalid("voxels, index, world");
         } else if (key == "radius") {
             spec.radius = positive(key, value, text);
         } else if (key == "sigma") {

@@ -16,6 +16,9 @@
 ///
 /// Grammar: `name[:key=value[,key=value...]]`; ':' and ',' both separate key=value pairs, so
 /// `regular:step=0.25:recon=nearest` and `regular:step=0.25,recon=nearest` are the same spec.
+/// `step=0.5:units=world` (regular, texture) makes the step a world length: along the ray for
+/// regular, along the view direction for texture; the canonical spec shows `units=world` only
+/// then.
 /// `vdb_compare list` prints listAlgorithms().
 #pragma once
 
@@ -42,6 +45,10 @@ enum class Reconstruction {
 
 enum class ValueInterp { Data, Color };
 
+/// What `step` counts: each side's own voxels (index units, the default) or world lengths, so
+/// that two volumes of different voxel sizes take samples at the same world spacing.
+enum class StepUnits { Voxels, World };
+
 const char* samplingName(Sampling s);
 const char* reconstructionName(Reconstruction r);
 
@@ -53,15 +60,25 @@ struct AlgorithmSpec
     ValueInterp value = ValueInterp::Data;
     bool opacityWeighted = true;   ///< colour interpolation: interpolate a*rgb and a
     double step = 0.5;             ///< regular: step in voxels; texture: slice spacing in voxels
+    StepUnits stepUnits = StepUnits::Voxels; ///< `units=world`: step is a world length instead
     double radius = 2.0;           ///< splat: kernel radius in voxels
     double sigma = 0.8;            ///< splat: Gaussian standard deviation in voxels
 
-    /// The fully resolved spec, every key with its value: parses back to the same spec.
+    /// The fully resolved spec, every key with its value (but units, shown only when world):
+    /// parses back to the same spec.
     std::string canonical() const;
+
+    /// "voxels" or "world": what step counts (for the log and the summary)
+    const char* stepUnitsName() const { return stepUnits == StepUnits::World ? "world" : "voxels"; }
 };
 
 /// @throw UsageError naming the bad name, key or value and listing the valid ones.
 AlgorithmSpec parseAlgorithmSpec(const std::string& text);
+
+/// What `step` means for a side whose smallest voxel edge is @a voxelSize (world units), for the
+/// log: "step 0.5 voxels = 0.25 world units" or "step 0.25 world units = 0.5 voxels"; "" when
+/// the spec has no step (cellface, shearwarp, projection, splat).
+std::string stepDescription(const AlgorithmSpec& spec, double voxelSize);
 
 struct AlgorithmKey
 {
