@@ -187,7 +187,7 @@ int main(int argc, char** argv)
         });
         const long afterDiff = peakKb();
         double outMb = 0;
-        for (const openvdb::GridBase::Ptr g :
+        for (const openvdb::GridBase::Ptr& g :
              {openvdb::GridBase::Ptr(grids.difference), openvdb::GridBase::Ptr(grids.onlyA),
               openvdb::GridBase::Ptr(grids.onlyB), openvdb::GridBase::Ptr(grids.valueDiffers)}) {
             outMb += g->memUsage() / 1e6;

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
 
+#include "support/Run.h"
 #include "support/TempDir.h"
 
 #include <gtest/gtest.h>
@@ -496,6 +497,47 @@ TEST(DiffJob, NamedGridsAndBadInput)
     // never over an input
     j = job(dir.file("a.vdb"), dir.file("out/summary.json"), dir.file("out"));
     EXPECT_THROW(vdbc::runDiff(j), vdbc::OutputError);
+}
+
+TEST(DiffCli, ExitCodesPerSideOptionsAndARenderOfTheDifference)
+{
+    using vdbc::test::runTool;
+    TempDir dir;
+    auto a = boxGrid();
+    auto b = changedGrid(*a);
+    writeGrids(dir.file("a.vdb"), {a});
+    writeGrids(dir.file("b.vdb"), {b});
+    const std::string A = dir.file("a.vdb"), B = dir.file("b.vdb");
+    auto r = runTool("diff " + A + " " + A + " -o " + dir.file("same") + " --fail 0 --warn 0");
+    EXPECT_EQ(r.exitCode, 0) << r.output;
+    r = runTool("diff " + A + " " + B + " -o " + dir.file("fail"));
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_NE(r.output.find("result: fail"), std::string::npos) << r.output;
+    // 9 voxels have |d| > 0.3, none > 10: a warning
+    r = runTool("diff " + A + " " + B + " -o " + dir.file("warn") + " --fail 10 --warn 0.3");
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    r = runTool("diff " + A + " " + B + " -o " + dir.file("warn") + " --fail 10 --warn 0.3 --warnpercent 0.5");
+    EXPECT_EQ(r.exitCode, 0) << r.output; // 9 of 4098 is 0.22 %
+    r = runTool("diff " + A + " " + B + " -o " + dir.file("bad") + " --rel-tol -1");
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_NE(r.output.find("usage error"), std::string::npos) << r.output;
+
+    // the difference grid renders (the loader takes the first scalar grid: density_diff)
+    r = runTool("render " + dir.file("fail/diff.vdb") + " -o " + dir.file("render") + " --res 16x16 --no-exr --no-vdb --no-previews");
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto s = nlohmann::json::parse(std::ifstream(dir.file("render/summary.json")));
+    EXPECT_EQ(s["sides"]["A"]["volume"]["grid"], "density_diff") << s.dump(1);
+
+    // compare with B's own grid name
+    auto other = b->deepCopy();
+    other->setName("other");
+    writeGrids(dir.file("o.vdb"), {other});
+    r = runTool("compare " + A + " " + dir.file("o.vdb") + " --grid density --grid-b other -o " + dir.file("cmp") +
+                " --res 16x16 --no-exr --no-vdb --no-previews");
+    ASSERT_EQ(r.exitCode, 0) << r.output;
+    const auto c = nlohmann::json::parse(std::ifstream(dir.file("cmp/summary.json")));
+    EXPECT_EQ(c["sides"]["B"]["volume"]["grid"], "other");
+    EXPECT_EQ(c["sides"]["B"]["stepUnits"], "voxels");
 }
 
 } // namespace

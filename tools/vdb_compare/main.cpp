@@ -123,6 +123,13 @@ int main(int argc, char** argv)
             return kOk;
         }
 
+        if (pc.command == vdbc::cli::Command::Diff) {
+            if (!pc.quiet) pc.diff.log = [](const std::string& m) { std::cerr << m << "\n"; };
+            const vdbc::DiffReport report = vdbc::runDiff(pc.diff);
+            if (!pc.quiet) std::cout << report.table;
+            return report.exitCode; // idiff's: 0 pass, 1 warning, 2 failure
+        }
+
         // Progress on stderr for long work, when stderr is a terminal
         const bool tty = ::isatty(STDERR_FILENO) == 1;
         if (!pc.quiet) {

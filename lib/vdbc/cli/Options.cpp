@@ -107,7 +107,8 @@ std::string vec3Text(const Vec3d& v)
     return shortest(v[0]) + "," + shortest(v[1]) + "," + shortest(v[2]);
 }
 
-po::options_description inputOptions()
+/// @a twoSides: also B's own grid and raw layout (compare, diff)
+po::options_description inputOptions(bool twoSides = false)
 {
     const RawLayout raw;
     po::options_description g("Input");
@@ -126,6 +127,34 @@ po::options_description inputOptions()
          "raw files: SX,SY,SZ")
         ("raw-offset", po::value<uint64_t>()->default_value(raw.offset),
          "raw files: header bytes to skip");
+    if (twoSides) {
+        g.add_options()
+            ("grid-b", po::value<std::string>(), "grid name in B's .vdb (default: --grid)")
+            ("raw-dims-b", po::value<std::string>(), "raw B: X,Y,Z (default: A's raw options)")
+            ("raw-type-b", po::value<std::string>(), "raw B: u8|i8|u16|i16|u32|i32|f32|f64")
+            ("raw-endian-b", po::value<std::string>(), "raw B: little|big")
+            ("raw-spacing-b", po::value<std::string>(), "raw B: SX,SY,SZ")
+            ("raw-offset-b", po::value<uint64_t>(), "raw B: header bytes to skip");
+    }
+    return g;
+}
+
+po::options_description diffOptions()
+{
+    const GridDiffOptions d;
+    const DiffGate gate;
+    po::options_description g("Diff and gates (on |d| = |B - A| per voxel)");
+    g.add_options()
+        ("abs-tol", number(d.absTol), "a value differs when |d| > abs-tol + rel-tol * max(|a|, |b|)")
+        ("rel-tol", number(d.relTol), "relative tolerance (see --abs-tol)")
+        ("bins", po::value<int>()->default_value(d.histogramBins), "histogram bins of |d|")
+        ("fail", number(gate.fail), "a voxel fails when |d| > this")
+        ("warn", number(gate.warn), "a voxel warns when |d| > this")
+        ("failpercent", number(gate.failPercent), "a grid fails when more than this % of its voxels fail")
+        ("warnpercent", number(gate.warnPercent), "a grid warns when more than this % of its voxels warn")
+        ("hardfail", number(gate.hardFail), "a grid fails when any |d| > this")
+        ("no-vdb", po::bool_switch(), "do not write diff.vdb")
+        ("no-plots", po::bool_switch(), "do not write the histogram PNGs");
     return g;
 }
 
@@ -266,6 +295,10 @@ const CommandInfo kCommands[] = {
      "      two algorithms on one volume, or one algorithm on two volumes"},
     {"render", Command::Render,
      "render VOLUME -o DIR [--algo SPEC] [options]\n      one side only"},
+    {"diff", Command::Diff,
+     "diff A B -o DIR [--grid NAME] [--grid-b NAME] [--abs-tol X] [--rel-tol X] [--fail X]\n"
+     "      [--warn X] [--failpercent P] [--warnpercent P] [--hardfail X]\n"
+     "      which voxels changed and by how much: diff.vdb masks, summary.json, gates"},
     {"bench", Command::Bench,
      "bench VOLUME|--scene NAME -o DIR [--algos 'SPEC;SPEC'] [--steps 1,0.5] [--repeats N]\n"
      "      [--convergence]   run time against error"},
@@ -283,6 +316,10 @@ po::options_description commandOptions(Command command)
             .add(outputOptions(false));
         return all;
     }
+    if (command == Command::Diff) {
+        all.add(inputOptions(true)).add(diffOptions()).add(outputOptions(false));
+        return all;
+    }
     const bool compare = command == Command::Compare;
     po::options_description sides("Algorithms (spec grammar: `vdb_compare list`)");
     if (compare) {
@@ -295,7 +332,7 @@ po::options_description commandOptions(Command command)
             ("a", po::value<std::string>(), "the same as --algo");
     }
     const IntegratorSettings in;
-    all.add(inputOptions()).add(sides).add(viewOptions(CameraSpec{}))
+    all.add(inputOptions(compare)).add(sides).add(viewOptions(CameraSpec{}))
         .add(thresholdOptions(in.thresholds, in.stopOpacity)).add(integrationOptions(compare))
         .add(outputOptions(true));
     return all;
@@ -427,41 +464,94 @@ po::parsed_options configOptions(const std::string& path, const po::variables_ma
 // ------------------------------------------------------------------------------------------------
 // From the variables to the jobs (every group applied by one function, for every subcommand)
 
-std::optional<RawLayout> applyRawLayout(const po::variables_map& vm)
+/// The raw layout of the options named NAME@a suffix ("" for A, "-b" for B), or none when
+/// neither raw-dims nor raw-type is given; B's options not given take A's values
+std::optional<RawLayout> applyRawLayout(const po::variables_map& vm, const std::string& suffix = "")
 {
-    if (!vm.count("raw-dims") && !vm.count("raw-type")) return std::nullopt;
-    if (!vm.count("raw-dims") || !vm.count("raw-type")) {
-        throw UsageError("raw input needs both --raw-dims X,Y,Z and --raw-type T");
+    const auto key = [&](const char* base) {
+        const std::string k = base + suffix;
+        return vm.count(k) ? k : std::string(base);
+    };
+    const std::string dims = key("raw-dims"), type = key("raw-type");
+    if (!vm.count(dims) && !vm.count(type)) return std::nullopt;
+    if (!vm.count(dims) || !vm.count(type)) {
+        throw UsageError("raw input needs both --raw-dims" + suffix + " X,Y,Z and --raw-type" +
+                         suffix + " T");
     }
     RawLayout raw;
-    const auto d = parseNumbers(text(vm, "raw-dims"), "raw-dims", 3);
+    const auto d = parseNumbers(text(vm, dims.c_str()), dims, 3);
     for (int i = 0; i < 3; ++i) {
         if (d[i] < 1 || d[i] != std::floor(d[i]) || d[i] > 9.2e18) {
-            throw UsageError("--raw-dims '" + text(vm, "raw-dims") + "' needs three positive integers");
+            throw UsageError("--" + dims + " '" + text(vm, dims.c_str()) + "' needs three positive integers");
         }
         raw.dims[size_t(i)] = int64_t(d[i]);
     }
-    raw.type = parseScalarType(text(vm, "raw-type"));
-    raw.endian = choose<Endian>(text(vm, "raw-endian"), "raw-endian",
+    raw.type = parseScalarType(text(vm, type.c_str()));
+    const std::string endian = key("raw-endian"), spacing = key("raw-spacing");
+    raw.endian = choose<Endian>(text(vm, endian.c_str()), endian,
                                 {{"little", Endian::Little}, {"big", Endian::Big}});
-    const auto sp = parseNumbers(text(vm, "raw-spacing"), "raw-spacing", 3);
+    const auto sp = parseNumbers(text(vm, spacing.c_str()), spacing, 3);
     for (int i = 0; i < 3; ++i) {
-        if (!(sp[size_t(i)] > 0.0)) throw UsageError("--raw-spacing values must be positive");
+        if (!(sp[size_t(i)] > 0.0)) throw UsageError("--" + spacing + " values must be positive");
         raw.spacing[size_t(i)] = sp[size_t(i)];
     }
-    raw.offset = vm["raw-offset"].as<uint64_t>();
+    raw.offset = vm[key("raw-offset")].as<uint64_t>();
     return raw;
 }
 
-void applyInput(const po::variables_map& vm, LoadOptions& load)
+/// Whether any of B's own input options is given
+bool givesSideB(const po::variables_map& vm)
+{
+    for (const char* k : {"grid-b", "raw-dims-b", "raw-type-b", "raw-endian-b", "raw-spacing-b", "raw-offset-b"}) {
+        if (vm.count(k)) return true;
+    }
+    return false;
+}
+
+void applyInput(const po::variables_map& vm, LoadOptions& load, const std::string& suffix = "")
 {
     if (vm.count("grid")) load.gridName = text(vm, "grid");
+    if (!suffix.empty() && vm.count("grid" + suffix)) load.gridName = text(vm, ("grid" + suffix).c_str());
     load.levelSet = choose<LevelSetPolicy>(text(vm, "levelset"), "levelset",
                                            {{"refuse", LevelSetPolicy::Refuse},
                                             {"fog", LevelSetPolicy::Fog}});
     load.nan = choose<NanPolicy>(text(vm, "nan"), "nan",
                                  {{"error", NanPolicy::Error}, {"zero", NanPolicy::Zero}});
-    load.raw = applyRawLayout(vm);
+    load.raw = applyRawLayout(vm, suffix);
+}
+
+void applyDiff(const po::variables_map& vm, DiffJob& d)
+{
+    const auto vols = volumesOf(vm);
+    if (vols.size() != 2) {
+        throw UsageError("diff takes two files, " + std::to_string(vols.size()) + " given");
+    }
+    d.pathA = vols[0];
+    d.pathB = vols[1];
+    applyInput(vm, d.loadA);
+    applyInput(vm, d.loadB, "-b");
+    if (vm.count("grid")) d.gridA = text(vm, "grid");
+    if (vm.count("grid-b")) d.gridB = text(vm, "grid-b");
+    d.diff.absTol = vm["abs-tol"].as<double>();
+    d.diff.relTol = vm["rel-tol"].as<double>();
+    d.diff.histogramBins = vm["bins"].as<int>();
+    d.gate.fail = vm["fail"].as<double>();
+    d.gate.warn = vm["warn"].as<double>();
+    d.gate.failPercent = vm["failpercent"].as<double>();
+    d.gate.warnPercent = vm["warnpercent"].as<double>();
+    d.gate.hardFail = vm["hardfail"].as<double>();
+    d.writeVdbFile = !vm["no-vdb"].as<bool>();
+    d.writePlots = !vm["no-plots"].as<bool>();
+    if (!vm.count("output")) throw UsageError("diff needs an output folder: -o DIR");
+    d.outDir = text(vm, "output");
+    for (const auto& o : vm) {
+        if (o.first == "volume" || o.second.defaulted()) continue;
+        const boost::any& v = o.second.value();
+        if (const auto* str = boost::any_cast<std::string>(&v)) d.settingsEcho.emplace_back(o.first, *str);
+        else if (const auto* x = boost::any_cast<double>(&v)) d.settingsEcho.emplace_back(o.first, shortest(*x));
+        else if (const auto* n = boost::any_cast<int>(&v)) d.settingsEcho.emplace_back(o.first, std::to_string(*n));
+        else if (const auto* b = boost::any_cast<bool>(&v)) d.settingsEcho.emplace_back(o.first, *b ? "true" : "false");
+    }
 }
 
 void applyCamera(const po::variables_map& vm, CameraSpec& cam)
@@ -576,6 +666,10 @@ void applyJob(const po::variables_map& vm, Command command, const char* cmdName,
     }
 
     applyInput(vm, job.load);
+    if (compare && givesSideB(vm)) {
+        job.loadB = job.load;
+        applyInput(vm, *job.loadB, "-b");
+    }
     job.tf = TransferFunction::fromPresetOrFile(text(vm, "tf"));
     job.range = applyRange(vm);
     if (vm.count("opacity-unit")) job.opacityUnit = vm["opacity-unit"].as<double>();
@@ -634,10 +728,12 @@ std::string runIni(const po::variables_map& vm, const char* cmdName, Job& job)
     put("a", job.specA.canonical());
     if (job.mode == JobMode::Compare) put("b", job.specB.canonical());
     for (const auto& key : {"grid", "levelset", "nan", "raw-dims", "raw-type", "raw-endian",
-                            "raw-spacing", "range", "projection", "res", "view-dir", "eye",
+                            "raw-spacing", "grid-b", "raw-dims-b", "raw-type-b", "raw-endian-b",
+                            "raw-spacing-b", "range", "projection", "res", "view-dir", "eye",
                             "lookat", "up", "direction"}) {
         if (vm.count(key) && !text(vm, key).empty()) put(key, text(vm, key));
     }
+    if (vm.count("raw-offset-b")) put("raw-offset-b", std::to_string(vm["raw-offset-b"].as<uint64_t>()));
     if (vm.count("raw-dims")) put("raw-offset", std::to_string(vm["raw-offset"].as<uint64_t>()));
     {
         const std::string& tfArg = text(vm, "tf");
@@ -800,6 +896,10 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
     pc.quiet = vm["quiet"].as<bool>();
     if (pc.command == Command::Bench) {
         applyBench(vm, pc.bench);
+        return pc;
+    }
+    if (pc.command == Command::Diff) {
+        applyDiff(vm, pc.diff);
         return pc;
     }
     applyJob(vm, info->command, info->name, pc.job);

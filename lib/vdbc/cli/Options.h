@@ -12,6 +12,7 @@
 #pragma once
 
 #include "vdbc/bench/Bench.h"
+#include "vdbc/diff/DiffJob.h"
 #include "vdbc/pipeline/Pipeline.h"
 
 #include <string>
@@ -20,7 +21,7 @@
 namespace vdbc {
 namespace cli {
 
-enum class Command { Compare, Render, Bench, List, Help, Version };
+enum class Command { Compare, Render, Bench, Diff, List, Help, Version };
 
 struct ParsedCommand
 {
@@ -29,6 +30,7 @@ struct ParsedCommand
     bool helpIsError = false;  ///< Help because no command was given: usage on stderr, not 0
     vdbc::Job job;             ///< for Compare and Render
     vdbc::BenchJob bench;      ///< for Bench
+    vdbc::DiffJob diff;        ///< for Diff
     bool quiet = false;
     std::string runIni;        ///< effective settings in the --config format
 };

@@ -461,6 +461,15 @@ private:
         }
     }
 
+    /// Scalars compared leaf against leaf in plain loops over the buffers when both leaves have
+    /// the same value mask (the common case of values that changed in place)
+    static constexpr bool kPlainScalar = !kVec && !std::is_same<T, bool>::value;
+
+    static bool sameMask(const Item& it)
+    {
+        return it.a.leaf && it.b.leaf && it.a.leaf->getValueMask() == it.b.leaf->getValueMask();
+    }
+
     void compareItem(size_t i, Acc& acc)
     {
         const Item& it = mItems[i];
@@ -469,6 +478,12 @@ private:
             return;
         }
         Out* out = mGrids ? &mOut[i] : nullptr;
+        if constexpr (kPlainScalar) {
+            if (sameMask(it)) {
+                mNonZero[i] = sameTopology(it, acc, out);
+                return;
+            }
+        }
         const uint64_t nonZeroBefore = acc.nonZero;
         for (Index n = 0; n < LeafT::SIZE; ++n) voxel(it, n, acc, out);
         mNonZero[i] = acc.nonZero != nonZeroBefore;
@@ -523,6 +538,123 @@ private:
         }
     }
 
+    /// A leaf pair with equal value masks and scalar values, in plain loops over the 512
+    /// voxels (inactive voxels masked to d = 0). The same numbers as voxel() for every voxel
+    /// but for the order of the sums within the leaf. @return whether some d != 0.
+    bool sameTopology(const Item& it, Acc& acc, Out* out) const
+    {
+        constexpr Index N = LeafT::SIZE;
+        const T* pa = it.a.leaf->buffer().data();
+        const T* pb = it.b.leaf->buffer().data();
+        const auto& mask = it.a.leaf->getValueMask();
+        const uint64_t count = mask.countOn();
+        alignas(64) double d[N], ad[N];
+        alignas(64) bool act[N];
+        for (Index n = 0; n < N; ++n) act[n] = mask.isOn(n);
+
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        uint64_t inactive = 0;
+        for (Index n = 0; n < N; ++n) {
+            const double va = double(pa[n]), vb = double(pb[n]);
+            const double x = vb - va;
+            d[n] = act[n] ? x : 0.0;
+            ad[n] = act[n] ? std::abs(x) : 0.0;
+            lo = act[n] ? std::min(lo, std::min(va, vb)) : lo;
+            hi = act[n] ? std::max(hi, std::max(va, vb)) : hi;
+            inactive += !act[n] && !sameValue(pa[n], pb[n]);
+        }
+        acc.inactiveDiffers += inactive;
+        if (count == 0) return false;
+        acc.value(lo);
+        acc.value(hi);
+        acc.both += count;
+
+        Moments m;
+        double maxAbs = 0.0;
+        uint64_t nonZero = 0;
+        for (Index n = 0; n < N; ++n) {
+            m.sum += d[n];
+            m.sumAbs += ad[n];
+            m.sumSq += d[n] * d[n];
+            maxAbs = std::max(maxAbs, ad[n]);
+            nonZero += ad[n] != 0.0;
+        }
+        m.n = count;
+        m.maxAbs = maxAbs;
+        m.maxIjk = it.origin + LeafT::offsetToLocalCoord(firstOf(act, ad, maxAbs));
+        acc.d.join(m);
+        acc.nonZero += nonZero;
+        for (size_t t = 0; t < mOpt.thresholds.size(); ++t) {
+            uint64_t above = 0;
+            const double thr = mOpt.thresholds[t];
+            for (Index n = 0; n < N; ++n) above += ad[n] > thr;
+            acc.above[t] += above;
+        }
+        openvdb::util::NodeMask<LeafT::LOG2DIM> differs;
+        for (Index n = 0; n < N; ++n) {
+            const double tol = mOpt.absTol + mOpt.relTol * std::max(std::abs(double(pa[n])),
+                                                                    std::abs(double(pb[n])));
+            if (act[n] && ad[n] > tol) differs.setOn(n);
+        }
+        acc.valueDiffers += differs.countOn();
+        if (mLevelSet) {
+            Moments sdf = m;
+            sdf.sum /= mVoxel;
+            sdf.sumAbs /= mVoxel;
+            sdf.sumSq /= mVoxel * mVoxel;
+            sdf.maxAbs /= mVoxel;
+            acc.sdf.join(sdf);
+            Moments surface;
+            alignas(64) bool near[N];
+            for (Index n = 0; n < N; ++n) near[n] = act[n] && std::abs(double(pa[n])) <= mVoxel;
+            double smax = 0.0;
+            for (Index n = 0; n < N; ++n) {
+                const double x = near[n] ? ad[n] : 0.0;
+                surface.n += near[n];
+                surface.sum += x;
+                surface.sumAbs += x;
+                surface.sumSq += x * x;
+                smax = std::max(smax, x);
+            }
+            if (surface.n > 0) {
+                surface.maxAbs = smax;
+                surface.maxIjk = it.origin + LeafT::offsetToLocalCoord(firstOf(near, ad, smax));
+                acc.surface.join(surface);
+            }
+        }
+        if (out && nonZero > 0) {
+            FloatLeaf* leaf = new FloatLeaf(it.origin, 0.0f, false);
+            float* o = leaf->buffer().data();
+            openvdb::util::NodeMask<LeafT::LOG2DIM> on;
+            for (Index n = 0; n < N; ++n) {
+                if (ad[n] != 0.0) {
+                    o[n] = float(d[n]);
+                    on.setOn(n);
+                }
+            }
+            leaf->setValueMask(on);
+            out->diff = leaf;
+        }
+        if (out && !differs.isOff()) {
+            MaskLeaf* leaf = new MaskLeaf(it.origin, false, false);
+            leaf->setValueMask(differs);
+            out->differs = leaf;
+        }
+        return nonZero > 0;
+    }
+
+    /// The first voxel with @a sel and ad == @a value (the first selected one when none is)
+    static Index firstOf(const bool* sel, const double* ad, double value)
+    {
+        Index first = LeafT::SIZE;
+        for (Index n = 0; n < LeafT::SIZE; ++n) {
+            if (!sel[n]) continue;
+            if (first == LeafT::SIZE) first = n;
+            if (ad[n] == value) return n;
+        }
+        return first == LeafT::SIZE ? 0 : first;
+    }
+
     template<typename LeafOut>
     static LeafOut* leafFor(LeafOut*& slot, const Coord& origin)
     {
@@ -567,6 +699,17 @@ private:
     void binItem(const Item& it, double maxAbs, std::vector<uint64_t>& h) const
     {
         const int bins = int(h.size());
+        if constexpr (kPlainScalar) {
+            if (sameMask(it)) {
+                const T* pa = it.a.leaf->buffer().data();
+                const T* pb = it.b.leaf->buffer().data();
+                for (auto on = it.a.leaf->getValueMask().beginOn(); on; ++on) {
+                    const double ad = std::abs(double(pb[on.pos()]) - double(pa[on.pos()]));
+                    if (ad != 0.0 && !std::isnan(ad)) ++h[size_t(binOf(ad, maxAbs, bins))];
+                }
+                return;
+            }
+        }
         for (Index n = 0; n < LeafT::SIZE; ++n) {
             if (!it.a.isOn(n) && !it.b.isOn(n)) continue;
             const double ad = magnitude(toDiff(it.b.value(n)) - toDiff(it.a.value(n)));

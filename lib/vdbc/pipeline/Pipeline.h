@@ -45,6 +45,9 @@ struct Job
     AlgorithmSpec specA;
     AlgorithmSpec specB;
     LoadOptions load;
+    /// B's own load options (--grid-b, --raw-*-b); default: load. With loadB and no pathB, B is
+    /// pathA loaded with loadB.
+    std::optional<LoadOptions> loadB;
     CameraSpec camera;
     TransferFunction tf;
     std::optional<std::pair<double, double>> range; ///< default: both volumes' min..max

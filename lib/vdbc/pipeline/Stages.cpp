@@ -4,6 +4,7 @@
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/core/Exceptions.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iomanip>
@@ -91,13 +92,39 @@ void checkOutputFolder(const Job& job)
     }
 }
 
+namespace {
+
+/// What each side's step means in world units; a warning when two volumes of different voxel
+/// sizes count the step in their own voxels
+void logStepUnits(const Job& job, const Volumes& v, const Logger& log)
+{
+    const auto edge = [](const Volume& vol) {
+        const Vec3d vs = vol.grid->voxelSize();
+        return std::min({vs[0], vs[1], vs[2]});
+    };
+    const std::string a = stepDescription(job.specA, edge(v.a));
+    if (!a.empty()) log("A: " + a);
+    if (!v.compare) return;
+    const std::string b = stepDescription(job.specB, edge(v.b));
+    if (!b.empty()) log("B: " + b);
+    if (!a.empty() && !b.empty() && job.specA.stepUnits == StepUnits::Voxels &&
+        job.specB.stepUnits == StepUnits::Voxels && edge(v.a) != edge(v.b)) {
+        log("note: A and B have different voxel sizes and step counts each side's own voxels, so "
+            "they sample at different world spacings; step=...:units=world gives both the same");
+    }
+}
+
+} // namespace
+
 Volumes loadVolumes(const Job& job, const Logger& log)
 {
     Volumes v;
     v.compare = job.mode == JobMode::Compare;
-    v.sameVolume = job.pathB.empty() || job.pathB == job.pathA;
+    v.sameVolume = (job.pathB.empty() || job.pathB == job.pathA) && !job.loadB;
     v.a = loadVolume(job.pathA, job.load);
-    v.b = (v.compare && !v.sameVolume) ? loadVolume(job.pathB, job.load) : v.a;
+    v.b = (v.compare && !v.sameVolume)
+              ? loadVolume(job.pathB.empty() ? job.pathA : job.pathB, job.loadB ? *job.loadB : job.load)
+              : v.a;
     for (const Volume* p : v.compare && !v.sameVolume ? std::vector<const Volume*>{&v.a, &v.b}
                                                       : std::vector<const Volume*>{&v.a}) {
         log("loaded " + p->path + " (" + p->format + ", index bbox " +
@@ -105,6 +132,7 @@ Volumes loadVolumes(const Job& job, const Logger& log)
             "x" + std::to_string(p->isBBox.dim().z()) + ", values " + fmt(p->minValue) + ".." +
             fmt(p->maxValue) + ")");
     }
+    logStepUnits(job, v, log);
     return v;
 }
 

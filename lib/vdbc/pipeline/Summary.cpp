@@ -100,10 +100,10 @@ Json summarise(const Job& job, const Scene& scene, const Rendered& r, const Stat
         {"failAbove", num(job.failAbove)}};
     Json sides;
     sides["A"] = {{"volume", r.volumeA}, {"spec", job.specA.canonical()},
-                  {"metrics", statsJson(st.a, 2)}};
+                  {"stepUnits", job.specA.stepUnitsName()}, {"metrics", statsJson(st.a, 2)}};
     if (compare) {
         sides["B"] = {{"volume", r.volumeB}, {"spec", job.specB.canonical()},
-                      {"metrics", statsJson(st.b, 2)}};
+                      {"stepUnits", job.specB.stepUnitsName()}, {"metrics", statsJson(st.b, 2)}};
         const ImageDiffStats& im = st.cmp.image;
         summary["difference"] = {
             {"metrics", statsJson(st.cmp.diffStats, 5)},
