@@ -520,39 +520,6 @@ void applyInput(const po::variables_map& vm, LoadOptions& load, const std::strin
     load.raw = applyRawLayout(vm, suffix);
 }
 
-void applyDiff(const po::variables_map& vm, DiffJob& d)
-{
-    const auto vols = volumesOf(vm);
-    if (vols.size() != 2) {
-        throw UsageError("diff takes two files, " + std::to_string(vols.size()) + " given");
-    }
-    d.pathA = vols[0];
-    d.pathB = vols[1];
-    applyInput(vm, d.loadA);
-    applyInput(vm, d.loadB, "-b");
-    if (vm.count("grid")) d.gridA = text(vm, "grid");
-    if (vm.count("grid-b")) d.gridB = text(vm, "grid-b");
-    d.diff.absTol = vm["abs-tol"].as<double>();
-    d.diff.relTol = vm["rel-tol"].as<double>();
-    d.diff.histogramBins = vm["bins"].as<int>();
-    d.gate.fail = vm["fail"].as<double>();
-    d.gate.warn = vm["warn"].as<double>();
-    d.gate.failPercent = vm["failpercent"].as<double>();
-    d.gate.warnPercent = vm["warnpercent"].as<double>();
-    d.gate.hardFail = vm["hardfail"].as<double>();
-    d.writeVdbFile = !vm["no-vdb"].as<bool>();
-    d.writePlots = !vm["no-plots"].as<bool>();
-    if (!vm.count("output")) throw UsageError("diff needs an output folder: -o DIR");
-    d.outDir = text(vm, "output");
-    for (const auto& o : vm) {
-        if (o.first == "volume" || o.second.defaulted()) continue;
-        const boost::any& v = o.second.value();
-        if (const auto* str = boost::any_cast<std::string>(&v)) d.settingsEcho.emplace_back(o.first, *str);
-        else if (const auto* x = boost::any_cast<double>(&v)) d.settingsEcho.emplace_back(o.first, shortest(*x));
-        else if (const auto* n = boost::any_cast<int>(&v)) d.settingsEcho.emplace_back(o.first, std::to_string(*n));
-        else if (const auto* b = boost::any_cast<bool>(&v)) d.settingsEcho.emplace_back(o.first, *b ? "true" : "false");
-    }
-}
 
 void applyCamera(const po::variables_map& vm, CameraSpec& cam)
 {
@@ -635,6 +602,40 @@ void applyBench(const po::variables_map& vm, BenchJob& b)
     b.reachTolerances = parseNumberList({text(vm, "reach")}, "reach");
     if (!vm.count("output")) throw UsageError("bench needs an output folder: -o DIR");
     b.outDir = text(vm, "output");
+}
+
+void applyDiff(const po::variables_map& vm, DiffJob& d)
+{
+    const auto vols = volumesOf(vm);
+    if (vols.size() != 2) {
+        throw UsageError("diff takes two files, " + std::to_string(vols.size()) + " given");
+    }
+    d.pathA = vols[0];
+    d.pathB = vols[1];
+    applyInput(vm, d.loadA);
+    applyInput(vm, d.loadB, "-b");
+    if (vm.count("grid")) d.gridA = text(vm, "grid");
+    if (vm.count("grid-b")) d.gridB = text(vm, "grid-b");
+    d.diff.absTol = vm["abs-tol"].as<double>();
+    d.diff.relTol = vm["rel-tol"].as<double>();
+    d.diff.histogramBins = vm["bins"].as<int>();
+    d.gate.fail = vm["fail"].as<double>();
+    d.gate.warn = vm["warn"].as<double>();
+    d.gate.failPercent = vm["failpercent"].as<double>();
+    d.gate.warnPercent = vm["warnpercent"].as<double>();
+    d.gate.hardFail = vm["hardfail"].as<double>();
+    d.writeVdbFile = !vm["no-vdb"].as<bool>();
+    d.writePlots = !vm["no-plots"].as<bool>();
+    if (!vm.count("output")) throw UsageError("diff needs an output folder: -o DIR");
+    d.outDir = text(vm, "output");
+    for (const auto& o : vm) {
+        if (o.first == "volume" || o.second.defaulted()) continue;
+        const boost::any& v = o.second.value();
+        if (const auto* str = boost::any_cast<std::string>(&v)) d.settingsEcho.emplace_back(o.first, *str);
+        else if (const auto* x = boost::any_cast<double>(&v)) d.settingsEcho.emplace_back(o.first, shortest(*x));
+        else if (const auto* n = boost::any_cast<int>(&v)) d.settingsEcho.emplace_back(o.first, std::to_string(*n));
+        else if (const auto* b = boost::any_cast<bool>(&v)) d.settingsEcho.emplace_back(o.first, *b ? "true" : "false");
+    }
 }
 
 /// The job of compare or render
