@@ -12,6 +12,7 @@
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/LevelSetSphere.h>
+#include <openvdb/tools/ValueTransformer.h>
 
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
@@ -254,6 +255,29 @@ TEST(GridDiff, LevelSetShiftedByAKnownDistance)
     // near the surface |d| ~ s |cos theta|, whose mean over a sphere is s / 2
     EXPECT_NEAR(r.surfaceDisplacement.meanAbs, shift / 2, 0.1 * shift / 2);
     EXPECT_GT(r.surfaceDisplacement.count, 1000u);
+}
+
+TEST(GridDiff, LevelSetOffsetInPlace)
+{
+    // B = A + 0.05 on every active voxel: same topology everywhere (the leaves' plain loops)
+    const double vs = 0.5, offset = 0.05;
+    auto a = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(10.0f, openvdb::Vec3f(0), float(vs), 3.0f);
+    auto b = a->deepCopy();
+    openvdb::tools::foreach(b->beginValueOn(), [&](const openvdb::FloatGrid::ValueOnIter& it) {
+        it.setValue(*it + float(offset));
+    });
+    uint64_t near = 0; // brute force: A's active voxels within one voxel of the surface
+    for (auto it = a->cbeginValueOn(); it; ++it) near += std::abs(double(*it)) <= vs;
+    const GridDiffResult r = diffGrids(a, b, GridDiffOptions(), nullptr);
+    ASSERT_TRUE(r.isLevelSet);
+    EXPECT_EQ(r.both, a->activeVoxelCount());
+    EXPECT_EQ(r.onlyA + r.onlyB, 0u);
+    EXPECT_EQ(r.sdfVoxels.count, r.both);
+    EXPECT_NEAR(r.sdfVoxels.maxAbs, offset / vs, 1e-5); // float rounding of v + 0.05
+    EXPECT_NEAR(r.sdfVoxels.mean, offset / vs, 1e-5);
+    EXPECT_EQ(r.surfaceDisplacement.count, near);
+    EXPECT_NEAR(r.surfaceDisplacement.maxAbs, offset, 1e-6);
+    EXPECT_NEAR(r.surfaceDisplacement.meanAbs, offset, 1e-6);
 }
 
 TEST(GridDiff, BoolMaskAndIntegerGrids)

@@ -302,44 +302,39 @@ private:
 
     void walkRoots()
     {
-        struct Entry
+        using N2 = typename RootT::ChildNodeType;
+        struct Entry // one root table key: per side a child, a tile, or nothing (the background)
         {
-            const typename RootT::ChildNodeType *a = nullptr, *b = nullptr;
-            T va, vb;
-            bool oa = false, ob = false, hasA = false, hasB = false;
+            const N2* node[2] = {nullptr, nullptr};
+            T value[2];
+            bool on[2] = {false, false};
         };
         std::map<Coord, Entry> table;
-        const RootT& ra = mA.tree().root();
-        const RootT& rb = mB.tree().root();
-        for (auto it = ra.cbeginChildOn(); it; ++it) {
-            Entry& e = table[it.getCoord()];
-            e.a = &*it;
-            e.hasA = true;
-        }
-        for (auto it = ra.cbeginValueAll(); it; ++it) {
-            Entry& e = table[it.getCoord()];
-            e.va = *it;
-            e.oa = it.isValueOn();
-            e.hasA = true;
-        }
-        for (auto it = rb.cbeginChildOn(); it; ++it) {
-            Entry& e = table[it.getCoord()];
-            e.b = &*it;
-            e.hasB = true;
-        }
-        for (auto it = rb.cbeginValueAll(); it; ++it) {
-            Entry& e = table[it.getCoord()];
-            e.vb = *it;
-            e.ob = it.isValueOn();
-            e.hasB = true;
-        }
-        using N2 = typename RootT::ChildNodeType;
+        auto entry = [&](const Coord& key) -> Entry& {
+            const auto added = table.try_emplace(key);
+            if (added.second) {
+                added.first->second.value[0] = mA.background();
+                added.first->second.value[1] = mB.background();
+            }
+            return added.first->second;
+        };
+        auto fill = [&](const RootT& root, int side) {
+            for (auto it = root.cbeginChildOn(); it; ++it) entry(it.getCoord()).node[side] = &*it;
+            for (auto it = root.cbeginValueAll(); it; ++it) {
+                Entry& e = entry(it.getCoord());
+                e.value[side] = *it;
+                e.on[side] = it.isValueOn();
+            }
+        };
+        fill(mA.tree().root(), 0);
+        fill(mB.tree().root(), 1);
         for (auto& kv : table) {
-            Entry& e = kv.second;
-            if (!e.hasA) e.va = mA.background();
-            if (!e.hasB) e.vb = mB.background();
-            if (e.a || e.b) descend<N2>(e.a, e.va, e.oa, e.b, e.vb, e.ob);
-            else tiles(RootT::LEVEL, kv.first, N2::DIM, e.va, e.oa, e.vb, e.ob);
+            const Entry& e = kv.second;
+            if (e.node[0] || e.node[1]) {
+                descend<N2>(e.node[0], e.value[0], e.on[0], e.node[1], e.value[1], e.on[1]);
+            } else {
+                tiles(RootT::LEVEL, kv.first, N2::DIM, e.value[0], e.on[0], e.value[1], e.on[1]);
+            }
         }
     }
 
