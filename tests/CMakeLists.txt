@@ -12,6 +12,7 @@ set(VDBC_TEST_SOURCES
   TestOutputs.cpp
   TestOutputsCli.cpp
   TestOutputsReadBack.cpp
+  TestGridDiff.cpp
   TestGridIO.cpp
   TestOptions.cpp
   TestPreview.cpp
@@ -22,6 +23,7 @@ set(VDBC_TEST_SOURCES
   TestSimd.cpp
   TestSkipping.cpp
   TestStability.cpp
+  TestStepUnits.cpp
   TestVectorMetrics.cpp
   TestVolumeLoader.cpp
 )
