@@ -8,6 +8,8 @@ set(VDBC_CORE_SOURCES
   vdbc/core/Exceptions.h
   vdbc/core/Image.h
   vdbc/core/Inline.h
+  vdbc/core/Process.cpp
+  vdbc/core/Process.h
   vdbc/core/Simd.h
   vdbc/core/Volume.h
 )
@@ -38,6 +40,8 @@ set(VDBC_INTEGRATE_SOURCES
   vdbc/integrate/RayIntegrator.h
   vdbc/integrate/Reconstruction.h
   vdbc/integrate/Sampling.h
+  vdbc/integrate/ThresholdSpec.cpp
+  vdbc/integrate/ThresholdSpec.h
 )
 # access: fast voxel access for the ray loops: the dense/bricked voxel copy
 set(VDBC_ACCESS_SOURCES
@@ -67,6 +71,13 @@ set(VDBC_COMPARE_SOURCES
   vdbc/compare/VectorMetrics.cpp
   vdbc/compare/VectorMetrics.h
 )
+# report: what a person opens: the ray probe, report.html
+set(VDBC_REPORT_SOURCES
+  vdbc/report/Probe.cpp
+  vdbc/report/Probe.h
+  vdbc/report/Report.cpp
+  vdbc/report/Report.h
+)
 # pipeline: the job: its stages from options to files, the summary
 set(VDBC_PIPELINE_SOURCES
   vdbc/pipeline/Pipeline.cpp
@@ -89,6 +100,7 @@ add_library(vdbc STATIC
   ${VDBC_SKIP_SOURCES}
   ${VDBC_RENDER_SOURCES}
   ${VDBC_COMPARE_SOURCES}
+  ${VDBC_REPORT_SOURCES}
   ${VDBC_PIPELINE_SOURCES}
   ${VDBC_BENCH_SOURCES}
 )

@@ -7,17 +7,21 @@ set(VDBC_TEST_SOURCES
   TestBlockOccupancy.cpp
   TestBrickMap.cpp
   TestCli.cpp
+  TestColourThresholds.cpp
   TestConvergence.cpp
   TestExrIO.cpp
   TestGridIO.cpp
   TestPreview.cpp
+  TestProbe.cpp
   TestRayIntegrator.cpp
   TestReconstruction.cpp
+  TestReport.cpp
   TestSampleVectors.cpp
   TestScene.cpp
   TestSimd.cpp
   TestSkipping.cpp
   TestStability.cpp
+  TestVectorContinue.cpp
   TestVectorMetrics.cpp
   TestVolumeLoader.cpp
 )
@@ -34,3 +38,12 @@ if(VDBC_USE_MIMALLOC)
 endif()
 add_dependencies(vdbc_tests vdb_compare vdbc_make_volumes)
 gtest_discover_tests(vdbc_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# report.html in a real headless Chromium (skipped, exit 77, only when chromium is missing)
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME ReportPage.InChromium
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/report_page_test.py
+                   $<TARGET_FILE:vdb_compare> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(ReportPage.InChromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()

@@ -34,10 +34,23 @@ public:
     /// "vec.mask.dot.red.index" for "vec.dot.red.index".
     static std::string maskName(const VectorMetricSpec& spec);
 
+    /// True when a metric of the `continue` variation is requested.
+    bool wantsContinuation() const;
+
+    /// The integrators (one per rendered side, the rendered ones' volume, spec and camera)
+    /// that `continue` metrics integrate a ray with again when its rendered ray stopped (at
+    /// the stop opacity) before the other side's vector end: made with the stop opacity 1
+    /// and otherwise the render's settings, they take the same samples and then go on to the
+    /// exit. Without them, `continue` uses the samples the rendered ray took past the vector.
+    /// The pointers must outlive the render.
+    void continueWith(std::vector<const SideIntegrator*> sides);
+
 private:
     std::vector<VectorMetricSpec> mMetrics;
     double mStop;
+    int mWidth;
     std::vector<float*> mValues, mMasks;
+    std::vector<const SideIntegrator*> mContinuation;
 };
 
 } // namespace vdbc

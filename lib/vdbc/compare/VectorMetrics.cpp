@@ -17,7 +17,8 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 const char* const kKinds = "dot, corr";
 const char* const kChannels = "data, red, green, blue, opacity, accum";
-const char* const kVariations = "index, firstN[=N], resample-short, extrapolate[=hold|zero|linear]";
+const char* const kVariations =
+    "index, firstN[=N], resample-short, extrapolate[=hold|zero|linear], continue";
 const char* const kRules = "hold, zero, linear";
 const char* const kItemForm = "KIND:CHANNEL[:VARIATION[=ARG]]";
 
@@ -63,6 +64,7 @@ std::string variationText(const VectorMetricSpec& spec, const char* argSep)
     case VectorVariation::Extrapolate:
         return "extrapolate" + std::string(*argSep ? "=" : "-") +
                extrapolationName(spec.extrapolation);
+    case VectorVariation::Continue: return "continue";
     }
     return "index";
 }
@@ -295,13 +297,14 @@ std::vector<VectorMetricSpec> parseVectorMetrics(const std::string& text)
             const std::string var = trim(field.substr(0, eq));
             const bool hasArg = eq != std::string::npos;
             const std::string arg = hasArg ? trim(field.substr(eq + 1)) : std::string();
-            if (var == "index" || var == "resample-short") {
+            if (var == "index" || var == "resample-short" || var == "continue") {
                 if (hasArg) {
                     throw UsageError(where + "variation '" + var +
                                      "' takes no argument; valid variations: " + kVariations);
                 }
-                spec.variation =
-                    var == "index" ? VectorVariation::Index : VectorVariation::ResampleShort;
+                spec.variation = var == "index"            ? VectorVariation::Index
+                                 : var == "resample-short" ? VectorVariation::ResampleShort
+                                                           : VectorVariation::Continue;
             } else if (var == "firstN") {
                 spec.variation = VectorVariation::FirstN;
                 if (hasArg) {
@@ -385,12 +388,25 @@ double computeVectorMetric(const VectorMetricSpec& spec, const SampleVectorView&
                       : metric(spec.kind, scratch.a.data(), s.values, m);
     }
 
-    case VectorVariation::Extrapolate: {
+    case VectorVariation::Extrapolate:
+    case VectorVariation::Continue: {
         if (!a.pos || !b.pos) return kNaN;
+        const double l = std::max(a.pos[a.n - 1], b.pos[b.n - 1]);
+        size_t m = std::max(a.n, b.n);
+        SampleVectorView va = a, vb = b;
+        if (spec.variation == VectorVariation::Continue) {
+            // The shorter ray continues with its own samples: those at or before L, and the
+            // first one beyond it (the interpolation up to L reads it); then it holds
+            for (SampleVectorView* v : {&va, &vb}) {
+                if (!(v->pos[v->n - 1] < l)) continue;
+                size_t upTo = v->n; // samples at positions <= L
+                while (upTo < v->n + v->more && v->pos[upTo] <= l) ++upTo;
+                m = std::max(m, upTo);
+                v->n = upTo < v->n + v->more ? upTo + 1 : upTo;
+            }
+        }
 
         // M equally spaced positions over [0, L]; the last one exactly L
-        const double l = std::max(a.pos[a.n - 1], b.pos[b.n - 1]);
-        const size_t m = std::max(a.n, b.n);
         scratch.p.resize(m);
         for (size_t k = 0; k < m; ++k) {
             scratch.p[k] = k + 1 == m ? (m == 1 ? 0.0 : l) : l * double(k) / double(m - 1);
@@ -398,10 +414,12 @@ double computeVectorMetric(const VectorMetricSpec& spec, const SampleVectorView&
 
         // Only the shorter ray has positions past its last sample, so only it is extended
         const bool clampUnit = isUnitRangeChannel(spec.channel);
+        const Extrapolation rule =
+            spec.variation == VectorVariation::Continue ? Extrapolation::Hold : spec.extrapolation;
         scratch.a.resize(m);
         scratch.b.resize(m);
-        resampleAt(a, scratch.p.data(), m, scratch.a.data(), spec.extrapolation, clampUnit);
-        resampleAt(b, scratch.p.data(), m, scratch.b.data(), spec.extrapolation, clampUnit);
+        resampleAt(va, scratch.p.data(), m, scratch.a.data(), rule, clampUnit);
+        resampleAt(vb, scratch.p.data(), m, scratch.b.data(), rule, clampUnit);
         return metric(spec.kind, scratch.a.data(), scratch.b.data(), m);
     }
     }

@@ -46,6 +46,13 @@
 ///   Both rays are then resampled, by the linear interpolation above (before the first sample:
 ///   the first value), at the M equally spaced positions s_k = k·L/(M − 1), k = 0 … M − 1
 ///   (s_{M−1} = L exactly; M = 1: s_0 = 0). Pairs: (A(s_k), B(s_k)).
+/// - `continue` (the paper's variation 2 read literally: "collects data up to the same
+///   physical location"): as `extrapolate`, but the ray whose last position is smaller takes
+///   its own further samples (SampleVectorView::more, the samples its ray took past the
+///   vector's end) instead of a synthetic extension: those at positions ≤ L, and the first one
+///   beyond L, so that linear interpolation gives its value up to L. Where its samples end
+///   before L (the ray left the volume or stopped) it holds its last value. M = max of the
+///   longer ray's n and the number of the continued ray's samples at positions ≤ L.
 #pragma once
 
 #include <cstddef>
@@ -75,7 +82,8 @@ enum class VectorVariation {
     Index,         ///< "index"
     FirstN,        ///< "firstN[=N]"
     ResampleShort, ///< "resample-short"
-    Extrapolate    ///< "extrapolate[=hold|zero|linear]"
+    Extrapolate,   ///< "extrapolate[=hold|zero|linear]"
+    Continue       ///< "continue": the shorter ray's own further samples up to L
 };
 
 /// How `extrapolate` extends the ray with the shorter volume distance.
@@ -105,12 +113,12 @@ struct VectorMetricSpec
     /// The channel name used in EXR, VDB (with `_` for `.`) and JSON:
     /// "vec.KIND.CHANNEL.VARIATION" with VARIATION one of `index`, `firstN` (no N), `firstN<N>`
     /// (e.g. `firstN10`), `resample-short`, `extrapolate-hold`, `extrapolate-zero`,
-    /// `extrapolate-linear`. Examples: "vec.dot.red.index", "vec.corr.data.firstN10",
+    /// `extrapolate-linear`, `continue`. Examples: "vec.dot.red.index", "vec.corr.data.firstN10",
     /// "vec.dot.opacity.extrapolate-hold". Only [a-z A-Z 0-9 . -] occur.
     std::string name() const;
     /// The spec text that parses back to this spec, always with all three fields:
-    /// "KIND:CHANNEL:VARIATION" with VARIATION `index`, `firstN`, `firstN=N`, `resample-short` or
-    /// `extrapolate=RULE` (the rule always written). Examples: "dot:red:index",
+    /// "KIND:CHANNEL:VARIATION" with VARIATION `index`, `firstN`, `firstN=N`, `resample-short`,
+    /// `extrapolate=RULE` (the rule always written) or `continue`. Examples: "dot:red:index",
     /// "corr:data:firstN=10", "dot:opacity:extrapolate=hold".
     std::string canonical() const;
 };
@@ -124,7 +132,7 @@ inline bool operator!=(const VectorMetricSpec& a, const VectorMetricSpec& b) { r
 /// "dot:red,corr:data:resample-short,dot:opacity:extrapolate=linear,corr:green:firstN=8".
 /// KIND: dot, corr. CHANNEL: data, red, green, blue, opacity, accum. VARIATION (default index):
 /// index, firstN[=N] (N a whole number >= 0; 0 or none = the smaller sample count),
-/// resample-short, extrapolate[=hold|zero|linear] (default hold). Spelling is case-sensitive;
+/// resample-short, extrapolate[=hold|zero|linear] (default hold), continue. Spelling is case-sensitive;
 /// blanks around items and fields are ignored. An empty (or blank) text gives no metrics.
 /// @throw UsageError naming the bad item and listing the valid choices: unknown kind, channel,
 ///        variation or rule, a bad N, an argument to index or resample-short, a missing
@@ -133,11 +141,14 @@ std::vector<VectorMetricSpec> parseVectorMetrics(const std::string& text);
 
 /// One run's samples along one ray: @a n positions (volume distance from the ray's entry,
 /// increasing, world units) and the channel's values. @a pos may be null for index and firstN.
+/// `continue` alone also reads the @a more samples that follow the vector on its ray (pos and
+/// values then hold n + more entries); every other variation ignores them.
 struct SampleVectorView
 {
     const double* pos = nullptr;
     const float* values = nullptr;
     size_t n = 0;
+    size_t more = 0;
 };
 
 /// Reusable per-thread scratch for the resampled vectors: after warm-up (vectors as long as

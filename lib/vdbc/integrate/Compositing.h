@@ -78,9 +78,38 @@ bool segmentOpacities8(double tPrev, float aPrev, const double* ts, const float*
 
 enum class Direction { FrontToBack, BackToFront };
 
+/// The accumulated quantity a threshold tau is compared with (docs/METRICS.md, "Thresholds"):
+/// the opacity A, or a function of the premultiplied accumulated colour C = (R, G, B).
+/// Inside a segment every one of them grows in proportion to the opacity, so each is located
+/// by the same solution of the segment's opacity equation (RayAccumulator).
+enum class ThresholdQuantity {
+    Opacity,   ///< "opacity": A (the default)
+    Luminance, ///< "lum": Rec. 709 luminance 0.2126 R + 0.7152 G + 0.0722 B
+    Red,       ///< "red": R
+    Green,     ///< "green": G
+    Blue       ///< "blue": B
+};
+
+/// The weights (w_R, w_G, w_B) with which quantity @a q sums the accumulated colour; zeros for
+/// Opacity.
+inline std::array<double, 3> thresholdColourWeights(ThresholdQuantity q)
+{
+    switch (q) {
+    case ThresholdQuantity::Luminance: return {0.2126, 0.7152, 0.0722};
+    case ThresholdQuantity::Red: return {1.0, 0.0, 0.0};
+    case ThresholdQuantity::Green: return {0.0, 1.0, 0.0};
+    case ThresholdQuantity::Blue: return {0.0, 0.0, 1.0};
+    case ThresholdQuantity::Opacity: break;
+    }
+    return {0.0, 0.0, 0.0};
+}
+
 struct IntegratorSettings
 {
     std::vector<double> thresholds{0.11}; ///< opacities tau in [0, 1], at most kMaxThresholds
+    /// What each threshold is compared with: empty (every threshold an opacity) or one entry
+    /// per threshold.
+    std::vector<ThresholdQuantity> thresholdQuantities;
     double stopOpacity = 0.99;            ///< front to back: stop once the opacity reaches it
     Direction direction = Direction::FrontToBack;
     double opacityUnit = 1.0;             ///< world length the TF's opacity refers to
@@ -158,6 +187,8 @@ public:
         for (int i = 0; i < mNumTau; ++i) {
             mTau[i] = s.thresholds[i];
             mOneMinusTau[i] = 1.0 - s.thresholds[i];
+            mQuantity[i] = size_t(i) < s.thresholdQuantities.size() ? s.thresholdQuantities[i]
+                                                                    : ThresholdQuantity::Opacity;
         }
         updateNextTau();
     }
@@ -168,6 +199,7 @@ public:
     /// segmentOpacities8 declines.
     bool nextSegments8(const double* ts, const float* as, int n, SegmentOpacity* seg) const
     {
+        if (mColourPending) return false; // colour thresholds are tested in composite()
         const unsigned lanes = ((1u << n) - 1u) & (mCount == 0 ? ~1u : ~0u);
         return segmentOpacities8(mPrevT, mPrev.a, ts, as, mInvUnit, seg, lanes);
     }
@@ -356,6 +388,7 @@ private:
             // (A transparent segment adds nothing and changes no threshold test)
             const SegmentOpacity seg = pre ? *pre : segmentOpacity(a, d * mInvUnit);
             const double wT = sums.t * seg.alpha;
+            const double colourBefore[3] = {sums.r, sums.g, sums.b};
             sums.r += wT * double(c.r);
             sums.g += wT * double(c.g);
             sums.b += wT * double(c.b);
@@ -371,8 +404,63 @@ private:
                 mSums = sums;
                 crossThresholds(tBegin, dt, a, tBefore, aBefore);
             }
+            if (mColourPending) {
+                mSums = sums;
+                crossColourThresholds(tBegin, dt, a, tBefore, aBefore, wT, c, colourBefore);
+            }
         }
         return sums.t > mStopT;
+    }
+
+    /// The log-transmittance of a segment of length |dt| and opacity per unit @a a (-inf when
+    /// opaque), and log T_before from whichever of A and T holds it more precisely.
+    double segmentLogT(double dt, double a) const
+    {
+        return a >= 1.0 ? -std::numeric_limits<double>::infinity()
+                        : std::abs(dt) * mInvUnit * std::log1p(-a);
+    }
+    static double logTransmittance(double aBefore, double tBefore)
+    {
+        return aBefore < 0.5 ? std::log1p(-aBefore) : std::log(tBefore);
+    }
+
+    /// The distance s in [0, d] into a segment (log-transmittance @a logTSeg) at which the
+    /// opacity reaches A_before + @a dA, from log T_before @a logBefore: the solution of
+    /// 1 - T_before (1 - a)^(s / unit) = A_before + dA.
+    static double crossingDistance(double d, double logTSeg, double logBefore, double aBefore,
+                                   double tBefore, double dA)
+    {
+        if (!(std::isfinite(logTSeg) && logTSeg < 0.0)) return 0.0; // opaque: at once
+        const double target = aBefore + dA;
+        const double logTarget = target < 0.5 ? std::log1p(-target) : std::log(tBefore - dA);
+        const double s = d * (logTarget - logBefore) / logTSeg;
+        return std::isnan(s) ? d : std::min(std::max(s, 0.0), d);
+    }
+
+    /// Colour thresholds crossed inside the segment just composited (mean colour @a c, weight
+    /// @a wT = T_before alpha, accumulated colour @a colourBefore before it). Inside the segment the colour grows as C(s) = C_before +
+    /// c (A(s) - A_before), so the quantity q = w . C reaches tau where the opacity reaches
+    /// A_before + (tau - q_before) / (w . c): the opacity equation solves it.
+    void crossColourThresholds(double tBegin, double dt, double a, double tBefore, double aBefore,
+                               double wT, const Rgba& c, const double* colourBefore)
+    {
+        const double d = std::abs(dt);
+        const double logTSeg = segmentLogT(dt, a);
+        const double logBefore = logTransmittance(aBefore, tBefore);
+        for (int i = 0; i < mNumTau; ++i) {
+            if (mQuantity[i] == ThresholdQuantity::Opacity || mRec.tau[i].reached) continue;
+            const std::array<double, 3> w = thresholdColourWeights(mQuantity[i]);
+            const double after = w[0] * mSums.r + w[1] * mSums.g + w[2] * mSums.b;
+            if (!(after >= mTau[i])) continue;
+            const double rate = w[0] * double(c.r) + w[1] * double(c.g) + w[2] * double(c.b);
+            const double before =
+                w[0] * colourBefore[0] + w[1] * colourBefore[1] + w[2] * colourBefore[2];
+            const double dA = rate > 0.0 ? std::min(std::max((mTau[i] - before) / rate, 0.0), wT)
+                                         : 0.0;
+            const double s = crossingDistance(d, logTSeg, logBefore, aBefore, tBefore, dA);
+            settle(i, dt >= 0.0 ? tBegin + s : tBegin - s);
+        }
+        updateNextTau();
     }
 
     /// Thresholds crossed inside the segment just composited: solve 1 - T(s) = tau for s in
@@ -380,12 +468,13 @@ private:
     void crossThresholds(double tBegin, double dt, double a, double tBefore, double aBefore)
     {
         const double d = std::abs(dt);
-        const double logTSeg = a >= 1.0 ? -std::numeric_limits<double>::infinity()
-                                        : d * mInvUnit * std::log1p(-a);
-        // log T_before from whichever of A and T holds it more precisely
-        const double logBefore = aBefore < 0.5 ? std::log1p(-aBefore) : std::log(tBefore);
+        const double logTSeg = segmentLogT(dt, a);
+        const double logBefore = logTransmittance(aBefore, tBefore);
         for (int i = 0; i < mNumTau; ++i) {
-            if (mRec.tau[i].reached || !(mSums.t <= mOneMinusTau[i])) continue;
+            if (mQuantity[i] != ThresholdQuantity::Opacity || mRec.tau[i].reached ||
+                !(mSums.t <= mOneMinusTau[i])) {
+                continue;
+            }
             double s = 0.0;
             if (std::isfinite(logTSeg) && logTSeg < 0.0) {
                 s = d * (std::log1p(-mTau[i]) - logBefore) / logTSeg;
@@ -404,12 +493,19 @@ private:
         updateNextTau();
     }
 
-    /// The transmittance at or below which the next unreached threshold is crossed (-1: none).
+    /// The transmittance at or below which the next unreached opacity threshold is crossed
+    /// (-1: none), and whether a colour threshold is still unreached.
     void updateNextTau()
     {
         mNextTau = -1.0;
+        mColourPending = false;
         for (int i = 0; i < mNumTau; ++i) {
-            if (!mRec.tau[i].reached) mNextTau = std::max(mNextTau, mOneMinusTau[i]);
+            if (mRec.tau[i].reached) continue;
+            if (mQuantity[i] == ThresholdQuantity::Opacity) {
+                mNextTau = std::max(mNextTau, mOneMinusTau[i]);
+            } else {
+                mColourPending = true;
+            }
         }
     }
 
@@ -429,7 +525,9 @@ private:
     int mNumTau;
     double mTau[kMaxThresholds] = {};
     double mOneMinusTau[kMaxThresholds] = {};
+    ThresholdQuantity mQuantity[kMaxThresholds] = {};
     double mNextTau = -1.0;
+    bool mColourPending = false; ///< a colour threshold is unreached (composite() tests it)
     uint32_t mCount = 0;
     double mPrevT = 0.0;
     Rgba mPrev;

@@ -231,11 +231,22 @@ void validateSettings(const RenderSettings& s)
         throw UsageError("--stop-opacity " + std::to_string(in.stopOpacity) +
                          " is invalid: it must lie in (0, 1]");
     }
-    for (double t : thresholds) {
+    if (!in.thresholdQuantities.empty() && in.thresholdQuantities.size() != in.thresholds.size()) {
+        throw UsageError("the thresholds' quantities (" +
+                         std::to_string(in.thresholdQuantities.size()) +
+                         ") do not match the thresholds (" + std::to_string(in.thresholds.size()) +
+                         ")");
+    }
+    for (size_t i = 0; i < thresholds.size(); ++i) {
+        const double t = thresholds[i];
         if (!(t >= 0.0 && t <= 1.0)) {
             throw UsageError("--threshold " + std::to_string(t) + " must lie in [0, 1]");
         }
-        if (t > in.stopOpacity) {
+        // A colour threshold is located among the samples taken: it may be reached after the
+        // stop or never (docs/METRICS.md, "Thresholds")
+        const bool opacity = in.thresholdQuantities.empty() ||
+                             in.thresholdQuantities[i] == ThresholdQuantity::Opacity;
+        if (opacity && t > in.stopOpacity) {
             throw UsageError("--threshold " + std::to_string(t) + " exceeds --stop-opacity " +
                              std::to_string(in.stopOpacity) +
                              ": rays stop before reaching it; raise --stop-opacity");
