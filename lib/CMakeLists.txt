@@ -83,6 +83,8 @@ set(VDBC_PIPELINE_SOURCES
   vdbc/pipeline/Outputs.cpp
   vdbc/pipeline/Pipeline.cpp
   vdbc/pipeline/Pipeline.h
+  vdbc/pipeline/ProbeRun.cpp
+  vdbc/pipeline/ProbeRun.h
   vdbc/pipeline/Stages.cpp
   vdbc/pipeline/Stages.h
   vdbc/pipeline/Summary.cpp

@@ -14,6 +14,7 @@ set(VDBC_TEST_SOURCES
   TestOptions.cpp
   TestPreview.cpp
   TestProbe.cpp
+  TestProbeCli.cpp
   TestRayIntegrator.cpp
   TestReconstruction.cpp
   TestReport.cpp

@@ -134,7 +134,7 @@ TEST(ColourThresholds, SpecsParseAndNameTheBadPart)
     EXPECT_EQ(parseThresholdSpec("red : 0.2").quantity, ThresholdQuantity::Red);
     EXPECT_EQ(parseThresholdSpec("opacity:1").value, 1.0);
     EXPECT_EQ(thresholdSpecText(ThresholdQuantity::Luminance, 0.5), "lum:0.5");
-    EXPECT_EQ(thresholdSpecText(ThresholdQuantity::Opacity, 0.11), "0.11000000000000001");
+    EXPECT_EQ(thresholdSpecText(ThresholdQuantity::Opacity, 0.11), "0.11");
     for (const ThresholdQuantity q : {ThresholdQuantity::Opacity, ThresholdQuantity::Luminance,
                                       ThresholdQuantity::Red, ThresholdQuantity::Green,
                                       ThresholdQuantity::Blue}) {

@@ -25,7 +25,7 @@ import time
 import zlib
 
 SKIP = 77
-PIXEL = (13, 9)  # inside the volume's silhouette at 40x30
+PIXEL = (20, 15)  # inside the volume's silhouette at 40x30 (A.A = 0.92)
 
 
 def fail(msg):
@@ -39,15 +39,22 @@ class Browser:
     def __init__(self, exe, profile):
         cmd_r, cmd_w = os.pipe()   # we write commands, chromium reads fd 3
         res_r, res_w = os.pipe()   # chromium writes fd 4, we read
+        # The child's fds 3 and 4 (close_fds would close them after the dup2: it keeps only
+        # pass_fds by number), and none of our ends of the pipes
         def child():
-            os.dup2(cmd_r, 3)
-            os.dup2(res_w, 4)
+            for fd in (cmd_w, res_r):
+                os.close(fd)
+            r, w = os.dup(cmd_r), os.dup(res_w)
+            os.dup2(r, 3)
+            os.dup2(w, 4)
+            for fd in {cmd_r, res_w, r, w} - {3, 4}:
+                os.close(fd)
         self.proc = subprocess.Popen(
             [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
              "--disable-background-networking", "--disable-component-update", "--disable-sync",
              "--user-data-dir=" + profile, "--remote-debugging-pipe", "--window-size=1400,1000",
              "about:blank"],
-            pass_fds=(cmd_r, res_w), preexec_fn=child,
+            close_fds=False, preexec_fn=child,
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         os.close(cmd_r)
         os.close(res_w)
@@ -148,11 +155,14 @@ def png_pixels(data):
 
 
 def exr_pixel(exr, x, y):
-    """{channel: value} of pixel (x, y) of every part of @exr, read by oiiotool."""
+    """({channel: value} of pixel (x, y) of every part of @exr, {half channels}), by oiiotool."""
     info = subprocess.run(["oiiotool", "--info", "-v", "-a", exr], capture_output=True, text=True,
                           timeout=60).stdout
     lists = [l.split(":", 1)[1].strip().split(", ") for l in info.splitlines()
              if l.strip().startswith("channel list:")]
+    # Mixed types are listed as "A.R (half)"
+    halves = {n.split(" (")[0] for names in lists for n in names if n.endswith("(half)")}
+    lists = [[n.split(" (")[0] for n in names] for names in lists]
     dump = subprocess.run(["oiiotool", "--dumpdata", "-a", exr], capture_output=True, text=True,
                           timeout=120).stdout
     key = "Pixel (%d, %d):" % (x, y)
@@ -161,7 +171,7 @@ def exr_pixel(exr, x, y):
     for names, vals in zip(lists, lines):
         for n, v in zip(names, vals):
             values.setdefault(n, float(v))
-    return values
+    return values, halves
 
 
 def same(page_text, exr_value):
@@ -198,7 +208,7 @@ def main():
     page = os.path.join(out, "report.html")
     if not os.path.isfile(page):
         fail("no report.html in " + out)
-    exr = exr_pixel(os.path.join(out, "compare.exr"), *PIXEL)
+    exr, halves = exr_pixel(os.path.join(out, "compare.exr"), *PIXEL)
     if not exr:
         fail("oiiotool read nothing at pixel %s" % (PIXEL,))
 
@@ -251,7 +261,10 @@ def main():
                 if not same(text, exr[label + "." + name]):
                     fail("%s.%s: page %s, EXR %r" % (label, name, text, exr[label + "." + name]))
                 checked += 1
-            # B - A is float32(B - A) of the page's own A and B (the EXR's diff, exactly)
+            # B - A is float32(B - A) of the page's own A and B (the EXR's diff, exactly); a
+            # half channel's A and B are shown rounded, its difference is of the floats
+            if "A." + name in halves:
+                continue
             if not (math.isnan(float(d)) or f32(f32(float(b)) - f32(float(a))) == f32(float(d))):
                 fail("diff.%s: %s is not float32(%s - %s)" % (name, d, b, a))
         expected = len([k for k in exr if k.startswith(("A.", "B.", "diff.", "vec."))])

@@ -7,6 +7,7 @@
 
 #include <vdbc/cli/Options.h>
 #include <vdbc/core/Exceptions.h>
+#include <vdbc/pipeline/ProbeRun.h>
 
 #include <chrono>
 #include <cstdio>
@@ -139,7 +140,9 @@ int main(int argc, char** argv)
                 }
             };
         }
-        const vdbc::Report report = vdbc::runJob(pc.job);
+        const vdbc::Report report = pc.command == vdbc::cli::Command::Probe
+                                        ? vdbc::runProbe(pc.job, pc.probeX, pc.probeY)
+                                        : vdbc::runJob(pc.job);
         if (!pc.quiet) std::cout << report.table;
         return report.exitCode == 1 ? kDifferences : kOk;
     } catch (const vdbc::UsageError& e) {

@@ -2,6 +2,7 @@
 
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/core/Text.h"
+#include "vdbc/integrate/ThresholdSpec.h"
 
 #include <boost/program_options.hpp>
 
@@ -160,8 +161,11 @@ po::options_description thresholdOptions(const std::vector<double>& thresholds, 
     po::options_description g("Thresholds");
     g.add_options()
         ("threshold", po::value<std::vector<std::string>>(),
-         ("opacity threshold tau (repeatable or comma-separated; default " +
-          join(thresholds, ",", [](double t) { return shortest(t); }) + ")").c_str())
+         ("threshold tau (repeatable or comma-separated; default " +
+          join(thresholds, ",", [](double t) { return shortest(t); }) +
+          "): compare, render, probe: [QUANTITY:]VALUE, QUANTITY what the accumulated ray is "
+          "compared with: opacity (the default), lum (luminance), red, green, blue, e.g. "
+          "lum:0.3 (docs/METRICS.md); bench: opacities").c_str())
         ("stop-opacity", number(stopOpacity),
          "end a ray once its opacity reaches this (front to back)")
         ("threads", po::value<int>()->default_value(0), "worker threads (0: all)");
@@ -208,6 +212,7 @@ po::options_description outputOptions(bool images)
         g.add_options()
             ("no-previews", po::bool_switch(), "do not write the PNG previews")
             ("no-exr", po::bool_switch(), "do not write compare.exr / render.exr")
+            ("no-report", po::bool_switch(), "do not write report.html")
             ("no-vdb", po::bool_switch(),
              "do not write metrics.vdb (nor collect the tau hit voxels its grids count)")
             ("exr-compression", po::value<std::string>()->default_value("zip"),
@@ -266,6 +271,9 @@ const CommandInfo kCommands[] = {
      "      two algorithms on one volume, or one algorithm on two volumes"},
     {"render", Command::Render,
      "render VOLUME -o DIR [--algo SPEC] [options]\n      one side only"},
+    {"probe", Command::Probe,
+     "probe VOLUME [VOLUME_B] --pixel X,Y -o DIR [--a SPEC] [--b SPEC] [options of compare]\n"
+     "      every sample both sides take along one pixel's ray: probe.csv, probe.json, probe.png"},
     {"bench", Command::Bench,
      "bench VOLUME|--scene NAME -o DIR [--algos 'SPEC;SPEC'] [--steps 1,0.5] [--repeats N]\n"
      "      [--convergence]   run time against error"},
@@ -283,7 +291,7 @@ po::options_description commandOptions(Command command)
             .add(outputOptions(false));
         return all;
     }
-    const bool compare = command == Command::Compare;
+    const bool compare = command == Command::Compare || command == Command::Probe;
     po::options_description sides("Algorithms (spec grammar: `vdb_compare list`)");
     if (compare) {
         sides.add_options()
@@ -298,6 +306,12 @@ po::options_description commandOptions(Command command)
     all.add(inputOptions()).add(sides).add(viewOptions(CameraSpec{}))
         .add(thresholdOptions(in.thresholds, in.stopOpacity)).add(integrationOptions(compare))
         .add(outputOptions(true));
+    if (command == Command::Probe) {
+        po::options_description probe("Probe");
+        probe.add_options()("pixel", po::value<std::string>(),
+                            "the pixel X,Y whose ray is probed (x from the left, y from the top)");
+        all.add(probe);
+    }
     return all;
 }
 
@@ -550,11 +564,14 @@ void applyBench(const po::variables_map& vm, BenchJob& b)
 /// The job of compare or render
 void applyJob(const po::variables_map& vm, Command command, const char* cmdName, Job& job)
 {
-    job.mode = command == Command::Compare ? JobMode::Compare : JobMode::Render;
-    const bool compare = job.mode == JobMode::Compare;
-
     const auto vols = volumesOf(vm);
-    const size_t maxVols = compare ? 2 : 1;
+    // probe compares two sides when given two volumes or --b, else probes side A alone
+    const bool probe = command == Command::Probe;
+    job.mode = command == Command::Compare || (probe && (vols.size() > 1 || vm.count("b")))
+                   ? JobMode::Compare
+                   : JobMode::Render;
+    const bool compare = job.mode == JobMode::Compare;
+    const size_t maxVols = compare || probe ? 2 : 1;
     if (vols.empty() || vols.size() > maxVols) {
         throw UsageError(std::string(cmdName) + " takes " +
                          (maxVols == 2 ? "one or two volumes" : "one volume") + ", " +
@@ -563,7 +580,9 @@ void applyJob(const po::variables_map& vm, Command command, const char* cmdName,
     job.pathA = vols[0];
     if (vols.size() > 1) job.pathB = vols[1];
 
-    if (compare) {
+    if (probe && !compare) {
+        job.specA = job.specB = parseAlgorithmSpec(text(vm, "a"));
+    } else if (compare) {
         job.specA = parseAlgorithmSpec(text(vm, "a"));
         job.specB = vm.count("b") ? parseAlgorithmSpec(text(vm, "b")) : job.specA;
         if (job.pathB.empty() && !vm.count("b")) {
@@ -582,7 +601,21 @@ void applyJob(const po::variables_map& vm, Command command, const char* cmdName,
     applyCamera(vm, job.camera);
 
     IntegratorSettings& in = job.render.integrator;
-    in.thresholds = applyThresholds(vm, in.thresholds);
+    if (vm.count("threshold")) {
+        // Each item [QUANTITY:]VALUE (ThresholdSpec.h); the quantities only when one is not
+        // an opacity, so that a run of opacities keeps the library's plain settings
+        in.thresholds.clear();
+        in.thresholdQuantities.clear();
+        for (const std::string& v : vm["threshold"].as<std::vector<std::string>>()) {
+            std::istringstream items(v);
+            for (std::string one; std::getline(items, one, ',');) {
+                const ThresholdSpec t = parseThresholdSpec(one);
+                in.thresholds.push_back(t.value);
+                in.thresholdQuantities.push_back(t.quantity);
+            }
+        }
+        if (!hasColourThresholds(in)) in.thresholdQuantities.clear();
+    }
     in.direction = choose<Direction>(text(vm, "direction"), "direction",
                                      {{"front-to-back", Direction::FrontToBack},
                                       {"back-to-front", Direction::BackToFront}});
@@ -598,7 +631,7 @@ void applyJob(const po::variables_map& vm, Command command, const char* cmdName,
         }
         job.render.brickBudget = size_t(mb * 1048576.0);
     }
-    if (compare) {
+    if (command == Command::Compare || probe) {
         if (vm.count("fail-above")) job.failAbove = vm["fail-above"].as<double>();
         if (vm.count("vector-metrics")) {
             job.vectorMetrics = parseVectorMetrics(text(vm, "vector-metrics"));
@@ -610,6 +643,7 @@ void applyJob(const po::variables_map& vm, Command command, const char* cmdName,
     job.outDir = text(vm, "output");
     job.writePreviews = !vm["no-previews"].as<bool>();
     job.writeExrFile = !vm["no-exr"].as<bool>();
+    job.writeReport = !vm["no-report"].as<bool>();
     job.writeVdbFile = !vm["no-vdb"].as<bool>();
     job.exrCompression = choose<ExrCompression>(text(vm, "exr-compression"), "exr-compression",
                                                 {{"zip", ExrCompression::Zip},
@@ -635,7 +669,7 @@ std::string runIni(const po::variables_map& vm, const char* cmdName, Job& job)
     if (job.mode == JobMode::Compare) put("b", job.specB.canonical());
     for (const auto& key : {"grid", "levelset", "nan", "raw-dims", "raw-type", "raw-endian",
                             "raw-spacing", "range", "projection", "res", "view-dir", "eye",
-                            "lookat", "up", "direction"}) {
+                            "lookat", "up", "direction", "pixel"}) {
         if (vm.count(key) && !text(vm, key).empty()) put(key, text(vm, key));
     }
     if (vm.count("raw-dims")) put("raw-offset", std::to_string(vm["raw-offset"].as<uint64_t>()));
@@ -650,7 +684,13 @@ std::string runIni(const po::variables_map& vm, const char* cmdName, Job& job)
     if (job.opacityUnit) put("opacity-unit", shortest(*job.opacityUnit));
     put("fov", shortest(cam.fovDegrees));
     if (cam.orthoWidth) put("ortho-width", shortest(*cam.orthoWidth));
-    for (double t : in.thresholds) put("threshold", shortest(t));
+    for (size_t i = 0; i < in.thresholds.size(); ++i) {
+        const ThresholdQuantity q = i < in.thresholdQuantities.size() ? in.thresholdQuantities[i]
+                                                                      : ThresholdQuantity::Opacity;
+        put("threshold", q == ThresholdQuantity::Opacity
+                             ? shortest(in.thresholds[i])
+                             : std::string(thresholdQuantityName(q)) + ":" + shortest(in.thresholds[i]));
+    }
     put("stop-opacity", shortest(in.stopOpacity));
     put("metrics", join(job.render.metrics.groups(), ","));
     if (vm.count("fail-above")) put("fail-above", shortest(job.failAbove));
@@ -663,6 +703,7 @@ std::string runIni(const po::variables_map& vm, const char* cmdName, Job& job)
     put("output", job.outDir);
     if (!job.writePreviews) put("no-previews", "true");
     if (!job.writeExrFile) put("no-exr", "true");
+    if (!job.writeReport) put("no-report", "true");
     if (!job.writeVdbFile) put("no-vdb", "true");
     if (job.exrCompression != ExrCompression::Zip) put("exr-compression", "none");
     if (!job.render.skipEmpty) put("no-skip", "true");
@@ -803,6 +844,17 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         return pc;
     }
     applyJob(vm, info->command, info->name, pc.job);
+    if (pc.command == Command::Probe) {
+        if (!vm.count("pixel")) throw UsageError("probe needs the pixel: --pixel X,Y");
+        const auto p = parseNumbers(text(vm, "pixel"), "pixel", 2);
+        if (p[0] != std::floor(p[0]) || p[1] != std::floor(p[1]) || p[0] < 0 || p[1] < 0 ||
+            p[0] > 1e9 || p[1] > 1e9) {
+            throw UsageError("--pixel '" + text(vm, "pixel") +
+                             "': X and Y must be whole numbers >= 0 (x from the left, y from the top)");
+        }
+        pc.probeX = int(p[0]);
+        pc.probeY = int(p[1]);
+    }
     pc.runIni = runIni(vm, info->name, pc.job);
     pc.job.extraFiles.emplace_back("run.ini", pc.runIni);
     return pc;

@@ -20,14 +20,15 @@
 namespace vdbc {
 namespace cli {
 
-enum class Command { Compare, Render, Bench, List, Help, Version };
+enum class Command { Compare, Render, Probe, Bench, List, Help, Version };
 
 struct ParsedCommand
 {
     Command command = Command::Help;
     std::string helpTopic;     ///< for Help: "" (every command) or a command name
     bool helpIsError = false;  ///< Help because no command was given: usage on stderr, not 0
-    vdbc::Job job;             ///< for Compare and Render
+    vdbc::Job job;             ///< for Compare, Render and Probe
+    int probeX = 0, probeY = 0; ///< for Probe: --pixel X,Y
     vdbc::BenchJob bench;      ///< for Bench
     bool quiet = false;
     std::string runIni;        ///< effective settings in the --config format

@@ -1,6 +1,7 @@
 #include "vdbc/integrate/ThresholdSpec.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
 
 #include <cmath>
 #include <cstdio>
@@ -14,13 +15,6 @@ const ThresholdQuantity kQuantities[] = {ThresholdQuantity::Opacity, ThresholdQu
                                          ThresholdQuantity::Red, ThresholdQuantity::Green,
                                          ThresholdQuantity::Blue};
 const char* const kQuantityList = "opacity, lum, red, green, blue";
-
-std::string trimmed(const std::string& s)
-{
-    const size_t a = s.find_first_not_of(" \t");
-    if (a == std::string::npos) return std::string();
-    return s.substr(a, s.find_last_not_of(" \t") - a + 1);
-}
 
 } // namespace
 
@@ -40,10 +34,10 @@ ThresholdSpec parseThresholdSpec(const std::string& text)
 {
     ThresholdSpec spec;
     const size_t colon = text.find(':');
-    std::string valueText = trimmed(text);
+    std::string valueText = trim(text);
     if (colon != std::string::npos) {
-        const std::string name = trimmed(text.substr(0, colon));
-        valueText = trimmed(text.substr(colon + 1));
+        const std::string name = trim(text.substr(0, colon));
+        valueText = trim(text.substr(colon + 1));
         bool found = false;
         for (ThresholdQuantity q : kQuantities) {
             if (name == thresholdQuantityName(q)) spec.quantity = q, found = true;
@@ -67,10 +61,8 @@ ThresholdSpec parseThresholdSpec(const std::string& text)
 
 std::string thresholdSpecText(ThresholdQuantity quantity, double value)
 {
-    char buf[64];
-    std::snprintf(buf, sizeof buf, "%.17g", value);
-    if (quantity == ThresholdQuantity::Opacity) return buf;
-    return std::string(thresholdQuantityName(quantity)) + ":" + buf;
+    if (quantity == ThresholdQuantity::Opacity) return shortest(value);
+    return std::string(thresholdQuantityName(quantity)) + ":" + shortest(value);
 }
 
 std::vector<std::string> thresholdSpecTexts(const IntegratorSettings& s)

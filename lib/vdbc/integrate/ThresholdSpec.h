@@ -28,8 +28,8 @@ struct ThresholdSpec
 ///        for a value that is not a number in [0, 1].
 ThresholdSpec parseThresholdSpec(const std::string& text);
 
-/// The text that parses back to the threshold: the value alone for an opacity (as the
-/// summary and the EXR header have always written it, %.17g), `QUANTITY:VALUE` otherwise.
+/// The text that parses back to the threshold: the value alone for an opacity,
+/// `QUANTITY:VALUE` otherwise, the value in shortest round-trip form (`lum:0.3`).
 std::string thresholdSpecText(ThresholdQuantity quantity, double value);
 
 /// The threshold specs of @a s, one per threshold (thresholdSpecText()).

@@ -1,6 +1,7 @@
 #include "vdbc/pipeline/Stages.h"
 
 #include "vdbc/core/AtomicFile.h"
+#include "vdbc/integrate/ThresholdSpec.h"
 #include "vdbc/io/ExrIO.h"
 #include "vdbc/io/GridIO.h"
 #include "vdbc/io/Preview.h"
@@ -43,9 +44,13 @@ StringAttributes fileAttributes(const Job& job, const Scene& scene, const Render
         attrs.push_back({"vdbc.vectorMetrics", list});
         attrs.push_back({"vdbc.vectorStop", fmt(scene.vectorStop, 17)});
     }
+    const std::vector<std::string> tauSpecs = thresholdSpecTexts(settings.integrator);
     for (int i = 0; i < scene.numTau; ++i) {
+        // An opacity threshold as its number, a colour one as QUANTITY:VALUE (ThresholdSpec.h)
         attrs.push_back({"vdbc.tau" + std::to_string(i),
-                         fmt(settings.integrator.thresholds[size_t(i)], 17)});
+                         tauSpecs[size_t(i)].find(':') == std::string::npos
+                             ? fmt(settings.integrator.thresholds[size_t(i)], 17)
+                             : tauSpecs[size_t(i)]});
     }
     std::string groupList;
     for (const std::string& g : settings.metrics.groups()) groupList += (groupList.empty() ? "" : ",") + g;
@@ -205,6 +210,7 @@ void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statis
         writeTextFile(p.string(), kv.second);
         record(p);
     }
+    rendered.written = std::move(all); // report.html reads them after the summary
 }
 
 } // namespace pipeline

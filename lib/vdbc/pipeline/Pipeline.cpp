@@ -3,6 +3,7 @@
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/pipeline/Stages.h"
+#include "vdbc/report/Report.h"
 
 #include <tbb/global_control.h>
 
@@ -71,10 +72,16 @@ Report runJob(const Job& job)
     times.stop("write");
 
     report.files.push_back("summary.json");
+    if (job.writeReport) report.files.push_back("report.html"); // written after the summary
     if (job.timings) times.finish();
     const StageTimes* shown = job.timings ? &times : nullptr;
     report.summaryJson = summarise(job, scene, rendered, stats, report, shown).dump(2) + "\n";
     writeTextFile((std::filesystem::path(job.outDir) / "summary.json").string(), report.summaryJson);
+    if (job.writeReport) {
+        ReportInput page{report.summaryJson, &rendered.written, job.outDir};
+        page.threads = job.render.threads;
+        writeReport((std::filesystem::path(job.outDir) / "report.html").string(), page);
+    }
     report.table = formatTable(job, scene, rendered, stats, shown);
     return report;
 }

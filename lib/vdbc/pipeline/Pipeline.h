@@ -60,6 +60,7 @@ struct Job
     bool writePreviews = true;
     bool writeExrFile = true;       ///< compare.exr / render.exr
     bool writeVdbFile = true;       ///< metrics.vdb (off: the tau hit voxels are not collected)
+    bool writeReport = true;        ///< report.html (report/Report.h), after summary.json
     ExrCompression exrCompression = ExrCompression::Zip;
     std::vector<std::pair<std::string, std::string>> extraFiles; ///< name -> content
     std::vector<std::pair<std::string, std::string>> settingsEcho; ///< recorded in the summary

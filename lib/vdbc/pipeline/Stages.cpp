@@ -82,7 +82,8 @@ void checkOutputFolder(const Job& job)
         const fs::path dir = fs::weakly_canonical(job.outDir, ec);
         const std::string name = p.filename().string();
         const bool ours = name == "compare.exr" || name == "render.exr" || name == "metrics.vdb" ||
-                          name == "summary.json" || name == "run.ini";
+                          name == "summary.json" || name == "run.ini" ||
+                          name == "report.html" || name.rfind("probe.", 0) == 0;
         const bool preview = p.parent_path() == dir / "preview" && p.extension() == ".png";
         if ((p.parent_path() == dir && ours) || preview) {
             throw OutputError("output folder '" + job.outDir + "' would overwrite the input '" +
@@ -186,6 +187,18 @@ Rendered renderScene(const Job& job, Volumes& volumes, const Scene& scene,
     if (!job.vectorMetrics.empty()) {
         observer = std::make_unique<VectorMetricsObserver>(job.vectorMetrics, scene.vectorStop,
                                                            r.vectors);
+    }
+    // `continue` vector metrics follow a stopped ray further with the same integrators
+    // without the early stop (sharing A's voxel copy)
+    std::unique_ptr<SideIntegrator> continueA, continueB;
+    if (observer && observer->wantsContinuation() && !integrators.renderOnce) {
+        RenderSettings free = scene.settings;
+        free.integrator.stopOpacity = 1.0;
+        continueA = makeSideIntegrator(volumes.a, job.specA, scene.camera, job.tf, free,
+                                       integrators.a.get());
+        continueB = makeSideIntegrator(volumes.b, job.specB, scene.camera, job.tf, free,
+                                       integrators.a.get());
+        observer->continueWith({continueA.get(), continueB.get()});
     }
     std::vector<SideResult> rendered =
         integrators.renderOnce

@@ -94,6 +94,7 @@ struct Rendered
     Json volumeA, volumeB;    ///< the volumes' summaries (their grids are freed)
     std::string pathA, pathB;
     float minValue = 0.0f;    ///< the smallest value of either volume (vector previews' range)
+    Image written;            ///< every channel as written (writeOutputs moves them here)
 };
 
 /// Stage "statistics": per channel of each side, of B - A, of the vector metrics

@@ -1,5 +1,7 @@
 #include "vdbc/pipeline/Stages.h"
 
+#include "vdbc/integrate/ThresholdSpec.h"
+
 #include <cmath>
 #include <iomanip>
 #include <sstream>
@@ -98,6 +100,10 @@ Json summarise(const Job& job, const Scene& scene, const Rendered& r, const Stat
         {"direction", directionName(settings.integrator.direction)},
         {"transferFunction", {{"name", job.tf.name()}, {"points", job.tf.toText()}}},
         {"failAbove", num(job.failAbove)}};
+    // Written only when a colour threshold is given: other summaries stay as they were
+    if (hasColourThresholds(settings.integrator)) {
+        summary["effective"]["thresholdSpecs"] = thresholdSpecTexts(settings.integrator);
+    }
     Json sides;
     sides["A"] = {{"volume", r.volumeA}, {"spec", job.specA.canonical()},
                   {"metrics", statsJson(st.a, 2)}};

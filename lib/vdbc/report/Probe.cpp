@@ -182,13 +182,14 @@ std::string writeProbePlot(const ProbeResult& probe, const std::string& dir,
        << "set grid\nset key outside right top\nset xlabel 'eye distance (world)'\n";
     // The tau crossings: a dashed vertical line per side and threshold, labelled
     std::ostringstream marks;
-    int arrow = 1;
+    int arrow = 0;
     for (size_t s = 0; s < probe.sides.size(); ++s) {
         const ProbeSide& side = probe.sides[s];
         for (size_t i = 0; probe.trackThresholds && i < probe.thresholds.size(); ++i) {
             const ThresholdRecord& t = side.record.tau[i];
             if (!side.record.hit || !t.reached) continue;
-            marks << "set arrow " << arrow++ << " from first " << number(t.eyeDist, 17)
+            ++arrow;
+            marks << "set arrow " << arrow << " from first " << number(t.eyeDist, 17)
                   << ", graph 0 to first " << number(t.eyeDist, 17)
                   << ", graph 1 nohead dt 2 lw 1.5 lc rgb '" << colours[s % 4] << "'\n"
                   << "set label " << arrow << " "

@@ -124,7 +124,7 @@ const Json& at(const Json& j, std::initializer_list<const char*> path)
     return *p;
 }
 
-bool exists(const fs::path& p)
+bool isFile(const fs::path& p)
 {
     std::error_code ec;
     return fs::is_regular_file(p, ec);
@@ -260,6 +260,21 @@ const char* const kScript = R"JS(
     }
     return String(v);
   }
+  // The half nearest a float32 (ties to even), as a number: what the EXR stores for a HALF
+  // channel (Imath's float-to-half conversion)
+  const bits = new DataView(new ArrayBuffer(4));
+  function half(v) {
+    if (!Number.isFinite(v) || v === 0) return v;
+    const a = Math.abs(v);
+    if (a >= 65520) return v > 0 ? Infinity : -Infinity;
+    bits.setFloat32(0, a);
+    const e = Math.max(((bits.getUint32(0) >>> 23) & 255) - 127, -14);
+    const ulp = Math.pow(2, e - 10);
+    const q = a / ulp;
+    let r = Math.floor(q);
+    if (q - r > 0.5 || (q - r === 0.5 && r % 2 === 1)) r += 1;
+    return Math.sign(v) * r * ulp;
+  }
   const srgb = c => c <= 0.0031308 ? 12.92 * c : 1.055 * Math.pow(c, 1 / 2.4) - 0.055;
   const to8 = c => Math.max(0, Math.min(255, Math.round(255 * c)));
   function draw(canvas, pixel) {
@@ -297,8 +312,9 @@ const char* const kScript = R"JS(
       const tr = cells[row.name];
       if (row.v) { tr.querySelector('.v').textContent = f32(data[row.v][p]); continue; }
       const a = row.a ? data[row.a][p] : NaN, b = row.b ? data[row.b][p] : NaN;
-      if (row.a) tr.querySelector('.a').textContent = f32(a);
-      if (row.b) { tr.querySelector('.b').textContent = f32(b); tr.querySelector('.d').textContent = f32(Math.fround(b - a)); }
+      const shown = x => row.half ? f32(half(x)) : f32(x);
+      if (row.a) tr.querySelector('.a').textContent = shown(a);
+      if (row.b) { tr.querySelector('.b').textContent = shown(b); tr.querySelector('.d').textContent = f32(Math.fround(b - a)); }
     }
   }
   for (const canvas of document.querySelectorAll('canvas.view')) {
@@ -386,7 +402,12 @@ std::string reportHtml(const ReportInput& in)
     meta["width"] = img.width;
     meta["height"] = img.height;
     Json jrows = Json::array();
-    for (const Row& r : rows) jrows.push_back({{"name", r.name}, {"a", planeId(r.a)}, {"b", planeId(r.b)}, {"v", planeId(r.v)}});
+    for (const Row& r : rows) {
+        const bool half = std::find(in.halfChannels.begin(), in.halfChannels.end(), r.name) !=
+                          in.halfChannels.end();
+        jrows.push_back({{"name", r.name}, {"a", planeId(r.a)}, {"b", planeId(r.b)},
+                         {"v", planeId(r.v)}, {"half", half && !r.v}});
+    }
     meta["rows"] = jrows;
     Json colour = Json::object();
     for (const char* side : compare ? std::vector<const char*>{"A", "B"} : std::vector<const char*>{"A"}) {
@@ -422,7 +443,7 @@ std::string reportHtml(const ReportInput& in)
       << "</td></tr></table>\n";
     if (compare) gateSection(h, summary);
     statsSection(h, summary, compare);
-    if (exists(out / "sheet.png")) {
+    if (isFile(out / "sheet.png")) {
         h << "<section id=\"sheet\"><h2>Sheet</h2><a href=\"sheet.png\"><img src=\"sheet.png\" "
              "alt=\"sheet\" style=\"max-width:100%\"></a></section>\n";
     }
@@ -465,7 +486,7 @@ std::string reportHtml(const ReportInput& in)
         std::ostringstream figs;
         for (const std::string& n : names) {
             const std::string rel = "preview/" + n + ".png";
-            if (!exists(out / rel)) continue;
+            if (!isFile(out / rel)) continue;
             figs << "<figure><a href=\"" << escapeUrl(rel) << "\"><img src=\"" << escapeUrl(rel)
                  << "\" alt=\"" << escapeHtml(n) << "\"></a><figcaption>" << escapeHtml(n)
                  << "</figcaption></figure>";

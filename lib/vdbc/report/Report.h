@@ -10,8 +10,8 @@
 /// summary.json's text, so the page shows what the run recorded. The readout's data are the
 /// written channels as float32 planes, each zlib-compressed (libdeflate) and base64-encoded,
 /// decoded in the browser (DecompressionStream); B - A is computed there as
-/// Math.fround(B - A), the same single rounding as diff.* (Metrics.cpp), so every value shown
-/// equals the float the EXR holds for a float channel. Images are linked beside the page
+/// Math.fround(B - A), the same single rounding as diff.* (Metrics.cpp), and the channels the
+/// EXR stores as half are shown rounded to half, so every value shown equals the EXR's. Images are linked beside the page
 /// (preview/, sheet.png), not embedded.
 #pragma once
 
@@ -29,6 +29,10 @@ struct ReportInput
     /// absent), "vec.*"
     const Image* image = nullptr;
     std::string outDir;      ///< the output folder: the page links files relative to it
+    /// Side channels ("R", "A", ...) the EXR stores as HALF: the readout shows their A and B
+    /// values rounded to half as the EXR does (to nearest, ties to even); B - A stays the
+    /// float difference of the floats, as diff.* is written. Empty: every channel float.
+    std::vector<std::string> halfChannels;
     /// Compression effort 1..12 (libdeflate); 1 is about 4x faster than 6 and the planes of
     /// metrics (NaN or 0 off the volume) still shrink to a few percent.
     int level = 1;
