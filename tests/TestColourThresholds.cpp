@@ -4,6 +4,7 @@
 #include "support/Scenes.h"
 
 #include <vdbc/core/Exceptions.h>
+#include <vdbc/integrate/Compositing.h>
 #include <vdbc/integrate/ThresholdSpec.h>
 #include <vdbc/render/Render.h>
 
@@ -164,4 +165,29 @@ TEST(ColourThresholds, SpecsParseAndNameTheBadPart)
     EXPECT_THROW(validateSettings(s), UsageError);
     s.integrator.thresholdQuantities = {ThresholdQuantity::Red, ThresholdQuantity::Red};
     EXPECT_THROW(validateSettings(s), UsageError);
+}
+
+TEST(ColourThresholds, AccumulatorLocatesTheCrossingInsideASegment)
+{
+    // The accumulator alone, point samples of constant colour c and opacity a every 0.7
+    // units: q = w . C reaches tau at d = ln(1 - tau / (w . c)) / ln(1 - a), inside a segment
+    const Rgba c{0.12f, 0.36f, 0.54f, 0.3f};
+    const double a = double(c.a);
+    IntegratorSettings s;
+    s.thresholds = {0.2, 0.05, 0.0};
+    s.thresholdQuantities = {ThresholdQuantity::Luminance, ThresholdQuantity::Red,
+                             ThresholdQuantity::Green};
+    RayRecord rec;
+    RayAccumulator acc(s, rec, 2.0, true, 2.0);
+    for (int k = 0; k < 20; ++k) acc.addPoint(2.0 + 0.7 * k, c);
+    const double lum = 0.2126 * double(c.r) + 0.7152 * double(c.g) + 0.0722 * double(c.b);
+    const double dLum = std::log(1.0 - 0.2 / lum) / std::log(1.0 - a);
+    const double dRed = std::log(1.0 - 0.05 / double(c.r)) / std::log(1.0 - a);
+    ASSERT_TRUE(rec.tau[0].reached);
+    EXPECT_NEAR(rec.tau[0].volDist, dLum, 1e-12);
+    EXPECT_NEAR(rec.tau[0].eyeDist, 2.0 + dLum, 1e-12);
+    EXPECT_EQ(rec.tau[0].samples, uint32_t(std::ceil(dLum / 0.7)) + 1);
+    EXPECT_NEAR(rec.tau[1].volDist, dRed, 1e-12);
+    EXPECT_EQ(rec.tau[2].volDist, 0.0);
+    EXPECT_EQ(rec.tau[2].samples, 1u);
 }

@@ -1,5 +1,6 @@
 // The ray probe: one pixel's samples on both sides, against the render's channels at that
 // pixel and against the closed form of a homogeneous medium; its CSV, JSON and plot.
+#include "support/Hipip.h"
 #include "support/Scenes.h"
 #include "support/TempDir.h"
 
@@ -35,17 +36,10 @@ bool sameFloat(float a, float b) { return a == b || (std::isnan(a) && std::isnan
 
 TEST(Probe, RecordsEqualTheRenderAtThatPixel)
 {
-    const Volume vol = loadVolume(
-        std::string(VDBC_SOURCE_DIR) + "/volumes/hipip_ironProt_64x64x64_uint8.nhdr", LoadOptions{});
-    CameraSpec cs;
-    cs.width = cs.height = 20;
-    cs.viewDir = Vec3d(0.3, -0.2, -1.0);
-    const Camera cam = makeCamera(cs, Vec3d(0.0), Vec3d(63.0));
+    const Volume vol = test::hipipVolume();
+    const Camera cam = test::hipipObliqueCamera(20);
     const TransferFunction tf = TransferFunction::fromPresetOrFile("default");
-    RenderSettings s;
-    s.rangeLo = 0.0f;
-    s.rangeHi = 255.0f;
-    s.threads = 2;
+    RenderSettings s = test::hipipRenderSettings();
     s.integrator.thresholds = {0.0, 0.11, 0.5, 0.9};
     for (const Direction dir : {Direction::FrontToBack, Direction::BackToFront}) {
         s.integrator.direction = dir;

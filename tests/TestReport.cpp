@@ -82,13 +82,22 @@ const char* const kSummary = R"({"tool": "vdb_compare", "version": "0.1.0", "com
   "gates": [{"name": "rms", "value": 0.01, "limit": 0.005, "pass": false}],
   "exitCode": 1, "files": ["compare.exr", "summary.json", "preview/A.png"]})";
 
+ReportInput input(const std::string& summary, const Image& img, const std::string& dir)
+{
+    ReportInput in;
+    in.summaryJson = summary;
+    in.image = &img;
+    in.outDir = dir;
+    return in;
+}
+
 } // namespace
 
 TEST(Report, PlanesDecodeToTheImageBitForBit)
 {
     const Image img = smallImage();
     test::TempDir dir;
-    const std::string html = reportHtml(ReportInput{kSummary, &img, dir.path()});
+    const std::string html = reportHtml(input(kSummary, img, dir.path()));
     const nlohmann::json meta = nlohmann::json::parse(scriptText(html, "vdbc-meta"));
     EXPECT_EQ(meta["width"], 5);
     EXPECT_EQ(meta["height"], 3);
@@ -120,7 +129,7 @@ TEST(Report, TablesGateAndLinksComeFromTheSummary)
     const Image img = smallImage();
     test::TempDir dir;
     { std::ofstream(dir.file("sheet.png")) << "png"; }
-    const std::string html = reportHtml(ReportInput{kSummary, &img, dir.path()});
+    const std::string html = reportHtml(input(kSummary, img, dir.path()));
     // The statistics row of R: A, B (its mean null), B - A
     EXPECT_NE(html.find("<tr><th>R</th><td>0.5</td><td>1.25</td><td>0.75</td><td>15</td>"
                         "<td>0.25</td><td>2.5</td><td>-</td><td>0</td>"
@@ -135,6 +144,21 @@ TEST(Report, TablesGateAndLinksComeFromTheSummary)
     EXPECT_NE(html.find("data-channel=\"tau0.volDist\""), std::string::npos);
     // Without a sheet, no sheet section; a summary that is not JSON is an input error
     std::filesystem::remove(dir.file("sheet.png"));
-    EXPECT_EQ(reportHtml(ReportInput{kSummary, &img, dir.path()}).find("sheet.png"), std::string::npos);
-    EXPECT_THROW(reportHtml(ReportInput{"{not json", &img, dir.path()}), InputError);
+    EXPECT_EQ(reportHtml(input(kSummary, img, dir.path())).find("sheet.png"), std::string::npos);
+    EXPECT_THROW(reportHtml(input("{not json", img, dir.path())), InputError);
+}
+
+TEST(Report, TheGatesOwnVerdictWhenTheSummaryHasOne)
+{
+    const Image img = smallImage();
+    test::TempDir dir;
+    nlohmann::json j = nlohmann::json::parse(kSummary);
+    j["gates"] = {{"result", "WARNING"}, {"exitCode", 0}, {"line", "WARNING rms 0.01 > 0.005"},
+                  {"gates", {{{"metric", "rms"}, {"limit", 0.005}, {"status", "warn"}}}}};
+    j["exitCode"] = 0;
+    const std::string html = reportHtml(input(j.dump(), img, dir.path()));
+    EXPECT_NE(html.find(">WARNING (exit code 0)</p>"), std::string::npos);
+    EXPECT_NE(html.find("WARNING rms 0.01 &gt; 0.005"), std::string::npos);
+    EXPECT_NE(html.find("<th>metric</th><th>limit</th><th>status</th>"), std::string::npos);
+    EXPECT_NE(html.find("<td>rms</td><td>0.005</td><td>warn</td>"), std::string::npos);
 }

@@ -1,6 +1,7 @@
 // The `continue` variation of the sample-vector metrics: the shorter ray's own further
 // samples up to the longer one's end, by hand-computed resampling, and in the renderer the
 // continuation of rays that stopped early.
+#include "support/Hipip.h"
 #include "support/Scenes.h"
 
 #include <vdbc/compare/SampleVectors.h>
@@ -96,19 +97,12 @@ TEST(VectorContinue, RaysStoppedEarlyAreIntegratedAgainToTheOtherEnd)
     // 0.9) at different depths. With the rays stopping at 0.9 and continuation integrators
     // (stop 1), `continue` must equal a render whose rays never stop (stop 1, no
     // continuation): the same vector cut, the same further samples.
-    const Volume vol = loadVolume(
-        std::string(VDBC_SOURCE_DIR) + "/volumes/hipip_ironProt_64x64x64_uint8.nhdr", LoadOptions{});
-    CameraSpec cs;
-    cs.width = cs.height = 24;
-    cs.viewDir = Vec3d(0.3, -0.2, -1.0);
-    const Camera cam = makeCamera(cs, Vec3d(0.0), Vec3d(63.0));
+    const Volume vol = test::hipipVolume();
+    const Camera cam = test::hipipObliqueCamera(24);
     const TransferFunction tf = TransferFunction::fromPresetOrFile("default");
     const AlgorithmSpec specA = parseAlgorithmSpec("regular:step=1");
     const AlgorithmSpec specB = parseAlgorithmSpec("regular:step=0.5,recon=nearest");
-    RenderSettings s;
-    s.rangeLo = 0.0f;
-    s.rangeHi = 255.0f;
-    s.threads = 2;
+    RenderSettings s = test::hipipRenderSettings();
     s.integrator.stopOpacity = 0.9;
     s.integrator.thresholds = {0.5};
     const std::string list = "corr:accum:continue,dot:data:continue,corr:accum:extrapolate=hold";

@@ -78,7 +78,10 @@ Report runJob(const Job& job)
     report.summaryJson = summarise(job, scene, rendered, stats, report, shown).dump(2) + "\n";
     writeTextFile((std::filesystem::path(job.outDir) / "summary.json").string(), report.summaryJson);
     if (job.writeReport) {
-        ReportInput page{report.summaryJson, &rendered.written, job.outDir};
+        ReportInput page;
+        page.summaryJson = report.summaryJson;
+        page.image = &rendered.written;
+        page.outDir = job.outDir;
         page.threads = job.render.threads;
         writeReport((std::filesystem::path(job.outDir) / "report.html").string(), page);
     }

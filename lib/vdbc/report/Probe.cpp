@@ -179,7 +179,8 @@ std::string writeProbePlot(const ProbeResult& probe, const std::string& dir,
        << "set multiplot layout 2,1 title "
        << gnuplotQuoted("ray of pixel " + std::to_string(probe.x) + "," + std::to_string(probe.y))
        << " noenhanced\n"
-       << "set grid\nset key outside right top\nset xlabel 'eye distance (world)'\n";
+       << "set grid\nset key outside right top\nset lmargin at screen 0.07\nset rmargin at screen 0.68\n"
+       << "set xlabel 'eye distance (world)'\n";
     // The tau crossings: a dashed vertical line per side and threshold, labelled
     std::ostringstream marks;
     int arrow = 0;

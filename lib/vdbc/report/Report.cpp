@@ -135,10 +135,18 @@ bool isFile(const fs::path& p)
 void gateSection(std::ostringstream& h, const Json& summary)
 {
     const Json& code = summary.contains("exitCode") ? summary["exitCode"] : Json();
-    const bool pass = code.is_number() && code.get<int>() == 0;
-    h << "<section id=\"gate\"><h2>Gate</h2><p class=\"verdict " << (pass ? "pass" : "fail")
-      << "\" id=\"verdict\">" << (pass ? "PASS" : "FAIL") << " (exit code "
-      << escapeHtml(valueText(code)) << ")</p>\n";
+    const Json& gateBlock = summary.contains("gates") ? summary["gates"] : Json();
+    // The gates' own verdict ({"result", "line", "gates": [...]}) when the summary has one,
+    // else the exit code's
+    const bool typed = gateBlock.is_object() && gateBlock.contains("result");
+    const std::string result = typed ? valueText(gateBlock["result"])
+                                     : (code.is_number() && code.get<int>() == 0 ? "PASS" : "FAIL");
+    h << "<section id=\"gate\"><h2>Gate</h2><p class=\"verdict "
+      << (result == "PASS" ? "pass" : "fail") << "\" id=\"verdict\">" << escapeHtml(result)
+      << " (exit code " << escapeHtml(valueText(code)) << ")</p>\n";
+    if (typed && gateBlock.contains("line")) {
+        h << "<p id=\"verdict-line\">" << escapeHtml(valueText(gateBlock["line"])) << "</p>\n";
+    }
     const Json& image = at(summary, {"difference", "image"});
     if (image.is_object()) {
         h << "<table class=\"kv\">";
@@ -148,7 +156,7 @@ void gateSection(std::ostringstream& h, const Json& summary)
         }
         h << "</table>\n";
     }
-    const Json& gates = summary.contains("gates") ? summary["gates"] : Json();
+    const Json& gates = typed && gateBlock.contains("gates") ? gateBlock["gates"] : gateBlock;
     std::vector<std::pair<std::string, Json>> rows;
     if (gates.is_array()) {
         for (const Json& g : gates) rows.push_back({"", g});
