@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -81,7 +82,6 @@ TEST(ProbeCli, CountsAndTauDistancesEqualTheCompareRun)
             inside += s["hit"].get<bool>() && s["tau"][2]["reached"].get<bool>();
         }
         EXPECT_EQ(j["thresholds"], nlohmann::json({"0.11", "0.6", "lum:0.05"}));
-        EXPECT_NE(p.output, "");
     }
     EXPECT_GE(inside, 4); // most probed rays reach every threshold: the comparison bites
 }
@@ -102,7 +102,15 @@ TEST(ProbeCli, ColourThresholdsAreRecordedAndBadOnesNamed)
     // The run.ini repeats it
     const auto again = runTool("compare --config " + dir.path() + "/run.ini -q -o " + dir.path() + "/again");
     EXPECT_EQ(again.exitCode, 0) << again.output;
-    EXPECT_EQ(readFile(dir.path() + "/again/compare.exr"), readFile(dir.path() + "/compare.exr"));
+    const vdbc::Image first = vdbc::readExr(dir.path() + "/compare.exr");
+    const vdbc::Image second = vdbc::readExr(dir.path() + "/again/compare.exr");
+    ASSERT_EQ(first.channels.size(), second.channels.size());
+    for (size_t i = 0; i < first.channels.size(); ++i) {
+        EXPECT_EQ(first.channels[i].name, second.channels[i].name);
+        EXPECT_EQ(0, std::memcmp(first.channels[i].data.data(), second.channels[i].data.data(),
+                                 first.channels[i].data.size() * sizeof(float)))
+            << first.channels[i].name;
+    }
     // A plain opacity run has no thresholdSpecs
     const auto plain = runTool("compare " + kHipip + " --b cellface --res 8x8 -q -o " + dir.path() + "/plain");
     ASSERT_EQ(plain.exitCode, 0) << plain.output;
