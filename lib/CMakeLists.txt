@@ -8,6 +8,8 @@ set(VDBC_CORE_SOURCES
   vdbc/core/Exceptions.h
   vdbc/core/Image.h
   vdbc/core/Inline.h
+  vdbc/core/Process.cpp
+  vdbc/core/Process.h
   vdbc/core/Simd.h
   vdbc/core/Volume.h
 )
@@ -41,6 +43,8 @@ set(VDBC_INTEGRATE_SOURCES
   vdbc/integrate/RayIntegrator.h
   vdbc/integrate/Reconstruction.h
   vdbc/integrate/Sampling.h
+  vdbc/integrate/ThresholdSpec.cpp
+  vdbc/integrate/ThresholdSpec.h
 )
 # access: fast voxel access for the ray loops: the dense/bricked voxel copy
 set(VDBC_ACCESS_SOURCES
@@ -78,6 +82,12 @@ set(VDBC_DIFF_SOURCES
   vdbc/diff/DiffJob.h
   vdbc/diff/GridDiff.cpp
   vdbc/diff/GridDiff.h
+# report: what a person opens: the ray probe, report.html
+set(VDBC_REPORT_SOURCES
+  vdbc/report/Probe.cpp
+  vdbc/report/Probe.h
+  vdbc/report/Report.cpp
+  vdbc/report/Report.h
 )
 # pipeline: the job: its stages from options to files, the summary
 set(VDBC_PIPELINE_SOURCES
@@ -86,6 +96,8 @@ set(VDBC_PIPELINE_SOURCES
   vdbc/pipeline/Pipeline.h
   vdbc/pipeline/ResultFiles.cpp
   vdbc/pipeline/ResultFiles.h
+  vdbc/pipeline/ProbeRun.cpp
+  vdbc/pipeline/ProbeRun.h
   vdbc/pipeline/Stages.cpp
   vdbc/pipeline/Stages.h
   vdbc/pipeline/Summary.cpp
@@ -108,6 +120,7 @@ add_library(vdbc STATIC
   ${VDBC_RENDER_SOURCES}
   ${VDBC_COMPARE_SOURCES}
   ${VDBC_DIFF_SOURCES}
+  ${VDBC_REPORT_SOURCES}
   ${VDBC_PIPELINE_SOURCES}
   ${VDBC_BENCH_SOURCES}
 )

@@ -7,6 +7,7 @@ set(VDBC_TEST_SOURCES
   TestBlockOccupancy.cpp
   TestBrickMap.cpp
   TestCli.cpp
+  TestColourThresholds.cpp
   TestConvergence.cpp
   TestExrIO.cpp
   TestOutputs.cpp
@@ -16,14 +17,18 @@ set(VDBC_TEST_SOURCES
   TestGridIO.cpp
   TestOptions.cpp
   TestPreview.cpp
+  TestProbe.cpp
+  TestProbeCli.cpp
   TestRayIntegrator.cpp
   TestReconstruction.cpp
+  TestReport.cpp
   TestSampleVectors.cpp
   TestScene.cpp
   TestSimd.cpp
   TestSkipping.cpp
   TestStability.cpp
   TestStepUnits.cpp
+  TestVectorContinue.cpp
   TestVectorMetrics.cpp
   TestVolumeLoader.cpp
 )
@@ -46,4 +51,11 @@ find_package(Python3 COMPONENTS Interpreter)
 if(Python3_Interpreter_FOUND)
   add_test(NAME Layering.FoldersIncludeOnlyFromBelow
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.py ${PROJECT_SOURCE_DIR})
+endif()
+# report.html in a real headless Chromium (skipped, exit 77, only when chromium is missing)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME ReportPage.InChromium
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/report_page_test.py
+                   $<TARGET_FILE:vdb_compare> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(ReportPage.InChromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()

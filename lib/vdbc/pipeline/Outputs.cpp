@@ -2,6 +2,7 @@
 
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/core/Text.h"
+#include "vdbc/integrate/ThresholdSpec.h"
 #include "vdbc/io/ExrIO.h"
 #include "vdbc/io/GridIO.h"
 #include "vdbc/io/Preview.h"
@@ -60,9 +61,13 @@ StringAttributes fileAttributes(const Job& job, const Scene& scene, const Render
         attrs.push_back({"vdbc.vectorMetrics", list});
         attrs.push_back({"vdbc.vectorStop", shortest(scene.vectorStop)});
     }
+    const std::vector<std::string> tauSpecs = thresholdSpecTexts(settings.integrator);
     for (int i = 0; i < scene.numTau; ++i) {
+        // An opacity threshold as its number, a colour one as QUANTITY:VALUE (ThresholdSpec.h)
         attrs.push_back({"vdbc.tau" + std::to_string(i),
-                         shortest(settings.integrator.thresholds[size_t(i)])});
+                         tauSpecs[size_t(i)].find(':') == std::string::npos
+                             ? shortest(settings.integrator.thresholds[size_t(i)])
+                             : tauSpecs[size_t(i)]});
     }
     std::string groupList;
     for (const std::string& g : settings.metrics.groups()) groupList += (groupList.empty() ? "" : ",") + g;
@@ -152,6 +157,7 @@ void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statis
         writeTextFile(p.string(), kv.second);
         record(p);
     }
+    rendered.written = std::move(all); // report.html reads them after the summary
 }
 
 } // namespace pipeline
