@@ -83,6 +83,8 @@ Report runJob(const Job& job)
         page.image = &rendered.written;
         page.outDir = job.outDir;
         page.threads = job.render.threads;
+        // The readout shows what the EXR stores: colour in half unless --exr-float
+        if (!job.outputs.exrFloat) page.halfChannels = {"R", "G", "B", "A"};
         writeReport((std::filesystem::path(job.outDir) / "report.html").string(), page);
     }
     report.table = formatTable(job, scene, rendered, stats, shown);
