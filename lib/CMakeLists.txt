@@ -33,8 +33,11 @@ set(VDBC_IO_SOURCES
 )
 # integrate: the one ray integrator: sampling, reconstruction, compositing
 set(VDBC_INTEGRATE_SOURCES
+  vdbc/integrate/AdaptiveSampling.h
   vdbc/integrate/Compositing.cpp
   vdbc/integrate/Compositing.h
+  vdbc/integrate/ExactIntegrator.h
+  vdbc/integrate/PreIntegrated.h
   vdbc/integrate/RayIntegrator.h
   vdbc/integrate/Reconstruction.h
   vdbc/integrate/Sampling.h
@@ -52,6 +55,7 @@ set(VDBC_SKIP_SOURCES
 # render: tiles of rays through each side's integrator, the variant chosen once per render
 set(VDBC_RENDER_SOURCES
   vdbc/render/Dispatch.cpp
+  vdbc/render/DispatchExact.cpp
   vdbc/render/DispatchRayCast.cpp
   vdbc/render/DispatchSlices.cpp
   vdbc/render/IntegratorImpl.h

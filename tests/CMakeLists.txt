@@ -8,6 +8,7 @@ set(VDBC_TEST_SOURCES
   TestBrickMap.cpp
   TestCli.cpp
   TestConvergence.cpp
+  TestExact.cpp
   TestExrIO.cpp
   TestGridIO.cpp
   TestPreview.cpp

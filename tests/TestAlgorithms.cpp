@@ -110,7 +110,12 @@ INSTANTIATE_TEST_SUITE_P(
                       // Splatting: the per-ray footprint normalisation makes the opacity exact,
                       // and the slabs laid end to end make the threshold distances exact
                       VariantCase{"splat", 1e-5, 1e-5},
-                      VariantCase{"splat:radius=1.5,sigma=0.6", 1e-5, 1e-5}),
+                      VariantCase{"splat:radius=1.5,sigma=0.6", 1e-5, 1e-5},
+                      // The exact reference: only the float image rounds
+                      VariantCase{"ref", 1e-6, 1e-6},
+                      VariantCase{"preint", 1e-6, 1e-5},
+                      VariantCase{"preint:step=0.37", 1e-6, 1e-5},
+                      VariantCase{"adaptive", 1e-6, 1e-5}),
     [](const ::testing::TestParamInfo<VariantCase>& info) {
         std::string n = info.param.spec;
         for (char& c : n) {

@@ -139,7 +139,8 @@ double meanSamples(const SideResult& r)
 
 bool hasStep(const AlgorithmSpec& s)
 {
-    return s.sampling == Sampling::Regular || s.sampling == Sampling::ViewSlices;
+    return s.sampling == Sampling::Regular || s.sampling == Sampling::ViewSlices ||
+           s.sampling == Sampling::PreIntegrated;
 }
 
 /// Log-log order between consecutive refinements; NaN where an error is 0 or not finite.
@@ -498,6 +499,31 @@ BenchReach reachFor(const std::vector<BenchRun>& runs, const std::string& algori
     return best;
 }
 
+std::vector<size_t> paretoFront(const std::vector<BenchRun>& runs, bool volDist)
+{
+    auto error = [&](size_t i) { return volDist ? runs[i].error.volDistRms : runs[i].error.rms; };
+    std::vector<size_t> order;
+    for (size_t i = 0; i < runs.size(); ++i) {
+        if (!std::isnan(error(i))) order.push_back(i);
+    }
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+        if (runs[a].medianSeconds != runs[b].medianSeconds) {
+            return runs[a].medianSeconds < runs[b].medianSeconds;
+        }
+        return error(a) < error(b);
+    });
+    // In increasing time, a run is on the front when its error is below every faster run's
+    std::vector<size_t> front;
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t i : order) {
+        if (error(i) < best) {
+            front.push_back(i);
+            best = error(i);
+        }
+    }
+    return front;
+}
+
 std::vector<std::pair<int, size_t>> benchRenderOrder(size_t runs, int repeats)
 {
     std::vector<std::pair<int, size_t>> order;
@@ -646,6 +672,9 @@ BenchReport runBench(const BenchJob& job)
         for (double t : job.reachTolerances) report.reach.push_back(reachFor(report.runs, a, t));
     }
 
+    report.front = paretoFront(report.runs);
+    report.volDistFront = paretoFront(report.runs, true);
+
     // Convergence: step refinement against the same algorithm at h_min / 16
     if (job.convergence) {
         for (size_t i = 0; i < specs.size(); ++i) {
@@ -744,6 +773,18 @@ BenchReport runBench(const BenchJob& job)
                 t << "\n";
             }
         }
+        for (const bool vd : {false, true}) {
+            t << "Pareto front (" << (vd ? "tau0.volDist RMS" : "RMS over RGBA")
+              << " against median time):";
+            for (size_t i : vd ? report.volDistFront : report.front) {
+                const BenchRun& r = report.runs[i];
+                t << " " << r.algorithm
+                  << (std::isnan(r.step) ? std::string() : "@" + fmt(r.step, 4)) << " ("
+                  << fmt(r.medianSeconds, 3) << " s, "
+                  << fmt(vd ? r.error.volDistRms : r.error.rms, 3) << ")";
+            }
+            t << "\n";
+        }
         for (const ConvergenceOrder& o : report.orders) {
             t << "order " << o.algorithm << " (" << o.refinement << ", " << o.measure << "):";
             for (size_t i = 0; i < o.h.size(); ++i) {
@@ -779,6 +820,10 @@ BenchReport runBench(const BenchJob& job)
                   {"tolerances", job.reachTolerances},
                   {"results", Json::array()}};
     for (const BenchReach& r : report.reach) j["reach"]["results"].push_back(reachJson(r));
+    j["front"] = {{"rule", "runs no other run beats in both median time and error, in "
+                           "increasing time (indices into runs)"},
+                  {"rms", report.front},
+                  {"volDistRms", report.volDistFront}};
     if (job.convergence) {
         j["convergenceRuns"] = Json::array();
         for (const BenchRun& r : report.convergenceRuns) j["convergenceRuns"].push_back(runJson(r));
@@ -809,20 +854,31 @@ BenchReport runBench(const BenchJob& job)
         writeTextFile(csv, runsCsv(report.source, report.reference, report.runs));
         report.files.push_back(csv);
         std::vector<std::string> messages;
-        {
+        for (const bool vd : {false, true}) {
+            // One curve per algorithm, and the Pareto front over all of them
             std::map<std::string, Curve> byAlgo;
             std::vector<std::string> order;
             for (const BenchRun& r : report.runs) {
                 if (!byAlgo.count(r.algorithm)) order.push_back(r.algorithm);
                 byAlgo[r.algorithm].title = r.algorithm;
-                byAlgo[r.algorithm].points.emplace_back(r.medianSeconds, r.error.rms);
+                byAlgo[r.algorithm].points.emplace_back(
+                    r.medianSeconds, vd ? r.error.volDistRms : r.error.rms);
             }
             std::vector<Curve> curves;
             for (const std::string& a : order) curves.push_back(byAlgo[a]);
+            Curve front;
+            front.title = "Pareto front";
+            for (size_t i : vd ? report.volDistFront : report.front) {
+                front.points.emplace_back(report.runs[i].medianSeconds,
+                                          vd ? report.runs[i].error.volDistRms
+                                             : report.runs[i].error.rms);
+            }
+            curves.push_back(front);
+            const std::string refName = analytic ? "exact reference" : report.reference;
             const std::string m = plotCurves(
-                job.outDir, "bench", "run time against error: " + report.source,
-                "median render time (s)", "RMS error over RGBA (" +
-                    std::string(analytic ? "exact reference" : "fine reference") + ")",
+                job.outDir, vd ? "bench_voldist" : "bench",
+                "run time against error: " + report.source, "median render time (s)",
+                (vd ? "RMS error of tau0.volDist (" : "RMS error over RGBA (") + refName + ")",
                 curves, job.plot, report.files);
             if (!m.empty()) messages.push_back(m);
         }

@@ -152,6 +152,13 @@ struct BenchReach
 BenchReach reachFor(const std::vector<BenchRun>& runs, const std::string& algorithm,
                     double tolerance);
 
+/// Pure: the runs on the error-against-time Pareto front: those that no other run beats in
+/// both median time and error (<= in both, < in one), over every algorithm and step, in
+/// increasing time (ties in time: the smaller error first; identical points: the first run).
+/// @a volDist: the error is error.volDistRms, else error.rms. Runs with a NaN error are left
+/// out.
+std::vector<size_t> paretoFront(const std::vector<BenchRun>& runs, bool volDist = false);
+
 struct BenchReport
 {
     std::string source;      ///< "scene:NAME" or the volume path
@@ -163,6 +170,8 @@ struct BenchReport
     std::vector<ConvergenceOrder> orders;
     /// Per spec (in the job's order), per BenchJob::reachTolerances: reachFor() over runs
     std::vector<BenchReach> reach;
+    std::vector<size_t> front;        ///< paretoFront(runs): RMS over RGBA against time
+    std::vector<size_t> volDistFront; ///< paretoFront(runs, true): tau0.volDist RMS
     std::string table;       ///< human-readable summary
     std::string json;        ///< the content of bench.json
     std::vector<std::string> files; ///< written files
@@ -180,8 +189,8 @@ std::vector<std::pair<int, size_t>> benchRenderOrder(size_t runs, int repeats);
 
 /// Run @a job. Files written into BenchJob::outDir (each through TempFile): bench.csv (one
 /// row per run), bench.json (everything in the report), bench.png (log-log RMS error against
-/// median time, one curve per algorithm) with its gnuplot script and data (bench.gp,
-/// bench.dat); with convergence also convergence.csv and convergence_step.png /
+/// median time, one curve per algorithm, and the Pareto front) with its gnuplot script and data
+/// (bench.gp, bench.dat), bench_voldist.png (the same for the tau0.volDist RMS); with convergence also convergence.csv and convergence_step.png /
 /// convergence_voxel.png (log-log error against h) with their scripts and data.
 /// @throw UsageError (bad job), InputError (volume), OutputError (files).
 BenchReport runBench(const BenchJob& job);

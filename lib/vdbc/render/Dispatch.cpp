@@ -30,6 +30,11 @@ std::unique_ptr<SideIntegrator> makeSideIntegrator(const Volume& volume, const A
         integrator = std::make_unique<detail::SplatIntegrator>(
             volume, camera, tf, settings, shared, SplatKernel{spec.radius, spec.sigma});
         break;
+    case Sampling::Exact:
+    case Sampling::PreIntegrated:
+    case Sampling::Adaptive:
+        integrator = detail::makeExactIntegrator(volume, spec, camera, tf, settings, shared);
+        break;
     }
     if (!integrator) {
         throw UsageError("spec '" + spec.canonical() + "' is not a supported combination");

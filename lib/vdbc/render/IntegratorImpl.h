@@ -731,6 +731,11 @@ std::unique_ptr<SideIntegrator> makeRayCastIntegrator(const Volume&, const Algor
 std::unique_ptr<SideIntegrator> makeSliceIntegrator(const Volume&, const AlgorithmSpec&,
                                                     const Camera&, const TransferFunction&,
                                                     const RenderSettings&, const SharedBricks&);
+/// `ref`, `preint`, `adaptive` (DispatchExact.cpp: ExactIntegrator.h, PreIntegrated.h,
+/// AdaptiveSampling.h)
+std::unique_ptr<SideIntegrator> makeExactIntegrator(const Volume&, const AlgorithmSpec&,
+                                                    const Camera&, const TransferFunction&,
+                                                    const RenderSettings&, const SharedBricks&);
 
 } // namespace detail
 } // namespace vdbc

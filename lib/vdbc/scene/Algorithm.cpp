@@ -15,6 +15,9 @@ const char* samplingName(Sampling s)
     case Sampling::ViewSlices: return "view slices";
     case Sampling::AxisSlices: return "axis slices";
     case Sampling::Splat: return "splat";
+    case Sampling::Exact: return "exact";
+    case Sampling::PreIntegrated: return "pre-integrated";
+    case Sampling::Adaptive: return "adaptive";
     }
     return "?";
 }
@@ -100,18 +103,48 @@ const std::vector<Preset>& presets()
                       {{"radius", "2", "kernel radius in voxels (truncation)"},
                        {"sigma", "0.8", "Gaussian standard deviation in voxels"}}},
                      s});
+        s = AlgorithmSpec{};
+        s.name = "ref";
+        s.sampling = Sampling::Exact;
+        p.push_back({{"ref",
+                      "exact reference: the trilinear, data-interpolated model integrated per "
+                      "smooth piece (cell faces and transfer-function control points) by "
+                      "adaptive Gauss-Kronrod to a tolerance, thresholds located exactly",
+                      {{"tol", "1e-10", "absolute tolerance per ray in opacity and in each "
+                                        "premultiplied colour channel"}}},
+                     s});
+        s = AlgorithmSpec{};
+        s.name = "preint";
+        s.sampling = Sampling::PreIntegrated;
+        p.push_back({{"preint",
+                      "pre-integrated classification (Engel, Kraus & Ertl 2001): regular steps, "
+                      "each segment's colour and opacity from a table of the continuous model "
+                      "indexed by its front and back values (linear in between)",
+                      {{"step", "0.5", "distance between samples in voxels (index units)"}}},
+                     s});
+        s = AlgorithmSpec{};
+        s.name = "adaptive";
+        s.sampling = Sampling::Adaptive;
+        p.push_back({{"adaptive",
+                      "adaptive sampling: a sample at every cell face, and per cell as many "
+                      "equal segments as the bound on the classified change over the cell's "
+                      "value range asks; cells the bound says are transparent are one segment",
+                      {{"err", "0.01", "classified change (opacity, opacity x colour) per "
+                                       "opacity unit of path allowed per segment"}}},
+                     s});
         return p;
     }();
     return sPresets;
 }
 
-double positive(const std::string& key, const std::string& value, const std::string& text)
+double positive(const std::string& key, const std::string& value, const std::string& text,
+                const char* what = "a positive number of voxels")
 {
     char* end = nullptr;
     const double x = std::strtod(value.c_str(), &end);
     if (end == value.c_str() || *end != '\0' || !std::isfinite(x) || !(x > 0.0)) {
         throw UsageError(key + "='" + value + "' in spec '" + text +
-                         "' must be a positive number of voxels");
+                         "' must be " + what);
     }
     return x;
 }
@@ -132,6 +165,18 @@ std::string AlgorithmSpec::canonical() const
     s << name;
     if (sampling == Sampling::Splat) {
         s << ":radius=" << radius << ",sigma=" << sigma;
+        return s.str();
+    }
+    if (sampling == Sampling::Exact) {
+        s << ":tol=" << tol;
+        return s.str();
+    }
+    if (sampling == Sampling::PreIntegrated) {
+        s << ":step=" << step;
+        return s.str();
+    }
+    if (sampling == Sampling::Adaptive) {
+        s << ":err=" << err;
         return s.str();
     }
     s << ":recon=" << reconstructionName(recon)
@@ -209,6 +254,10 @@ AlgorithmSpec parseAlgorithmSpec(const std::string& text)
             spec.radius = positive(key, value, text);
         } else if (key == "sigma") {
             spec.sigma = positive(key, value, text);
+        } else if (key == "tol") {
+            spec.tol = positive(key, value, text, "a positive number (opacity)");
+        } else if (key == "err") {
+            spec.err = positive(key, value, text, "a positive number (opacity per unit)");
         }
     }
     // The polygon approximation needs samples on cell faces

@@ -13,6 +13,9 @@
 /// | `shearwarp`  | trilinear (bilinear in the slice) | colour | slices of one volume axis |
 /// | `projection` | polygon approximation (triangle) | colour | cell faces              |
 /// | `splat`      | voxel with a distance function   | colour | irregular (closest approach) |
+/// | `ref`        | trilinear cell          | data   | exact: adaptive Gauss-Kronrod per smooth piece |
+/// | `preint`     | trilinear cell, linear per segment | data | regular steps, pre-integrated segments |
+/// | `adaptive`   | trilinear cell          | data   | cell faces, subdivided per cell by a bound |
 ///
 /// Grammar: `name[:key=value[,key=value...]]`; ':' and ',' both separate key=value pairs, so
 /// `regular:step=0.25:recon=nearest` and `regular:step=0.25,recon=nearest` are the same spec.
@@ -29,7 +32,10 @@ enum class Sampling {
     CellFace,   ///< every crossing of an index-space integer plane (trilinear cell face)
     ViewSlices, ///< intersections with view-aligned planes (3D-texture slicing)
     AxisSlices, ///< crossings of the integer planes of one volume axis (shear-warp)
-    Splat       ///< closest approach to every voxel whose kernel the ray crosses
+    Splat,      ///< closest approach to every voxel whose kernel the ray crosses
+    Exact,      ///< `ref`: no samples; the model integrated piece by piece (ExactIntegrator.h)
+    PreIntegrated, ///< `preint`: regular steps, segments from a pre-integration table
+    Adaptive    ///< `adaptive`: cell faces plus a per-cell count of segments from a bound
 };
 
 enum class Reconstruction {
@@ -55,6 +61,8 @@ struct AlgorithmSpec
     double step = 0.5;             ///< regular: step in voxels; texture: slice spacing in voxels
     double radius = 2.0;           ///< splat: kernel radius in voxels
     double sigma = 0.8;            ///< splat: Gaussian standard deviation in voxels
+    double tol = 1e-10;            ///< ref: absolute tolerance in opacity (and each channel) per ray
+    double err = 0.01;             ///< adaptive: classified change per opacity unit per segment
 
     /// The fully resolved spec, every key with its value: parses back to the same spec.
     std::string canonical() const;
