@@ -37,6 +37,7 @@ set(VDBC_INTEGRATE_SOURCES
   vdbc/integrate/Compositing.cpp
   vdbc/integrate/Compositing.h
   vdbc/integrate/ExactIntegrator.h
+  vdbc/integrate/GaussKronrod.h
   vdbc/integrate/PreIntegrated.h
   vdbc/integrate/RayIntegrator.h
   vdbc/integrate/Reconstruction.h

@@ -298,23 +298,29 @@ TEST(Exact, RendersTheRampSceneExactly)
 
 TEST(Exact, RegularConvergesToRefAtOrderTwo)
 {
-    // A true oracle: on the Gaussian scene (a curved field, trilinear between voxels) the
-    // regular variant's error against ref falls as step^2
+    // A true oracle: on the Gaussian scene (a curved field, trilinear between voxels, 33^3) the
+    // regular variant's error against ref falls as step^2 (docs/ACCURACY.md: the segment rule;
+    // the kinks of the trilinear model at cell faces cost O(h^2) each, with a constant that
+    // depends on where the steps fall, so the order between two steps scatters around 2 and
+    // the order over the whole range, 8x in the step, is the sharper test)
     const auto scene = makeAnalyticScene("gaussian");
-    const Volume vol = scene->makeVolume(17);
+    const Volume vol = scene->makeVolume(scene->defaultResolution());
     const Camera cam = test::sceneCamera(*scene, 8);
     const SideResult ref = test::renderScene(*scene, vol, "ref", cam);
     std::vector<double> e;
-    const std::vector<double> hs{1.0, 0.5, 0.25};
+    const std::vector<double> hs{0.5, 0.25, 0.125, 0.0625};
     for (double h : hs) {
         e.push_back(test::rmsBetween(
             test::renderScene(*scene, vol, "regular:step=" + std::to_string(h), cam), ref));
     }
     for (size_t i = 0; i + 1 < hs.size(); ++i) {
         const double p = test::order(e[i], e[i + 1], hs[i], hs[i + 1]);
-        EXPECT_GE(p, 1.85) << e[i] << " -> " << e[i + 1];
-        EXPECT_LE(p, 2.15) << e[i] << " -> " << e[i + 1];
+        EXPECT_GE(p, 1.6) << e[i] << " -> " << e[i + 1];
+        EXPECT_LE(p, 2.4) << e[i] << " -> " << e[i + 1];
     }
+    const double p = test::order(e.front(), e.back(), hs.front(), hs.back());
+    EXPECT_GE(p, 1.85) << e.front() << " -> " << e.back();
+    EXPECT_LE(p, 2.15) << e.front() << " -> " << e.back();
 }
 
 // ------------------------------------------------------------------------------------------

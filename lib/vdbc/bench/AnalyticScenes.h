@@ -37,6 +37,7 @@
 
 #include "vdbc/scene/Camera.h"
 #include "vdbc/integrate/Compositing.h"
+#include "vdbc/integrate/GaussKronrod.h"
 #include "vdbc/render/Render.h"
 #include "vdbc/scene/TransferFunction.h"
 #include "vdbc/core/Volume.h"
@@ -156,16 +157,9 @@ void gaussKronrodPanel(F& f, double a, double b, std::array<double, N>& k15,
                        std::array<double, N>& g7)
 {
     // QUADPACK's qk15 nodes and weights
-    static const double xgk[8] = {0.991455371120812639206854697526329, 0.949107912342758524526189684047851,
-                                  0.864864423359769072789712788640926, 0.741531185599394439863864773280788,
-                                  0.586087235467691130294144845693013, 0.405845151377397166906606412076961,
-                                  0.207784955007898467600689403773245, 0.000000000000000000000000000000000};
-    static const double wgk[8] = {0.022935322010529224963732008058970, 0.063092092629978553290700663189204,
-                                  0.104790010322250183839876322541518, 0.140653259715525918745189590510238,
-                                  0.169004726639267902826583426598550, 0.190350578064785409913256402421014,
-                                  0.204432940075298892414161999234649, 0.209482141084727828012999174891714};
-    static const double wg[4] = {0.129484966168869693270611432679082, 0.279705391489276667901467771423780,
-                                 0.381830050505118944950369775488975, 0.417959183673469387755102040816327};
+    const double* xgk = Qk15::xgk;
+    const double* wgk = Qk15::wgk;
+    const double* wg = Qk15::wg;
     const double c = 0.5 * (a + b), h = 0.5 * (b - a);
     k15.fill(0.0);
     g7.fill(0.0);

@@ -48,6 +48,7 @@
 #pragma once
 
 #include "vdbc/integrate/Compositing.h"
+#include "vdbc/integrate/GaussKronrod.h"
 #include "vdbc/integrate/Reconstruction.h"
 #include "vdbc/integrate/Sampling.h"
 #include "vdbc/scene/TransferFunction.h"
@@ -306,16 +307,9 @@ struct KronrodRule
 private:
     KronrodRule()
     {
-        static const double xgk[8] = {0.991455371120812639206854697526329, 0.949107912342758524526189684047851,
-                                      0.864864423359769072789712788640926, 0.741531185599394439863864773280788,
-                                      0.586087235467691130294144845693013, 0.405845151377397166906606412076961,
-                                      0.207784955007898467600689403773245, 0.0};
-        static const double wgk[8] = {0.022935322010529224963732008058970, 0.063092092629978553290700663189204,
-                                      0.104790010322250183839876322541518, 0.140653259715525918745189590510238,
-                                      0.169004726639267902826583426598550, 0.190350578064785409913256402421014,
-                                      0.204432940075298892414161999234649, 0.209482141084727828012999174891714};
-        static const double wg[4] = {0.129484966168869693270611432679082, 0.279705391489276667901467771423780,
-                                     0.381830050505118944950369775488975, 0.417959183673469387755102040816327};
+        const double* xgk = Qk15::xgk;
+        const double* wgk = Qk15::wgk;
+        const double* wg = Qk15::wg;
         for (int j = 0; j < N; ++j) {
             const int i = j < 7 ? j : N - 1 - j; // index into the positive half
             x[j] = j < 7 ? -xgk[i] : xgk[i];
@@ -351,13 +345,14 @@ class ExactAccumulator
 public:
     /// @param origin ray time volume distances are measured from
     /// @param chord the ray's length in the domain (world): the tolerance is spread over it
+    /// @param minWidth no panel narrower than this fraction of the chord is bisected
     ExactAccumulator(const ExactTransfer& tf, const IntegratorSettings& s, double tol,
                      RayRecord& rec, double origin, double chord, bool thresholds,
-                     double stopOpacity, ExactRayStats& stats)
+                     double stopOpacity, ExactRayStats& stats, double minWidth = 1e-12)
         : mTf(tf)
         , mInvUnit(1.0 / s.opacityUnit)
         , mTolRate(tol / std::max(chord, std::numeric_limits<double>::min()))
-        , mMinWidth(1e-12 * std::max(chord, 1e-300))
+        , mMinWidth(minWidth * std::max(chord, 1e-300))
         , mRec(rec)
         , mOrigin(origin)
         , mStats(stats)

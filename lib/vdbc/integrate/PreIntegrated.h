@@ -9,7 +9,8 @@
 /// inside the segment included, the TF's control points inside the segment handled), so the
 /// transfer function's high frequencies are integrated exactly instead of being sampled. The
 /// table holds, for the regular segment length d (step times the voxel size) and u_f, u_b on
-/// an n x n grid over [0, 1] (bilinear between nodes, values outside clamped), the per-unit
+/// an n x n grid over [0, 1] (linear on the two triangles of each table cell, split along the diagonal of constant
+/// segments; values outside clamped), the per-unit
 /// opacity a = 1 - exp(-tau unit / d) and the colour C / (1 - exp(-tau)); the compositing is
 /// every variant's (RayAccumulator::addSlab: alpha = 1 - (1 - a)^(d / unit) gives back
 /// 1 - exp(-tau); thresholds located inside the segment as for a slab of constant
@@ -53,7 +54,8 @@ public:
     double length() const { return mLength; }
 
     /// The segment of @a length from normalised value @a uf to @a ub (linear in between): its
-    /// per-unit opacity and (not premultiplied) colour, from the continuous model to 1e-9.
+    /// per-unit opacity and (not premultiplied) colour, from the continuous model to 1e-8 (panels
+    /// no narrower than 1e-6 of the segment: a log singularity where a reaches 1 stops there).
     static Rgba segment(const ExactTransfer& tf, double uf, double ub, double length, double unit)
     {
         IntegratorSettings s;
@@ -61,7 +63,7 @@ public:
         s.opacityUnit = unit;
         RayRecord rec;
         ExactRayStats stats;
-        ExactAccumulator acc(tf, s, 1e-9, rec, 0.0, length, false, 2.0, stats);
+        ExactAccumulator acc(tf, s, 1e-8, rec, 0.0, length, false, 2.0, stats, 1e-6);
         ExactCell cell;
         cell.length = length;
         const double vf = tf.denormalise(uf), vb = tf.denormalise(ub);
@@ -77,23 +79,26 @@ public:
         return Rgba{clamp01(r.rgba[0] / A), clamp01(r.rgba[1] / A), clamp01(r.rgba[2] / A), clamp01(a)};
     }
 
-    /// Bilinear look-up at (uf, ub), each clamped to [0, 1].
+    /// Look-up at (uf, ub), each clamped to [0, 1]: linear on the two triangles of each table
+    /// cell split along its diagonal u_f = u_b, so that a segment of constant value (on the
+    /// diagonal) interpolates between the two diagonal nodes only (exact for a linear TF).
     Rgba lookup(float uf, float ub) const
     {
         const float m = float(mN - 1);
         const float x = std::min(std::max(uf, 0.0f), 1.0f) * m, y = std::min(std::max(ub, 0.0f), 1.0f) * m;
         const int i = std::min(int(x), mN - 2), j = std::min(int(y), mN - 2);
         const float fx = x - float(i), fy = y - float(j);
-        const Rgba* row0 = &mTable[size_t(i) * size_t(mN) + size_t(j)];
-        const Rgba* row1 = row0 + mN;
-        auto lerp2 = [&](int k) {
-            const float* a = &row0[0].r + k;
-            const float* b = &row0[1].r + k;
-            const float* c = &row1[0].r + k;
-            const float* d = &row1[1].r + k;
-            return (1.0f - fx) * ((1.0f - fy) * *a + fy * *b) + fx * ((1.0f - fy) * *c + fy * *d);
-        };
-        return Rgba{lerp2(0), lerp2(1), lerp2(2), lerp2(3)};
+        const Rgba& v00 = mTable[size_t(i) * size_t(mN) + size_t(j)];
+        const Rgba& v11 = mTable[size_t(i + 1) * size_t(mN) + size_t(j + 1)];
+        // The third corner and the three weights of the triangle holding (fx, fy)
+        const bool lower = fx >= fy;
+        const Rgba& v3 = lower ? mTable[size_t(i + 1) * size_t(mN) + size_t(j)]
+                               : mTable[size_t(i) * size_t(mN) + size_t(j + 1)];
+        const float w00 = lower ? 1.0f - fx : 1.0f - fy;
+        const float w3 = lower ? fx - fy : fy - fx;
+        const float w11 = lower ? fy : fx;
+        return Rgba{w00 * v00.r + w3 * v3.r + w11 * v11.r, w00 * v00.g + w3 * v3.g + w11 * v11.g,
+                    w00 * v00.b + w3 * v3.b + w11 * v11.b, w00 * v00.a + w3 * v3.a + w11 * v11.a};
     }
 
 private:
