@@ -6,6 +6,7 @@
 #include "support/Scenes.h"
 
 #include <vdbc/bench/AnalyticScenes.h>
+#include <vdbc/bench/Bench.h>
 #include <vdbc/core/Exceptions.h>
 #include <vdbc/integrate/ExactIntegrator.h>
 #include <vdbc/integrate/PreIntegrated.h>
@@ -420,4 +421,23 @@ TEST(Adaptive, ConvergesToRefAndSkipsTransparentCells)
     const SideResult c = renderSide(vol, parseAlgorithmSpec("cellface"), cam, clear, rs, "A");
     EXPECT_EQ(a.image.find("A.nSamples")->data, c.image.find("A.nSamples")->data);
     EXPECT_EQ(a.image.find("A.A")->data, c.image.find("A.A")->data);
+}
+
+TEST(BenchFront, ParetoFrontIsTheRunsNoOtherBeats)
+{
+    // Hand-made runs (time, RMS, volDist RMS): the front in increasing time keeps a run when
+    // its error is below every faster run's
+    auto run = [](double s, double rms, double vd) {
+        BenchRun r;
+        r.medianSeconds = s;
+        r.error.rms = rms;
+        r.error.volDistRms = vd;
+        return r;
+    };
+    const std::vector<BenchRun> runs{run(1.0, 1e-2, 0.5),  run(2.0, 1e-3, 0.6),
+                                     run(1.5, 2e-2, 0.1),  run(3.0, 1e-3, 0.05),
+                                     run(0.5, std::nan(""), 0.9), run(4.0, 1e-4, std::nan(""))};
+    EXPECT_EQ(paretoFront(runs), (std::vector<size_t>{0, 1, 5}));
+    EXPECT_EQ(paretoFront(runs, true), (std::vector<size_t>{4, 0, 2, 3}));
+    EXPECT_TRUE(paretoFront({}).empty());
 }
