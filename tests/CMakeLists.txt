@@ -9,6 +9,7 @@ set(VDBC_TEST_SOURCES
   TestCli.cpp
   TestColourThresholds.cpp
   TestConvergence.cpp
+  TestExact.cpp
   TestExrIO.cpp
   TestOutputs.cpp
   TestOutputsCli.cpp
