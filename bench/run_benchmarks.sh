@@ -130,9 +130,9 @@ def camera_of(s):
     lo, hi = s["sides"]["A"]["volume"]["worldBBox"]
     c = [(a + b) / 2 for a, b in zip(lo, hi)]
     r = 0.5 * math.sqrt(sum((b - a) ** 2 for a, b in zip(lo, hi)))
-    cam = s["effective"]["camera"]
-    hw = float(re.search(r"halfWidth ([0-9.eE+-]+)", cam).group(1))
-    fwd = [float(x) for x in re.search(r"forward \[([^\]]*)\]", cam).group(1).split(",")]
+    cam = s["effective"]["camera"]  # an object (docs/summary.schema.json)
+    hw = float(cam["halfWidth"])
+    fwd = [float(x) for x in cam["forward"]]
     assert abs(hw - r) < 1e-9 * max(1.0, r), (hw, r)
     eye = [ci - fi * r for ci, fi in zip(c, fwd)]
     return eye, c, hw

@@ -60,8 +60,12 @@ set(VDBC_RENDER_SOURCES
 )
 # compare: image statistics, sample-vector metrics
 set(VDBC_COMPARE_SOURCES
+  vdbc/compare/Gates.cpp
+  vdbc/compare/Gates.h
   vdbc/compare/Metrics.cpp
   vdbc/compare/Metrics.h
+  vdbc/compare/RunGates.cpp
+  vdbc/compare/RunGates.h
   vdbc/compare/SampleVectors.cpp
   vdbc/compare/SampleVectors.h
   vdbc/compare/VectorMetrics.cpp
@@ -71,6 +75,8 @@ set(VDBC_COMPARE_SOURCES
 set(VDBC_PIPELINE_SOURCES
   vdbc/pipeline/Pipeline.cpp
   vdbc/pipeline/Pipeline.h
+  vdbc/pipeline/SummaryJson.cpp
+  vdbc/pipeline/SummaryJson.h
 )
 # bench: the bench command: run time against error, analytic scenes
 set(VDBC_BENCH_SOURCES
@@ -100,5 +106,9 @@ target_link_libraries(vdbc
   PRIVATE OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE PNG::PNG ZLIB::ZLIB nlohmann_json::nlohmann_json
           vdbc_warnings vdbc_sanitize)
 target_link_libraries(vdbc PUBLIC vdbc_sanitize)
+# The Python module links this static library, compiled as for an executable (Debian's default
+# -fPIE: the same code as the tool's), into its shared object with -Bsymbolic (python/). Only
+# the thread-local error text needs a model that a shared object can hold.
+set_source_files_properties(vdbc/io/ExrIO.cpp PROPERTIES COMPILE_OPTIONS -ftls-model=global-dynamic)
 # OpenVDB's headers cost 5-30 s per translation unit: parse them once.
 target_precompile_headers(vdbc PRIVATE <openvdb/openvdb.h>)

@@ -9,6 +9,8 @@ set(VDBC_TEST_SOURCES
   TestCli.cpp
   TestConvergence.cpp
   TestExrIO.cpp
+  TestGates.cpp
+  TestGating.cpp
   TestGridIO.cpp
   TestPreview.cpp
   TestRayIntegrator.cpp
@@ -34,3 +36,16 @@ if(VDBC_USE_MIMALLOC)
 endif()
 add_dependencies(vdbc_tests vdb_compare vdbc_make_volumes)
 gtest_discover_tests(vdbc_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# summary.json and --json against docs/summary.schema.json, with python3 -m pytest and Debian's
+# python3-jsonschema (tools/bootstrap.sh installs both)
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME python.summary_schema
+           COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                   ${PROJECT_SOURCE_DIR}/tests/python/test_summary_schema.py)
+  set_tests_properties(python.summary_schema PROPERTIES TIMEOUT 600
+    ENVIRONMENT "VDBC_TOOL_PATH=$<TARGET_FILE:vdb_compare>;VDBC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+else()
+  message(STATUS "python.summary_schema test skipped: no Python 3 interpreter")
+endif()

@@ -96,7 +96,7 @@ TEST(Cli, CompareAgainstItselfIsExactlyZero)
     }
 }
 
-TEST(Cli, TwoAlgorithmsDifferAndFailAboveSetsExitCode1)
+TEST(Cli, TwoAlgorithmsDifferAndFailAboveSetsExitCode2)
 {
     TempDir dir;
     const std::string base = "compare " + kHipip +
@@ -105,9 +105,10 @@ TEST(Cli, TwoAlgorithmsDifferAndFailAboveSetsExitCode1)
     ASSERT_EQ(r.exitCode, 0) << r.output;
     const auto summary = nlohmann::json::parse(readFile(dir.path() + "/summary.json"));
     EXPECT_GT(summary["difference"]["image"]["rms"].get<double>(), 0.0);
-    EXPECT_EQ(summary["sides"]["B"]["spec"].get<std::string>(), "cellface:recon=trilinear,value=data");
+    EXPECT_EQ(summary["sides"]["B"]["spec"]["canonical"].get<std::string>(),
+              "cellface:recon=trilinear,value=data");
     r = runTool(base + " --fail-above 0");
-    EXPECT_EQ(r.exitCode, 1) << r.output;
+    EXPECT_EQ(r.exitCode, 2) << r.output; // a failure, as idiff's
     r = runTool(base + " --fail-above 1");
     EXPECT_EQ(r.exitCode, 0) << r.output;
 }
@@ -190,24 +191,24 @@ TEST(Cli, BadInputGivesMessageAndExitCode)
         std::string message;
     };
     const std::vector<Case> cases = {
-        {"frobnicate", 2, "unknown command 'frobnicate'"},
-        {"compare volumes/nope.vdb --b cellface" + o, 2, "nope.vdb"},
-        {"compare " + kCube + " --b warp" + o, 2, "unknown algorithm 'warp'"},
-        {"compare " + kCube + " --b regular:stepp=1" + o, 2, "valid keys: step, recon, value, weighted"},
-        {"compare " + kCube + " --b regular:recon=bicubic" + o, 2, "valid: nearest, trilinear, quadratic, cubic, triangle"},
-        {"compare " + kCube + " --b regular:recon=triangle" + o, 2, "needs samples on cell faces"},
-        {"compare " + kCube + " --b regular:step=-1" + o, 2, "positive"},
-        {"compare " + kCube + " --b cellface --threshold 1.5" + o, 2, "[0, 1]"},
-        {"compare " + kCube + " --b cellface --threshold 0.995" + o, 2, "exceeds --stop-opacity"},
-        {"compare " + kCube + " --b cellface --projection fisheye" + o, 2, "orthographic"},
-        {"compare " + kCube + " --b cellface --res 0x10" + o, 2, "--res"},
-        {"compare " + kCube + " --b cellface --tf /nonexistent.tf" + o, 2, "neither a built-in"},
-        {"compare " + kCube + " --b cellface --range 5,1" + o, 2, "LO < HI"},
-        {"compare " + kCube + " --b cellface --bogus 3" + o, 2, "bogus"},
-        {"compare " + kCube + " --b cellface", 2, "-o DIR"},
-        {"compare " + kCube + o, 2, "two volumes, or one volume and --b"},
-        {"compare volumes/cortex_sphere_levelset.vdb --b cellface" + o, 2, "--levelset fog"},
-        {"compare " + kCube + " --b cellface -o /proc/forbidden", 3, "output"},
+        {"frobnicate", 3, "unknown command 'frobnicate'"},
+        {"compare volumes/nope.vdb --b cellface" + o, 4, "nope.vdb"},
+        {"compare " + kCube + " --b warp" + o, 3, "unknown algorithm 'warp'"},
+        {"compare " + kCube + " --b regular:stepp=1" + o, 3, "valid keys: step, recon, value, weighted"},
+        {"compare " + kCube + " --b regular:recon=bicubic" + o, 3, "valid: nearest, trilinear, quadratic, cubic, triangle"},
+        {"compare " + kCube + " --b regular:recon=triangle" + o, 3, "needs samples on cell faces"},
+        {"compare " + kCube + " --b regular:step=-1" + o, 3, "positive"},
+        {"compare " + kCube + " --b cellface --threshold 1.5" + o, 3, "[0, 1]"},
+        {"compare " + kCube + " --b cellface --threshold 0.995" + o, 3, "exceeds --stop-opacity"},
+        {"compare " + kCube + " --b cellface --projection fisheye" + o, 3, "orthographic"},
+        {"compare " + kCube + " --b cellface --res 0x10" + o, 3, "--res"},
+        {"compare " + kCube + " --b cellface --tf /nonexistent.tf" + o, 4, "neither a built-in"},
+        {"compare " + kCube + " --b cellface --range 5,1" + o, 3, "LO < HI"},
+        {"compare " + kCube + " --b cellface --bogus 3" + o, 3, "bogus"},
+        {"compare " + kCube + " --b cellface", 3, "-o DIR"},
+        {"compare " + kCube + o, 3, "two volumes, or one volume and --b"},
+        {"compare volumes/cortex_sphere_levelset.vdb --b cellface" + o, 4, "--levelset fog"},
+        {"compare " + kCube + " --b cellface -o /proc/forbidden", 5, "output"},
     };
     for (const Case& c : cases) {
         const auto r = runTool(c.args);
@@ -222,7 +223,7 @@ TEST(Cli, TransferFunctionErrorsNameTheLine)
     const std::string tf = dir.path() + "/bad.tf";
     std::ofstream(tf) << "# comment\n0 0 0 0 0\n0.5 1 1 1\n";
     auto r = runTool("compare " + kCube + " --b cellface --tf " + tf + " -o " + dir.path() + "/o");
-    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_EQ(r.exitCode, 4); // an input error
     EXPECT_EQ(contains(r.output, "line 3"), "");
     std::ofstream(tf) << "0 0 0 0 0\n0.7 1 1 1 1\n0.6 1 1 1 1\n";
     r = runTool("compare " + kCube + " --b cellface --tf " + tf + " -o " + dir.path() + "/o");
@@ -239,7 +240,7 @@ TEST(Cli, FailedRunLeavesEarlierResultsIntact)
     const std::string before = readFile(dir.path() + "/compare.exr");
     // A run that fails on input after the folder exists must not touch the old files
     const auto r = runTool("compare " + kCube + " volumes/nope.vdb --res 8x8 -q -o " + dir.path());
-    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_EQ(r.exitCode, 4);
     EXPECT_TRUE(readFile(dir.path() + "/compare.exr") == before);
     // No temporary files are left behind
     for (const auto& e : fs::directory_iterator(dir.path())) {
@@ -256,7 +257,7 @@ TEST(Cli, InputIsNeverOverwritten)
     const std::string before = readFile(input);
     const auto r = runTool("compare " + input + " --b cellface --raw-dims 64,64,64 --raw-type u8 "
                            "--res 8x8 -q -o " + dir.path());
-    EXPECT_EQ(r.exitCode, 3) << r.output;
+    EXPECT_EQ(r.exitCode, 5) << r.output;
     EXPECT_EQ(contains(r.output, "overwrite the input"), "");
     EXPECT_TRUE(readFile(input) == before);
 }
@@ -281,10 +282,10 @@ TEST(Cli, VectorMetricsAreWrittenEverywhere)
               std::string::npos);
     // Bad lists and render refuse with a message
     auto bad = runTool("compare " + kHipip + " --b cellface --vector-metrics dot:purple -o " + dir.path());
-    EXPECT_EQ(bad.exitCode, 2);
+    EXPECT_EQ(bad.exitCode, 3);
     EXPECT_EQ(contains(bad.output, "purple"), "");
     bad = runTool("render " + kHipip + " --vector-metrics dot:red -o " + dir.path());
-    EXPECT_EQ(bad.exitCode, 2);
+    EXPECT_EQ(bad.exitCode, 3);
 }
 
 TEST(Cli, BenchWritesCsvJsonAndReportsErrors)
@@ -305,10 +306,10 @@ TEST(Cli, BenchWritesCsvJsonAndReportsErrors)
     EXPECT_EQ(j["reach"]["results"][2]["algorithm"], "cellface");
     EXPECT_EQ(j["reach"]["results"][2]["reached"], true);
     const auto bad = runTool("bench --scene nowhere -o " + dir.path());
-    EXPECT_EQ(bad.exitCode, 2);
+    EXPECT_EQ(bad.exitCode, 3);
     EXPECT_EQ(contains(bad.output, "nowhere"), "");
     const auto badReach = runTool("bench --scene box --reach 0.01,-1 -o " + dir.path());
-    EXPECT_EQ(badReach.exitCode, 2);
+    EXPECT_EQ(badReach.exitCode, 3);
     EXPECT_EQ(contains(badReach.output, "--reach"), "");
 }
 
@@ -551,7 +552,7 @@ TEST(Cli, MetricsUnknownGroupIsAUsageError)
     for (const std::string list : {"samples,bogus", "Image", "taus", "image,,tau", "''"}) {
         const auto r = runTool("compare " + kCube + " --b cellface --metrics " + list + " -o " +
                                dir.path() + "/out");
-        EXPECT_EQ(r.exitCode, 2) << list << "\n" << r.output;
+        EXPECT_EQ(r.exitCode, 3) << list << "\n" << r.output;
         EXPECT_EQ(contains(r.output, "usage error: --metrics"), "") << list;
         EXPECT_EQ(contains(r.output, choices), "") << list;
         EXPECT_FALSE(fs::exists(dir.path() + "/out/compare.exr")) << list;
@@ -625,7 +626,7 @@ TEST(Cli, BrickMbZeroGivesTheSameRenderExrAndBadValuesAreUsageErrors)
     for (const char* bad : {"-1", "nan", "2e9", "lots"}) {
         TempDir out;
         r = runTool(args + " --brick-mb " + bad + " -o " + out.path() + "/out");
-        EXPECT_EQ(r.exitCode, 2) << bad << "\n" << r.output;
+        EXPECT_EQ(r.exitCode, 3) << bad << "\n" << r.output;
         EXPECT_EQ(contains(r.output, "brick-mb"), "") << bad;
         EXPECT_FALSE(fs::exists(out.path() + "/out/render.exr")) << bad;
     }
@@ -740,7 +741,7 @@ TEST(Cli, OutputFilesCanBeLeftOutAndUncompressedExrHoldsTheSamePixels)
     EXPECT_NE(std::find(grids.begin(), grids.end(), "A_tau1_hits"), grids.end());
 
     r = runTool(args + " --exr-compression piz -o " + bad.path());
-    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_EQ(r.exitCode, 3) << r.output;
     EXPECT_EQ(contains(r.output, "--exr-compression 'piz' is invalid; valid choices: zip, none"), "");
     EXPECT_FALSE(fs::exists(bad.path() + "/summary.json"));
 }

@@ -1,8 +1,16 @@
-add_executable(vdb_compare
-  vdb_compare/main.cpp
+# The option layer of every subcommand, shared by the tool and the Python module (which runs
+# the same parser on the keyword options it is given)
+add_library(vdbc_options STATIC
+  vdb_compare/GateOptions.cpp
+  vdb_compare/GateOptions.h
   vdb_compare/Options.cpp
   vdb_compare/Options.h)
-target_link_libraries(vdb_compare PRIVATE vdbc::vdbc Boost::program_options nlohmann_json::nlohmann_json vdbc_warnings)
+target_include_directories(vdbc_options PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/vdb_compare)
+target_link_libraries(vdbc_options PUBLIC vdbc::vdbc PRIVATE Boost::program_options vdbc_warnings)
+target_precompile_headers(vdbc_options REUSE_FROM vdbc)
+
+add_executable(vdb_compare vdb_compare/main.cpp)
+target_link_libraries(vdb_compare PRIVATE vdbc_options vdbc::vdbc nlohmann_json::nlohmann_json vdbc_warnings)
 target_precompile_headers(vdb_compare REUSE_FROM vdbc)
 if(VDBC_USE_MIMALLOC)
   # Debian's libmimalloc overrides malloc/free/new/delete: linked ahead of libstdc++ and libc

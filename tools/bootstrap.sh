@@ -14,7 +14,8 @@ jobs=${JOBS:-$(nproc)}
 
 packages=(cmake g++ make ccache libopenvdb-dev libboost-iostreams-dev zlib1g-dev libtbb-dev
           libopenexr-dev libimath-dev libboost-program-options-dev libpng-dev
-          nlohmann-json3-dev libgtest-dev gnuplot-nox libmimalloc-dev libdeflate-dev pkg-config)
+          nlohmann-json3-dev libgtest-dev gnuplot-nox libmimalloc-dev libdeflate-dev pkg-config
+          python3-dev python3-numpy python3-pytest python3-jsonschema pybind11-dev)
 
 # Install only what is missing (apt-get needs root: use sudo when not root)
 missing=()
