@@ -1,8 +1,8 @@
 # The Python module vdbcompare: python/vdbcompare/__init__.py and the native _vdbcompare, which
-# runs the tool's own option layer (vdbc_options) and vdbc::runJob. Built into
+# runs the tool's own option layer (vdbc::cli) and vdbc::runJob. Built into
 # ${CMAKE_BINARY_DIR}/python/vdbcompare: PYTHONPATH=build/python python3 -c "import vdbcompare".
 pybind11_add_module(_vdbcompare MODULE _vdbcompare.cpp)
-target_link_libraries(_vdbcompare PRIVATE vdbc_options vdbc::vdbc vdbc_warnings)
+target_link_libraries(_vdbcompare PRIVATE vdbc::cli vdbc::vdbc vdbc_warnings)
 # vdbc and vdbc_options are position-independent executable code (PIE, Debian's default, as the
 # tool's): their symbols must bind inside the module, which -Bsymbolic does
 target_link_options(_vdbcompare PRIVATE -Wl,-Bsymbolic)

@@ -1,13 +1,13 @@
 /// @file _vdbcompare.cpp
 /// @brief The native part of the Python module vdbcompare (python/vdbcompare/__init__.py):
 /// one call, run(argv), that parses a command line with the command-line tool's own option
-/// layer (tools/vdb_compare/Options.cpp: the same options, defaults and validation), runs the
+/// layer (lib/vdbc/cli/Options.cpp, the tool's: the same options, defaults and validation), runs the
 /// job with vdbc::runJob and returns the summary, the table and every channel.
 ///
 /// vdbc's exceptions become Python exceptions with the same messages: vdbcompare.Error and
 /// its subclasses UsageError (also a ValueError), InputError and OutputError (also OSError).
 
-#include "Options.h"
+#include <vdbc/cli/Options.h>
 
 #include <vdbc/core/Exceptions.h>
 #include <vdbc/io/ExrIO.h>
@@ -43,8 +43,8 @@ py::dict run(const std::vector<std::string>& args)
     std::vector<const char*> argv;
     argv.reserve(args.size());
     for (const std::string& a : args) argv.push_back(a.c_str());
-    vdbc_cli::ParsedCommand pc = vdbc_cli::parseCommandLine(int(argv.size()), argv.data());
-    if (pc.command != vdbc_cli::Command::Compare && pc.command != vdbc_cli::Command::Render) {
+    vdbc::cli::ParsedCommand pc = vdbc::cli::parseCommandLine(int(argv.size()), argv.data());
+    if (pc.command != vdbc::cli::Command::Compare && pc.command != vdbc::cli::Command::Render) {
         throw vdbc::UsageError("the module runs compare and render only");
     }
     pc.job.keepImage = true;
@@ -72,11 +72,11 @@ PYBIND11_MODULE(_vdbcompare, m)
     // Registered base first: pybind11 tries the most recently registered translator first
     static py::exception<vdbc::Error> error(m, "Error");
     static py::exception<vdbc::UsageError> usage(m, "UsageError",
-                                                 py::make_tuple(error, PyExc_ValueError));
+                                                 py::make_tuple(error, py::handle(PyExc_ValueError)));
     static py::exception<vdbc::InputError> input(m, "InputError",
-                                                 py::make_tuple(error, PyExc_OSError));
+                                                 py::make_tuple(error, py::handle(PyExc_OSError)));
     static py::exception<vdbc::OutputError> output(m, "OutputError",
-                                                   py::make_tuple(error, PyExc_OSError));
+                                                   py::make_tuple(error, py::handle(PyExc_OSError)));
     py::register_exception_translator([](std::exception_ptr p) {
         try {
             if (p) std::rethrow_exception(p);

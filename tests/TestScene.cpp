@@ -293,7 +293,7 @@ TEST(Metrics, DifferenceStatisticsByHand)
     a.channels[3].data[1] = 0.4f;
     a.channels[4].data = {1.0f, NAN};
     b.channels[4].data = {3.0f, 5.0f};
-    const CompareResult r = compareSides(a, b, {"R", "G", "B", "A", "x"}, 0.35);
+    const CompareResult r = compareSides(a, b, {"R", "G", "B", "A", "x"});
     const double mse = (0.09 + 0.16) / 8.0;
     EXPECT_NEAR(r.image.rms, std::sqrt(mse), 1e-7);
     EXPECT_NEAR(r.image.meanAbs, 0.7 / 8.0, 1e-7);
@@ -301,7 +301,6 @@ TEST(Metrics, DifferenceStatisticsByHand)
     EXPECT_EQ(r.image.maxX, 1);
     EXPECT_EQ(r.image.maxChannel, "A");
     EXPECT_NEAR(r.image.psnr, 10.0 * std::log10(1.0 / mse), 1e-5);
-    EXPECT_EQ(r.image.pixelsOverFail, 1u);
     // x: 3 - 1 = 2 and NaN; statistics ignore the NaN
     EXPECT_EQ(r.diff.find("diff.x")->data[0], 2.0f);
     EXPECT_TRUE(std::isnan(r.diff.find("diff.x")->data[1]));

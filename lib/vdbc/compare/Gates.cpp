@@ -1,9 +1,9 @@
 #include "vdbc/compare/Gates.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
 
 #include <cmath>
-#include <cstdlib>
 #include <iomanip>
 #include <sstream>
 
@@ -16,17 +16,6 @@ std::string fmt(double v)
     std::ostringstream s;
     s << std::setprecision(6) << v;
     return s.str();
-}
-
-/// A number filling all of @a s (strtod's grammar); nullopt-like flag in @a ok
-double parseNumber(const std::string& s, bool& ok)
-{
-    ok = false;
-    if (s.empty() || std::isspace(static_cast<unsigned char>(s.front()))) return 0.0;
-    char* end = nullptr;
-    const double v = std::strtod(s.c_str(), &end);
-    ok = end == s.c_str() + s.size() && std::isfinite(v);
-    return v;
 }
 
 void checkPercent(double p, const std::string& what)
@@ -210,14 +199,14 @@ Gate parseMetricGate(const std::string& text, GateLevel level, const std::string
             throw UsageError(option + " '" + text + "': the percent must end in '%'" + grammar);
         }
         p.pop_back();
-        bool ok = false;
-        g.percent = parseNumber(p, ok);
-        if (!ok) throw UsageError(option + " '" + text + "': '" + p + "' is not a number" + grammar);
+        if (!parseFinite(p, g.percent)) {
+            throw UsageError(option + " '" + text + "': '" + p + "' is not a number" + grammar);
+        }
         checkPercent(g.percent, option + " '" + text + "': percent");
     }
-    bool ok = false;
-    g.threshold = parseNumber(value, ok);
-    if (!ok) throw UsageError(option + " '" + text + "': '" + value + "' is not a number" + grammar);
+    if (!parseFinite(value, g.threshold)) {
+        throw UsageError(option + " '" + text + "': '" + value + "' is not a number" + grammar);
+    }
     return g;
 }
 

@@ -2,6 +2,7 @@
 
 #include "vdbc/core/Exceptions.h"
 
+#include <cctype>
 #include <cmath>
 
 namespace vdbc {

@@ -24,6 +24,7 @@
 #include "vdbc/io/ExrIO.h"
 #include "vdbc/render/Render.h"
 #include "vdbc/scene/TransferFunction.h"
+#include "vdbc/compare/RunGates.h"
 #include "vdbc/compare/VectorMetrics.h"
 #include "vdbc/io/VolumeLoader.h"
 
@@ -52,7 +53,10 @@ struct Job
     /// range and opacity unit are filled in by runJob; render.metrics selects the metric
     /// groups computed and written (default all)
     RenderSettings render;
-    double failAbove = std::numeric_limits<double>::infinity();
+    /// compare only: the gates (compare/Gates.h: image and metric gates, in the order given);
+    /// Report::exitCode is their level (0 pass, also with none; 1 warning; 2 failure)
+    std::vector<Gate> gates;
+    bool keepImage = false;         ///< return every channel in Report::image (Python module)
     std::vector<VectorMetricSpec> vectorMetrics;    ///< compare only; empty: none computed
     std::optional<double> vectorStop;               ///< default: the stop opacity
     std::string outDir;
@@ -68,13 +72,21 @@ struct Job
 
 struct Report
 {
-    int exitCode = 0;            ///< 0, or 1 when pixels differ by more than failAbove
+    int exitCode = 0;            ///< the gates' level: 0 pass, 1 warning, 2 failure
+    std::string verdict;         ///< "PASS (no gates)", "FAILURE: <reason>", ... (Gates.h)
+    std::vector<RunGateResult> gates; ///< every gate's result, in Job::gates' order
+    Image image;                 ///< every channel, with Job::keepImage (else empty)
     std::string summaryJson;     ///< the content of summary.json
     std::string table;           ///< the human-readable table printed on stdout
     std::vector<std::string> files;
 };
 
-/// Run @a job. @throw UsageError, InputError, OutputError (see Exceptions.h).
+/// @throw UsageError for a setting of @a job that no volume can make valid (runJob calls it
+/// first, before any I/O)
+void validateJob(const Job& job);
+
+/// Run @a job: the stages of pipeline/Stages.h in order. @throw UsageError, InputError,
+/// OutputError (see Exceptions.h).
 Report runJob(const Job& job);
 
 } // namespace vdbc

@@ -1,22 +1,13 @@
 #include "vdbc/pipeline/SummaryJson.h"
 
-#include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
 
 #include <cmath>
-#include <cstdlib>
 #include <map>
 
 namespace vdbc {
 
 namespace {
-
-bool parseFull(const std::string& s, double& v)
-{
-    if (s.empty() || std::isspace(static_cast<unsigned char>(s.front()))) return false;
-    char* end = nullptr;
-    v = std::strtod(s.c_str(), &end);
-    return end == s.c_str() + s.size() && std::isfinite(v);
-}
 
 SummaryJson vec3(const Vec3d& v) { return SummaryJson::array({v[0], v[1], v[2]}); }
 
@@ -34,7 +25,7 @@ SummaryJson typedValue(const std::string& text)
     if (text == "true") return true;
     if (text == "false") return false;
     double v = 0.0;
-    if (parseFull(text, v)) {
+    if (parseFinite(text, v)) {
         // integers stay integers ("threads": 1, not 1.0)
         if (std::floor(v) == v && std::abs(v) < 9.0e15 && text.find_first_of(".eE") == std::string::npos) {
             return SummaryJson(int64_t(v));
@@ -47,7 +38,7 @@ SummaryJson typedValue(const std::string& text)
         while (true) {
             const size_t comma = text.find(',', start);
             const std::string item = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
-            if (!parseFull(item, v)) return text; // not a list of numbers
+            if (!parseFinite(item, v)) return text; // not a list of numbers
             list.push_back(v);
             if (comma == std::string::npos) break;
             start = comma + 1;
@@ -78,8 +69,11 @@ SummaryJson specJson(const AlgorithmSpec& spec)
 
 SummaryJson optionsJson(const std::vector<std::pair<std::string, std::string>>& echo)
 {
+    // The repeatable options are arrays however often they are given; another key given more
+    // than once becomes one too
     std::map<std::string, int> times;
     for (const auto& kv : echo) ++times[kv.first];
+    for (const char* key : {"volume", "threshold", "fail-metric", "warn-metric"}) times[key] += 2;
     SummaryJson out = SummaryJson::object();
     for (const auto& kv : echo) {
         SummaryJson value;

@@ -29,8 +29,9 @@ SummaryJson jsonNumber(double v);
 /// list of numbers -> array of numbers, anything else the string itself.
 SummaryJson typedValue(const std::string& text);
 
-/// The echoed options (key, text) as an object of typed values; a key given more than once
-/// (volume, threshold) becomes an array; "a" and "b" become spec objects (specJson).
+/// The echoed options (key, text) as an object of typed values; the repeatable options
+/// (volume, threshold, fail-metric, warn-metric) are arrays, as is any key given more than once;
+/// "a" and "b" become spec objects (specJson).
 SummaryJson optionsJson(const std::vector<std::pair<std::string, std::string>>& echo);
 
 /// {"name", "canonical", "keys": {key: typed value}} of a resolved spec.

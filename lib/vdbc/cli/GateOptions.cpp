@@ -1,24 +1,12 @@
-#include "GateOptions.h"
+#include "vdbc/cli/GateOptions.h"
 
-#include <vdbc/core/Exceptions.h>
-
-#include <sstream>
+#include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
 
 namespace po = boost::program_options;
 
-namespace vdbc_cli {
-
-namespace {
-
-std::string text17(double x)
-{
-    std::ostringstream s;
-    s.precision(17);
-    s << x;
-    return s.str();
-}
-
-} // namespace
+namespace vdbc {
+namespace cli {
 
 po::options_description gateOptions()
 {
@@ -45,8 +33,7 @@ po::options_description gateOptions()
          "voxels on more than 1% of the pixels; one side only counts as over), "
          "'vec.corr.data.index<0.95' (a vector metric's value)")
         ("warn-metric", po::value<std::vector<std::string>>()->composing(),
-         "warning gate on a metric, repeatable, as --fail-metric")
-        ("json", po::bool_switch(), "print the summary (summary.json) on stdout and nothing else");
+         "warning gate on a metric, repeatable, as --fail-metric");
     return g;
 }
 
@@ -59,7 +46,7 @@ std::vector<vdbc::Gate> gatesFromOptions(
         if (!vm.count(key)) return;
         field = vm[key].as<double>();
         img.enabled = true;
-        put(key, text17(field));
+        put(key, shortest(field));
     };
     if (vm.count("fail-above")) {
         if (vm.count("fail")) {
@@ -67,8 +54,8 @@ std::vector<vdbc::Gate> gatesFromOptions(
         }
         img.fail = img.warn = vm["fail-above"].as<double>();
         img.enabled = true;
-        put("fail", text17(img.fail));
-        if (!vm.count("warn")) put("warn", text17(img.warn));
+        put("fail", shortest(img.fail));
+        if (!vm.count("warn")) put("warn", shortest(img.warn));
     }
     number("fail", img.fail);
     number("failrelative", img.failRelative);
@@ -95,4 +82,5 @@ std::vector<vdbc::Gate> gatesFromOptions(
     return gates;
 }
 
-} // namespace vdbc_cli
+} // namespace cli
+} // namespace vdbc

@@ -1,9 +1,9 @@
 /// @file GateOptions.h
-/// @brief The gate options of compare (idiff's image thresholds, --fail-metric, --warn-metric,
-/// --json) as one block of Boost.Program_options, added to the option layer by Options.cpp.
+/// @brief The gate options of compare (idiff's image thresholds, --fail-metric, --warn-metric)
+/// as one block of Boost.Program_options, added to the option layer by Options.cpp.
 #pragma once
 
-#include <vdbc/compare/Gates.h>
+#include "vdbc/compare/Gates.h"
 
 #include <boost/program_options.hpp>
 
@@ -11,7 +11,8 @@
 #include <string>
 #include <vector>
 
-namespace vdbc_cli {
+namespace vdbc {
+namespace cli {
 
 /// The options, with their help (README "Gates, exit codes").
 boost::program_options::options_description gateOptions();
@@ -25,4 +26,5 @@ std::vector<vdbc::Gate> gatesFromOptions(
     const boost::program_options::variables_map& vm,
     const std::function<void(const std::string&, const std::string&)>& put);
 
-} // namespace vdbc_cli
+} // namespace cli
+} // namespace vdbc
