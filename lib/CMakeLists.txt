@@ -112,8 +112,9 @@ target_link_libraries(vdbc
 target_link_libraries(vdbc PUBLIC vdbc_sanitize)
 # The Python module links this static library, compiled as for an executable (Debian's default
 # -fPIE: the same code as the tool's), into its shared object with -Bsymbolic (python/). Only
-# the thread-local error text needs a model that a shared object can hold.
-set_source_files_properties(vdbc/io/ExrIO.cpp PROPERTIES COMPILE_OPTIONS -ftls-model=global-dynamic)
+# ExrIO.cpp's thread-local error text needs position-independent code (an executable's TLS
+# access cannot be relocated in a shared object).
+set_source_files_properties(vdbc/io/ExrIO.cpp PROPERTIES COMPILE_OPTIONS -fPIC)
 # OpenVDB's headers cost 5-30 s per translation unit: parse them once.
 target_precompile_headers(vdbc PRIVATE <openvdb/openvdb.h>)
 

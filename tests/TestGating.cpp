@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 using vdbc::test::readFile;
@@ -29,10 +30,25 @@ std::string lastLine(const std::string& out)
     return nl == std::string::npos ? s : s.substr(nl + 1);
 }
 
-/// stdout only (stderr dropped)
+/// The tool's stdout alone (stderr dropped): `ARGS 2>/dev/null` inside a shell whose stderr
+/// runTool joins to stdout
 vdbc::test::RunResult stdoutOf(const std::string& args, const std::string& env = "")
 {
-    return runTool(args + " 2>/dev/null", env);
+    const std::string inner = "'" + std::string(VDBC_TOOL_PATH) + "' " + args + " 2>/dev/null";
+    std::string quoted;
+    for (char c : inner) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    const std::string shell = "sh -c '" + quoted + "'";
+    const std::string cmd = std::string("cd '") + VDBC_SOURCE_DIR + "' && " +
+                            (env.empty() ? "" : "env " + env + " ") + shell;
+    vdbc::test::RunResult r;
+    FILE* p = ::popen(cmd.c_str(), "r");
+    if (!p) return r;
+    char buf[4096];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
+    const int status = ::pclose(p);
+    r.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return r;
 }
 
 } // namespace
