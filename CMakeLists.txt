@@ -16,7 +16,7 @@ option(VDBC_BUILD_TOOLS "Build the vdb_compare command-line tools" ON)
 option(VDBC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VDBC_STRICT_WARNINGS "Treat warnings in project code as errors" OFF)
 option(VDBC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-option(VDBC_PYTHON "Build the Python module vdbcompare (when pybind11 and Python 3 are found)" ON)
+option(VDBC_PYTHON "Build the Python module vdbcompare (unfinished: its link needs vdbc built with -fPIC, see docs/GATES.md)" OFF)
 
 include(cmake/VdbcCompilerCache.cmake)
 include(cmake/VdbcDependencies.cmake)
