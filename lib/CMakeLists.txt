@@ -72,8 +72,12 @@ set(VDBC_RENDER_SOURCES
 )
 # compare: image statistics, sample-vector metrics
 set(VDBC_COMPARE_SOURCES
+  vdbc/compare/Gates.cpp
+  vdbc/compare/Gates.h
   vdbc/compare/Metrics.cpp
   vdbc/compare/Metrics.h
+  vdbc/compare/RunGates.cpp
+  vdbc/compare/RunGates.h
   vdbc/compare/SampleVectors.cpp
   vdbc/compare/SampleVectors.h
   vdbc/compare/VectorMetrics.cpp
@@ -106,6 +110,8 @@ set(VDBC_PIPELINE_SOURCES
   vdbc/pipeline/Stages.cpp
   vdbc/pipeline/Stages.h
   vdbc/pipeline/Summary.cpp
+  vdbc/pipeline/SummaryJson.cpp
+  vdbc/pipeline/SummaryJson.h
 )
 # bench: the bench command: run time against error, analytic scenes
 set(VDBC_BENCH_SOURCES
@@ -143,12 +149,17 @@ target_link_libraries(vdbc
   PRIVATE OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE PNG::PNG ${FREETYPE_LIBRARIES} ZLIB::ZLIB nlohmann_json::nlohmann_json
           vdbc_warnings vdbc_sanitize)
 target_link_libraries(vdbc PUBLIC vdbc_sanitize)
+# The Python module links this static library, compiled as for an executable (Debian's default
+# -fPIE: the same code as the tool's), into its shared object with -Bsymbolic (python/). Only
+# ExrIO.cpp's thread-local error text needs position-independent code (an executable's TLS
+# access cannot be relocated in a shared object).
+set_source_files_properties(vdbc/io/ExrIO.cpp PROPERTIES COMPILE_OPTIONS -fPIC)
 # OpenVDB's headers cost 5-30 s per translation unit: parse them once.
 target_precompile_headers(vdbc PRIVATE <openvdb/openvdb.h>)
 
 # cli: the option layer of every subcommand, shared by the tool and the Python module
-add_library(vdbc_cli STATIC vdbc/cli/Options.cpp vdbc/cli/Options.h vdbc/cli/OutputOptions.cpp
-            vdbc/cli/OutputOptions.h)
+add_library(vdbc_cli STATIC vdbc/cli/GateOptions.cpp vdbc/cli/GateOptions.h vdbc/cli/Options.cpp
+  vdbc/cli/Options.h vdbc/cli/OutputOptions.cpp vdbc/cli/OutputOptions.h)
 add_library(vdbc::cli ALIAS vdbc_cli)
 target_link_libraries(vdbc_cli PUBLIC vdbc::vdbc PRIVATE Boost::program_options vdbc_warnings)
 target_precompile_headers(vdbc_cli REUSE_FROM vdbc)

@@ -15,6 +15,8 @@ set(VDBC_TEST_SOURCES
   TestOutputsCli.cpp
   TestOutputsReadBack.cpp
   TestGridDiff.cpp
+  TestGates.cpp
+  TestGating.cpp
   TestGridIO.cpp
   TestOptions.cpp
   TestPreview.cpp
@@ -59,4 +61,15 @@ if(Python3_Interpreter_FOUND)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/report_page_test.py
                    $<TARGET_FILE:vdb_compare> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR})
   set_tests_properties(ReportPage.InChromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
+# summary.json and --json against docs/summary.schema.json, with python3 -m pytest and Debian's
+# python3-jsonschema (tools/bootstrap.sh installs both)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME python.summary_schema
+           COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                   ${PROJECT_SOURCE_DIR}/tests/python/test_summary_schema.py)
+  set_tests_properties(python.summary_schema PROPERTIES TIMEOUT 600
+    ENVIRONMENT "VDBC_TOOL_PATH=$<TARGET_FILE:vdb_compare>;VDBC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+else()
+  message(STATUS "python.summary_schema test skipped: no Python 3 interpreter")
 endif()

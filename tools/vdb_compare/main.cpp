@@ -1,9 +1,13 @@
 /// @file main.cpp
 /// @brief The vdb_compare command: options -> vdbc::runJob -> files, table and exit code.
 ///
-/// The only place where exceptions become messages and exit codes:
-/// 0 success, 1 differences over --fail-above, 2 usage or input error, 3 output error,
-/// 4 internal error.
+/// The only place where exceptions become messages and exit codes (README "Exit codes"):
+/// 0 pass, 1 warning, 2 failure (the gates' level, as OIIO's idiff's), 3 usage error, 4 input
+/// error, 5 output error, 6 internal error.
+///
+/// Test hook, for the tests only (never set it in use): with VDBC_TEST_INTERNAL_ERROR in the
+/// environment a compare or render run throws a plain std::exception after parsing, so that
+/// exit code 6 has a test.
 
 #include <vdbc/cli/Options.h>
 #include <vdbc/core/Exceptions.h>
@@ -11,6 +15,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <iostream>
 #include <unistd.h>
@@ -23,7 +28,8 @@
 
 namespace {
 
-enum ExitCode { kOk = 0, kDifferences = 1, kUsageOrInput = 2, kOutput = 3, kInternal = 4 };
+/// 1 (warning) and 2 (failure) are Report::exitCode, the gates' level
+enum ExitCode { kOk = 0, kUsage = 3, kInput = 4, kOutput = 5, kInternal = 6 };
 
 std::string commandLine(int argc, char** argv)
 {
@@ -106,7 +112,7 @@ int main(int argc, char** argv)
         case vdbc::cli::Command::Help:
             if (pc.helpIsError) {
                 std::cerr << vdbc::cli::usageText("") << "\nvdb_compare: usage error: no command given\n";
-                return kUsageOrInput;
+                return kUsage;
             }
             std::cout << vdbc::cli::usageText(pc.helpTopic);
             return kOk;
@@ -147,15 +153,23 @@ int main(int argc, char** argv)
                 }
             };
         }
+        if (std::getenv("VDBC_TEST_INTERNAL_ERROR")) {
+            throw std::logic_error("VDBC_TEST_INTERNAL_ERROR is set (a test hook)");
+        }
         const vdbc::Report report = pc.command == vdbc::cli::Command::Probe
                                         ? vdbc::runProbe(pc.job, pc.probeX, pc.probeY)
                                         : vdbc::runJob(pc.job);
-        if (!pc.quiet) std::cout << report.table;
-        return report.exitCode == 1 ? kDifferences : kOk;
+        if (pc.json) {
+            std::cout << report.summaryJson; // stdout holds the summary and nothing else
+        } else if (!pc.quiet) {
+            std::cout << report.table;
+            if (!report.verdict.empty()) std::cout << report.verdict << "\n"; // idiff's last line
+        }
+        return report.exitCode; // 0 pass, 1 warning, 2 failure
     } catch (const vdbc::UsageError& e) {
-        return fail(kUsageOrInput, "usage error: ", e.what(), argc, argv);
+        return fail(kUsage, "usage error: ", e.what(), argc, argv);
     } catch (const vdbc::InputError& e) {
-        return fail(kUsageOrInput, "input error: ", e.what(), argc, argv);
+        return fail(kInput, "input error: ", e.what(), argc, argv);
     } catch (const vdbc::OutputError& e) {
         return fail(kOutput, "output error: ", e.what(), argc, argv);
     } catch (const std::exception& e) {

@@ -1,4 +1,5 @@
 #include "vdbc/cli/Options.h"
+#include "vdbc/cli/GateOptions.h"
 
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/core/Text.h"
@@ -222,8 +223,6 @@ po::options_description integrationOptions(bool compare)
          "output is identical; for timing comparisons)");
     if (compare) {
         g.add_options()
-            ("fail-above", po::value<double>(),
-             "exit 1 when any pixel's |B-A| in R, G, B or A exceeds this")
             ("vector-metrics", po::value<std::string>(),
              "sample-vector metrics, KIND:CHANNEL[:VARIATION] items, e.g. "
              "dot:red,corr:data:resample-short (docs/METRICS.md)")
@@ -248,7 +247,10 @@ po::options_description outputOptions(bool images)
             ("exr-compression", po::value<std::string>()->default_value("zip"),
              "compare.exr / render.exr pixels: zip (deflated blocks of 16 scanlines) | none "
              "(stored as they are: larger, faster to write; the same floats)")
-            ("timings", po::bool_switch(), "report stage times (also in summary.json)");
+            ("timings", po::bool_switch(), "report stage times (also in summary.json)")
+            ("json", po::bool_switch(),
+             "print the summary (summary.json) on stdout and nothing else (messages stay on "
+             "stderr)");
         addOutputOptions(g); // --exr-float, --vdb-images, --colormap, ... (OutputOptions.h)
     }
     g.add_options()
@@ -343,8 +345,9 @@ po::options_description commandOptions(Command command)
     }
     const IntegratorSettings in;
     all.add(inputOptions(compare)).add(sides).add(viewOptions(CameraSpec{}))
-        .add(thresholdOptions(in.thresholds, in.stopOpacity)).add(integrationOptions(compare))
-        .add(outputOptions(true));
+        .add(thresholdOptions(in.thresholds, in.stopOpacity)).add(integrationOptions(compare));
+    if (command == Command::Compare) all.add(gateOptions());
+    all.add(outputOptions(true));
     if (command == Command::Probe) {
         po::options_description probe("Probe");
         probe.add_options()("pixel", po::value<std::string>(),
@@ -743,7 +746,6 @@ void applyJob(const po::variables_map& vm, Command command, const char* cmdName,
         job.render.brickBudget = size_t(mb * 1048576.0);
     }
     if (command == Command::Compare || probe) {
-        if (vm.count("fail-above")) job.failAbove = vm["fail-above"].as<double>();
         if (vm.count("vector-metrics")) {
             job.vectorMetrics = parseVectorMetrics(text(vm, "vector-metrics"));
         }
@@ -807,7 +809,7 @@ std::string runIni(const po::variables_map& vm, const char* cmdName, Job& job)
     }
     put("stop-opacity", shortest(in.stopOpacity));
     put("metrics", join(job.render.metrics.groups(), ","));
-    if (vm.count("fail-above")) put("fail-above", shortest(job.failAbove));
+    if (job.mode == JobMode::Compare) job.gates = gatesFromOptions(vm, put);
     if (!job.vectorMetrics.empty()) {
         put("vector-metrics",
             join(job.vectorMetrics, ",", [](const VectorMetricSpec& m) { return m.canonical(); }));
@@ -864,8 +866,14 @@ std::string usageText(const std::string& topic)
              "  vdb_compare help [COMMAND|all]   this text, or the options of one or every command\n"
              "  vdb_compare --version\n";
     }
-    s << "\nexit codes: 0 success, 1 differences over --fail-above, 2 usage or input error,\n"
-         "            3 output error, 4 internal error\n";
+    s << "\nexit codes (0-2 as OIIO's idiff): 0 pass (also when no gate is given), 1 warning,\n"
+         "  2 failure, 3 usage error, 4 input error (unreadable or invalid), 5 output error,\n"
+         "  6 internal error\n"
+         "gates (compare): --fail/--warn T, --failpercent/--warnpercent P, --hardfail/--hardwarn H,\n"
+         "  --failrelative/--warnrelative R, --allow-failures N: idiff's, on R, G, B, A;\n"
+         "  --fail-metric/--warn-metric 'NAME>V[@P%]': |B-A| of a metric (vec.*: its value, also\n"
+         "  'NAME<V'). The last line of stdout: PASS, WARNING or FAILURE and the reason.\n"
+         "  --fail-above T is kept as an alias of --fail T that also sets --warn T.\n";
     if (one) {
         s << "\n" << commandOptions(one->command);
     } else if (topic == "all") {
@@ -980,6 +988,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         pc.probeX = int(p[0]);
         pc.probeY = int(p[1]);
     }
+    pc.json = vm["json"].as<bool>();
     pc.runIni = runIni(vm, info->name, pc.job);
     pc.job.extraFiles.emplace_back("run.ini", pc.runIni);
     return pc;

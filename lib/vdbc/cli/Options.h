@@ -33,6 +33,7 @@ struct ParsedCommand
     vdbc::BenchJob bench;      ///< for Bench
     vdbc::DiffJob diff;        ///< for Diff
     bool quiet = false;
+    bool json = false;         ///< --json: the summary on stdout, nothing else
     std::string runIni;        ///< effective settings in the --config format
 };
 

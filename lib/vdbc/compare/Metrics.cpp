@@ -35,8 +35,7 @@ std::vector<ChannelStats> channelStats(const Image& image)
     return out;
 }
 
-CompareResult compareSides(const Image& a, const Image& b, const std::vector<std::string>& names,
-                           double failAbove)
+CompareResult compareSides(const Image& a, const Image& b, const std::vector<std::string>& names)
 {
     if (a.width != b.width || a.height != b.height) {
         throw Error("internal: compared sides differ in size");
@@ -66,18 +65,15 @@ CompareResult compareSides(const Image& a, const Image& b, const std::vector<std
 
     // Image-level statistics over R, G, B, A
     ImageDiffStats& s = r.image;
-    s.failAbove = failAbove;
     static const char* rgba[4] = {"R", "G", "B", "A"};
     const float* d[4];
     for (int c = 0; c < 4; ++c) d[c] = r.diff.find(std::string("diff.") + rgba[c])->data.data();
     double sumSq = 0.0, sumAbs = 0.0;
     for (size_t p = 0; p < n; ++p) {
-        double pixelMax = 0.0;
         for (int c = 0; c < 4; ++c) {
             const double v = std::abs(double(d[c][p]));
             sumSq += v * v;
             sumAbs += v;
-            pixelMax = std::max(pixelMax, v);
             if (v > s.maxAbs) {
                 s.maxAbs = v;
                 s.maxX = int(p % size_t(a.width));
@@ -85,7 +81,6 @@ CompareResult compareSides(const Image& a, const Image& b, const std::vector<std
                 s.maxChannel = rgba[c];
             }
         }
-        if (pixelMax > failAbove) ++s.pixelsOverFail;
     }
     const double count = 4.0 * double(n);
     const double mse = n > 0 ? sumSq / count : 0.0;

@@ -34,8 +34,6 @@ struct ImageDiffStats
     int maxX = -1, maxY = -1;
     std::string maxChannel;
     double psnr = std::numeric_limits<double>::infinity(); ///< 10 log10(1 / MSE), peak 1
-    double failAbove = std::numeric_limits<double>::infinity();
-    uint64_t pixelsOverFail = 0; ///< pixels whose largest |B - A| over RGBA exceeds failAbove
 };
 
 struct CompareResult
@@ -50,7 +48,6 @@ std::vector<ChannelStats> channelStats(const Image& image);
 
 /// B - A for every channel name in @a names (side channels "A.<name>" and "B.<name>"), and the
 /// image-level RGBA statistics. NaN on either side gives NaN.
-CompareResult compareSides(const Image& a, const Image& b, const std::vector<std::string>& names,
-                           double failAbove);
+CompareResult compareSides(const Image& a, const Image& b, const std::vector<std::string>& names);
 
 } // namespace vdbc

@@ -1,6 +1,6 @@
 /// @file Text.h
 /// @brief The text helpers every stage shares: trimming, joining, shortest round-trip numbers,
-/// and the closest valid name for "did you mean" messages.
+/// parsing a finite number, and the closest valid name for "did you mean" messages.
 #pragma once
 
 #include <algorithm>
@@ -52,6 +52,15 @@ inline std::string shortest(double x)
     char buf[32];
     const std::to_chars_result r = std::to_chars(buf, buf + sizeof buf, x);
     return std::string(buf, r.ptr);
+}
+
+/// Whether all of @a s is one finite number (std::from_chars' grammar: no leading space or '+',
+/// no "inf" or "nan"), stored in @a x
+inline bool parseFinite(const std::string& s, double& x)
+{
+    const char* end = s.data() + s.size();
+    const std::from_chars_result r = std::from_chars(s.data(), end, x);
+    return !s.empty() && r.ec == std::errc() && r.ptr == end && x - x == 0.0;
 }
 
 /// Levenshtein distance of @a a and @a b (insertions, deletions, substitutions; each costs 1)

@@ -20,7 +20,17 @@ void validateJob(const Job& job)
         throw UsageError("--range " + fmt(job.range->first, 17) + "," +
                          fmt(job.range->second, 17) + ": LO,HI needs LO < HI");
     }
-    if (!(job.failAbove >= 0.0)) throw UsageError("--fail-above must be >= 0");
+    if (!job.gates.empty()) {
+        // On metrics this run computes: the side channels and the vector metrics
+        if (job.mode != JobMode::Compare) {
+            throw UsageError("gates (--fail, --fail-metric, ...) compare two sides: use compare");
+        }
+        const MetricSelection& sel = job.render.metrics;
+        const int numTau = sel.tau ? int(job.render.integrator.thresholds.size()) : 0;
+        std::vector<std::string> vectorNames;
+        for (const VectorMetricSpec& m : job.vectorMetrics) vectorNames.push_back(m.name());
+        validateRunGates(job.gates, sideChannelNames(numTau, sel), vectorNames);
+    }
     if (job.render.threads < 0) throw UsageError("--threads must be 0 (all) or positive");
     if (!job.vectorMetrics.empty() && job.mode != JobMode::Compare) {
         throw UsageError("--vector-metrics compares two sides: use compare");
@@ -63,11 +73,19 @@ Report runJob(const Job& job)
 
     times.start();
     Statistics stats = computeStatistics(job, scene, rendered);
+    // The gates read the planes that compare.exr gets, before writeOutputs moves them
+    Report report;
+    if (job.mode == JobMode::Compare) {
+        report.gates = evaluateRunGates(job.gates, rendered.a.image, rendered.b.image,
+                                        stats.cmp.diff, rendered.vectors, scene.names,
+                                        scene.camera);
+    }
+    const std::vector<GateResult> gated = gateResults(report.gates);
+    report.exitCode = int(overallLevel(gated));
+    report.verdict = verdictLine(gated);
     times.stop("metrics");
 
     times.start();
-    Report report;
-    report.exitCode = job.mode == JobMode::Compare && stats.cmp.image.pixelsOverFail > 0 ? 1 : 0;
     writeOutputs(job, scene, rendered, stats, report);
     times.stop("write");
 
@@ -87,7 +105,8 @@ Report runJob(const Job& job)
         if (!job.outputs.exrFloat) page.halfChannels = {"R", "G", "B", "A"};
         writeReport((std::filesystem::path(job.outDir) / "report.html").string(), page);
     }
-    report.table = formatTable(job, scene, rendered, stats, shown);
+    report.table = formatTable(job, scene, rendered, stats, report, shown);
+    if (job.keepImage) report.image = std::move(rendered.written);
     return report;
 }
 

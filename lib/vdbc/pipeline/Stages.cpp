@@ -267,7 +267,7 @@ Statistics computeStatistics(const Job& job, const Scene& scene, const Rendered&
     s.a = channelStats(rendered.a.image);
     if (job.mode == JobMode::Compare) {
         s.b = channelStats(rendered.b.image);
-        s.cmp = compareSides(rendered.a.image, rendered.b.image, scene.names, job.failAbove);
+        s.cmp = compareSides(rendered.a.image, rendered.b.image, scene.names);
     }
     s.vectors = channelStats(rendered.vectors);
     return s;

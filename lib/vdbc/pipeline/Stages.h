@@ -124,7 +124,7 @@ void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statis
 Json summarise(const Job& job, const Scene& scene, const Rendered& rendered,
                const Statistics& stats, const Report& report, const StageTimes* times);
 std::string formatTable(const Job& job, const Scene& scene, const Rendered& rendered,
-                        const Statistics& stats, const StageTimes* times);
+                        const Statistics& stats, const Report& report, const StageTimes* times);
 
 /// Text of a number for logs, tables and attributes: @a prec significant digits, "-" for NaN
 std::string fmt(double v, int prec = 6);

@@ -1,4 +1,5 @@
 #include "vdbc/pipeline/Stages.h"
+#include "vdbc/pipeline/SummaryJson.h"
 
 #include "vdbc/integrate/ThresholdSpec.h"
 
@@ -79,18 +80,17 @@ Json summarise(const Job& job, const Scene& scene, const Rendered& r, const Stat
     const bool compare = job.mode == JobMode::Compare;
     const RenderSettings& settings = scene.settings;
     Json summary;
+    summary["schemaVersion"] = kSummarySchemaVersion;
     summary["tool"] = "vdb_compare";
     summary["version"] = VDBC_VERSION;
     summary["command"] = compare ? "compare" : "render";
-    Json settingsJson = Json::object();
-    for (const auto& kv : job.settingsEcho) settingsJson[kv.first] = kv.second;
-    summary["options"] = settingsJson;
+    summary["options"] = optionsJson(job.settingsEcho);
     Json tauJson = Json::array();
     for (double x : settings.integrator.thresholds) tauJson.push_back(x);
     Json groupsJson = Json::array();
     for (const std::string& g : settings.metrics.groups()) groupsJson.push_back(g);
     summary["effective"] = {
-        {"camera", scene.camera.describe()},
+        {"camera", cameraJson(scene.camera)},
         {"resolution", {scene.camera.width(), scene.camera.height()}},
         {"range", {settings.rangeLo, settings.rangeHi}},
         {"opacityUnit", settings.integrator.opacityUnit},
@@ -98,17 +98,16 @@ Json summarise(const Job& job, const Scene& scene, const Rendered& r, const Stat
         {"thresholds", tauJson},
         {"metrics", groupsJson},
         {"direction", directionName(settings.integrator.direction)},
-        {"transferFunction", {{"name", job.tf.name()}, {"points", job.tf.toText()}}},
-        {"failAbove", num(job.failAbove)}};
+        {"transferFunction", {{"name", job.tf.name()}, {"points", job.tf.toText()}}}};
     // Written only when a colour threshold is given: other summaries stay as they were
     if (hasColourThresholds(settings.integrator)) {
         summary["effective"]["thresholdSpecs"] = thresholdSpecTexts(settings.integrator);
     }
     Json sides;
-    sides["A"] = {{"volume", r.volumeA}, {"spec", job.specA.canonical()},
+    sides["A"] = {{"volume", r.volumeA}, {"spec", specJson(job.specA)},
                   {"stepUnits", job.specA.stepUnitsName()}, {"metrics", statsJson(st.a, 2)}};
     if (compare) {
-        sides["B"] = {{"volume", r.volumeB}, {"spec", job.specB.canonical()},
+        sides["B"] = {{"volume", r.volumeB}, {"spec", specJson(job.specB)},
                       {"stepUnits", job.specB.stepUnitsName()}, {"metrics", statsJson(st.b, 2)}};
         const ImageDiffStats& im = st.cmp.image;
         summary["difference"] = {
@@ -119,9 +118,7 @@ Json summarise(const Job& job, const Scene& scene, const Rendered& r, const Stat
               {"maxAbs", im.maxAbs},
               {"maxPixel", {im.maxX, im.maxY}},
               {"maxChannel", im.maxChannel},
-              {"psnr", num(im.psnr)},
-              {"failAbove", num(im.failAbove)},
-              {"pixelsOverFail", im.pixelsOverFail}}}};
+              {"psnr", num(im.psnr)}}}};
     }
     sides["A"]["acceleration"] = accelerationJson(r.accelA);
     if (compare) sides["B"]["acceleration"] = accelerationJson(r.accelB);
@@ -138,6 +135,7 @@ Json summarise(const Job& job, const Scene& scene, const Rendered& r, const Stat
         }
         summary["vectorMetrics"] = {{"stopOpacity", scene.vectorStop}, {"metrics", vec}};
     }
+    summary["gates"] = gatesJson(report.gates);
     summary["exitCode"] = report.exitCode;
     summary["files"] = report.files;
     if (times) {
@@ -149,7 +147,7 @@ Json summarise(const Job& job, const Scene& scene, const Rendered& r, const Stat
 }
 
 std::string formatTable(const Job& job, const Scene& scene, const Rendered& r,
-                        const Statistics& st, const StageTimes* times)
+                        const Statistics& st, const Report& report, const StageTimes* times)
 {
     const bool compare = job.mode == JobMode::Compare;
     std::ostringstream table;
@@ -166,8 +164,14 @@ std::string formatTable(const Job& job, const Scene& scene, const Rendered& r,
             table << " at (" << im.maxX << "," << im.maxY << ") " << im.maxChannel;
         }
         table << "  PSNR " << (std::isfinite(im.psnr) ? fmt(im.psnr, 4) + " dB" : "inf")
-              << "\npixels over --fail-above " << fmt(im.failAbove) << ": " << im.pixelsOverFail
               << "\n";
+    }
+    if (!report.gates.empty()) {
+        table << "\ngates\n";
+        for (const RunGateResult& g : report.gates) {
+            table << "  " << std::left << std::setw(8) << gateLevelWord(g.result.result)
+                  << std::right << g.result.reason() << "\n";
+        }
     }
     if (!job.vectorMetrics.empty()) {
         table << "\nsample vectors (to opacity " << fmt(scene.vectorStop)
