@@ -91,6 +91,7 @@ set(VDBC_DIFF_SOURCES
   vdbc/diff/DiffJob.h
   vdbc/diff/GridDiff.cpp
   vdbc/diff/GridDiff.h
+)
 # report: what a person opens: the ray probe, report.html
 set(VDBC_REPORT_SOURCES
   vdbc/report/Probe.cpp
