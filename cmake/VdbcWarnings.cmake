@@ -12,3 +12,7 @@ if(VDBC_SANITIZE)
                                                  -fno-sanitize-recover=undefined)
   target_link_options(vdbc_sanitize INTERFACE -fsanitize=address,undefined)
 endif()
+if(VDBC_FUZZ)
+  # Coverage for libFuzzer in every project object; the fuzz targets add its main
+  target_compile_options(vdbc_sanitize INTERFACE -fsanitize=fuzzer-no-link)
+endif()

@@ -5,6 +5,14 @@
 set(VDBC_CORE_SOURCES
   vdbc/core/AtomicFile.cpp
   vdbc/core/AtomicFile.h
+  vdbc/core/InputChecks.cpp
+  vdbc/core/InputChecks.h
+  vdbc/core/MemoryBudget.cpp
+  vdbc/core/MemoryBudget.h
+  vdbc/core/OutputSet.cpp
+  vdbc/core/OutputSet.h
+  vdbc/core/Subprocess.cpp
+  vdbc/core/Subprocess.h
   vdbc/core/Exceptions.h
   vdbc/core/Image.h
   vdbc/core/Inline.h
@@ -56,6 +64,8 @@ set(VDBC_RENDER_SOURCES
   vdbc/render/DispatchSlices.cpp
   vdbc/render/IntegratorImpl.h
   vdbc/render/Render.cpp
+  vdbc/render/WorkLimits.cpp
+  vdbc/render/WorkLimits.h
   vdbc/render/Render.h
 )
 # compare: image statistics, sample-vector metrics

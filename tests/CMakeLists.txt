@@ -10,6 +10,7 @@ set(VDBC_TEST_SOURCES
   TestConvergence.cpp
   TestExrIO.cpp
   TestGridIO.cpp
+  TestHostile.cpp
   TestPreview.cpp
   TestRayIntegrator.cpp
   TestReconstruction.cpp

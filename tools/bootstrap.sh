@@ -14,7 +14,8 @@ jobs=${JOBS:-$(nproc)}
 
 packages=(cmake g++ make ccache libopenvdb-dev libboost-iostreams-dev zlib1g-dev libtbb-dev
           libopenexr-dev libimath-dev libboost-program-options-dev libpng-dev
-          nlohmann-json3-dev libgtest-dev gnuplot-nox libmimalloc-dev libdeflate-dev pkg-config)
+          nlohmann-json3-dev libgtest-dev gnuplot-nox libmimalloc-dev libdeflate-dev pkg-config
+          clang libclang-rt-14-dev)
 
 # Install only what is missing (apt-get needs root: use sudo when not root)
 missing=()

@@ -7,6 +7,8 @@
 #include "vdbc/bench/AnalyticScenes.h"
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/MemoryBudget.h"
+#include "vdbc/core/Subprocess.h"
 #include "vdbc/render/Render.h"
 
 #include <nlohmann/json.hpp>
@@ -324,11 +326,6 @@ std::string gnuplotQuote(const std::string& s)
     return "\"" + q + "\"";
 }
 
-bool gnuplotAvailable()
-{
-    return std::system("command -v gnuplot >/dev/null 2>&1") == 0;
-}
-
 /// Write NAME.dat and NAME.gp into @a dir and, if gnuplot is installed, draw NAME.png
 /// (through a TempFile). @return an empty string, or why the PNG was not drawn.
 std::string plotCurves(const std::string& dir, const std::string& name, const std::string& title,
@@ -374,22 +371,20 @@ std::string plotCurves(const std::string& dir, const std::string& name, const st
         }
     }
     if (!drawable) return name + ".png not drawn: every error is 0 (nothing to show on log axes)";
-    if (!gnuplotAvailable()) {
+    if (!programInPath("gnuplot")) {
         return "gnuplot not found (Debian: apt-get install gnuplot-nox): " + name +
                ".png not drawn; run `gnuplot " + name + ".gp` in " + dir + " to draw it";
     }
     const std::string pngPath = (fs::path(dir) / (name + ".png")).string();
     TempFile png(pngPath);
-    const std::string cmd = "cd '" + dir + "' && gnuplot -e \"outfile='" +
-                            fs::path(png.path()).filename().string() + "'\" '" + name +
-                            ".gp' 2>&1";
-    std::string output;
-    FILE* p = ::popen(cmd.c_str(), "r");
-    if (!p) return "cannot run gnuplot: " + name + ".png not drawn";
-    char buf[4096];
-    size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) output.append(buf, n);
-    const int status = ::pclose(p);
+    // An argument vector in the output folder, never a shell: the folder's name is only a
+    // working directory, and gnuplot sees file names this function made
+    const ProcessResult run = runProcess(
+        {"gnuplot", "-e", "outfile='" + fs::path(png.path()).filename().string() + "'", name + ".gp"},
+        dir);
+    if (!run.started) return run.error + ": " + name + ".png not drawn";
+    const std::string& output = run.output;
+    const int status = run.exitStatus;
     std::error_code ec;
     if (status != 0 || !fs::exists(png.path(), ec) || fs::file_size(png.path(), ec) == 0) {
         return "gnuplot failed on " + name + ".gp, " + name + ".png not drawn: " + output;
@@ -428,10 +423,31 @@ void validate(const BenchJob& job)
                              ")");
         }
     }
-    if (job.repeats < 1) throw UsageError("--repeats must be at least 1");
-    if (job.threads < 0) throw UsageError("--threads must be 0 (all) or positive");
-    if (job.resolution != 0 && job.resolution < 2) {
-        throw UsageError("the scene resolution must be at least 2 voxels per axis");
+    if (job.repeats < 1 || job.repeats > kMaxRepeats) {
+        throw UsageError("--repeats " + std::to_string(job.repeats) + " is invalid: give 1.." +
+                         std::to_string(kMaxRepeats));
+    }
+    if (job.threads < 0 || job.threads > maxThreads()) {
+        throw UsageError("--threads " + std::to_string(job.threads) + " is invalid: give 0 (all) or 1.." +
+                         std::to_string(maxThreads()));
+    }
+    if (job.resolution != 0 && (job.resolution < 2 || job.resolution > kMaxSceneResolution)) {
+        throw UsageError("--scene-res " + std::to_string(job.resolution) + " is invalid: give 2.." +
+                         std::to_string(kMaxSceneResolution) + " voxels per axis");
+    }
+    // The scene's voxels (a dense float grid and its voxel copy), before building it
+    for (const int res : job.resolutions) {
+        if (res > kMaxSceneResolution) {
+            throw UsageError("convergence resolution " + std::to_string(res) + " is above " +
+                             std::to_string(kMaxSceneResolution) + " voxels per axis");
+        }
+    }
+    if (job.resolution > 0) {
+        const uint64_t n = uint64_t(job.resolution);
+        MemoryEstimate memory;
+        memory.add("the scene's voxels and their copy", n * n * n, 2 * sizeof(float));
+        memory.check("--scene-res " + std::to_string(job.resolution),
+                     job.maxMemory ? job.maxMemory : defaultMaxMemoryBytes());
     }
     if (job.convergence) {
         std::vector<double> s = job.steps;

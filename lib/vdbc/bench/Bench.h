@@ -56,6 +56,10 @@ namespace vdbc {
 /// (oblique, so that no ray runs along a voxel row and colours vary along every ray).
 CameraSpec defaultBenchCamera();
 
+/// Largest BenchJob::repeats and scene resolution (voxels per axis: 2048^3 floats are 32 GiB).
+constexpr int kMaxRepeats = 10000;
+constexpr int kMaxSceneResolution = 2048;
+
 struct BenchJob
 {
     std::string volumePath;  ///< a volume file (loadVolume() with `load`) ...
@@ -77,7 +81,9 @@ struct BenchJob
     std::vector<double> steps{1.0, 0.5, 0.25}; ///< voxels; empty: each spec as given
     int repeats = 5;         ///< renders per run (median, min, max of their times), interleaved
                              ///< over the runs (benchRenderOrder())
-    int threads = 0;         ///< 0: all hardware threads
+    int threads = 0;         ///< 0: all hardware threads; at most maxThreads() (Render.h)
+    /// Memory limit of the scene's voxels (MemoryBudget.h); 0: the default share.
+    uint64_t maxMemory = 0;
     bool convergence = false;
     /// Voxel refinement (scenes, convergence only): voxels per axis, increasing; empty:
     /// {d, 2d - 1, 4d - 3} with d = (the scene's default resolution + 1) / 2, i.e. voxel sizes

@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace vdbc {
 
@@ -21,6 +22,9 @@ struct Volume
     openvdb::FloatGrid::Ptr grid;  ///< data as float, background 0 for raw inputs
     openvdb::CoordBBox isBBox;     ///< index-space box of the data's voxel centres (inclusive)
     std::string path;              ///< file it came from
+    /// Every file read to make it: path, then a detached data file (NRRD `data file`, MetaImage
+    /// ElementDataFile) when there is one. Outputs must spare them (checkInputsSpared).
+    std::vector<std::string> files;
     std::string format;            ///< "vdb", "raw", "nrrd" or "mhd"
     std::string gridName;          ///< grid name in a .vdb (empty otherwise)
     std::string sourceType;        ///< voxel type on disk: "u8", "f32", "float", "half", ...

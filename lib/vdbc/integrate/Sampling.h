@@ -132,7 +132,11 @@ struct RegularSampling
     /// 1e-9 dt of the exit is replaced by the exit itself.
     static uint64_t regularCount(double t0, double t1, double dt)
     {
-        const uint64_t n = uint64_t(std::floor((t1 - t0) / dt));
+        // (a count that is not finite or beyond 2^53, which no checked render reaches: one
+        // sample, never a loop without end)
+        const double steps = std::floor((t1 - t0) / dt);
+        if (!(steps >= 0.0 && steps < 9.0e15)) return 1;
+        const uint64_t n = uint64_t(steps);
         const bool snap = t1 - (t0 + double(n) * dt) <= 1e-9 * dt;
         return (snap && n > 0) ? n : n + 1;
     }
@@ -235,7 +239,13 @@ inline void marchPlanes(const IsRay& ray, double t0, double t1, int axisMask, F&
     }
     if (!visit(t0, p0)) return;
     double tLast = t0;
-    while (true) {
+    // Each step crosses at least one plane, and the ray crosses at most |p1 - p0|_1 + 3 of
+    // them: a bound that ends the loop even where plane + sign rounds to plane (positions
+    // beyond 2^53) or a time is not finite
+    const Vec3d p1 = ray.pos(t1);
+    const double planes = std::abs(p1[0] - p0[0]) + std::abs(p1[1] - p0[1]) + std::abs(p1[2] - p0[2]) + 4.0;
+    if (!(planes < 9.0e15)) return;
+    for (uint64_t steps = uint64_t(planes); steps > 0; --steps) {
         const double t = std::min({tNext[0], tNext[1], tNext[2]});
         if (!(t < t1 - tol)) break;
         // Snap onto every plane crossed here, then advance those axes

@@ -12,8 +12,11 @@
 #include "vdbc/io/VolumeLoader.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/InputChecks.h"
+#include "vdbc/core/MemoryBudget.h"
 
 #include <openvdb/io/Compression.h>
+#include <openvdb/io/DelayedLoadMetadata.h>
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/io/io.h>
 #include <openvdb/tools/Dense.h>
@@ -41,6 +44,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <sstream>
 #include <vector>
 
@@ -137,18 +141,12 @@ std::string joinList(const std::vector<std::string>& items)
 // ------------------------------------------------------------------------------------------------
 // Files
 
-/// Throw InputError unless @a path is a regular file this process can open for reading.
+/// Throw InputError unless @a path is a regular file this process can open for reading
+/// (checkRegularFile: FIFOs, devices and folders are refused, symlink loops named as such).
 /// @a role, if not empty, says why the file is needed ("the data file named by 'x.nhdr'").
 void checkReadable(const std::string& path, const std::string& role = std::string())
 {
-    const std::string what = q(path) + (role.empty() ? "" : " (" + role + ")");
-    std::error_code ec;
-    const fs::file_status st = fs::status(path, ec);
-    if (!fs::exists(st)) throw InputError("cannot open " + what + ": no such file");
-    if (fs::is_directory(st)) throw InputError("cannot open " + what + ": it is a folder");
-    std::FILE* f = std::fopen(path.c_str(), "rb");
-    if (!f) throw InputError("cannot open " + what + ": " + std::strerror(errno));
-    std::fclose(f);
+    checkRegularFile(path, role);
 }
 
 uint64_t fileSize(const std::string& path)
@@ -251,6 +249,7 @@ Volume denseToVolume(T* values, bool writable, const std::array<int64_t, 3>& dim
             throw InputError(q(path) + ": spacing must be positive and finite and the origin finite");
         }
     }
+    checkVoxelGeometry(q(path), "the voxel size and origin", spacing, origin);
     // OpenVDB's scale maps refuse a determinant below 3e-15 (ArithmeticError, which would
     // surface as an internal error): micrometre voxels given in metres, for instance
     const double det = spacing[0] * spacing[1] * spacing[2];
@@ -522,6 +521,17 @@ Volume loadDense(const DenseSource& src, const LoadOptions& options)
     std::vector<unsigned char> buffer;
     uint64_t offset = 0;
     const bool inFile = src.compression == Compression::None && src.lineSkip == 0;
+
+    // Memory, before any allocation: the samples, the file's bytes when they are read whole,
+    // the decompressed bytes (with the byte skip, which counts decompressed bytes) and the
+    // float grid's leaves (4 bytes a voxel, at most)
+    MemoryEstimate memory;
+    memory.add("the samples", needed, 1);
+    if (!inFile) memory.add("the file's bytes", size, 1);
+    if (src.compression != Compression::None) memory.add("the decompressed bytes with the byte skip", src.layout.offset + needed, 1);
+    memory.add("the float grid", count, sizeof(float));
+    memory.check("reading " + q(src.path) + " (" + src.layoutText + ")",
+                 options.maxMemory ? options.maxMemory : defaultMaxMemoryBytes(), /*usage=*/false);
     if (inFile) {
         offset = plainDataOffset(src, size, src.start, needed);
     } else {
@@ -551,17 +561,21 @@ Volume loadDense(const DenseSource& src, const LoadOptions& options)
         }
     };
 
+    Volume vol;
     switch (src.layout.type) {
-    case ScalarType::U8: return samplesToVolume<uint8_t>(src, options, count, fill);
-    case ScalarType::I8: return samplesToVolume<int8_t>(src, options, count, fill);
-    case ScalarType::U16: return samplesToVolume<uint16_t>(src, options, count, fill);
-    case ScalarType::I16: return samplesToVolume<int16_t>(src, options, count, fill);
-    case ScalarType::U32: return samplesToVolume<uint32_t>(src, options, count, fill);
-    case ScalarType::I32: return samplesToVolume<int32_t>(src, options, count, fill);
-    case ScalarType::F32: return samplesToVolume<float>(src, options, count, fill);
-    case ScalarType::F64: return samplesToVolume<double>(src, options, count, fill);
+    case ScalarType::U8: vol = samplesToVolume<uint8_t>(src, options, count, fill); break;
+    case ScalarType::I8: vol = samplesToVolume<int8_t>(src, options, count, fill); break;
+    case ScalarType::U16: vol = samplesToVolume<uint16_t>(src, options, count, fill); break;
+    case ScalarType::I16: vol = samplesToVolume<int16_t>(src, options, count, fill); break;
+    case ScalarType::U32: vol = samplesToVolume<uint32_t>(src, options, count, fill); break;
+    case ScalarType::I32: vol = samplesToVolume<int32_t>(src, options, count, fill); break;
+    case ScalarType::F32: vol = samplesToVolume<float>(src, options, count, fill); break;
+    case ScalarType::F64: vol = samplesToVolume<double>(src, options, count, fill); break;
+    default: throw InputError(q(src.path) + ": unknown sample type");
     }
-    throw InputError(q(src.path) + ": unknown sample type");
+    vol.files = {src.path};
+    if (src.dataPath != src.path) vol.files.push_back(src.dataPath);
+    return vol;
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -576,7 +590,8 @@ struct HeaderLine
 
 [[noreturn]] void headerError(const std::string& path, const HeaderLine& line, const std::string& why)
 {
-    throw InputError(q(path) + " line " + std::to_string(line.number) + ": " + q(line.text) + " " + why);
+    throw InputError(q(path) + " line " + std::to_string(line.number) + ": " +
+                     q(escapeForMessage(line.text)) + " " + why);
 }
 
 /// Reads the text header at the start of a file one line at a time, so that attached binary
@@ -669,6 +684,15 @@ private:
     std::string mPath;
     std::map<std::string, Field> mFields;
 };
+
+/// checkVoxelGeometry() of a header's spacing and origin, the message naming the line of
+/// @a key.
+void geometryFail(const HeaderFields& fields, const std::string& key,
+                  const std::array<double, 3>& spacing, const std::array<double, 3>& origin)
+{
+    const std::string problem = voxelGeometryProblem(spacing, origin);
+    if (!problem.empty()) fields.fail(key, "has a " + problem);
+}
 
 // ------------------------------------------------------------------------------------------------
 // NRRD
@@ -850,6 +874,10 @@ Volume loadNrrd(const std::string& path, const LoadOptions& options)
         }
         if (!ok) fields.fail("spaceorigin", "needs one vector like (0,0,0)");
     }
+    const char* nrrdSpacingKey = fields.has("spacedirections") ? "spacedirections"
+                               : fields.has("spacings")        ? "spacings" : nullptr;
+    if (nrrdSpacingKey) geometryFail(fields, nrrdSpacingKey, src.layout.spacing, {0.0, 0.0, 0.0});
+    if (fields.has("spaceorigin")) geometryFail(fields, "spaceorigin", src.layout.spacing, src.origin);
 
     // line skip, byte skip
     if (fields.has("lineskip")) {
@@ -975,12 +1003,14 @@ Volume loadMetaImage(const std::string& path, const LoadOptions& options)
             if (!(s > 0.0) || !std::isfinite(s)) fields.fail(spacingKey, "has a spacing that is not positive");
         }
     }
+    if (spacingKey) geometryFail(fields, spacingKey, src.layout.spacing, {0.0, 0.0, 0.0});
     for (const char* key : {"offset", "origin", "position"}) {
         if (!fields.has(key)) continue;
         if (!parseTriple(words(fields.value(key)), src.origin) || !std::isfinite(src.origin[0]) ||
             !std::isfinite(src.origin[1]) || !std::isfinite(src.origin[2])) {
             fields.fail(key, "needs 3 numbers");
         }
+        geometryFail(fields, key, src.layout.spacing, src.origin);
         break;
     }
     for (const char* key : {"transformmatrix", "rotation", "orientation"}) {
@@ -1208,6 +1238,22 @@ ValueScan scanActiveValues(openvdb::FloatGrid& grid, bool zeroNonFinite)
         [](ValueScan a, const ValueScan& b) { a.join(b); return a; });
     scan.join(leafScan);
     return scan;
+}
+
+/// checkVoxelGeometry() of a .vdb grid's linear transform: its voxel size (the lengths of the
+/// map's columns) and the world position of index (0,0,0); a zero, NaN or infinite voxel size
+/// or a singular map is named as such.
+void checkVdbTransform(const std::string& what, const openvdb::math::Transform& xform)
+{
+    const openvdb::Vec3d vs = xform.voxelSize();
+    const openvdb::Vec3d o = xform.indexToWorld(openvdb::Vec3d(0.0));
+    if (!(vs[0] > 0.0 && vs[1] > 0.0 && vs[2] > 0.0) || !std::isfinite(vs[0] * vs[1] * vs[2])) {
+        std::ostringstream s;
+        s << what << ": its transform has voxel size " << vs[0] << ", " << vs[1] << ", " << vs[2]
+          << ", which is not positive and finite";
+        throw InputError(s.str());
+    }
+    checkVoxelGeometry(what, "its transform", {vs[0], vs[1], vs[2]}, {o[0], o[1], o[2]});
 }
 
 InputError notVdb(const std::string& path, const std::string& why)
@@ -1644,6 +1690,7 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
         throw InputError(what + " has a non-linear transform (" + meta->transform().mapType() +
                          "); only linear (affine) transforms are supported");
     }
+    checkVdbTransform(what, meta->transform());
     const bool levelSet = meta->getGridClass() == openvdb::GRID_LEVEL_SET;
     if (levelSet && options.levelSet == LevelSetPolicy::Refuse) {
         throw InputError(what + " is a level set (a signed distance field), not a density; "
@@ -1685,7 +1732,15 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
         vol.convertedFromLevelSet = true;
     }
 
-    // Values: non-finite policy, range, all-background check.
+    // Values: the background (every voxel outside the leaves), non-finite policy, range,
+    // all-background check.
+    if (!std::isfinite(grid->background())) {
+        std::ostringstream bg;
+        bg << grid->background();
+        throw InputError(what + " has a non-finite background value (" + bg.str() +
+                         "): every voxel outside its active data would be " + bg.str());
+    }
+    // Active values: non-finite policy, range, all-background check.
     const ValueScan scan = scanActiveValues(*grid, options.nan == NanPolicy::Zero);
     if (scan.nonFinite > 0 && options.nan == NanPolicy::Error) throw InputError(nonFiniteMessage(what, scan.nonFinite));
     if (grid->tree().activeVoxelCount() == 0) {
@@ -1701,6 +1756,7 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
     vol.grid = grid;
     vol.isBBox = grid->evalActiveVoxelBoundingBox();
     vol.path = path;
+    vol.files = {path};
     vol.format = "vdb";
     vol.gridName = name;
     vol.minValue = scan.lo;
@@ -1734,6 +1790,7 @@ Volume loadRaw(const std::string& path, const LoadOptions& options)
             throw UsageError("raw spacing must be positive and finite for " + q(path));
         }
     }
+    checkVoxelGeometry(q(path), "--raw-spacing", src.layout.spacing, src.origin);
     return loadDense(src, options);
 }
 
@@ -1788,6 +1845,17 @@ size_t scalarTypeSize(ScalarType t)
 Volume loadVolume(const std::string& path, const LoadOptions& options)
 {
     openvdb::initialize();
+    // OpenVDB's delayed-load metadata (a grid's "file.delayedload": per-leaf mask flags and
+    // compressed sizes, a hint for skipping leaves) is parsed by OpenVDB without checks: a
+    // mutated one fails an assertion or decompresses past its buffer. Unregistered, it is read
+    // as opaque bytes (UnknownMetadata, skipped by its length), and every leaf record is found
+    // and checked by leafRecordLength() or read by OpenVDB's own record reader instead
+    static std::once_flag once;
+    std::call_once(once, [] {
+        if (openvdb::io::DelayedLoadMetadata::isRegisteredType()) {
+            openvdb::io::DelayedLoadMetadata::unregisterType();
+        }
+    });
     checkReadable(path);
     const std::string ext = toLower(fs::path(path).extension().string());
     if (ext == ".vdb") return loadVdb(path, options);

@@ -64,6 +64,10 @@ struct LoadOptions
     /// Largest voxel count accepted before allocating (default: what fits in half the
     /// machine's physical memory as float grid data).
     uint64_t maxVoxels = 0;
+    /// Largest memory a raw, NRRD or MetaImage read may need (the samples, the file's bytes when
+    /// read whole, the decompressed bytes with the byte skip, the float grid), checked before
+    /// allocating; 0: defaultMaxMemoryBytes() (MemoryBudget.h).
+    uint64_t maxMemory = 0;
 };
 
 /// Load @a path. Calls openvdb::initialize() itself.

@@ -1,6 +1,7 @@
 /// The one runtime -> compile-time point: choose the variant of the spec, once per render.
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/render/IntegratorImpl.h"
+#include "vdbc/render/WorkLimits.h"
 
 namespace vdbc {
 
@@ -10,6 +11,7 @@ std::unique_ptr<SideIntegrator> makeSideIntegrator(const Volume& volume, const A
                                                    const RenderSettings& given,
                                                    const SideIntegrator* sibling)
 {
+    checkSamplesPerRay(volume, spec, camera, given.maxSamplesPerRay);
     // The integrator computes only what the metric selection keeps
     RenderSettings settings = given;
     settings.integrator = effectiveIntegratorSettings(given);

@@ -579,7 +579,12 @@ public:
     {
         const IsRay ray = isRay(x, y);
         double t0, t1;
-        if (clipToBox(ray, mIsLo, mIsHi, t0, t1)) {
+        // A ray whose index-space eye, direction or times are not finite (a transform outside
+        // checkVoxelGeometry's range, built by a caller of the library) is a miss: no sampling
+        // loop ever runs on a non-finite time
+        if (clipToBox(ray, mIsLo, mIsHi, t0, t1) && std::isfinite(t0) && std::isfinite(t1) &&
+            ray.eye.isFinite() && ray.dir.isFinite() && ray.dir.lengthSqr() > 0.0 &&
+            std::isfinite(ray.dir.lengthSqr())) {
             integrate(static_cast<AccessorTask&>(task), ray, t0, t1);
         } else if (record) {
             record->clear();

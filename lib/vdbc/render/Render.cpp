@@ -1,6 +1,7 @@
 #include "vdbc/render/Render.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/MemoryBudget.h"
 
 #include <tbb/blocked_range2d.h>
 #include <tbb/combinable.h>
@@ -12,10 +13,12 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <sstream>
 #include <cstdint>
 #include <cstring>
 #include <limits>
 #include <mutex>
+#include <thread>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -216,6 +219,11 @@ IntegratorSettings effectiveIntegratorSettings(const RenderSettings& settings)
     return in;
 }
 
+int maxThreads()
+{
+    return std::max(16, 4 * int(std::thread::hardware_concurrency()));
+}
+
 void validateSettings(const RenderSettings& s)
 {
     const IntegratorSettings& in = s.integrator;
@@ -248,7 +256,19 @@ void validateSettings(const RenderSettings& s)
         throw UsageError("value range " + std::to_string(s.rangeLo) + ".." +
                          std::to_string(s.rangeHi) + " is empty: --range LO,HI needs LO < HI");
     }
-    if (s.threads < 0) throw UsageError("--threads must be 0 (all) or positive");
+    // The classifier normalises with 1 / (hi - lo) in float: a span beyond the float range
+    // would make every value map to 0 (a blank image), so it is refused
+    if (!std::isfinite(s.rangeHi - s.rangeLo) || !(1.0f / (s.rangeHi - s.rangeLo) > 0.0f)) {
+        std::ostringstream m;
+        m << "value range " << s.rangeLo << ".." << s.rangeHi << " spans " << double(s.rangeHi) - double(s.rangeLo)
+          << ", more than a float can hold (" << std::numeric_limits<float>::max()
+          << "): give a narrower --range LO,HI";
+        throw UsageError(m.str());
+    }
+    if (s.threads < 0 || s.threads > maxThreads()) {
+        throw UsageError("--threads " + std::to_string(s.threads) + " is invalid: give 0 (all) or 1.." +
+                         std::to_string(maxThreads()) + " (4 per hardware thread)");
+    }
 }
 
 std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& sides,
@@ -263,6 +283,18 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
     const int numSides = int(sides.size());
     // The voxels where each threshold was reached, only where metrics.vdb will count them
     const int numHitLists = settings.collectHits ? numTau : 0;
+
+    // Memory of the planes and hit masks below, before allocating them
+    {
+        int perSide = numTau * 4;
+        for (int c = 0; c < kNumFixed; ++c) perSide += selected(c, metrics) ? 1 : 0;
+        const uint64_t pixels = uint64_t(width) * uint64_t(height);
+        MemoryEstimate memory;
+        memory.add(std::to_string(numSides * perSide) + " image planes", pixels * uint64_t(numSides * perSide), sizeof(float));
+        memory.add("hit masks", pixels * uint64_t(numSides), 1);
+        memory.check("rendering " + std::to_string(width) + "x" + std::to_string(height),
+                     settings.maxMemory ? settings.maxMemory : defaultMaxMemoryBytes());
+    }
 
     // Allocate every side's selected planes, in the order of sideChannelNames(); the planes of
     // unselected channels stay null

@@ -35,6 +35,7 @@
 #include "vdbc/core/Image.h"
 #include "vdbc/scene/TransferFunction.h"
 #include "vdbc/core/Volume.h"
+#include "vdbc/render/WorkLimits.h"
 
 #include <openvdb/openvdb.h>
 
@@ -92,9 +93,18 @@ struct RenderSettings
     /// Collect SideResult::hitVoxels (with the tau group): only metrics.vdb's hit grids read
     /// them, so a run that writes no metrics.vdb turns this off.
     bool collectHits = true;
+    /// Largest samplesPerRayBound() (WorkLimits.h) a side may have; 0: no limit.
+    uint64_t maxSamplesPerRay = kDefaultMaxSamplesPerRay;
+    /// Memory limit of a render's image planes in bytes (MemoryBudget.h); 0: the default share
+    /// of physical memory.
+    uint64_t maxMemory = 0;
     /// Called after each finished tile (from worker threads, serialised by the renderer).
     std::function<void(size_t done, size_t total)> progress;
 };
+
+/// Largest RenderSettings::threads: 4 per hardware thread, at least 16 (more threads only add
+/// per-thread memory).
+int maxThreads();
 
 /// Validate the settings shared by both sides (the thresholds only when the tau group is
 /// selected). @throw UsageError.

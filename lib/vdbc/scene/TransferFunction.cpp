@@ -1,8 +1,10 @@
 #include "vdbc/scene/TransferFunction.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/InputChecks.h"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <limits>
@@ -199,7 +201,7 @@ TransferFunction TransferFunction::parse(const std::string& text, const std::str
     while (std::getline(in, line)) {
         ++lineNo;
         const std::string where = "transfer function '" + source + "' line " +
-                                  std::to_string(lineNo) + " ('" + line + "')";
+                                  std::to_string(lineNo) + " ('" + escapeForMessage(line) + "')";
         if (const size_t hash = line.find('#'); hash != std::string::npos) line.erase(hash);
         std::istringstream fields(line);
         std::vector<double> v;
@@ -208,7 +210,7 @@ TransferFunction TransferFunction::parse(const std::string& text, const std::str
             char* end = nullptr;
             const double x = std::strtod(tok.c_str(), &end);
             if (end == tok.c_str() || *end != '\0') {
-                throw InputError(where + ": '" + tok + "' is not a number");
+                throw InputError(where + ": '" + escapeForMessage(tok) + "' is not a number");
             }
             v.push_back(x);
         }
@@ -239,16 +241,15 @@ TransferFunction TransferFunction::fromPresetOrFile(const std::string& nameOrPat
         TransferFunction tf = parse(it->second, it->first);
         return tf;
     }
-    std::ifstream f(nameOrPath);
-    if (!f) {
+    std::error_code ec;
+    if (!std::filesystem::exists(std::filesystem::symlink_status(nameOrPath, ec))) {
         std::string names;
         for (const auto& kv : p) names += (names.empty() ? "" : ", ") + kv.first;
         throw InputError("transfer function '" + nameOrPath +
                          "' is neither a built-in preset (" + names + ") nor a readable file");
     }
-    std::ostringstream s;
-    s << f.rdbuf();
-    return parse(s.str(), nameOrPath);
+    // A regular file of at most kMaxTextFileBytes (a folder, a FIFO or /dev/zero is named)
+    return parse(readTextFile(nameOrPath, "--tf"), nameOrPath);
 }
 
 std::vector<std::string> TransferFunction::presetNames()

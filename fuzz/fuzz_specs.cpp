@@ -1,0 +1,27 @@
+/// The algorithm-spec, metric-group and vector-metric list parsers: the input split at its
+/// first two newlines into the three texts. A spec that parses must parse back from its
+/// canonical form to the same canonical form.
+#include "FuzzSupport.h"
+
+#include <vdbc/compare/VectorMetrics.h>
+#include <vdbc/render/Render.h>
+#include <vdbc/scene/Algorithm.h>
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
+{
+    const std::string all(reinterpret_cast<const char*>(data), size);
+    const size_t a = all.find('\n');
+    const size_t b = a == std::string::npos ? a : all.find('\n', a + 1);
+    const std::string spec = all.substr(0, a);
+    const std::string groups = a == std::string::npos ? "" : all.substr(a + 1, b == std::string::npos ? b : b - a - 1);
+    const std::string vectors = b == std::string::npos ? "" : all.substr(b + 1);
+    vdbc_fuzz::expectOnlyVdbcErrors([&] {
+        const vdbc::AlgorithmSpec s = vdbc::parseAlgorithmSpec(spec);
+        if (vdbc::parseAlgorithmSpec(s.canonical()).canonical() != s.canonical()) std::abort();
+    });
+    vdbc_fuzz::expectOnlyVdbcErrors([&] { (void)vdbc::parseMetricSelection(groups); });
+    vdbc_fuzz::expectOnlyVdbcErrors([&] {
+        for (const vdbc::VectorMetricSpec& m : vdbc::parseVectorMetrics(vectors)) (void)m.canonical();
+    });
+    return 0;
+}

@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Build the libFuzzer targets (clang, ASan + UBSan) and run each for SECONDS_EACH seconds, one
+# after the other, on seed corpora from volumes/ and fuzz/seeds/ (docs/FUZZING.md).
+#   bash fuzz/run_fuzzers.sh SECONDS_EACH [TARGET...]
+# Environment: FUZZ_BUILD_DIR (default build-fuzz), JOBS (default: number of cores),
+# FUZZ_RUNS (stop a target after this many executions instead, when set).
+# Exit status 1 if any target found a crash; its input is kept in FUZZ_BUILD_DIR/crashes/.
+set -euo pipefail
+secs=${1:?usage: run_fuzzers.sh SECONDS_EACH [TARGET...]}
+shift
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$here"
+build=${FUZZ_BUILD_DIR:-build-fuzz}
+jobs=${JOBS:-$(nproc)}
+targets=("$@")
+[ ${#targets[@]} -gt 0 ] || targets=(fuzz_nrrd fuzz_mhd fuzz_raw fuzz_tf fuzz_specs fuzz_config fuzz_vdb)
+
+if [ ! -f "$build/CMakeCache.txt" ]; then
+    CC=clang CXX=clang++ cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVDBC_FUZZ=ON \
+        -DVDBC_BUILD_TESTS=OFF -DVDBC_ALLOCATOR=system > /dev/null
+fi
+cmake --build "$build" -j "$jobs" --target "${targets[@]}" > "$build.log" 2>&1 || { tail -40 "$build.log"; exit 2; }
+
+# Seeds: the shipped volumes' headers and small .vdb files, and the hand-written seeds
+seed() { # seed TARGET FILES...
+    local t=$1; shift
+    mkdir -p "$build/corpus/$t"
+    for f in "$@"; do [ -f "$f" ] && cp -n "$f" "$build/corpus/$t/" || true; done
+}
+seed fuzz_nrrd volumes/*.nhdr fuzz/seeds/nrrd/*
+seed fuzz_mhd volumes/*.mhd fuzz/seeds/mhd/*
+seed fuzz_raw fuzz/seeds/raw/*
+seed fuzz_tf fuzz/seeds/tf/*
+seed fuzz_specs fuzz/seeds/specs/*
+seed fuzz_config fuzz/seeds/config/*
+seed fuzz_vdb volumes/cube_4x4x4.vdb volumes/marschner_lobb_41.vdb
+
+mkdir -p "$build/crashes"
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+status=0
+for t in "${targets[@]}"; do
+    maxlen=65536
+    [ "$t" = fuzz_vdb ] && maxlen=262144
+    limit=(-max_total_time="$secs")
+    [ -n "${FUZZ_RUNS:-}" ] && limit=(-runs="$FUZZ_RUNS" -max_total_time="$secs")
+    log="$build/$t.log"
+    if "$build/fuzz/$t" "$build/corpus/$t" "${limit[@]}" -max_len=$maxlen -timeout=20 \
+        -rss_limit_mb=2048 -artifact_prefix="$build/crashes/$t-" -print_final_stats=1 > "$log" 2>&1; then
+        result=clean
+    else
+        result=CRASH
+        status=1
+    fi
+    runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
+    cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 || true)
+    echo "$t: $result, $runs executions in <= ${secs}s, $cov, corpus $(ls "$build/corpus/$t" | wc -l) files"
+    [ $result = clean ] || tail -30 "$log"
+done
+exit $status
