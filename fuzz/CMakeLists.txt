@@ -7,8 +7,6 @@ foreach(t ${VDBC_FUZZ_TARGETS})
   target_link_libraries(${t} PRIVATE vdbc::vdbc vdbc_warnings)
   target_link_options(${t} PRIVATE -fsanitize=fuzzer)
 endforeach()
-# The config reader lives in the tool's option layer
-target_sources(fuzz_config PRIVATE ${PROJECT_SOURCE_DIR}/tools/vdb_compare/Options.cpp)
-target_include_directories(fuzz_config PRIVATE ${PROJECT_SOURCE_DIR}/tools/vdb_compare)
-target_link_libraries(fuzz_config PRIVATE Boost::program_options nlohmann_json::nlohmann_json)
+# The config reader lives in the option layer
+target_link_libraries(fuzz_config PRIVATE vdbc::cli)
 add_custom_target(fuzzers DEPENDS ${VDBC_FUZZ_TARGETS})

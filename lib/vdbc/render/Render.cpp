@@ -2,6 +2,7 @@
 
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/core/MemoryBudget.h"
+#include "vdbc/core/Text.h"
 
 #include <tbb/blocked_range2d.h>
 #include <tbb/combinable.h>
@@ -133,14 +134,6 @@ const GroupName kGroups[] = {{"image", nullptr},
                              {"span", &MetricSelection::span},
                              {"tau", &MetricSelection::tau}};
 
-std::string trim(const std::string& s)
-{
-    const size_t first = s.find_first_not_of(" \t\r\n");
-    if (first == std::string::npos) return std::string();
-    const size_t last = s.find_last_not_of(" \t\r\n");
-    return s.substr(first, last - first + 1);
-}
-
 } // namespace
 
 std::vector<std::string> MetricSelection::groups() const
@@ -162,8 +155,7 @@ std::vector<std::string> metricGroupNames()
 
 MetricSelection parseMetricSelection(const std::string& list)
 {
-    std::string valid;
-    for (const std::string& n : metricGroupNames()) valid += (valid.empty() ? "" : ", ") + n;
+    const std::string valid = join(metricGroupNames(), ", ");
     if (trim(list).empty()) {
         throw UsageError("--metrics '" + list + "' names no metric group; valid choices: " + valid);
     }
@@ -188,7 +180,8 @@ MetricSelection parseMetricSelection(const std::string& list)
             }
             if (!known) {
                 throw UsageError("--metrics '" + list + "': unknown metric group '" + item +
-                                 "'; valid choices: " + valid);
+                                 "'" + didYouMean(item, metricGroupNames()) +
+                                 "; valid choices: " + valid);
             }
         }
         if (comma == std::string::npos) break;
@@ -236,16 +229,16 @@ void validateSettings(const RenderSettings& s)
                          " --threshold values");
     }
     if (!(in.stopOpacity > 0.0 && in.stopOpacity <= 1.0)) {
-        throw UsageError("--stop-opacity " + std::to_string(in.stopOpacity) +
+        throw UsageError("--stop-opacity " + shortest(in.stopOpacity) +
                          " is invalid: it must lie in (0, 1]");
     }
     for (double t : thresholds) {
         if (!(t >= 0.0 && t <= 1.0)) {
-            throw UsageError("--threshold " + std::to_string(t) + " must lie in [0, 1]");
+            throw UsageError("--threshold " + shortest(t) + " must lie in [0, 1]");
         }
         if (t > in.stopOpacity) {
-            throw UsageError("--threshold " + std::to_string(t) + " exceeds --stop-opacity " +
-                             std::to_string(in.stopOpacity) +
+            throw UsageError("--threshold " + shortest(t) + " exceeds --stop-opacity " +
+                             shortest(in.stopOpacity) +
                              ": rays stop before reaching it; raise --stop-opacity");
         }
     }
@@ -253,8 +246,8 @@ void validateSettings(const RenderSettings& s)
         throw UsageError("--opacity-unit must be a positive world length");
     }
     if (!(s.rangeHi > s.rangeLo) || !std::isfinite(s.rangeLo) || !std::isfinite(s.rangeHi)) {
-        throw UsageError("value range " + std::to_string(s.rangeLo) + ".." +
-                         std::to_string(s.rangeHi) + " is empty: --range LO,HI needs LO < HI");
+        throw UsageError("value range " + shortest(s.rangeLo) + ".." +
+                         shortest(s.rangeHi) + " is empty: --range LO,HI needs LO < HI");
     }
     // The classifier normalises with 1 / (hi - lo) in float: a span beyond the float range
     // would make every value map to 0 (a blank image), so it is refused

@@ -2,6 +2,7 @@
 
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/core/InputChecks.h"
+#include "vdbc/core/Text.h"
 
 #include <cmath>
 #include <filesystem>
@@ -243,10 +244,10 @@ TransferFunction TransferFunction::fromPresetOrFile(const std::string& nameOrPat
     }
     std::error_code ec;
     if (!std::filesystem::exists(std::filesystem::symlink_status(nameOrPath, ec))) {
-        std::string names;
-        for (const auto& kv : p) names += (names.empty() ? "" : ", ") + kv.first;
-        throw InputError("transfer function '" + nameOrPath +
-                         "' is neither a built-in preset (" + names + ") nor a readable file");
+        const std::vector<std::string> names = presetNames();
+        throw InputError("transfer function '" + nameOrPath + "' is neither a built-in preset" +
+                         didYouMean(nameOrPath, names) + " (" + join(names, ", ") +
+                         ") nor a readable file");
     }
     // A regular file of at most kMaxTextFileBytes (a folder, a FIFO or /dev/zero is named)
     return parse(readTextFile(nameOrPath, "--tf"), nameOrPath);
