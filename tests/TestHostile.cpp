@@ -580,7 +580,9 @@ TEST(Hostile, OutputSetReplacesTheWholeSetOrNothing)
     EXPECT_EQ(snapshot(target), before);
     // No staging folder is left behind by any of these
     for (const auto& e : fs::directory_iterator(dir.path())) EXPECT_EQ(e.path().filename(), "out");
-    // A successful commit: the new set, complete, and the user's file kept
+    // A successful commit: the new set, complete, the user's file kept, a killed writer's
+    // temporary file gone
+    writeFile(target + "/.render.exr.tmp99999_abcdef", "half-written");
     {
         OutputSet set(target);
         writeSet(set, "new:");
@@ -591,6 +593,7 @@ TEST(Hostile, OutputSetReplacesTheWholeSetOrNothing)
     EXPECT_EQ(after.at("notes.txt"), "mine");
     EXPECT_EQ(after.at("render.exr"), "new:render.exr");
     EXPECT_EQ(after.at("preview/A.png"), "new:preview/A.png");
+    EXPECT_FALSE(fs::exists(target + "/.render.exr.tmp99999_abcdef"));
 }
 
 TEST(Hostile, OutputSetRemovesStaleStagingOfKilledRuns)

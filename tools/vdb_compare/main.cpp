@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstring>
 #include <iostream>
+#include <new>
 #include <unistd.h>
 #if defined(VDBC_HAVE_MIMALLOC)
 #include <mimalloc.h>
@@ -148,6 +149,12 @@ int main(int argc, char** argv)
         return fail(kUsageOrInput, "input error: ", e.what(), argc, argv);
     } catch (const vdbc::OutputError& e) {
         return fail(kOutput, "output error: ", e.what(), argc, argv);
+    } catch (const std::bad_alloc&) {
+        // An allocation the estimates did not foresee (MemoryBudget.h): a message, not an abort
+        return fail(kInternal, "out of memory: ",
+                    "an allocation failed; lower the request (--res, the volumes) or its "
+                    "--max-memory, or run with more memory",
+                    argc, argv);
     } catch (const std::exception& e) {
         return fail(kInternal, "internal error: ", e.what(), argc, argv);
     }

@@ -616,6 +616,12 @@ void applyJob(const po::variables_map& vm, Command command, const char* cmdName,
     job.render.maxMemory = job.load.maxMemory = applyMaxMemory(vm);
     job.render.maxSamplesPerRay = vm["max-samples-per-ray"].as<uint64_t>();
     job.tf = TransferFunction::fromPresetOrFile(text(vm, "tf"));
+    {
+        const auto presets = TransferFunction::presetNames();
+        if (std::find(presets.begin(), presets.end(), text(vm, "tf")) == presets.end()) {
+            job.inputFiles.emplace_back("--tf", text(vm, "tf"));
+        }
+    }
     job.range = applyRange(vm);
     if (vm.count("opacity-unit")) job.opacityUnit = vm["opacity-unit"].as<double>();
     applyCamera(vm, job.camera);
@@ -842,6 +848,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         return pc;
     }
     applyJob(vm, info->command, info->name, pc.job);
+    if (vm.count("config")) pc.job.inputFiles.emplace_back("--config", text(vm, "config"));
     pc.runIni = runIni(vm, info->name, pc.job);
     pc.job.extraFiles.emplace_back("run.ini", pc.runIni);
     return pc;

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <limits>
 #include <sstream>
+#include <sys/resource.h>
 #include <unistd.h>
 
 namespace vdbc {
@@ -29,11 +30,29 @@ uint64_t physicalMemoryBytes()
     return 0;
 }
 
+uint64_t availableMemoryBytes()
+{
+    uint64_t m = physicalMemoryBytes();
+    auto lower = [&](uint64_t v) {
+        if (v > 0 && (m == 0 || v < m)) m = v;
+    };
+    // A container's memory limit (cgroup v2, then v1): "max" or a number of bytes
+    for (const char* f : {"/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"}) {
+        std::ifstream in(f);
+        uint64_t v = 0;
+        if (in >> v) lower(v);
+    }
+    // The process's address-space limit (ulimit -v)
+    struct rlimit rl{};
+    if (::getrlimit(RLIMIT_AS, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY) lower(uint64_t(rl.rlim_cur));
+    return m;
+}
+
 uint64_t defaultMaxMemoryBytes()
 {
-    const uint64_t phys = physicalMemoryBytes();
-    if (phys == 0) return uint64_t(16) << 30;
-    return uint64_t(double(phys) * kDefaultMemoryShare);
+    const uint64_t avail = availableMemoryBytes();
+    if (avail == 0) return uint64_t(16) << 30;
+    return uint64_t(double(avail) * kDefaultMemoryShare);
 }
 
 uint64_t parseMemorySize(const std::string& text, const std::string& option)
@@ -106,7 +125,7 @@ void MemoryEstimate::check(const std::string& request, uint64_t limit, bool usag
     const std::string msg = request + " needs at least " + formatBytes(mTotal) + " (" + parts +
                             "), more than the memory limit of " + formatBytes(limit) +
                             " (--max-memory; default " + std::to_string(int(kDefaultMemoryShare * 100)) +
-                            "% of this machine's " + formatBytes(physicalMemoryBytes()) + ")";
+                            "% of the " + formatBytes(availableMemoryBytes()) + " available)";
     if (usage) throw UsageError(msg);
     throw InputError(msg);
 }

@@ -1,6 +1,7 @@
 /// @file MemoryBudget.h
 /// @brief What a request needs in memory, estimated before anything is allocated, against a
-/// limit (--max-memory; default kDefaultMemoryShare of the machine's physical memory).
+/// limit (--max-memory; default kDefaultMemoryShare of the memory available: physical memory,
+/// or less under a container's or a ulimit's limit).
 ///
 /// The estimates are upper bounds of the large buffers only (voxel arrays, image planes,
 /// decompressed bytes, per-ray sample records); what they leave out is small next to them.
@@ -20,7 +21,11 @@ constexpr double kDefaultMemoryShare = 0.5;
 /// MemTotal); 0 if neither tells.
 uint64_t physicalMemoryBytes();
 
-/// kDefaultMemoryShare of physicalMemoryBytes(); 16 GiB when that is unknown.
+/// The memory this process may use: the smallest of physicalMemoryBytes(), the cgroup's limit
+/// (memory.max; a container) and the address-space limit (RLIMIT_AS, ulimit -v) that are set.
+uint64_t availableMemoryBytes();
+
+/// kDefaultMemoryShare of availableMemoryBytes(); 16 GiB when that is unknown.
 uint64_t defaultMaxMemoryBytes();
 
 /// Parse a --max-memory value: bytes with an optional suffix K, M, G, T (powers of 1024,

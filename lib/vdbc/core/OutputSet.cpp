@@ -84,6 +84,8 @@ OutputSet::OutputSet(std::string target) : mTarget(normalTarget(std::move(target
 {
     if (mTarget.empty()) throw OutputError("no output folder given");
     std::error_code ec;
+    // A target that is a symlink: the folder it leads to is replaced, the link stays
+    if (fs::is_symlink(fs::symlink_status(mTarget, ec))) mTarget = fs::canonical(mTarget, ec).string();
     const fs::file_status st = fs::status(mTarget, ec);
     if (fs::exists(st) && !fs::is_directory(st)) {
         throw OutputError("output folder " + q(mTarget) + " exists and is not a folder");
@@ -136,43 +138,62 @@ void OutputSet::commit()
     };
     std::error_code ec;
     const bool had = fs::exists(mTarget, ec);
-    if (had) {
-        // (1) a user's own files in the old folder go with the new set
-        step("move-foreign");
-        for (fs::directory_iterator it(mTarget, ec), end; !ec && it != end; it.increment(ec)) {
-            const std::string name = it->path().filename().string();
-            if (std::find(mNames.begin(), mNames.end(), name) != mNames.end()) continue;
-            const fs::path to = fs::path(mStaging) / name;
-            if (fs::exists(fs::symlink_status(to))) continue; // (a name the set also writes)
-            std::error_code mv;
-            fs::rename(it->path(), to, mv);
-            if (mv) {
-                throw OutputError("cannot keep " + q(it->path().string()) + " while replacing " +
-                                  q(mTarget) + ": " + mv.message() + " (the earlier results are unchanged)");
+    // The user's files moved into the staging folder, moved back if a later step fails
+    std::vector<std::string> moved;
+    auto moveBack = [&] {
+        for (const std::string& name : moved) {
+            std::error_code back;
+            fs::rename(fs::path(mStaging) / name, fs::path(mTarget) / name, back);
+        }
+    };
+    try {
+        if (had) {
+            // (1) a user's own files in the old folder go with the new set
+            step("move-foreign");
+            for (fs::directory_iterator it(mTarget, ec), end; !ec && it != end; it.increment(ec)) {
+                const std::string name = it->path().filename().string();
+                if (std::find(mNames.begin(), mNames.end(), name) != mNames.end()) continue;
+                // A temporary file of a writer killed mid-write (TempFile: ".NAME.tmpPID_...")
+                // goes with the old set
+                if (name.size() > 1 && name[0] == '.' && name.find(".tmp") != std::string::npos) continue;
+                const fs::path to = fs::path(mStaging) / name;
+                if (fs::exists(fs::symlink_status(to))) continue; // (a name the set also writes)
+                std::error_code mv;
+                fs::rename(it->path(), to, mv);
+                if (mv) {
+                    throw OutputError("cannot keep " + q(it->path().string()) + " while replacing " +
+                                      q(mTarget) + ": " + mv.message() + " (the earlier results are unchanged)");
+                }
+                moved.push_back(name);
             }
+            if (ec) throw OutputError("cannot list " + q(mTarget) + ": " + ec.message());
         }
-        if (ec) throw OutputError("cannot list " + q(mTarget) + ": " + ec.message());
-    }
-    // (2) one step: exchange, or (no RENAME_EXCHANGE) aside + in
-    step("exchange");
-    if (!had) {
-        if (::rename(mStaging.c_str(), mTarget.c_str()) != 0) {
-            throw OutputError("cannot rename " + q(mStaging) + " to " + q(mTarget) + ": " + std::strerror(errno));
+        // (2) one step: exchange, or (no RENAME_EXCHANGE) aside + in
+        step("exchange");
+        if (!had) {
+            if (::rename(mStaging.c_str(), mTarget.c_str()) != 0) {
+                throw OutputError("cannot rename " + q(mStaging) + " to " + q(mTarget) + ": " +
+                                  std::strerror(errno));
+            }
+            mCommitted = true;
+            return;
         }
-        mCommitted = true;
-        return;
-    }
-    if (!exchangePaths(mStaging, mTarget)) {
-        const std::string aside = mStaging + ".old";
-        if (::rename(mTarget.c_str(), aside.c_str()) != 0) {
-            throw OutputError("cannot move " + q(mTarget) + " aside: " + std::strerror(errno));
+        if (!exchangePaths(mStaging, mTarget)) {
+            const std::string aside = mStaging + ".old";
+            if (::rename(mTarget.c_str(), aside.c_str()) != 0) {
+                throw OutputError("cannot move " + q(mTarget) + " aside: " + std::strerror(errno));
+            }
+            if (::rename(mStaging.c_str(), mTarget.c_str()) != 0) {
+                const int err = errno;
+                ::rename(aside.c_str(), mTarget.c_str()); // put the earlier results back
+                throw OutputError("cannot rename " + q(mStaging) + " to " + q(mTarget) + ": " +
+                                  std::strerror(err));
+            }
+            if (::rename(aside.c_str(), mStaging.c_str()) != 0) mStaging = aside;
         }
-        if (::rename(mStaging.c_str(), mTarget.c_str()) != 0) {
-            const int err = errno;
-            ::rename(aside.c_str(), mTarget.c_str()); // put the earlier results back
-            throw OutputError("cannot rename " + q(mStaging) + " to " + q(mTarget) + ": " + std::strerror(err));
-        }
-        if (::rename(aside.c_str(), mStaging.c_str()) != 0) mStaging = aside;
+    } catch (...) {
+        moveBack();
+        throw;
     }
     mCommitted = true;
     // (3) the old set; a failure here leaves a stale staging folder, removed by a later run
@@ -208,7 +229,8 @@ void checkInputsSpared(const std::vector<InputFile>& inputs, const std::string& 
         const bool inExists = ::stat(in.path.c_str(), &inSt) == 0;
         for (const std::string& out : outputs) {
             const fs::path o = fs::path(outDir) / out;
-            bool same = fs::weakly_canonical(fs::absolute(o, ec), ec) == inCanon;
+            // The file itself, or anything inside it when it is a folder the set replaces
+            bool same = isInside(inCanon, fs::weakly_canonical(fs::absolute(o, ec), ec));
             struct stat outSt{};
             if (!same && inExists && ::stat(o.c_str(), &outSt) == 0) {
                 same = outSt.st_dev == inSt.st_dev && outSt.st_ino == inSt.st_ino;

@@ -9,7 +9,8 @@
 /// the new set, complete.
 ///
 /// commit(): (1) entries of the old folder that are not among the set's names (a user's own
-/// files) are moved into the staging folder, so they survive; (2) the staging folder and the
+/// files) are moved into the staging folder, so they survive; temporary files of writers
+/// killed mid-write (TempFile's ".NAME.tmp...") are not, and go with the old set; (2) the staging folder and the
 /// target are exchanged atomically (renameat2 RENAME_EXCHANGE; where the file system does not
 /// support it, the target is renamed aside and the staging folder renamed in, two renames with
 /// nothing written between them); (3) the old set, now in the staging name, is removed.
@@ -26,7 +27,8 @@ namespace vdbc {
 class OutputSet
 {
 public:
-    /// Stage the files of the folder @a target (created by commit() if missing).
+    /// Stage the files of the folder @a target (created by commit() if missing; a symlink to a
+    /// folder stands for that folder).
     /// @throw OutputError if the parent folder cannot be written or @a target is not a folder,
     /// or contains the current working directory (the exchange would move it).
     explicit OutputSet(std::string target);
@@ -70,8 +72,9 @@ struct InputFile
 };
 
 /// @throw OutputError naming both files if any output @a outDir / @a outputs[i] is the same
-/// file as an input: the same canonical path (symlinks resolved, also through a symlinked
-/// subfolder such as preview/), or the same device and inode where both exist (hard links).
+/// file as an input, or a folder (such as preview, which an OutputSet replaces whole) that
+/// holds one: by canonical path (symlinks resolved, also through a symlinked subfolder), or by
+/// device and inode where both exist (hard links).
 /// Also @throw OutputError if a subfolder of @a outDir that an output goes to is a symlink
 /// that leads outside @a outDir (outputs would be written through it).
 void checkInputsSpared(const std::vector<InputFile>& inputs, const std::string& outDir,

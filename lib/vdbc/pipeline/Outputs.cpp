@@ -1,10 +1,12 @@
 #include "vdbc/pipeline/Stages.h"
+#include "vdbc/core/OutputSet.h"
 
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/io/ExrIO.h"
 #include "vdbc/io/GridIO.h"
 #include "vdbc/io/Preview.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -161,6 +163,29 @@ void writePreviews(const Job& job, const Scene& scene, const Rendered& r, const 
 }
 
 } // namespace
+
+std::vector<std::string> outputNames(const Job& job)
+{
+    // Every name a run writes, whatever this job writes: an earlier run's render.exr does not
+    // stay beside a new compare's summary.json
+    std::vector<std::string> names{"summary.json", "compare.exr", "render.exr", "metrics.vdb",
+                                   "preview", "run.ini"};
+    for (const auto& kv : job.extraFiles) {
+        if (std::find(names.begin(), names.end(), kv.first) == names.end()) names.push_back(kv.first);
+    }
+    return names;
+}
+
+void checkOutputsSpareInputs(const Job& job, const Volumes& volumes)
+{
+    std::vector<InputFile> inputs;
+    for (const std::string& f : volumes.a.files) inputs.push_back({"volume A", f});
+    for (const std::string& f : volumes.b.files) inputs.push_back({"volume B", f});
+    for (const auto& [role, path] : job.inputFiles) inputs.push_back({role, path});
+    std::vector<std::string> outputs = outputNames(job);
+    outputs.push_back("preview/A.png"); // (a symlinked preview/ is refused)
+    checkInputsSpared(inputs, job.outDir, outputs);
+}
 
 void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statistics& stats,
                   Report& report)

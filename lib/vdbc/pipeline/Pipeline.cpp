@@ -2,6 +2,7 @@
 
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/OutputSet.h"
 #include "vdbc/pipeline/Stages.h"
 
 #include <tbb/global_control.h>
@@ -46,6 +47,7 @@ Report runJob(const Job& job)
     times.start();
     Volumes volumes = loadVolumes(job, log);
     times.stop("load");
+    checkOutputsSpareInputs(job, volumes); // every file read, the data files too
 
     const Scene scene = resolveScene(job, volumes, log);
 
@@ -67,14 +69,21 @@ Report runJob(const Job& job)
     times.start();
     Report report;
     report.exitCode = job.mode == JobMode::Compare && stats.cmp.image.pixelsOverFail > 0 ? 1 : 0;
-    writeOutputs(job, scene, rendered, stats, report);
+    // The whole set into a staging folder beside the output folder, then swapped in at once
+    // (OutputSet.h): a run that fails or is killed leaves the earlier results complete
+    OutputSet set(job.outDir);
+    Job staged = job;
+    staged.outDir = set.staging();
+    writeOutputs(staged, scene, rendered, stats, report);
     times.stop("write");
 
     report.files.push_back("summary.json");
     if (job.timings) times.finish();
     const StageTimes* shown = job.timings ? &times : nullptr;
     report.summaryJson = summarise(job, scene, rendered, stats, report, shown).dump(2) + "\n";
-    writeTextFile((std::filesystem::path(job.outDir) / "summary.json").string(), report.summaryJson);
+    writeTextFile(set.path("summary.json"), report.summaryJson);
+    for (const std::string& name : outputNames(job)) set.path(name); // the names it replaces
+    set.commit();
     report.table = formatTable(job, scene, rendered, stats, shown);
     return report;
 }

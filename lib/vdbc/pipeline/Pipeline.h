@@ -62,6 +62,9 @@ struct Job
     bool writeVdbFile = true;       ///< metrics.vdb (off: the tau hit voxels are not collected)
     ExrCompression exrCompression = ExrCompression::Zip;
     std::vector<std::pair<std::string, std::string>> extraFiles; ///< name -> content
+    /// Files the job reads besides the volumes (role, path): --tf, --config. No output may be
+    /// one of them (checkInputsSpared), nor a volume's file or detached data file.
+    std::vector<std::pair<std::string, std::string>> inputFiles;
     std::vector<std::pair<std::string, std::string>> settingsEcho; ///< recorded in the summary
     std::function<void(const std::string&)> log;    ///< progress lines (may be empty)
 };

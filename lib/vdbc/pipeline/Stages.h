@@ -113,6 +113,13 @@ Rendered renderScene(const Job& job, Volumes& volumes, const Scene& scene,
                      Integrators& integrators, const Logger& log);
 Statistics computeStatistics(const Job& job, const Scene& scene, const Rendered& rendered);
 
+/// The names the job's output set replaces in Job::outDir: every name a run writes (both EXR
+/// names, metrics.vdb, preview, summary.json, run.ini) and the extra files (OutputSet.h)
+std::vector<std::string> outputNames(const Job& job);
+/// checkInputsSpared() of every file the job reads (the volumes' files, Job::inputFiles)
+/// against outputNames()
+void checkOutputsSpareInputs(const Job& job, const Volumes& volumes);
+
 /// Stage "write outputs" (Outputs.cpp): the EXR, metrics.vdb, the previews and Job::extraFiles
 /// into Job::outDir; the files written are appended to @a report.files. Moves the channels
 /// out of @a rendered and @a stats.
