@@ -74,6 +74,7 @@ Report runJob(const Job& job)
     OutputSet set(job.outDir);
     Job staged = job;
     staged.outDir = set.staging();
+    if (job.writePreviews) std::filesystem::create_directories(std::filesystem::path(set.staging()) / "preview");
     writeOutputs(staged, scene, rendered, stats, report);
     times.stop("write");
 
