@@ -88,7 +88,7 @@ void expectError(const std::function<void()>& fn, const std::vector<std::string>
     } catch (const E& e) {
         for (const std::string& p : parts) EXPECT_TRUE(contains(e.what(), p)) << e.what() << "\nlacks: " << p;
     } catch (const std::exception& e) {
-        ADD_FAILURE() << "wrong exception type: " << e.what();
+        ADD_FAILURE() << "wrong exception type: " << e.what() << " (expected one containing " << parts.front() << ")";
     }
 }
 
@@ -178,17 +178,11 @@ TEST(Hostile, EveryLoaderRefusesHugeVoxelSizesAndOriginsNamingTheField)
     raw.raw = RawLayout{{4, 4, 4}, ScalarType::U8, Endian::Little, {1e200, 1e200, 1e200}, 0};
     expectError<InputError>([&] { loadVolume(dir.file("r.raw"), raw); }, {"r.raw", "--raw-spacing", "voxel size"});
     expectError<InputError>(
-        [&] { loadVolume(vdbWith(dir, openvdb::math::Transform::createLinearTransform(1e100)), o); },
+        [&] { loadVolume(vdbWith(dir, openvdb::math::Transform::createLinearTransform(2e9)), o); },
         {"v.vdb", "transform", "voxel size"});
-    {
-        openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
-        m[1][1] = 1e300; // (OpenVDB refuses a uniform 1e300: its determinant overflows)
-        expectError<InputError>(
-            [&] { loadVolume(vdbWith(dir, openvdb::math::Transform::createLinearTransform(m)), o); },
-            {"v.vdb", "transform", "voxel size"});
-    }
+    // (far larger voxel sizes cannot be written: OpenVDB's scale maps refuse them)
     auto shifted = openvdb::math::Transform::createLinearTransform(1.0);
-    shifted->postTranslate(openvdb::Vec3d(0.0, 0.0, 1e17));
+    shifted->postTranslate(openvdb::Vec3d(0.0, 0.0, 2e12)); // (beyond 2^40 voxels; 1e17 OpenVDB refuses itself)
     expectError<InputError>([&] { loadVolume(vdbWith(dir, shifted), o); }, {"transform", "origin"});
     // (the accepted edge: a voxel size at the bound loads)
     EXPECT_NO_THROW(loadVolume(nrrd4(dir, "spacings: 1e9 1e9 1e9\n"), o));
