@@ -9,8 +9,7 @@ add_library(vdbc_fuzz_parsers STATIC
   ${p}/core/OutputSet.cpp ${p}/core/Subprocess.cpp
   ${p}/scene/Algorithm.cpp ${p}/scene/Camera.cpp ${p}/scene/TransferFunction.cpp
   ${p}/io/VolumeLoader.cpp
-  ${p}/compare/VectorMetrics.cpp ${p}/compare/SampleVectors.cpp
-  ${p}/render/Render.cpp ${p}/render/WorkLimits.cpp)
+  ${p}/compare/VectorMetrics.cpp ${p}/compare/SampleVectors.cpp)
 target_include_directories(vdbc_fuzz_parsers PUBLIC ${PROJECT_SOURCE_DIR}/lib)
 target_compile_definitions(vdbc_fuzz_parsers PUBLIC VDBC_VERSION="${PROJECT_VERSION}")
 target_link_libraries(vdbc_fuzz_parsers
@@ -27,8 +26,9 @@ foreach(t ${VDBC_FUZZ_TARGETS})
     add_executable(${t} ${t}.cpp FuzzSupport.h)
   endif()
   target_link_options(${t} PRIVATE -fsanitize=fuzzer)
-  if(t STREQUAL "fuzz_config")
-    # The option layer's BenchJob defaults reach the bench and so the whole library
+  if(t STREQUAL "fuzz_config" OR t STREQUAL "fuzz_specs")
+    # The option layer's BenchJob defaults reach the bench, and parseMetricSelection's
+    # Render.cpp the render dispatch: both need the whole library
     target_link_libraries(${t} PRIVATE vdbc::cli vdbc_warnings)
   else()
     target_link_libraries(${t} PRIVATE vdbc_fuzz_parsers vdbc_warnings)
