@@ -18,6 +18,7 @@ set(VDBC_TEST_SOURCES
   TestGates.cpp
   TestGating.cpp
   TestGridIO.cpp
+  TestHostile.cpp
   TestOptions.cpp
   TestPreview.cpp
   TestProbe.cpp

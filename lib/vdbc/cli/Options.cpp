@@ -2,6 +2,7 @@
 #include "vdbc/cli/GateOptions.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/MemoryBudget.h"
 #include "vdbc/core/Text.h"
 #include "vdbc/cli/OutputOptions.h"
 #include "vdbc/integrate/ThresholdSpec.h"
@@ -11,6 +12,8 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdlib>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -128,7 +131,7 @@ po::options_description inputOptions(bool twoSides = false)
         ("raw-spacing", po::value<std::string>()->default_value(
              shortest(raw.spacing[0]) + "," + shortest(raw.spacing[1]) + "," + shortest(raw.spacing[2])),
          "raw files: SX,SY,SZ")
-        ("raw-offset", po::value<uint64_t>()->default_value(raw.offset),
+        ("raw-offset", po::value<std::string>()->default_value(std::to_string(raw.offset)),
          "raw files: header bytes to skip");
     if (twoSides) {
         g.add_options()
@@ -137,7 +140,7 @@ po::options_description inputOptions(bool twoSides = false)
             ("raw-type-b", po::value<std::string>(), "raw B: u8|i8|u16|i16|u32|i32|f32|f64")
             ("raw-endian-b", po::value<std::string>(), "raw B: little|big")
             ("raw-spacing-b", po::value<std::string>(), "raw B: SX,SY,SZ")
-            ("raw-offset-b", po::value<uint64_t>(), "raw B: header bytes to skip");
+            ("raw-offset-b", po::value<std::string>(), "raw B: header bytes to skip");
     }
     return g;
 }
@@ -317,6 +320,29 @@ const CommandInfo kCommands[] = {
 };
 
 /// The options of @a command (Compare, Render or Bench)
+/// Resource limits (issue 35): memory of a request and, for renders, samples per ray
+po::options_description limitOptions(bool render)
+{
+    po::options_description g("Limits");
+    g.add_options()
+        ("max-memory", po::value<std::string>(),
+         "refuse a request whose estimated memory (voxels, image planes, decompressed bytes) "
+         "exceeds this: bytes with K, M, G or T (8G) or a share of physical memory (50%); "
+         "default 50%");
+    if (render) {
+        g.add_options()
+            ("max-samples-per-ray", po::value<uint64_t>()->default_value(RenderSettings().maxSamplesPerRay),
+             "refuse a spec that can take more samples (splat: voxel visits) per ray; 0: no limit");
+    }
+    return g;
+}
+
+/// --max-memory in bytes, 0 when not given (the library's default)
+uint64_t applyMaxMemory(const po::variables_map& vm)
+{
+    return vm.count("max-memory") ? parseMemorySize(text(vm, "max-memory")) : 0;
+}
+
 po::options_description commandOptions(Command command)
 {
     po::options_description all;
@@ -325,7 +351,7 @@ po::options_description commandOptions(Command command)
         po::options_description algo("Algorithms");
         all.add(inputOptions()).add(viewOptions(b.camera))
             .add(thresholdOptions(b.thresholds, b.stopOpacity)).add(benchOptions(b))
-            .add(outputOptions(false));
+            .add(outputOptions(false)).add(limitOptions(false));
         return all;
     }
     if (command == Command::Diff) {
@@ -347,7 +373,7 @@ po::options_description commandOptions(Command command)
     all.add(inputOptions(compare)).add(sides).add(viewOptions(CameraSpec{}))
         .add(thresholdOptions(in.thresholds, in.stopOpacity)).add(integrationOptions(compare));
     if (command == Command::Compare) all.add(gateOptions());
-    all.add(outputOptions(true));
+    all.add(outputOptions(true)).add(limitOptions(true));
     if (command == Command::Probe) {
         po::options_description probe("Probe");
         probe.add_options()("pixel", po::value<std::string>(),
@@ -528,7 +554,18 @@ std::optional<RawLayout> applyRawLayout(const po::variables_map& vm, const std::
         if (!(sp[size_t(i)] > 0.0)) throw UsageError("--" + spacing + " values must be positive");
         raw.spacing[size_t(i)] = sp[size_t(i)];
     }
-    raw.offset = vm[key("raw-offset")].as<uint64_t>();
+    {
+        // (as text: a uint64 option would take "-1" as 18446744073709551615)
+        const std::string offset = key("raw-offset");
+        const std::string o = trim(text(vm, offset.c_str()));
+        errno = 0;
+        char* end = nullptr;
+        const long long v = std::strtoll(o.c_str(), &end, 10);
+        if (o.empty() || *end != '\0' || errno != 0 || v < 0) {
+            throw UsageError("--" + offset + " '" + o + "' is not a byte count (an integer >= 0)");
+        }
+        raw.offset = uint64_t(v);
+    }
     return raw;
 }
 
@@ -607,6 +644,7 @@ void applyBench(const po::variables_map& vm, BenchJob& b)
     else b.volumePath = vols[0];
     b.resolution = vm["scene-res"].as<int>();
     applyInput(vm, b.load);
+    b.maxMemory = b.load.maxMemory = applyMaxMemory(vm);
     if (given(vm, "tf")) b.tf = TransferFunction::fromPresetOrFile(text(vm, "tf"));
     b.range = applyRange(vm);
     if (vm.count("opacity-unit")) b.opacityUnit = vm["opacity-unit"].as<double>();
@@ -709,7 +747,15 @@ void applyJob(const po::variables_map& vm, Command command, const char* cmdName,
         job.loadB = job.load;
         applyInput(vm, *job.loadB, "-b");
     }
+    job.render.maxMemory = job.load.maxMemory = applyMaxMemory(vm);
+    job.render.maxSamplesPerRay = vm["max-samples-per-ray"].as<uint64_t>();
     job.tf = TransferFunction::fromPresetOrFile(text(vm, "tf"));
+    {
+        const auto presets = TransferFunction::presetNames();
+        if (std::find(presets.begin(), presets.end(), text(vm, "tf")) == presets.end()) {
+            job.inputFiles.emplace_back("--tf", text(vm, "tf"));
+        }
+    }
     job.range = applyRange(vm);
     if (vm.count("opacity-unit")) job.opacityUnit = vm["opacity-unit"].as<double>();
     applyCamera(vm, job.camera);
@@ -787,8 +833,8 @@ std::string runIni(const po::variables_map& vm, const char* cmdName, Job& job)
                             "lookat", "up", "direction", "pixel"}) {
         if (vm.count(key) && !text(vm, key).empty()) put(key, text(vm, key));
     }
-    if (vm.count("raw-offset-b")) put("raw-offset-b", std::to_string(vm["raw-offset-b"].as<uint64_t>()));
-    if (vm.count("raw-dims")) put("raw-offset", std::to_string(vm["raw-offset"].as<uint64_t>()));
+    if (vm.count("raw-dims") && job.load.raw) put("raw-offset", std::to_string(job.load.raw->offset));
+    if (vm.count("raw-offset-b") && job.loadB && job.loadB->raw) put("raw-offset-b", std::to_string(job.loadB->raw->offset));
     {
         const std::string& tfArg = text(vm, "tf");
         const auto presets = TransferFunction::presetNames();
@@ -989,6 +1035,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         pc.probeY = int(p[1]);
     }
     pc.json = vm["json"].as<bool>();
+    if (vm.count("config")) pc.job.inputFiles.emplace_back("--config", text(vm, "config"));
     pc.runIni = runIni(vm, info->name, pc.job);
     pc.job.extraFiles.emplace_back("run.ini", pc.runIni);
     return pc;

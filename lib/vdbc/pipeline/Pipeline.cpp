@@ -2,6 +2,7 @@
 
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/OutputSet.h"
 #include "vdbc/pipeline/Stages.h"
 #include "vdbc/report/Report.h"
 
@@ -57,6 +58,7 @@ Report runJob(const Job& job)
     times.start();
     Volumes volumes = loadVolumes(job, log);
     times.stop("load");
+    checkOutputsSpareInputs(job, volumes); // every file read, the data files too
 
     const Scene scene = resolveScene(job, volumes, log);
 
@@ -86,7 +88,13 @@ Report runJob(const Job& job)
     times.stop("metrics");
 
     times.start();
-    writeOutputs(job, scene, rendered, stats, report);
+    // The whole set into a staging folder beside the output folder, then swapped in at once
+    // (OutputSet.h): a run that fails or is killed leaves the earlier results complete
+    OutputSet set(job.outDir);
+    Job staged = job;
+    staged.outDir = set.staging();
+    if (job.writePreviews) std::filesystem::create_directories(std::filesystem::path(set.staging()) / "preview");
+    writeOutputs(staged, scene, rendered, stats, report);
     times.stop("write");
 
     report.files.push_back("summary.json");
@@ -94,17 +102,19 @@ Report runJob(const Job& job)
     if (job.timings) times.finish();
     const StageTimes* shown = job.timings ? &times : nullptr;
     report.summaryJson = summarise(job, scene, rendered, stats, report, shown).dump(2) + "\n";
-    writeTextFile((std::filesystem::path(job.outDir) / "summary.json").string(), report.summaryJson);
+    writeTextFile(set.path("summary.json"), report.summaryJson);
     if (job.writeReport) {
         ReportInput page;
         page.summaryJson = report.summaryJson;
         page.image = &rendered.written;
-        page.outDir = job.outDir;
+        page.outDir = set.staging();
         page.threads = job.render.threads;
         // The readout shows what the EXR stores: colour in half unless --exr-float
         if (!job.outputs.exrFloat) page.halfChannels = {"R", "G", "B", "A"};
-        writeReport((std::filesystem::path(job.outDir) / "report.html").string(), page);
+        writeReport(set.path("report.html"), page);
     }
+    for (const std::string& name : outputNames(job)) set.path(name); // the names it replaces
+    set.commit();
     report.table = formatTable(job, scene, rendered, stats, report, shown);
     if (job.keepImage) report.image = std::move(rendered.written);
     return report;

@@ -1,9 +1,11 @@
 #include "vdbc/scene/TransferFunction.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/InputChecks.h"
 #include "vdbc/core/Text.h"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <limits>
@@ -200,7 +202,7 @@ TransferFunction TransferFunction::parse(const std::string& text, const std::str
     while (std::getline(in, line)) {
         ++lineNo;
         const std::string where = "transfer function '" + source + "' line " +
-                                  std::to_string(lineNo) + " ('" + line + "')";
+                                  std::to_string(lineNo) + " ('" + escapeForMessage(line) + "')";
         if (const size_t hash = line.find('#'); hash != std::string::npos) line.erase(hash);
         std::istringstream fields(line);
         std::vector<double> v;
@@ -209,7 +211,7 @@ TransferFunction TransferFunction::parse(const std::string& text, const std::str
             char* end = nullptr;
             const double x = std::strtod(tok.c_str(), &end);
             if (end == tok.c_str() || *end != '\0') {
-                throw InputError(where + ": '" + tok + "' is not a number");
+                throw InputError(where + ": '" + escapeForMessage(tok) + "' is not a number");
             }
             v.push_back(x);
         }
@@ -240,16 +242,15 @@ TransferFunction TransferFunction::fromPresetOrFile(const std::string& nameOrPat
         TransferFunction tf = parse(it->second, it->first);
         return tf;
     }
-    std::ifstream f(nameOrPath);
-    if (!f) {
+    std::error_code ec;
+    if (!std::filesystem::exists(std::filesystem::symlink_status(nameOrPath, ec))) {
         const std::vector<std::string> names = presetNames();
         throw InputError("transfer function '" + nameOrPath + "' is neither a built-in preset" +
                          didYouMean(nameOrPath, names) + " (" + join(names, ", ") +
                          ") nor a readable file");
     }
-    std::ostringstream s;
-    s << f.rdbuf();
-    return parse(s.str(), nameOrPath);
+    // A regular file of at most kMaxTextFileBytes (a folder, a FIFO or /dev/zero is named)
+    return parse(readTextFile(nameOrPath, "--tf"), nameOrPath);
 }
 
 std::vector<std::string> TransferFunction::presetNames()
