@@ -342,12 +342,12 @@ TEST(DiffGate, IdiffRules)
     g.warn = 0.01;
     g.failPercent = 5;
     g.warnPercent = 0;
-    using vdbc::GateLevel;
-    EXPECT_EQ(vdbc::evaluateGate(g, 100, 5, 5, 0.5).level, GateLevel::Warn); // 5 > 5 % of 100: no
-    EXPECT_EQ(vdbc::evaluateGate(g, 100, 6, 6, 0.5).level, GateLevel::Fail);
-    EXPECT_EQ(vdbc::evaluateGate(g, 100, 0, 0, 0.0).level, GateLevel::Pass);
+    using vdbc::DiffLevel;
+    EXPECT_EQ(vdbc::evaluateGate(g, 100, 5, 5, 0.5).level, DiffLevel::Warn); // 5 > 5 % of 100: no
+    EXPECT_EQ(vdbc::evaluateGate(g, 100, 6, 6, 0.5).level, DiffLevel::Fail);
+    EXPECT_EQ(vdbc::evaluateGate(g, 100, 0, 0, 0.0).level, DiffLevel::Pass);
     g.hardFail = 0.4;
-    EXPECT_EQ(vdbc::evaluateGate(g, 100, 1, 1, 0.5).level, GateLevel::Fail);
+    EXPECT_EQ(vdbc::evaluateGate(g, 100, 1, 1, 0.5).level, DiffLevel::Fail);
     g.failPercent = 150;
     EXPECT_THROW(g.validate(), vdbc::UsageError);
 }
@@ -453,7 +453,7 @@ TEST(DiffJob, GridMissingOnOneSideIsReportedAndFails)
     ASSERT_EQ(rep.grids.size(), 3u);
     EXPECT_EQ(rep.grids[0].name, "density");
     EXPECT_TRUE(rep.grids[0].compared);
-    EXPECT_EQ(rep.gates[0].level, vdbc::GateLevel::Pass);
+    EXPECT_EQ(rep.gates[0].level, vdbc::DiffLevel::Pass);
     EXPECT_EQ(rep.grids[1].name, "temperature");
     EXPECT_TRUE(rep.grids[1].inA);
     EXPECT_FALSE(rep.grids[1].inB);

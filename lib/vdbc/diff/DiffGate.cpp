@@ -25,12 +25,12 @@ void DiffGate::validate() const
     check("--warnpercent", warnPercent, 100.0);
 }
 
-const char* gateLevelName(GateLevel level)
+const char* diffLevelName(DiffLevel level)
 {
     switch (level) {
-    case GateLevel::Pass: return "pass";
-    case GateLevel::Warn: return "warn";
-    case GateLevel::Fail: return "fail";
+    case DiffLevel::Pass: return "pass";
+    case DiffLevel::Warn: return "warn";
+    case DiffLevel::Fail: return "fail";
     }
     return "?";
 }
@@ -43,14 +43,14 @@ GateOutcome evaluateGate(const DiffGate& gate, uint64_t total, uint64_t failing,
     s.precision(6);
     const double n = double(total);
     if (maxAbs > gate.hardFail) {
-        out.level = GateLevel::Fail;
+        out.level = DiffLevel::Fail;
         s << "max |d| " << maxAbs << " > --hardfail " << gate.hardFail;
     } else if (double(failing) > gate.failPercent / 100.0 * n) {
-        out.level = GateLevel::Fail;
+        out.level = DiffLevel::Fail;
         s << failing << " of " << total << " voxels have |d| > --fail " << gate.fail
           << " (allowed: " << gate.failPercent << " %)";
     } else if (double(warning) > gate.warnPercent / 100.0 * n) {
-        out.level = GateLevel::Warn;
+        out.level = DiffLevel::Warn;
         s << warning << " of " << total << " voxels have |d| > --warn " << gate.warn
           << " (allowed: " << gate.warnPercent << " %)";
     }

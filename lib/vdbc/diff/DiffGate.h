@@ -28,13 +28,13 @@ struct DiffGate
     void validate() const;
 };
 
-enum class GateLevel { Pass = 0, Warn = 1, Fail = 2 };
+enum class DiffLevel { Pass = 0, Warn = 1, Fail = 2 };
 
-const char* gateLevelName(GateLevel level); ///< "pass", "warn", "fail"
+const char* diffLevelName(DiffLevel level); ///< "pass", "warn", "fail"
 
 struct GateOutcome
 {
-    GateLevel level = GateLevel::Pass;
+    DiffLevel level = DiffLevel::Pass;
     std::string reason;                 ///< one line; empty when the grid passes
 };
 

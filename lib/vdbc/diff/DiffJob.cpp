@@ -248,7 +248,7 @@ DiffReport runDiff(const DiffJob& job)
     DiffReport report;
     openvdb::GridPtrVec diffGridsOut, maskGridsOut;
     std::vector<std::pair<std::string, Rgb8Image>> plots;
-    GateLevel worst = GateLevel::Pass;
+    DiffLevel worst = DiffLevel::Pass;
     for (const auto& pr : pairs(job, a, b)) {
         openvdb::GridBase::ConstPtr ga = pr.first.empty() ? nullptr : a.read(pr.first);
         openvdb::GridBase::ConstPtr gb = pr.second.empty() ? nullptr : b.read(pr.second);
@@ -256,7 +256,7 @@ DiffReport runDiff(const DiffJob& job)
         GridDiffResult r = diffGrids(ga, gb, opt, job.writeVdbFile ? &grids : nullptr);
         GateOutcome gate;
         if (!r.compared) {
-            gate.level = GateLevel::Fail;
+            gate.level = DiffLevel::Fail;
             gate.reason = r.note;
         } else {
             gate = evaluateGate(job.gate, r.d.count, r.countAbove[0], r.countAbove[1], r.d.maxAbs);
@@ -267,7 +267,7 @@ DiffReport runDiff(const DiffJob& job)
                                                           std::to_string(r.onlyB) + " only in B, max |d| " +
                                                           fmt(r.d.maxAbs)
                                                     : r.note) +
-            " -> " + gateLevelName(gate.level));
+            " -> " + diffLevelName(gate.level));
         if (r.compared && job.writeVdbFile) {
             const std::string& n = r.name;
             setMeta(*grids.difference, n + "_diff", n, "B-A",
@@ -326,7 +326,7 @@ DiffReport runDiff(const DiffJob& job)
             j["levelSet"] = {{"sdfVoxels", statsJson(r.sdfVoxels)},
                              {"surfaceDisplacement", statsJson(r.surfaceDisplacement)}};
         }
-        j["gate"] = {{"level", gateLevelName(report.gates[i].level)},
+        j["gate"] = {{"level", diffLevelName(report.gates[i].level)},
                      {"reason", report.gates[i].reason},
                      {"failing", r.countAbove.empty() ? 0 : r.countAbove[0]},
                      {"warning", r.countAbove.size() < 2 ? 0 : r.countAbove[1]}};
@@ -361,7 +361,7 @@ DiffReport runDiff(const DiffJob& job)
                               {"failPercent", job.gate.failPercent},
                               {"warnPercent", job.gate.warnPercent},
                               {"hardFail", num(job.gate.hardFail)},
-                              {"level", gateLevelName(worst)},
+                              {"level", diffLevelName(worst)},
                               {"exitCode", report.exitCode}}},
                     {"grids", grids},
                     {"files", files}};
@@ -384,9 +384,9 @@ DiffReport runDiff(const DiffJob& job)
             if (r.backgroundDiffers) table << ", background differs";
             if (!r.metadata.empty()) table << ", " << r.metadata.size() << " metadata differ";
         }
-        table << "  [" << gateLevelName(report.gates[i].level) << "]\n";
+        table << "  [" << diffLevelName(report.gates[i].level) << "]\n";
     }
-    table << "result: " << gateLevelName(worst) << " (exit " << report.exitCode << ")\n";
+    table << "result: " << diffLevelName(worst) << " (exit " << report.exitCode << ")\n";
     report.table = table.str();
 
     // The outputs, as a set: staged, then renamed
