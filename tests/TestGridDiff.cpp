@@ -543,7 +543,7 @@ TEST(DiffCli, ExitCodesPerSideOptionsAndARenderOfTheDifference)
     r = runTool("diff " + A + " " + B + " -o " + dir.file("warn") + " --fail 10 --warn 0.3 --warnpercent 0.5");
     EXPECT_EQ(r.exitCode, 0) << r.output; // 9 of 4098 is 0.22 %
     r = runTool("diff " + A + " " + B + " -o " + dir.file("bad") + " --rel-tol -1");
-    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_EQ(r.exitCode, 3) << r.output;
     EXPECT_NE(r.output.find("usage error"), std::string::npos) << r.output;
 
     // the difference grid renders (the loader takes the first scalar grid: density_diff)

@@ -300,7 +300,7 @@ TEST(OutputsCli, SheetHeightFieldsPlotsAndTheirErrors)
                                    std::string("--preview-range tau0.volDist=2,1")}) {
         TempDir out;
         const auto e = runTool(kArgs + " " + bad + " -o " + out.path() + "/o");
-        EXPECT_EQ(e.exitCode, 2) << bad << "\n" << e.output;
+        EXPECT_EQ(e.exitCode, 3) << bad << "\n" << e.output;
         const std::string opt = bad.substr(0, bad.find(' '));
         EXPECT_NE(e.output.find(opt), std::string::npos) << bad << "\n" << e.output;
         EXPECT_FALSE(fs::exists(out.path() + "/o/compare.exr")) << bad;

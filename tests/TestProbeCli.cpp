@@ -116,7 +116,7 @@ TEST(ProbeCli, ColourThresholdsAreRecordedAndBadOnesNamed)
     ASSERT_EQ(plain.exitCode, 0) << plain.output;
     EXPECT_FALSE(nlohmann::json::parse(readFile(dir.path() + "/plain/summary.json"))["effective"].contains("thresholdSpecs"));
     const auto bad = runTool("compare " + kHipip + " --b cellface --threshold luma:0.3 -o " + dir.path() + "/bad");
-    EXPECT_EQ(bad.exitCode, 2);
+    EXPECT_EQ(bad.exitCode, 3);
     EXPECT_NE(bad.output.find("unknown quantity 'luma'"), std::string::npos) << bad.output;
 }
 
@@ -124,13 +124,13 @@ TEST(ProbeCli, BadPixelsAndOneSide)
 {
     TempDir dir;
     auto r = runTool("probe " + kHipip + " --b cellface --res 8x8 --pixel 8,0 -o " + dir.path());
-    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_EQ(r.exitCode, 3);
     EXPECT_NE(r.output.find("x must lie in 0..7"), std::string::npos) << r.output;
     r = runTool("probe " + kHipip + " --b cellface --res 8x8 --pixel 1.5,2 -o " + dir.path());
-    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_EQ(r.exitCode, 3);
     EXPECT_NE(r.output.find("whole numbers"), std::string::npos) << r.output;
     r = runTool("probe " + kHipip + " --b cellface -o " + dir.path());
-    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_EQ(r.exitCode, 3);
     EXPECT_NE(r.output.find("--pixel X,Y"), std::string::npos) << r.output;
     // One volume without --b: side A alone
     r = runTool("probe " + kHipip + " --res 8x8 --pixel 4,4 -q -o " + dir.path() + "/one");
