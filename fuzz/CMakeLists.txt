@@ -6,7 +6,7 @@
 set(p ${PROJECT_SOURCE_DIR}/lib/vdbc)
 add_library(vdbc_fuzz_parsers STATIC
   ${p}/core/AtomicFile.cpp ${p}/core/InputChecks.cpp ${p}/core/MemoryBudget.cpp
-  ${p}/core/OutputSet.cpp ${p}/core/Subprocess.cpp
+  ${p}/core/OutputSet.cpp ${p}/core/Process.cpp
   ${p}/scene/Algorithm.cpp ${p}/scene/Camera.cpp ${p}/scene/TransferFunction.cpp
   ${p}/io/VolumeLoader.cpp
   ${p}/compare/VectorMetrics.cpp ${p}/compare/SampleVectors.cpp)

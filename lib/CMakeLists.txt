@@ -11,8 +11,6 @@ set(VDBC_CORE_SOURCES
   vdbc/core/MemoryBudget.h
   vdbc/core/OutputSet.cpp
   vdbc/core/OutputSet.h
-  vdbc/core/Subprocess.cpp
-  vdbc/core/Subprocess.h
   vdbc/core/Exceptions.h
   vdbc/core/Image.h
   vdbc/core/Inline.h

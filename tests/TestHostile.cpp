@@ -14,7 +14,7 @@
 #include <vdbc/core/InputChecks.h>
 #include <vdbc/core/MemoryBudget.h>
 #include <vdbc/core/OutputSet.h>
-#include <vdbc/core/Subprocess.h>
+#include <vdbc/core/Process.h>
 #include <vdbc/io/VolumeLoader.h>
 #include <vdbc/render/Render.h>
 #include <vdbc/render/WorkLimits.h>
@@ -501,15 +501,15 @@ TEST(Hostile, ProcessesGetArgumentsVerbatim)
     const std::string evil = dir.file("x';touch PWNED;'y \"O'Brien\" $(touch PWNED2)");
     fs::create_directories(evil);
     // Each argument arrives as one, unparsed, in the working directory given
-    const ProcessResult r = runProcess({"printf", "%s|", "a b", "';touch PWNED;'", "$(id)"}, evil);
-    ASSERT_TRUE(r.started) << r.error;
-    EXPECT_EQ(r.exitStatus, 0);
+    const ProcessResult r = runProcess({"printf", "%s|", "a b", "';touch PWNED;'", "$(id)"}, evil, 10.0);
+    ASSERT_TRUE(r.started);
+    EXPECT_EQ(r.exitCode, 0);
     EXPECT_EQ(r.output, "a b|';touch PWNED;'|$(id)|");
-    const ProcessResult pwd = runProcess({"pwd"}, evil);
+    const ProcessResult pwd = runProcess({"pwd"}, evil, 10.0);
     EXPECT_EQ(pwd.output, evil + "\n");
     EXPECT_FALSE(fs::exists(evil + "/PWNED"));
     EXPECT_FALSE(fs::exists("PWNED"));
-    EXPECT_FALSE(runProcess({"vdbc-no-such-program"}).started);
+    EXPECT_FALSE(runProcess({"vdbc-no-such-program"}, "", 10.0).started);
     EXPECT_TRUE(programInPath("sh"));
     EXPECT_FALSE(programInPath("vdbc-no-such-program"));
 }

@@ -8,7 +8,7 @@
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/core/MemoryBudget.h"
-#include "vdbc/core/Subprocess.h"
+#include "vdbc/core/Process.h"
 #include "vdbc/render/Render.h"
 
 #include <nlohmann/json.hpp>
@@ -390,10 +390,11 @@ std::string plotCurves(const std::string& dir, const std::string& name, const st
     // working directory, and gnuplot sees file names this function made
     const ProcessResult run = runProcess(
         {"gnuplot", "-e", "outfile='" + fs::path(png.path()).filename().string() + "'", name + ".gp"},
-        dir);
-    if (!run.started) return run.error + ": " + name + ".png not drawn";
+        dir, 120.0);
+    if (!run.started) return "gnuplot could not be started: " + name + ".png not drawn";
+    if (run.timedOut) return "gnuplot took over 120 s on " + name + ".gp: " + name + ".png not drawn";
     const std::string& output = run.output;
-    const int status = run.exitStatus;
+    const int status = run.exitCode;
     std::error_code ec;
     if (status != 0 || !fs::exists(png.path(), ec) || fs::file_size(png.path(), ec) == 0) {
         return "gnuplot failed on " + name + ".gp, " + name + ".png not drawn: " + output;
