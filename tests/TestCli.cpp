@@ -251,7 +251,7 @@ TEST(Cli, BadInputGivesMessageAndExitCode)
         {"frobnicate", 3, "unknown command 'frobnicate'"},
         {"compare volumes/nope.vdb --b cellface" + o, 4, "input error: cannot open 'volumes/nope.vdb': no such file"},
         {"compare " + kCube + " --b warp" + o, 3, "unknown algorithm 'warp'"},
-        {"compare " + kCube + " --b regular:stepp=1" + o, 3, "valid keys: step, recon, value, weighted"},
+        {"compare " + kCube + " --b regular:stepp=1" + o, 3, "valid keys: step, units, recon, value, weighted"},
         {"compare " + kCube + " --b regular:recon=bicubic" + o, 3, "valid: nearest, trilinear, quadratic, cubic, triangle"},
         {"compare " + kCube + " --b regular:recon=triangle" + o, 3, "needs samples on cell faces"},
         {"compare " + kCube + " --b regular:step=-1" + o, 3, "positive"},
@@ -284,11 +284,11 @@ TEST(Cli, TransferFunctionErrorsNameTheLine)
     EXPECT_EQ(contains(errorMessage(r), "line 3"), "");
     std::ofstream(tf) << "0 0 0 0 0\n0.7 1 1 1 1\n0.6 1 1 1 1\n";
     r = runTool("compare " + kCube + " --b cellface --tf " + tf + " -o " + dir.path() + "/o");
-    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_EQ(r.exitCode, 4);
     EXPECT_EQ(contains(errorMessage(r), "strictly increasing"), "");
     std::ofstream(tf) << "0 0 0 0 0\n1 1 1 1 1.5\n";
     r = runTool("compare " + kCube + " --b cellface --tf " + tf + " -o " + dir.path() + "/o");
-    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_EQ(r.exitCode, 4);
     EXPECT_EQ(contains(errorMessage(r), "[0, 1]"), "");
 }
 
@@ -574,7 +574,7 @@ TEST(Cli, MetricsUnknownGroupIsAUsageError)
     for (const auto& [list, words] : {std::pair<std::string, std::string>{"samples,bogus", "unknown metric group 'bogus'"},
                                       {"taus", "unknown metric group 'taus'"}}) {
         const auto r = runTool("render " + kCube + " --metrics " + list + " -o " + dir.path());
-        EXPECT_EQ(r.exitCode, 2) << r.output;
+        EXPECT_EQ(r.exitCode, 3) << r.output;
         EXPECT_EQ(contains(errorMessage(r), words), "");
     }
 }
@@ -729,9 +729,9 @@ TEST(Cli, OutputFilesCanBeLeftOutAndUncompressedExrHoldsTheSamePixels)
     auto summaryOf = [](const std::string& dir) {
         return nlohmann::json::parse(readFile(dir + "/summary.json"));
     };
-    EXPECT_EQ(files(none.path()), sorted({"compare.exr", "run.ini", "summary.json"}));
+    EXPECT_EQ(files(none.path()), sorted({"compare.exr", "report.html", "run.ini", "summary.json"}));
     EXPECT_EQ(summaryOf(none.path())["files"],
-              nlohmann::json({"compare.exr", "run.ini", "summary.json"}));
+              nlohmann::json({"compare.exr", "run.ini", "summary.json", "report.html"}));
     {
         Imf::InputFile in((none.path() + "/compare.exr").c_str());
         EXPECT_EQ(in.header().compression(), Imf::NO_COMPRESSION);

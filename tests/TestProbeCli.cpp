@@ -25,7 +25,7 @@ namespace {
 
 const std::string kHipip = "volumes/hipip_ironProt_64x64x64_uint8.nhdr";
 const std::string kOptions = " --a regular:step=0.5 --b cellface --res 24x20 --view-dir 1,0.6,-0.8"
-                             " --threshold 0.11,0.6 --threshold lum:0.05 -q";
+                             " --threshold 0.11,0.6 --threshold lum:0.05 --exr-float -q";
 
 float at(const vdbc::Image& img, const std::string& name, int x, int y)
 {

@@ -3,7 +3,7 @@
 before it in ORDER (and from itself). Exit 1, naming each include that breaks the rule."""
 import os, re, sys
 
-ORDER = ['core', 'scene', 'io', 'integrate', 'access', 'skip', 'render', 'compare', 'pipeline',
+ORDER = ['core', 'scene', 'io', 'integrate', 'access', 'skip', 'render', 'compare', 'report', 'pipeline',
          'bench', 'diff', 'cli']
 root = os.path.join(sys.argv[1] if len(sys.argv) > 1 else '.', 'lib', 'vdbc')
 include = re.compile(r'#include\s+[<"]vdbc/([a-z_]+)/')

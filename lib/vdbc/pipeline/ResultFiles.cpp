@@ -66,8 +66,11 @@ std::vector<ExrAttribute> typedAttributes(const StringAttributes& attrs)
                 std::all_of(k.begin() + 8, k.end(), [](char c) { return c >= '0' && c <= '9'; }));
     };
     for (const auto& [key, value] : attrs) {
-        if (isFloatKey(key)) {
-            out.push_back({key, float(std::strtod(value.c_str(), nullptr))});
+        char* end = nullptr;
+        const double number = std::strtod(value.c_str(), &end);
+        // A colour threshold ("lum:0.05", ThresholdSpec.h) stays a string
+        if (isFloatKey(key) && !value.empty() && end && *end == '\0') {
+            out.push_back({key, float(number)});
         } else if (key == "vdbc.range") {
             const size_t comma = value.find(',');
             out.push_back({"vdbc.rangeLo", float(std::strtod(value.substr(0, comma).c_str(), nullptr))});

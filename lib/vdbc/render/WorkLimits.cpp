@@ -21,6 +21,14 @@ double samplesPerRayBound(const Volume& volume, const AlgorithmSpec& spec, const
         if (!(spec.step > 0.0)) return std::numeric_limits<double>::infinity();
         return d.length() / spec.step + 2.0;
     case Sampling::CellFace: return d[0] + d[1] + d[2] + 2.0;
+    case Sampling::PreIntegrated:
+        if (!(spec.step > 0.0)) return std::numeric_limits<double>::infinity();
+        return d.length() / spec.step + 2.0;
+    // ref: pieces of the cells crossed, each split at the transfer function's control points;
+    // adaptive: at most 64 segments a cell (AdaptiveSampling.h). The work per piece is bounded
+    // by the integrator itself (ExactIntegrator.h's panel limit).
+    case Sampling::Exact:
+    case Sampling::Adaptive: return 64.0 * (d[0] + d[1] + d[2] + 2.0);
     case Sampling::AxisSlices: return maxD + 2.0;
     case Sampling::ViewSlices: {
         if (!(spec.step > 0.0)) return std::numeric_limits<double>::infinity();
