@@ -18,6 +18,7 @@ set(VDBC_TEST_SOURCES
   TestSimd.cpp
   TestSkipping.cpp
   TestStability.cpp
+  TestToyReconstruction.cpp
   TestVectorMetrics.cpp
   TestVolumeLoader.cpp
 )

@@ -318,13 +318,14 @@ public:
     /// Trilinear samples k .. k + n - 1 of a regular run (BrickMap::trilinearRun8's
     /// contract): from the dense copy, or, without a map, from the tree (treeRun8()); false:
     /// sample one by one.
+    /// @a kLast: the run's last sample (for the tree's prefetch, detail::prefetchNextBatch).
     VDBC_ALWAYS_INLINE bool trilinearRun(const Vec3d& eye, const Vec3d& dir, double base,
-                                         uint64_t k, double dt, int n, double* ts,
-                                         float* vs) const
+                                         uint64_t k, double dt, int n, double* ts, float* vs,
+                                         uint64_t kLast = ~uint64_t(0)) const
     {
         if (mSimd) return mMap->trilinearRun8(eye, dir, base, k, dt, n, ts, vs);
         if constexpr (detail::HasBlockCache<FallbackT>::value) {
-            if (mTreeSimd) return treeRun8(eye, dir, base, k, dt, n, ts, vs);
+            if (mTreeSimd) return treeRun8(eye, dir, base, k, dt, n, ts, vs, kLast);
         }
         return false;
     }
@@ -370,11 +371,11 @@ private:
     /// A batch from the tree through the fallback's block cache (detail::TreeBatch8): a cell
     /// inside one leaf is read from the leaf buffer where it lies, one across a leaf border
     /// through detail::fetchCell into a copy of its eight values, one inside a tile or the
-    /// background from eight copies of that value. While a full batch's last cell lies in a
-    /// leaf, two cells of the next batch are prefetched (LeafCacheAccessor::prefetchCell, as
-    /// the one-by-one path does; positions within +-1e9, so that their cells are ints).
+    /// background from eight copies of that value. While the batch's last cell lies in a leaf,
+    /// the next batch's cells are prefetched (detail::prefetchNextBatch, the rule the
+    /// one-by-one path follows too).
     bool treeRun8(const Vec3d& eye, const Vec3d& dir, double base, uint64_t k, double dt, int n,
-                  double* ts, float* vs) const
+                  double* ts, float* vs, uint64_t kLast) const
     {
         using LeafT = typename FallbackT::LeafT;
         constexpr int kMask = int(LeafT::DIM) - 1;
@@ -415,14 +416,7 @@ private:
         for (int j = n; j < 8; ++j) {
             for (int r = 0; r < 4; ++r) b.rows[r][j] = b.rows[r][0];
         }
-        if (lastInLeaf && n == 8) {
-            for (uint64_t j = 8; j < 16; j += 4) {
-                const Vec3d p = eye + dir * (base + double(k + j) * dt);
-                if (std::abs(p[0]) < 1e9 && std::abs(p[1]) < 1e9 && std::abs(p[2]) < 1e9) {
-                    mFallback->prefetchCell(detail::floorCoord(p));
-                }
-            }
-        }
+        if (lastInLeaf) detail::prefetchNextBatch(*mFallback, eye, dir, base, k, dt, kLast);
         detail::treeLerp8(b, vs);
         std::memcpy(ts, b.ts, sizeof b.ts);
         return true;

@@ -209,8 +209,7 @@ public:
         // composite() sample by sample, its operations lane by lane (the same roundings): the
         // sums as (r, g) and (b, A) pairs, so that the serial chains stay in registers
         static_assert(sizeof(Rgba) == 4 * sizeof(float), "Rgba is four floats");
-        __m128d rg = _mm_set_pd(mSums.g, mSums.r), ba = _mm_set_pd(mSums.a, mSums.b);
-        double t = mSums.t;
+        PairSums sums(mSums);
         double prevT = mPrevT;
         __m128 prev = _mm_loadu_ps(&mPrev.r);
         float prevA = mPrev.a;
@@ -218,7 +217,6 @@ public:
         double nextTau = mNextTau;
         const double stopT = mStopT;
         const __m128 half = _mm_set1_ps(0.5f);
-        const __m128d one = _mm_set1_pd(1.0);
         for (; j < n && more; ++j) {
             ++count;
             const __m128 c = _mm_loadu_ps(&cs[j].r);
@@ -232,35 +230,22 @@ public:
             // settled every threshold t reaches). The same bits, without a branch that the
             // data decides at every start and end of a run of transparent samples.
             if (std::abs(dt) > 0.0) {
-                const SegmentOpacity& seg = pre[j];
-                const double wT = t * seg.alpha;
-                const __m128 mc = _mm_mul_ps(half, _mm_add_ps(prev, c)); // meanColour()
-                const __m128d w = _mm_set1_pd(wT);
-                const __m128d baBefore = ba;
-                const double tBefore = t;
-                rg = _mm_add_pd(rg, _mm_mul_pd(w, _mm_cvtps_pd(mc)));
-                // b += wT b_mean; A += wT (wT * 1 is wT)
-                ba = _mm_add_pd(ba, _mm_mul_pd(w, _mm_unpacklo_pd(_mm_cvtps_pd(_mm_movehl_ps(mc, mc)), one)));
-                if (seg.trans > 0.0) {
-                    t *= seg.trans;
-                } else {
-                    ba = _mm_move_sd(one, ba); // an opaque segment: exactly opaque
-                    t = 0.0;
-                }
-                if (t <= nextTau) {
+                const PairSums before = sums;
+                compositeSegment(sums, pre[j], _mm_mul_ps(half, _mm_add_ps(prev, c))); // meanColour()
+                if (sums.t <= nextTau) {
                     mCount = count;
-                    storeSums(rg, ba, t);
-                    crossThresholds(prevT, dt, a, tBefore, _mm_cvtsd_f64(_mm_unpackhi_pd(baBefore, baBefore)));
+                    sums.store(mSums);
+                    crossThresholds(prevT, dt, a, before.t, before.a());
                     nextTau = mNextTau;
                 }
             }
-            more = t > stopT;
+            more = sums.t > stopT;
             prevT = ts[j];
             prev = c;
             prevA = cA;
         }
         mCount = count;
-        storeSums(rg, ba, t);
+        sums.store(mSums);
         mPrevT = prevT;
         _mm_storeu_ps(&mPrev.r, prev);
 #else
@@ -331,18 +316,79 @@ private:
         double a = 0.0;
         double t = 1.0;
         double r = 0.0, g = 0.0, b = 0.0;
+
+        /// (r, g, b, A) += wT (c.r, c.g, c.b, 1), each in double
+        VDBC_ALWAYS_INLINE void addWeighted(double wT, const Rgba& c)
+        {
+            r += wT * double(c.r);
+            g += wT * double(c.g);
+            b += wT * double(c.b);
+            a += wT;
+        }
+        VDBC_ALWAYS_INLINE void setOpaque()
+        {
+            a = 1.0;
+            t = 0.0;
+        }
     };
 
 #if defined(__SSE2__)
-    void storeSums(__m128d rg, __m128d ba, double t)
+    /// Sums's layout for the batches (addPoints): (r, g) and (b, A) as pairs of doubles in
+    /// SSE2 registers, so that the serial chains stay in registers. Its operations are
+    /// Sums's lane by lane (the same roundings: products and sums of doubles, no fused
+    /// multiply-add).
+    struct PairSums
     {
-        _mm_storel_pd(&mSums.r, rg);
-        _mm_storeh_pd(&mSums.g, rg);
-        _mm_storel_pd(&mSums.b, ba);
-        _mm_storeh_pd(&mSums.a, ba);
-        mSums.t = t;
-    }
+        __m128d rg, ba;
+        double t;
+
+        explicit PairSums(const Sums& s)
+            : rg(_mm_set_pd(s.g, s.r)), ba(_mm_set_pd(s.a, s.b)), t(s.t)
+        {
+        }
+        /// (r, g, b, A) += wT (c.r, c.g, c.b, 1) for @a c = (r, g, b, a) four floats
+        VDBC_ALWAYS_INLINE void addWeighted(double wT, __m128 c)
+        {
+            const __m128d w = _mm_set1_pd(wT);
+            rg = _mm_add_pd(rg, _mm_mul_pd(w, _mm_cvtps_pd(c)));
+            // (b, A) += wT (b, 1): wT * 1 is wT, as Sums adds it
+            ba = _mm_add_pd(ba, _mm_mul_pd(w, _mm_unpacklo_pd(_mm_cvtps_pd(_mm_movehl_ps(c, c)),
+                                                               _mm_set1_pd(1.0))));
+        }
+        VDBC_ALWAYS_INLINE void setOpaque()
+        {
+            ba = _mm_move_sd(_mm_set1_pd(1.0), ba); // (b, 1)
+            t = 0.0;
+        }
+        double a() const { return _mm_cvtsd_f64(_mm_unpackhi_pd(ba, ba)); }
+        void store(Sums& s) const
+        {
+            _mm_storel_pd(&s.r, rg);
+            _mm_storeh_pd(&s.g, rg);
+            _mm_storel_pd(&s.b, ba);
+            _mm_storeh_pd(&s.a, ba);
+            s.t = t;
+        }
+    };
 #endif
+
+    /// The compositing formula, the one definition that both layouts of the sums (Sums, and
+    /// PairSums in the batches) run: a segment of opacity alpha and transmittance trans
+    /// (segmentOpacity()) and mean colour c adds wT = T alpha times (c.r, c.g, c.b, 1) to
+    /// (r, g, b, A), and T becomes T trans; an opaque segment (trans 0) makes A exactly 1 and T
+    /// exactly 0.
+    template<class SumsT, class ColourT>
+    static VDBC_ALWAYS_INLINE void compositeSegment(SumsT& sums, const SegmentOpacity& seg,
+                                                    const ColourT& c)
+    {
+        const double wT = sums.t * seg.alpha;
+        sums.addWeighted(wT, c);
+        if (seg.trans > 0.0) {
+            sums.t *= seg.trans;
+        } else {
+            sums.setOpaque();
+        }
+    }
 
     /// Composite a segment into @a sums: mSums, or a batch's copy of it in registers
     /// (addPoints), which is written back to mSums before a threshold is located. @a pre: the
@@ -355,18 +401,8 @@ private:
         if (d > 0.0 && a > 0.0) {
             // (A transparent segment adds nothing and changes no threshold test)
             const SegmentOpacity seg = pre ? *pre : segmentOpacity(a, d * mInvUnit);
-            const double wT = sums.t * seg.alpha;
-            sums.r += wT * double(c.r);
-            sums.g += wT * double(c.g);
-            sums.b += wT * double(c.b);
             const double tBefore = sums.t, aBefore = sums.a;
-            if (seg.trans > 0.0) {
-                sums.a += wT;
-                sums.t *= seg.trans;
-            } else {
-                sums.a = 1.0; // an opaque segment: exactly opaque
-                sums.t = 0.0;
-            }
+            compositeSegment(sums, seg, c);
             if (sums.t <= mNextTau) {
                 mSums = sums;
                 crossThresholds(tBegin, dt, a, tBefore, aBefore);

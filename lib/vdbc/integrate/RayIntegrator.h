@@ -9,7 +9,12 @@
 ///     transfer function) or *colour* interpolation (classify the voxels of the stencil, then
 ///     interpolate their RGBA; plain or opacity-weighted).
 /// integrateRay<SamplingT, EvaluatorT>() then runs the whole ray loop on the concrete types:
-/// no virtual call, allocation or string test per sample. Splatting (a voxel with a distance
+/// no virtual call, allocation or string test per sample. The loop reads the types' traits
+/// (ReconstructionTraits, the sampling traits of Sampling.h), never their names. Its pieces:
+/// detail::SampleSource (evaluate a sample from the tree or, in a gap, from zeros),
+/// detail::FrontToBackSink (composite and measure samples as they come),
+/// detail::RegularBatches (the 8-wide batch path of regular sampling), detail::marchRegular
+/// (regular sampling's runs of tree and gap samples) and detail::integrateBackToFront. Splatting (a voxel with a distance
 /// function, irregular samples) has its own loop, integrateSplatRay(), over the same
 /// compositing (Compositing.h).
 ///
@@ -77,16 +82,16 @@ struct Evaluator
             // Classify every voxel of the stencil and interpolate the colours with the
             // reconstruction's weights; the data value uses the same weights
             double v = 0.0, r = 0.0, g = 0.0, b = 0.0, a = 0.0;
-            // Trilinear: the cell's eight values in one fetch (the same values)
+            // A stencil of the cell's eight voxels: them in one fetch (the same values)
             [[maybe_unused]] float cell[2][2][2];
             [[maybe_unused]] Coord base;
-            if constexpr (std::is_same_v<ReconT, TrilinearRecon>) {
+            if constexpr (ReconT::kCellStencil) {
                 base = detail::floorCoord(isPos);
                 detail::fetchCell(acc, base, cell);
             }
             ReconT::stencil(isPos, [&](const openvdb::Coord& ijk, double w) {
                 float x;
-                if constexpr (std::is_same_v<ReconT, TrilinearRecon>) {
+                if constexpr (ReconT::kCellStencil) {
                     x = cell[ijk[0] - base[0]][ijk[1] - base[1]][ijk[2] - base[2]];
                 } else {
                     x = acc.getValue(ijk);
@@ -116,18 +121,6 @@ struct Evaluator
 };
 
 namespace detail {
-/// Accessors that sample a batch of regular trilinear positions themselves (BrickAccessor).
-template<class AccT, class = void>
-struct HasTrilinearRun : std::false_type
-{
-};
-template<class AccT>
-struct HasTrilinearRun<AccT, std::void_t<decltype(std::declval<const AccT&>().trilinearRun(
-                                 std::declval<Vec3d>(), std::declval<Vec3d>(), 0.0, uint64_t(0),
-                                 0.0, 0, std::declval<double*>(), std::declval<float*>()))>>
-    : std::true_type
-{
-};
 /// Accessors that can prefetch a cell of the tree (BrickAccessor over a LeafCacheAccessor).
 template<class AccT, class = void>
 struct HasCellPrefetch : std::false_type
@@ -221,7 +214,280 @@ struct ZeroAccessor
     float getValue(const openvdb::Coord&) const { return 0.0f; }
 };
 
-/// Integrate one ray already clipped to [t0, t1] (t0 <= t1) in a volume's index space.
+namespace detail {
+
+/// What a sample evaluates from, per ray: the accessor, or, inside a gap of zeros, zeros.
+/// evaluate(t, isPos): the sample at ray time t (world), position isPos (index space); in a gap
+/// of zeros (GapList::zeros(), the time outside every span by more than gapTol) it reads
+/// ZeroAccessor (the same value and colour, without the tree). Queries in increasing t.
+template<class EvaluatorT, class AccT>
+struct SampleSource
+{
+    const IsRay& ray;
+    const AccT& acc;
+    const Classifier& classify;
+    GapList* gaps;       ///< the ray's gaps, or null (no skipping)
+    double gapTol;       ///< ray-time tolerance of gap membership: 1e-9 voxels along the ray
+
+    VDBC_ALWAYS_INLINE void evaluate(double t, const Vec3d& isPos, float& v, Rgba& c) const
+    {
+        if (gaps && gaps->zeros() && gaps->inGap(t, gapTol)) {
+            EvaluatorT::eval(ZeroAccessor{}, isPos, classify, v, c);
+        } else {
+            EvaluatorT::eval(acc, isPos, classify, v, c);
+        }
+    }
+    /// A sample known to lie in a gap (a gap run of marchSpans): zeros, or, in a gap of
+    /// TF-transparent values, the tree.
+    VDBC_ALWAYS_INLINE void evaluateInGap(double t, float& v, Rgba& c) const
+    {
+        if (gaps->zeros()) {
+            EvaluatorT::eval(ZeroAccessor{}, ray.pos(t), classify, v, c);
+        } else {
+            EvaluatorT::eval(acc, ray.pos(t), classify, v, c);
+        }
+    }
+};
+
+/// Front-to-back compositing of one ray's samples as they come, in order: the image and the
+/// thresholds (RayAccumulator, stopping at the stop opacity), the value range and, if asked
+/// for, the record of every sample taken. take() and takeBatch() return false once later
+/// samples cannot change anything (the ray stops).
+struct FrontToBackSink
+{
+    RayAccumulator accum;
+    ValueRange& range;
+    const IntegratorSettings& s;
+    std::vector<RaySample>* record;
+
+    FrontToBackSink(const IntegratorSettings& settings, RayRecord& rec, double t0,
+                    ValueRange& valueRange, std::vector<RaySample>* samples)
+        : accum(settings, rec, t0, settings.trackThresholds, settings.stopOpacity)
+        , range(valueRange)
+        , s(settings)
+        , record(samples)
+    {
+    }
+
+    /// One evaluated sample at ray time t: value v, colour c.
+    VDBC_ALWAYS_INLINE bool take(double t, float v, const Rgba& c)
+    {
+        if (s.valueRange) range.add(v);
+        const bool more = accum.addPoint(t, c);
+        if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
+        return more;
+    }
+    /// Samples ts[0 .. n - 1] in order (eight of each array readable; as[] the opacities when
+    /// @a simdColours): their segments' opacities in SIMD and composited at once
+    /// (RayAccumulator::nextSegments8, addPoints) where that runs and no record is kept, else
+    /// one by one through take(); the same result either way.
+    VDBC_ALWAYS_INLINE bool takeBatch(const double* ts, const float* vs, const Rgba* cs,
+                                      const float* as, int n, bool simdColours)
+    {
+        SegmentOpacity pre[8];
+        if (simdColours && !record && accum.nextSegments8(ts, as, n, pre)) {
+            bool more;
+            const int taken = accum.addPoints(ts, cs, pre, n, more);
+            if (s.valueRange) range.add(vs, taken);
+            return more;
+        }
+        for (int j = 0; j < n; ++j) {
+            if (!take(ts[j], vs[j], cs[j])) return false;
+        }
+        return true;
+    }
+};
+
+/// The 8-wide batch path of regular sampling: the samples of a tree run (between two gaps, or
+/// the whole ray without skipping) evaluated eight at a time, one batch ahead of the
+/// compositing, so that the next batch's reads and arithmetic overlap this one's (serial)
+/// compositing. A batch's positions, values and colours do not depend on each other, so they
+/// are evaluated together: values by the reconstruction's sample8() in SIMD where it has one
+/// (ReconstructionTraits::kBatch8) and it runs, else one by one; colours by the transfer
+/// function in SIMD where it allows (Classifier::batch), else one by one; then the
+/// compositing takes them in order (FrontToBackSink::takeBatch). A ray that stops evaluates
+/// up to 2 kBatch - 1 samples it does not take; what it takes, and so every output, is the
+/// same as sample by sample.
+template<class EvaluatorT, class AccT>
+class RegularBatches
+{
+public:
+    static constexpr int kBatch = 8;
+    using Recon = typename EvaluatorT::Recon;
+
+    RegularBatches(const IsRay& ray, const AccT& acc, const Classifier& classify, bool simd)
+        : mRay(ray), mAcc(acc), mClassify(classify), mSimd(simd)
+    {
+    }
+
+    /// Composite samples kFirst .. kLast (kFirst <= kLast) of a regular run, sample k at ray
+    /// time base + k dt (world), position ray.pos(t), into @a sink; false once the ray stops.
+    VDBC_ALWAYS_INLINE bool run(uint64_t kFirst, uint64_t kLast, double base, double dt,
+                                FrontToBackSink& sink)
+    {
+        mInLeaves = true;
+        Batch batches[2];
+        evaluate(batches[0], kFirst, kLast, base, dt);
+        int cur = 0;
+        for (uint64_t k = kFirst; k <= kLast; k += kBatch, cur ^= 1) {
+            const Batch& b = batches[cur];
+            if (k + kBatch <= kLast) evaluate(batches[cur ^ 1], k + kBatch, kLast, base, dt);
+            if (!sink.takeBatch(b.ts, b.vs, b.cs, b.as, b.n, b.simdColours)) return false;
+        }
+        return true;
+    }
+
+private:
+    struct Batch
+    {
+        // Every lane is written before it is read: the colours are not zeroed at each run
+        // (Rgba's default initialisation cost a rep stos per run)
+        Batch() {}
+        double ts[kBatch];
+        float vs[kBatch];
+        union { Rgba cs[kBatch]; };
+        float as[kBatch]; ///< cs[j].a, where classified in SIMD
+        int n = 0;
+        bool simdColours = false; ///< classified in SIMD (as[] holds the opacities)
+    };
+
+    /// Batches of a kBatch8 reconstruction read from the tree's leaves one by one prefetch the
+    /// next batch's cells (detail::prefetchNextBatch; its SIMD batches do in sample8)
+    static constexpr bool kPrefetch = Recon::kBatch8 && HasCellPrefetch<AccT>::value;
+
+    /// The batch of samples k .. min(k + kBatch, kLast + 1) - 1: times, values, colours.
+    VDBC_ALWAYS_INLINE void evaluate(Batch& b, uint64_t k, uint64_t kLast, double base, double dt)
+    {
+        const int n = b.n = int(std::min(uint64_t(kBatch), kLast - k + 1));
+        b.simdColours = false;
+        double* ts = b.ts;
+        float* vs = b.vs;
+        if constexpr (EvaluatorT::kMode == ValueMode::Data) {
+            // Reconstruct the batch, then classify it (EvaluatorT::eval in two passes: the
+            // same values and colours)
+            bool simd = false;
+            if constexpr (Recon::kBatch8) {
+                simd = Recon::sample8(mAcc, mRay.eye, mRay.dir, base, k, dt, n, kLast, ts, vs);
+            }
+            if (!simd) {
+                if constexpr (kPrefetch) {
+                    if (mInLeaves) prefetchNextBatch(mAcc, mRay.eye, mRay.dir, base, k, dt, kLast);
+                }
+                for (int j = 0; j < n; ++j) {
+                    ts[j] = base + double(k + uint64_t(j)) * dt;
+                    vs[j] = Recon::sample(mAcc, mRay.pos(ts[j]));
+                }
+                if constexpr (kPrefetch) {
+                    mInLeaves = mAcc.readsLeafAt(floorCoord(mRay.pos(ts[n - 1])));
+                }
+            }
+            // A short batch's unused lanes repeat its last sample (classify8 reads eight)
+            for (int j = n; j < kBatch; ++j) {
+                ts[j] = ts[n - 1];
+                vs[j] = vs[n - 1];
+            }
+            b.simdColours = mSimd && mClassify.batch(vs, b.cs, b.as);
+            if (!b.simdColours) {
+                for (int j = 0; j < n; ++j) b.cs[j] = mClassify(vs[j]);
+            }
+        } else {
+            for (int j = 0; j < n; ++j) {
+                ts[j] = base + double(k + uint64_t(j)) * dt;
+                EvaluatorT::eval(mAcc, mRay.pos(ts[j]), mClassify, vs[j], b.cs[j]);
+            }
+        }
+    }
+
+    const IsRay& mRay;
+    const AccT& mAcc;
+    const Classifier& mClassify;
+    bool mSimd;            ///< IntegratorSettings::simd
+    bool mInLeaves = true; ///< the last batch read one by one ended in a leaf of the tree
+};
+
+/// Front to back, regular sampling (SamplingT::kRegular): the runs of marchSpans. A tree run
+/// goes through RegularBatches. A gap run's first sample closes the previous segment; if it
+/// is transparent, the rest add nothing but their count (RayAccumulator::addTransparentRun)
+/// and only the last is evaluated (its colour enters the next segment). The exit sample is
+/// evaluated where it lies (tree, or zeros in a gap of zeros).
+template<class SamplingT, class EvaluatorT, class AccT>
+VDBC_ALWAYS_INLINE void marchRegular(const SampleSource<EvaluatorT, AccT>& src, double t0,
+                                     double t1, const SamplingT& sampling,
+                                     const IntegratorSettings& s, FrontToBackSink& sink)
+{
+    RegularBatches<EvaluatorT, AccT> batches(src.ray, src.acc, src.classify, s.simd);
+    auto treeRun = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
+        return batches.run(kFirst, kLast, base, dt, sink);
+    };
+    auto gapRun = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
+        const double tFirst = base + double(kFirst) * dt;
+        float v;
+        Rgba c;
+        src.evaluateInGap(tFirst, v, c);
+        bool more = sink.take(tFirst, v, c);
+        if (!more || kLast == kFirst) return more;
+        if (c.a == 0.0f && !sink.record) {
+            const double tLast = base + double(kLast) * dt;
+            src.evaluateInGap(tLast, v, c);
+            sink.accum.addTransparentRun(uint32_t(kLast - kFirst), tLast, c);
+            return true;
+        }
+        for (uint64_t k = kFirst + 1; k <= kLast && more; ++k) {
+            const double t = base + double(k) * dt;
+            src.evaluateInGap(t, v, c);
+            more = sink.take(t, v, c);
+        }
+        return more;
+    };
+    auto visitExit = [&](double t, const Vec3d& isPos) {
+        float v;
+        Rgba c;
+        src.evaluate(t, isPos, v, c);
+        return sink.take(t, v, c);
+    };
+    sampling.marchSpans(src.ray, t0, t1, src.gaps, src.gapTol, treeRun, gapRun, visitExit);
+}
+
+/// Back to front: the whole ray [t0, t1] is sampled into @a buffer first; the image is still
+/// composited front to back (the same result), the thresholds accumulate from the exit t1
+/// towards the eye. Fills rec's colour, thresholds and nSamples, the value range, @a record.
+template<class SamplingT, class EvaluatorT, class AccT>
+void integrateBackToFront(const SampleSource<EvaluatorT, AccT>& src, double t0, double t1,
+                          const SamplingT& sampling, const IntegratorSettings& s,
+                          ValueRange& range, std::vector<RaySample>& buffer,
+                          std::vector<RaySample>* record, RayRecord& rec)
+{
+    buffer.clear();
+    sampling.march(src.ray, t0, t1, [&](double t, const Vec3d& isPos) {
+        float v;
+        Rgba c;
+        src.evaluate(t, isPos, v, c);
+        if (s.valueRange) range.add(v);
+        buffer.push_back(RaySample{t, v, c, 0.0, 0.0f});
+        return true;
+    });
+    RayAccumulator image(s, rec, t0, false, 2.0);
+    for (RaySample& x : buffer) {
+        image.addPoint(x.t, x.c);
+        x.accum = image.opacity();
+    }
+    image.finishImage();
+    if (s.trackThresholds) {
+        RayAccumulator back(s, rec, t1, true, 2.0);
+        for (auto it = buffer.rbegin(); it != buffer.rend(); ++it) back.addPoint(it->t, it->c);
+    }
+    rec.nSamples = uint32_t(buffer.size());
+    if (record) record->assign(buffer.begin(), buffer.end());
+}
+
+} // namespace detail
+
+/// Integrate one ray already clipped to [t0, t1] (t0 <= t1; ray times = world distances) in a
+/// volume's index space, into @a rec: hit, entry t0, exit t1, colour, thresholds, nSamples
+/// and (IntegratorSettings::valueRange, at least one sample) the value range.
+/// Front to back, samples stream through sample, classify, composite and measure in one pass
+/// and stop at the stop opacity (regular sampling: detail::marchRegular; any other:
+/// SamplingT::march, sample by sample); back to front, detail::integrateBackToFront.
 /// @param buffer per-thread scratch (back to front), reused, never shrunk
 /// @param record if not null, receives every sample taken (with its accumulated opacity)
 /// @param gaps if not null, the ray's gaps (empty-space skipping): gaps of zeros are
@@ -239,210 +505,25 @@ void integrateRay(const IsRay& ray, double t0, double t1, const SamplingT& sampl
     rec.exit = t1;
     ValueRange range;
     if (record) record->clear();
-    // Gap membership tolerance: 1e-9 voxels along the ray
-    const double gapTol = 1e-9 / ray.dir.length();
     if (gaps) gaps->rewind();
-
-    // Evaluate one sample, from the tree or, inside a gap, from zeros
-    auto evaluate = [&](double t, const Vec3d& isPos, float& v, Rgba& c) VDBC_INLINE_LAMBDA {
-        if (gaps && gaps->zeros() && gaps->inGap(t, gapTol)) {
-            EvaluatorT::eval(ZeroAccessor{}, isPos, classify, v, c);
-        } else {
-            EvaluatorT::eval(acc, isPos, classify, v, c);
-        }
-    };
-
+    const detail::SampleSource<EvaluatorT, AccT> src{ray, acc, classify, gaps,
+                                                     1e-9 / ray.dir.length()};
     if (s.direction == Direction::FrontToBack) {
-        // Stream: sample, classify, composite and measure in one pass, stop when opaque
-        RayAccumulator accum(s, rec, t0, s.trackThresholds, s.stopOpacity);
-        // Composite an evaluated sample (and record it)
-        auto take = [&](double t, float v, const Rgba& c) VDBC_INLINE_LAMBDA {
-            if (s.valueRange) range.add(v);
-            const bool more = accum.addPoint(t, c);
-            if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
-            return more;
-        };
-        if constexpr (std::is_same_v<SamplingT, RegularSampling>) {
-            // The samples between two gaps (all of them without skipping), read from the tree
-            // in batches: a batch's positions, values and colours do not depend on each other,
-            // so they are evaluated together (instruction-level parallelism) before the
-            // compositing takes them one by one, in order. A ray that stops inside a batch
-            // evaluates up to kBatch - 1 samples it does not take; what it takes, and so every
-            // output, is the same as sample by sample.
-            auto treeRun = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
-                constexpr uint64_t kBatch = 8;
-                struct Batch
-                {
-                    // Every lane is written before it is read: the colours are not zeroed
-                    // at each run (Rgba's default initialisation cost a rep stos per run)
-                    Batch() {}
-                    double ts[kBatch];
-                    float vs[kBatch];
-                    union { Rgba cs[kBatch]; };
-                    float as[kBatch]; ///< cs[j].a, where classified in SIMD
-                    int n = 0;
-                    bool simdColours = false; ///< classified in SIMD (as[] holds the opacities)
-                };
-                // Evaluate the batch of samples k .. k + n - 1 (positions, values, colours).
-                // Trilinear batches read from the tree's leaves first prefetch two cells of
-                // the next batch (LeafCacheAccessor::prefetchCell; only while the ray is in
-                // leaves, so that a march through empty tiles does no look-up for nothing)
-                constexpr bool kPrefetch =
-                    std::is_same_v<typename EvaluatorT::Recon, TrilinearRecon> &&
-                    detail::HasCellPrefetch<AccT>::value;
-                bool inLeaves = true;
-                auto evaluateBatch = [&](Batch& b, uint64_t k) VDBC_INLINE_LAMBDA {
-                    const int n = b.n = int(std::min(kBatch, kLast - k + 1));
-                    b.simdColours = false;
-                    double* ts = b.ts;
-                    float* vs = b.vs;
-                    if constexpr (EvaluatorT::kMode == ValueMode::Data) {
-                        // Reconstruct the batch, then classify it (EvaluatorT::eval in two
-                        // passes: the same values and colours). Trilinear batches run in SIMD
-                        // inside a dense voxel copy (BrickMap::trilinearRun8) and on the tree
-                        // without a copy (detail::TreeBatch8): the same times and values
-                        bool simd = false;
-                        if constexpr (std::is_same_v<typename EvaluatorT::Recon, TrilinearRecon> &&
-                                      detail::HasTrilinearRun<AccT>::value) {
-                            simd = acc.trilinearRun(ray.eye, ray.dir, base, k, dt, n, ts, vs);
-                        }
-                        if (!simd) {
-                            if constexpr (kPrefetch) {
-                                if (inLeaves) {
-                                    for (uint64_t j = kBatch; j < 2 * kBatch && k + j <= kLast;
-                                         j += kBatch / 2) {
-                                        acc.prefetchCell(detail::floorCoord(
-                                            ray.pos(base + double(k + j) * dt)));
-                                    }
-                                }
-                            }
-                            for (int j = 0; j < n; ++j) {
-                                ts[j] = base + double(k + uint64_t(j)) * dt;
-                                vs[j] = EvaluatorT::Recon::sample(acc, ray.pos(ts[j]));
-                            }
-                            if constexpr (kPrefetch) {
-                                inLeaves = acc.readsLeafAt(detail::floorCoord(ray.pos(ts[n - 1])));
-                            }
-                        }
-                        // Classified in SIMD where the transfer function allows
-                        // (TransferFunction::classify8: the same colours); a short batch's
-                        // unused lanes repeat its last sample
-                        for (int j = n; j < int(kBatch); ++j) {
-                            ts[j] = ts[n - 1];
-                            vs[j] = vs[n - 1];
-                        }
-                        b.simdColours = s.simd && classify.batch(vs, b.cs, b.as);
-                        if (!b.simdColours) {
-                            for (int j = 0; j < n; ++j) b.cs[j] = classify(vs[j]);
-                        }
-                    } else {
-                        for (int j = 0; j < n; ++j) {
-                            ts[j] = base + double(k + uint64_t(j)) * dt;
-                            EvaluatorT::eval(acc, ray.pos(ts[j]), classify, vs[j], b.cs[j]);
-                        }
-                    }
-                };
-                // Each batch is evaluated one batch ahead of the compositing, so that the
-                // next batch's reads and arithmetic overlap this one's (serial) compositing.
-                // A ray that stops evaluates up to 2 kBatch - 1 samples it does not take;
-                // what it takes, and so every output, is the same as sample by sample.
-                Batch batches[2];
-                SegmentOpacity pre[kBatch];
-                evaluateBatch(batches[0], kFirst);
-                int cur = 0;
-                for (uint64_t k = kFirst; k <= kLast; k += kBatch, cur ^= 1) {
-                    const Batch& b = batches[cur];
-                    if (k + kBatch <= kLast) evaluateBatch(batches[cur ^ 1], k + kBatch);
-                    const int n = b.n;
-                    // The segments' opacities in SIMD (RayAccumulator::nextSegments8), then
-                    // the batch composited at once and the value range over the samples it
-                    // took; or sample by sample
-                    if (b.simdColours && !record && accum.nextSegments8(b.ts, b.as, n, pre)) {
-                        bool more;
-                        const int taken = accum.addPoints(b.ts, b.cs, pre, n, more);
-                        if (s.valueRange) range.add(b.vs, taken);
-                        if (!more) return false;
-                    } else {
-                        for (int j = 0; j < n; ++j) {
-                            if (!take(b.ts[j], b.vs[j], b.cs[j])) return false;
-                        }
-                    }
-                }
-                return true;
-            };
-            // A run of regular samples in a gap: the first closes the previous segment; if
-            // the gap is transparent, the rest add nothing but their count, and only the last
-            // is evaluated (its colour enters the next segment). Gaps of zeros are evaluated
-            // on zeros, gaps of transparent values (GapList::zeros() false) on the tree
-            auto evalGap = [&](double t, float& v, Rgba& c) VDBC_INLINE_LAMBDA {
-                if (gaps->zeros()) {
-                    EvaluatorT::eval(ZeroAccessor{}, ray.pos(t), classify, v, c);
-                } else {
-                    EvaluatorT::eval(acc, ray.pos(t), classify, v, c);
-                }
-            };
-            auto gapRun = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
-                const double tFirst = base + double(kFirst) * dt;
-                float v;
-                Rgba c;
-                evalGap(tFirst, v, c);
-                bool more = take(tFirst, v, c);
-                if (!more || kLast == kFirst) return more;
-                if (c.a == 0.0f && !record) {
-                    const double tLast = base + double(kLast) * dt;
-                    evalGap(tLast, v, c);
-                    accum.addTransparentRun(uint32_t(kLast - kFirst), tLast, c);
-                    return true;
-                }
-                for (uint64_t k = kFirst + 1; k <= kLast && more; ++k) {
-                    const double t = base + double(k) * dt;
-                    evalGap(t, v, c);
-                    more = take(t, v, c);
-                }
-                return more;
-            };
-            // The exit sample: from the tree, or from zeros where it lies in a gap of zeros
-            auto visitTree = [&](double t, const Vec3d& isPos) {
-                float v;
-                Rgba c;
-                evaluate(t, isPos, v, c);
-                return take(t, v, c);
-            };
-            sampling.marchSpans(ray, t0, t1, gaps, gapTol, treeRun, gapRun, visitTree);
+        detail::FrontToBackSink sink(s, rec, t0, range, record);
+        if constexpr (SamplingT::kRegular) {
+            detail::marchRegular(src, t0, t1, sampling, s, sink);
         } else {
             sampling.march(ray, t0, t1, [&](double t, const Vec3d& isPos) VDBC_INLINE_LAMBDA {
                 float v;
                 Rgba c;
-                evaluate(t, isPos, v, c);
-                return take(t, v, c);
+                src.evaluate(t, isPos, v, c);
+                return sink.take(t, v, c);
             });
         }
-        accum.finishImage();
-        rec.nSamples = accum.count();
+        sink.accum.finishImage();
+        rec.nSamples = sink.accum.count();
     } else {
-        // Back to front: the whole ray is needed; the image is still composited front to back
-        // (the same result), thresholds accumulate from the exit towards the eye
-        buffer.clear();
-        sampling.march(ray, t0, t1, [&](double t, const Vec3d& isPos) {
-            float v;
-            Rgba c;
-            evaluate(t, isPos, v, c);
-            if (s.valueRange) range.add(v);
-            buffer.push_back(RaySample{t, v, c, 0.0, 0.0f});
-            return true;
-        });
-        RayAccumulator image(s, rec, t0, false, 2.0);
-        for (RaySample& x : buffer) {
-            image.addPoint(x.t, x.c);
-            x.accum = image.opacity();
-        }
-        image.finishImage();
-        if (s.trackThresholds) {
-            RayAccumulator back(s, rec, t1, true, 2.0);
-            for (auto it = buffer.rbegin(); it != buffer.rend(); ++it) back.addPoint(it->t, it->c);
-        }
-        rec.nSamples = uint32_t(buffer.size());
-        if (record) record->assign(buffer.begin(), buffer.end());
+        detail::integrateBackToFront(src, t0, t1, sampling, s, range, buffer, record, rec);
     }
     if (rec.nSamples > 0 && s.valueRange) {
         rec.minValue = range.lo();

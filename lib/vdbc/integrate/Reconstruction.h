@@ -2,10 +2,15 @@
 /// @brief Stage 2, reconstruct: how a data value (or a classified colour) is obtained at an
 /// index-space position from the voxels around it.
 ///
-/// A reconstruction is a small stateless type (OpenVDB Interpolation.h style):
+/// A reconstruction is a small stateless type (OpenVDB Interpolation.h style) that describes
+/// itself with compile-time traits, as OpenVDB's samplers state radius(), mipmap() and
+/// consistent(). It derives from ReconstructionTraits (conservative defaults) and states what
+/// differs:
 /// @code
-/// struct MyRecon {
+/// struct MyRecon : ReconstructionTraits {
 ///     static const char* name();
+///     static constexpr int kReach = 2;        // required: voxels floor(p) + [1 - r, r] per axis
+///     static constexpr bool kConvex = true;   // optional: see ReconstructionTraits
 ///     // Data interpolation: the reconstructed value at isPos.
 ///     template<class AccT> static float sample(const AccT& acc, const Vec3d& isPos);
 ///     // The stencil: call visit(ijk, weight) for every voxel that contributes at isPos;
@@ -13,17 +18,25 @@
 ///     template<class F> static void stencil(const Vec3d& isPos, F&& visit);
 /// };
 /// @endcode
+/// The ray loop, the skipping structure and the dispatch read only the traits (never the
+/// type's name), so a new reconstruction is this one type plus one line in the registration
+/// (render/IntegratorImpl.h, withReconstruction()).
+///
 /// The fetch of voxel values is kept apart from the arithmetic (NanoVDB's SampleFromVoxels):
 /// stencil() only computes coordinates and weights, so the same weights serve data and colour
 /// interpolation and the tests check them with hand-made values.
 ///
-/// | type           | stencil                 | data interpolation           | exact for           |
-/// |----------------|-------------------------|------------------------------|---------------------|
-/// | NearestRecon   | 1 voxel, round half out | tools::PointSampler          | constants           |
-/// | TrilinearRecon | 2^3, cell of floor(p)   | tools::BoxSampler            | trilinear fields    |
-/// | QuadraticRecon | 3^3, centred on floor(p)| tools::QuadraticSampler      | quadratics (per axis Lagrange through -1,0,1) |
-/// | CubicRecon     | 4^3, Catmull-Rom        | own stencil                  | quadratics; C1, interpolating |
-/// | TriangleRecon  | 3 voxels of a cell face | own stencil                  | linear on each face triangle |
+/// | type           | stencil                 | data interpolation      | exact for              | reach | convex |
+/// |----------------|-------------------------|-------------------------|------------------------|-------|--------|
+/// | NearestRecon   | 1 voxel, round half out | tools::PointSampler     | constants              | 1     | yes    |
+/// | TrilinearRecon | 2^3, cell of floor(p)   | tools::BoxSampler       | trilinear fields       | 1     | yes    |
+/// | QuadraticRecon | 3^3, centred on floor(p)| tools::QuadraticSampler | quadratics (per axis Lagrange through -1,0,1) | 2 | no |
+/// | CubicRecon     | 4^3, Catmull-Rom        | own stencil             | quadratics; C1, interpolating | 2 | no  |
+/// | TriangleRecon  | 3 voxels of a cell face | own stencil             | linear on each face triangle  | 1 | yes |
+///
+/// TrilinearRecon alone has the 8-wide SIMD batch path (kBatch8) and the one-fetch cell
+/// stencil (kCellStencil); nearest and trilinear read only the cell floor(p) + {0, 1}^3
+/// (kReadsCellOnly); triangle needs samples on cell faces (kNeedsFaces).
 ///
 /// TriangleRecon is the polygon approximation of coherent projection: the position must lie on
 /// a cell face (an integer plane); the face square is split along its diagonal (u = v in the
@@ -37,6 +50,7 @@
 #include <openvdb/tools/Interpolation.h>
 
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <type_traits>
 #include <utility>
@@ -141,6 +155,19 @@ struct HasBoxFetch<AccT, std::void_t<decltype(std::declval<const AccT&>().templa
 {
 };
 
+/// Accessors that sample a batch of regular trilinear positions themselves (BrickAccessor).
+template<class AccT, class = void>
+struct HasTrilinearRun : std::false_type
+{
+};
+template<class AccT>
+struct HasTrilinearRun<AccT, std::void_t<decltype(std::declval<const AccT&>().trilinearRun(
+                                 std::declval<Vec3d>(), std::declval<Vec3d>(), 0.0, uint64_t(0),
+                                 0.0, 0, std::declval<double*>(), std::declval<float*>()))>>
+    : std::true_type
+{
+};
+
 /// The eight values of a cell that lies inside one leaf, from the leaf buffer at the cell's
 /// lowest corner @a c, in BoxSampler's layout data[di][dj][dk] (z fastest in the buffer).
 template<class LeafT>
@@ -212,6 +239,27 @@ VDBC_ALWAYS_INLINE void fetchCell(const AccT& acc, const Coord& ijk, float (&dat
     }
 }
 
+/// The prefetch rule of regular batches read from the tree, in one place: the batch of
+/// samples k .. k + 7 of a run that ends at sample kLast (sample j at ray time base + j dt,
+/// position eye + dir t) asks @a acc to prefetchCell() the cells of samples k + 8 and k + 12,
+/// the next batch's first and middle, as far as the run goes and where the position is
+/// within 1e9 voxels of the origin (so that its cell is ints). It is asked only while the ray
+/// reads leaves of the tree (a batch read one by one: the previous batch's last cell lay in
+/// one, RegularBatches; a SIMD batch from the tree: its own last cell, BrickAccessor), so
+/// that a march through empty tiles does no look-up for nothing. A hint: no value changes.
+template<class AccT>
+VDBC_ALWAYS_INLINE void prefetchNextBatch(const AccT& acc, const Vec3d& eye, const Vec3d& dir,
+                                          double base, uint64_t k, double dt, uint64_t kLast)
+{
+    for (uint64_t j = 8; j < 16 && k + j <= kLast; j += 4) {
+        const double t = base + double(k + j) * dt;
+        const Vec3d p(eye[0] + dir[0] * t, eye[1] + dir[1] * t, eye[2] + dir[2] * t);
+        if (std::abs(p[0]) < 1e9 && std::abs(p[1]) < 1e9 && std::abs(p[2]) < 1e9) {
+            acc.prefetchCell(floorCoord(p));
+        }
+    }
+}
+
 } // namespace detail
 
 /// A tree accessor (tree::ValueAccessor over a float tree) with a direct-mapped cache of the
@@ -273,7 +321,7 @@ public:
     /// @a ijk, as far as its leaf holds it (its four rows of two voxels). The leaf is found
     /// through an accessor of its own, so the block cache is left as it is. A leaf's voxels
     /// are not in the processor's caches the first time a frame reads them; the ray loop asks
-    /// for the next batch's cells while it reads this batch's (docs/BENCHMARKS.md).
+    /// for the next batch's cells while it reads this batch's (detail::prefetchNextBatch).
     VDBC_ALWAYS_INLINE void prefetchCell(const Coord& ijk) const
     {
         const LeafT* leaf = mAhead.probeConstLeaf(ijk);
@@ -331,9 +379,52 @@ private:
     mutable Entry mEntries[8];
 };
 
-struct NearestRecon
+/// The traits of a reconstruction, with the defaults a type that states nothing else gets:
+/// each default is the safe answer (no skipping of transparent values, the skipping margin,
+/// one sample at a time, any sampling). A reconstruction must state kReach itself.
+struct ReconstructionTraits
+{
+    /// Reach r (voxels): along each axis the stencil at position p reads only voxels
+    /// floor(p) + [1 - r, r] (r = 1: floor(p) and floor(p) + 1). Empty-space skipping marks
+    /// the blocks within this reach of every value it cannot skip (IntegratorImpl.h).
+    /// (No default: a reconstruction must state it.)
+    /// Convex: the reconstructed value lies within the minimum and maximum of the voxels the
+    /// stencil reads (non-negative weights), up to the rounding of trilinear interpolation
+    /// (~10 eps of the largest magnitude, IntegratorBase::transparentValues' margin). Then a
+    /// sample whose voxels are all transparent is transparent, and regular sampling may skip
+    /// values the transfer function makes transparent.
+    static constexpr bool kConvex = false;
+    /// Reads only voxels of the cell floor(p) + {0, 1}^3, computed from p as given (no
+    /// snapping): skipping without the margin may then be exact (SkipStructure::marginFreeExact).
+    static constexpr bool kReadsCellOnly = false;
+    /// stencil() visits exactly the eight voxels of the cell floor(p), so colour interpolation
+    /// reads them in one fetch (detail::fetchCell, the same values).
+    static constexpr bool kCellStencil = false;
+    /// sample8() gives eight regular samples along a ray at once in SIMD (the same values as
+    /// sample()), and regular batches read from the tree prefetch the next batch's cells.
+    static constexpr bool kBatch8 = false;
+    /// The samples must lie on cell faces (integer planes): only samplings with kOnFaces
+    /// are combined with it (Sampling.h).
+    static constexpr bool kNeedsFaces = false;
+
+    /// Samples k .. k + n - 1 (n <= 8) of a regular run that ends at sample kLast, sample j at
+    /// ray time ts[j] = base + (k + j) dt, position eye + dir ts[j], value vs[j] = sample()
+    /// there, bit for bit; false (nothing of use written) where the batch cannot run: then
+    /// the caller samples one by one. This default never runs.
+    template<class AccT>
+    VDBC_ALWAYS_INLINE static bool sample8(const AccT&, const Vec3d&, const Vec3d&, double,
+                                           uint64_t, double, int, uint64_t, double*, float*)
+    {
+        return false;
+    }
+};
+
+struct NearestRecon : ReconstructionTraits
 {
     static const char* name() { return "nearest"; }
+    static constexpr int kReach = 1; ///< round(p) is floor(p) or floor(p) + 1
+    static constexpr bool kConvex = true;
+    static constexpr bool kReadsCellOnly = true;
     /// tools::PointSampler::sample: the voxel nearest @a isPos, halves rounded away from zero
     template<class AccT>
     VDBC_ALWAYS_INLINE static float sample(const AccT& acc, const Vec3d& isPos)
@@ -352,9 +443,27 @@ struct NearestRecon
     }
 };
 
-struct TrilinearRecon
+struct TrilinearRecon : ReconstructionTraits
 {
     static const char* name() { return "trilinear"; }
+    static constexpr int kReach = 1;
+    static constexpr bool kConvex = true;
+    static constexpr bool kReadsCellOnly = true;
+    static constexpr bool kCellStencil = true;
+    static constexpr bool kBatch8 = true;
+    /// Through an accessor with trilinearRun() (BrickAccessor: the dense copy in AVX2, or the
+    /// tree's leaves, detail::TreeBatch8): BrickMap::trilinearRun8's contract.
+    template<class AccT>
+    VDBC_ALWAYS_INLINE static bool sample8(const AccT& acc, const Vec3d& eye, const Vec3d& dir,
+                                           double base, uint64_t k, double dt, int n,
+                                           uint64_t kLast, double* ts, float* vs)
+    {
+        if constexpr (detail::HasTrilinearRun<AccT>::value) {
+            return acc.trilinearRun(eye, dir, base, k, dt, n, ts, vs, kLast);
+        } else {
+            return false;
+        }
+    }
     /// tools::BoxSampler::sample, bit for bit; the eight values come from the leaf buffer in
     /// one cache look-up when the cell lies inside one leaf (fetchCell()).
     template<class AccT>
@@ -386,9 +495,11 @@ struct TrilinearRecon
     }
 };
 
-struct QuadraticRecon
+struct QuadraticRecon : ReconstructionTraits
 {
     static const char* name() { return "quadratic"; }
+    static constexpr int kReach = 2; ///< floor(p) - 1 .. floor(p) + 1
+    // Not convex: the Lagrange weights 0.5 t (t - 1) are negative inside the cell
     template<class AccT>
     static float sample(const AccT& acc, const Vec3d& isPos)
     {
@@ -420,9 +531,11 @@ struct QuadraticRecon
     }
 };
 
-struct CubicRecon
+struct CubicRecon : ReconstructionTraits
 {
     static const char* name() { return "cubic"; }
+    static constexpr int kReach = 2; ///< floor(p) - 1 .. floor(p) + 2
+    // Not convex: Catmull-Rom overshoots
     /// Catmull-Rom weights for the voxels at floor(p) - 1 .. floor(p) + 2.
     static void weights(double t, double* w)
     {
@@ -458,9 +571,12 @@ struct CubicRecon
     }
 };
 
-struct TriangleRecon
+struct TriangleRecon : ReconstructionTraits
 {
     static const char* name() { return "triangle"; }
+    static constexpr int kReach = 1; ///< three corners of a face of the cell floor(p)
+    static constexpr bool kConvex = true; ///< barycentric weights
+    static constexpr bool kNeedsFaces = true;
     template<class F>
     static void stencil(const Vec3d& isPos, F&& visit)
     {

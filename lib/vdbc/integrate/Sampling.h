@@ -1,10 +1,23 @@
 /// @file Sampling.h
 /// @brief Stage 3, sample: where along a ray the samples lie.
 ///
-/// A sampling strategy is a small value type (parameters only, no per-ray state):
+/// A sampling strategy is a small value type (parameters only, no per-ray state; an aggregate,
+/// so no base class) that describes itself with three compile-time traits:
 /// @code
 /// struct MySampling {
 ///     static const char* name();
+///     // Every sample but the entry and the exit lies exactly on an integer plane of index
+///     // space (a cell face): face-only reconstructions (ReconstructionTraits::kNeedsFaces)
+///     // may be combined with it.
+///     static constexpr bool kOnFaces = false;
+///     // Regular: the samples are t0 + k dt (k = 0 .. n - 1, by multiplication) and the exit,
+///     // at positions eye + dir t (IsRay::pos), and marchSpans() hands them over in runs. The
+///     // ray loop then evaluates its runs in batches of 8 (RegularBatches), counts transparent
+///     // runs inside gaps, may skip values the transfer function makes transparent, and
+///     // shares the record of rays without data (TypedIntegrator). False: march() alone.
+///     static constexpr bool kRegular = false;
+///     // The spacing of its samples is the spec's `step` (voxels, AlgorithmSpec::step).
+///     static constexpr bool kHasStep = false;
 ///     // Call visit(t, isPos) for increasing t in [t0, t1], isPos = the index-space position
 ///     // (snapped exactly onto a plane where the strategy samples planes); stop when visit
 ///     // returns false. The first visit is at t0, the last at t1 (unless stopped).
@@ -17,6 +30,8 @@
 /// the closed-form opacity for every algorithm; what differs is the samples in between.
 ///
 /// Times: a ray is isEye + t * isDir in index space, t the world distance (RayIntegrator.h).
+/// The ray loop reads only the traits (never the type's name), so a new strategy is one type
+/// plus one line in the registration (render/IntegratorImpl.h, withSampling()).
 #pragma once
 
 #include "vdbc/core/Inline.h"
@@ -123,6 +138,9 @@ private:
 /// units). A zero-length span [t0, t0] gives the single sample t0.
 struct RegularSampling
 {
+    static constexpr bool kOnFaces = false;
+    static constexpr bool kRegular = true;
+    static constexpr bool kHasStep = true;
     double step = 0.5; ///< index units
 
     static const char* name() { return "regular"; }
@@ -267,6 +285,9 @@ inline void marchPlanes(const IsRay& ray, double t0, double t1, int axisMask, F&
 /// space (the faces of the trilinear cells), and at the exit (detail::marchPlanes).
 struct CellFaceSampling
 {
+    static constexpr bool kOnFaces = true;
+    static constexpr bool kRegular = false;
+    static constexpr bool kHasStep = false;
     static const char* name() { return "cellface"; }
 
     template<class F>
@@ -282,9 +303,23 @@ struct CellFaceSampling
 /// is the bilinear interpolation inside the slice.
 struct AxisSliceSampling
 {
+    static constexpr bool kOnFaces = true;
+    static constexpr bool kRegular = false;
+    static constexpr bool kHasStep = false;
     int axis = 2;
 
     static const char* name() { return "shearwarp"; }
+
+    /// The principal axis of a view: the volume axis most parallel to @a isForward (the view
+    /// direction in index space; the first of equal ones).
+    static AxisSliceSampling along(const Vec3d& isForward)
+    {
+        int axis = 0;
+        for (int a = 1; a < 3; ++a) {
+            if (std::abs(isForward[a]) > std::abs(isForward[axis])) axis = a;
+        }
+        return AxisSliceSampling{axis};
+    }
 
     template<class F>
     void march(const IsRay& ray, double t0, double t1, F&& visit) const
@@ -303,11 +338,29 @@ struct AxisSliceSampling
 /// a ray grows as 1 / cos of the ray's angle to the view direction.
 struct ViewSliceSampling
 {
+    static constexpr bool kOnFaces = false;
+    static constexpr bool kRegular = false;
+    static constexpr bool kHasStep = true;
     Vec3d normal{0, 0, 1};   ///< n = J^T forward (index space)
     double c0 = 0.0;         ///< n . (nearest domain corner)
     double spacing = 0.5;    ///< world units between planes along forward
 
     static const char* name() { return "texture"; }
+
+    /// The plane family of a view: @a normal n = J^T forward, @a isForward the view direction
+    /// in index space, the domain's corners @a lo and @a hi (index space); the first plane
+    /// passes through the corner with the smallest n . x, the planes @a step voxels apart
+    /// along the view direction (step / |isForward| world units).
+    static ViewSliceSampling forView(const Vec3d& normal, const Vec3d& isForward, const Vec3d& lo,
+                                     const Vec3d& hi, double step)
+    {
+        double c0 = std::numeric_limits<double>::infinity();
+        for (int i = 0; i < 8; ++i) {
+            const Vec3d c((i & 1) ? hi[0] : lo[0], (i & 2) ? hi[1] : lo[1], (i & 4) ? hi[2] : lo[2]);
+            c0 = std::min(c0, normal.dot(c));
+        }
+        return ViewSliceSampling{normal, c0, step / isForward.length()};
+    }
 
     template<class F>
     void march(const IsRay& ray, double t0, double t1, F&& visit) const

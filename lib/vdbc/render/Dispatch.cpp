@@ -1,4 +1,5 @@
-/// The one runtime -> compile-time point: choose the variant of the spec, once per render.
+/// The one runtime -> compile-time point: choose the variant of the spec, once per render
+/// (the registrations: IntegratorImpl.h, withSampling() and withReconstruction()).
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/render/IntegratorImpl.h"
 
@@ -20,12 +21,15 @@ std::unique_ptr<SideIntegrator> makeSideIntegrator(const Volume& volume, const A
     switch (spec.sampling) {
     case Sampling::Regular:
     case Sampling::CellFace:
-        integrator = detail::makeRayCastIntegrator(volume, spec, camera, tf, settings, shared);
-        break;
     case Sampling::ViewSlices:
-    case Sampling::AxisSlices:
-        integrator = detail::makeSliceIntegrator(volume, spec, camera, tf, settings, shared);
+    case Sampling::AxisSlices: {
+        // A sampling strategy of the one ray integrator, with the spec's reconstruction
+        const detail::IntegratorArgs args{volume, spec, camera, tf, settings, shared};
+        integrator = detail::withSampling(args, [&](const auto& sampling) {
+            return detail::makeForSampling(args, sampling);
+        });
         break;
+    }
     case Sampling::Splat:
         integrator = std::make_unique<detail::SplatIntegrator>(
             volume, camera, tf, settings, shared, SplatKernel{spec.radius, spec.sigma});

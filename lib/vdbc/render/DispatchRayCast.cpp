@@ -4,18 +4,8 @@
 namespace vdbc {
 namespace detail {
 
-std::unique_ptr<SideIntegrator> makeRayCastIntegrator(const Volume& volume,
-                                                      const AlgorithmSpec& spec,
-                                                      const Camera& camera,
-                                                      const TransferFunction& tf,
-                                                      const RenderSettings& settings,
-                                                      const SharedBricks& shared)
-{
-    if (spec.sampling == Sampling::Regular) {
-        return makeForSampling(volume, spec, camera, tf, settings, shared, RegularSampling{spec.step});
-    }
-    return makeForSampling(volume, spec, camera, tf, settings, shared, CellFaceSampling{});
-}
+template std::unique_ptr<SideIntegrator> makeForSampling(const IntegratorArgs&, const RegularSampling&);
+template std::unique_ptr<SideIntegrator> makeForSampling(const IntegratorArgs&, const CellFaceSampling&);
 
 } // namespace detail
 } // namespace vdbc

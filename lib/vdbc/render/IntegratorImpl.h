@@ -3,7 +3,8 @@
 ///
 /// TypedIntegrator<SamplingT, EvaluatorT> binds a sampling strategy and an evaluator
 /// (reconstruction + value mode) to a volume and a camera; SplatIntegrator does the same for
-/// splatting. Each Task owns an unregistered (unsafe) tree accessor, which is cheap to create
+/// splatting. The registrations (withReconstruction(), withSampling()) are where the spec's
+/// enums pick the types, once per render; everything else reads the types' traits. Each Task owns an unregistered (unsafe) tree accessor, which is cheap to create
 /// and must never be shared between threads.
 #pragma once
 
@@ -23,6 +24,7 @@
 #include <limits>
 #include <memory>
 #include <optional>
+#include <type_traits>
 #include <vector>
 
 namespace vdbc {
@@ -279,16 +281,6 @@ struct SkipStructure
     }
 };
 
-/// How far (voxels) a reconstruction's stencil reaches from the sample position.
-template<class ReconT>
-constexpr int stencilReach()
-{
-    if constexpr (std::is_same_v<ReconT, QuadraticRecon> || std::is_same_v<ReconT, CubicRecon>) {
-        return 2;
-    }
-    return 1;
-}
-
 /// What every concrete integrator shares: the volume, the camera, the classifier, the domain.
 class IntegratorBase : public SideIntegrator
 {
@@ -296,11 +288,12 @@ public:
     /// What an integrator that skips empty space asks of enableSkipping().
     struct SkipRequest
     {
-        int reach;          ///< its stencil's (stencilReach)
+        int reach;          ///< its stencil's (ReconstructionTraits::kReach)
         bool transparentOk; ///< it can skip values the transfer function makes transparent
         /// its samples' positions are eye + dir t at the times it tests against the gaps,
-        /// and its stencil reads exactly floor(p) + [1 - reach, reach]: regular sampling with
-        /// nearest or trilinear reconstruction (SkipStructure::marginFreeExact)
+        /// and its stencil reads only the cell floor(p) + {0, 1}^3: regular sampling
+        /// (SamplingTraits kRegular) with a reconstruction of kReadsCellOnly
+        /// (SkipStructure::marginFreeExact)
         bool marginFreeOk = false;
     };
 
@@ -386,7 +379,8 @@ public:
     /// @a request's stencil reach. Its transparentOk: the integrator can skip values the
     /// transfer function makes transparent (regular sampling, and a sample that is transparent
     /// wherever its stencil's voxels are: colour interpolation, or data interpolation that
-    /// stays inside the voxels' range, nearest and trilinear); its marginFreeOk: see below.
+    /// stays inside the voxels' range, ReconstructionTraits::kConvex); its marginFreeOk: see
+    /// below.
     void enableSkipping(const RenderSettings& settings, const SkipRequest& request)
     {
         const float bg = mVolume.grid->background();
@@ -605,7 +599,7 @@ public:
                     const RenderSettings& settings, const SharedBricks& shared,
                     const SamplingT& sampling)
         : IntegratorBase(volume, camera, tf, settings, shared,
-                         SkipRequest{stencilReach<Recon>(), kTransparentOk, kMarginFreeOk})
+                         SkipRequest{Recon::kReach, kTransparentOk, kMarginFreeOk})
         , mSampling(sampling)
     {
     }
@@ -617,7 +611,7 @@ public:
                          [&](AccessorTask& t, const IsRay& ray, double t0, double t1) {
             GapList* gaps = findGaps(t, ray, t0, t1);
             bool empty = false;
-            if constexpr (std::is_same_v<SamplingT, RegularSampling>) {
+            if constexpr (SamplingT::kRegular) {
                 // A ray without a span reads only zeros (every sample, the exit's too, lies in
                 // the one gap, and reconstructs 0 there whatever its position), at the times
                 // t0 + k dt and t1: its record depends on t0, t1 and the direction alone. The
@@ -645,20 +639,17 @@ public:
 
 private:
     using Recon = typename EvaluatorT::Recon;
+    static_assert(Recon::kReach >= 1, "a reconstruction states its reach (ReconstructionTraits)");
     /// Transparent values can be skipped: regular sampling, and a sample that is transparent
     /// wherever its stencil's voxels are (colour interpolation, or data interpolation that
-    /// stays inside the voxels' range: nearest, trilinear)
+    /// stays inside the voxels' range: a convex reconstruction)
     static constexpr bool kTransparentOk =
-        std::is_same_v<SamplingT, RegularSampling> &&
-        (EvaluatorT::kMode != ValueMode::Data || std::is_same_v<Recon, NearestRecon> ||
-         std::is_same_v<Recon, TrilinearRecon>);
+        SamplingT::kRegular && (EvaluatorT::kMode != ValueMode::Data || Recon::kConvex);
 
     /// Skipping without the margin may be exact (SkipRequest::marginFreeOk): regular
-    /// sampling (positions eye + dir t, RegularSampling::marchSpans) with nearest or trilinear
-    /// reconstruction (the voxels floor(p) and floor(p) + 1 per axis)
-    static constexpr bool kMarginFreeOk =
-        std::is_same_v<SamplingT, RegularSampling> &&
-        (std::is_same_v<Recon, NearestRecon> || std::is_same_v<Recon, TrilinearRecon>);
+    /// sampling (positions eye + dir t, RegularSampling::marchSpans) with a reconstruction
+    /// that reads only the cell floor(p) + {0, 1}^3
+    static constexpr bool kMarginFreeOk = SamplingT::kRegular && Recon::kReadsCellOnly;
 
     SamplingT mSampling;
 };
@@ -687,50 +678,110 @@ private:
     SplatKernel mKernel;
 };
 
-/// The reconstruction x value-mode switch for one sampling strategy.
-template<class SamplingT>
-std::unique_ptr<SideIntegrator> makeForSampling(const Volume& volume, const AlgorithmSpec& spec,
-                                                const Camera& camera, const TransferFunction& tf,
-                                                const RenderSettings& settings,
-                                                const SharedBricks& shared,
-                                                const SamplingT& sampling)
+/// What every ray-marching integrator is built from: makeSideIntegrator()'s arguments, with
+/// the settings the render uses (settings.integrator from effectiveIntegratorSettings) and the
+/// bricks lent by a sibling (or null).
+struct IntegratorArgs
 {
-    auto make = [&](auto recon) -> std::unique_ptr<SideIntegrator> {
-        using R = decltype(recon);
-        if (spec.value == ValueInterp::Data) {
-            return std::make_unique<TypedIntegrator<SamplingT, Evaluator<R, ValueMode::Data>>>(
-                volume, camera, tf, settings, shared, sampling);
+    const Volume& volume;
+    const AlgorithmSpec& spec;
+    const Camera& camera;
+    const TransferFunction& tf;
+    const RenderSettings& settings;
+    SharedBricks shared;
+};
+
+/// The integrator of reconstruction ReconT and @a sampling in the spec's value mode (data,
+/// colour, opacity-weighted colour); null where ReconT needs samples on cell faces
+/// (kNeedsFaces) and SamplingT does not give them (kOnFaces): makeSideIntegrator() reports
+/// the combination as unsupported. (A test renders a reconstruction of its own through
+/// withSampling() and this.)
+template<class ReconT, class SamplingT>
+std::unique_ptr<SideIntegrator> makeTypedIntegrator(const IntegratorArgs& a,
+                                                    const SamplingT& sampling)
+{
+    if constexpr (ReconT::kNeedsFaces && !SamplingT::kOnFaces) {
+        (void)a, (void)sampling;
+        return nullptr;
+    } else {
+        auto make = [&](auto mode) -> std::unique_ptr<SideIntegrator> {
+            return std::make_unique<TypedIntegrator<SamplingT, Evaluator<ReconT, decltype(mode)::value>>>(
+                a.volume, a.camera, a.tf, a.settings, a.shared, sampling);
+        };
+        if (a.spec.value == ValueInterp::Data) {
+            return make(std::integral_constant<ValueMode, ValueMode::Data>{});
         }
-        if (spec.opacityWeighted) {
-            return std::make_unique<
-                TypedIntegrator<SamplingT, Evaluator<R, ValueMode::ColorWeighted>>>(
-                volume, camera, tf, settings, shared, sampling);
+        if (a.spec.opacityWeighted) {
+            return make(std::integral_constant<ValueMode, ValueMode::ColorWeighted>{});
         }
-        return std::make_unique<TypedIntegrator<SamplingT, Evaluator<R, ValueMode::Color>>>(
-            volume, camera, tf, settings, shared, sampling);
-    };
-    switch (spec.recon) {
-    case Reconstruction::Nearest: return make(NearestRecon{});
-    case Reconstruction::Trilinear: return make(TrilinearRecon{});
-    case Reconstruction::Quadratic: return make(QuadraticRecon{});
-    case Reconstruction::Cubic: return make(CubicRecon{});
-    case Reconstruction::Triangle:
-        if constexpr (std::is_same_v<SamplingT, CellFaceSampling> ||
-                      std::is_same_v<SamplingT, AxisSliceSampling>) {
-            return make(TriangleRecon{});
-        }
-        break;
+        return make(std::integral_constant<ValueMode, ValueMode::Color>{});
     }
-    return nullptr;
 }
 
-// One translation unit per group of samplings keeps compile times and memory bounded
-std::unique_ptr<SideIntegrator> makeRayCastIntegrator(const Volume&, const AlgorithmSpec&,
-                                                      const Camera&, const TransferFunction&,
-                                                      const RenderSettings&, const SharedBricks&);
-std::unique_ptr<SideIntegrator> makeSliceIntegrator(const Volume&, const AlgorithmSpec&,
-                                                    const Camera&, const TransferFunction&,
-                                                    const RenderSettings&, const SharedBricks&);
+// ------------------------------------------------------------------------------------------
+// The registrations: where the spec's enums pick the types, once per render. A new
+// reconstruction or sampling strategy is its type (describing itself with its traits,
+// Reconstruction.h, Sampling.h) plus one case here (and its enum value and name in
+// scene/Algorithm.*).
+
+/// @a f(ReconT{}) for the reconstruction of @a r.
+template<class F>
+auto withReconstruction(Reconstruction r, F&& f)
+{
+    switch (r) {
+    case Reconstruction::Nearest: return f(NearestRecon{});
+    case Reconstruction::Trilinear: return f(TrilinearRecon{});
+    case Reconstruction::Quadratic: return f(QuadraticRecon{});
+    case Reconstruction::Cubic: return f(CubicRecon{});
+    case Reconstruction::Triangle: return f(TriangleRecon{});
+    }
+    return decltype(f(TrilinearRecon{})){};
+}
+
+/// @a f(sampling) for the sampling strategy of @a a.spec, its parameters set for the view;
+/// f's default result for the samplings that are not strategies of the ray integrator
+/// (Sampling::Splat, a voxel walk: SplatIntegrator).
+template<class F>
+auto withSampling(const IntegratorArgs& a, F&& f)
+{
+    const openvdb::math::MapBase& map = *a.volume.grid->transform().baseMap();
+    // The view direction in index space
+    auto isForward = [&] { return map.applyInverseJacobian(a.camera.forward()); };
+    switch (a.spec.sampling) {
+    case Sampling::Regular: return f(RegularSampling{a.spec.step});
+    case Sampling::CellFace: return f(CellFaceSampling{});
+    case Sampling::AxisSlices: return f(AxisSliceSampling::along(isForward()));
+    case Sampling::ViewSlices: {
+        // View-aligned planes: world plane forward . x = c, in index space n . x = c - forward . b
+        // with n = J^T forward (J the linear part of the map, b its translation)
+        Vec3d n;
+        for (int i = 0; i < 3; ++i) {
+            Vec3d e(0.0);
+            e[i] = 1.0;
+            n[i] = a.camera.forward().dot(map.applyJacobian(e));
+        }
+        return f(ViewSliceSampling::forView(n, isForward(), a.volume.isBBox.min().asVec3d(),
+                                            a.volume.isBBox.max().asVec3d(), a.spec.step));
+    }
+    default: break; // the others are integrators of their own (Dispatch.cpp: splatting)
+    }
+    return decltype(f(RegularSampling{})){};
+}
+
+/// makeTypedIntegrator() for the spec's reconstruction: the instantiations of one sampling
+/// strategy, each compiled in one Dispatch*.cpp (explicit instantiations below) so that
+/// compile time and memory stay bounded.
+template<class SamplingT>
+std::unique_ptr<SideIntegrator> makeForSampling(const IntegratorArgs& a, const SamplingT& sampling)
+{
+    return withReconstruction(a.spec.recon, [&](auto recon) {
+        return makeTypedIntegrator<decltype(recon)>(a, sampling);
+    });
+}
+extern template std::unique_ptr<SideIntegrator> makeForSampling(const IntegratorArgs&, const RegularSampling&);
+extern template std::unique_ptr<SideIntegrator> makeForSampling(const IntegratorArgs&, const CellFaceSampling&);
+extern template std::unique_ptr<SideIntegrator> makeForSampling(const IntegratorArgs&, const AxisSliceSampling&);
+extern template std::unique_ptr<SideIntegrator> makeForSampling(const IntegratorArgs&, const ViewSliceSampling&);
 
 } // namespace detail
 } // namespace vdbc
