@@ -5,6 +5,7 @@
 // copy). The walk-through of docs/DESIGN.md, "Add a reconstruction".
 #include "support/Scenes.h"
 
+#include <vdbc/core/Exceptions.h>
 #include <vdbc/render/IntegratorImpl.h>
 #include <vdbc/render/Render.h>
 
