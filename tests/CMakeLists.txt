@@ -10,6 +10,7 @@ set(VDBC_TEST_SOURCES
   TestConvergence.cpp
   TestExrIO.cpp
   TestGridIO.cpp
+  TestOptions.cpp
   TestPreview.cpp
   TestRayIntegrator.cpp
   TestReconstruction.cpp
@@ -24,7 +25,7 @@ set(VDBC_TEST_SOURCES
 )
 add_executable(vdbc_tests ${VDBC_TEST_SOURCES})
 target_include_directories(vdbc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(vdbc_tests PRIVATE vdbc::vdbc GTest::gtest_main nlohmann_json::nlohmann_json ZLIB::ZLIB vdbc_warnings)
+target_link_libraries(vdbc_tests PRIVATE vdbc::vdbc vdbc::cli GTest::gtest_main nlohmann_json::nlohmann_json ZLIB::ZLIB vdbc_warnings)
 target_precompile_headers(vdbc_tests REUSE_FROM vdbc)
 target_compile_definitions(vdbc_tests PRIVATE
   VDBC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -35,3 +36,10 @@ if(VDBC_USE_MIMALLOC)
 endif()
 add_dependencies(vdbc_tests vdb_compare vdbc_make_volumes)
 gtest_discover_tests(vdbc_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The folders of lib/vdbc/ include only from the folders before them (docs/DESIGN.md)
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME Layering.FoldersIncludeOnlyFromBelow
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.py ${PROJECT_SOURCE_DIR})
+endif()
