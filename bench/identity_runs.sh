@@ -42,6 +42,10 @@ cases=(
   "c_vectors|compare $hipip --a regular --b cellface --vector-metrics dot:red,corr:data:resample-short,corr:opacity --view-dir 1,0.6,-0.8"
   "c_splat_persp|compare $smoke --a regular --b splat --projection perspective"
   "c_same|compare $hipip $hipip --a regular:step=0.5"
+  "r_world_step|render $headsq --algo regular:step=0.7:units=world --view-dir 1,0.6,-0.8"
+  "r_texture_world|render $headsq --algo texture:step=0.7:units=world --view-dir 1,0.6,-0.8"
+  "c_exact|compare $hipip --a ref --b preint --view-dir 1,0.6,-0.8 --res 64x48"
+  "r_adaptive|render $ml --algo adaptive --view-dir 1,0.6,-0.8"
 )
 
 case "${1:-}" in
@@ -52,7 +56,8 @@ run)
     name=${c%%|*}; args=${c#*|}
     # The two-volume case names a raw file: its raw options apply to both, so give B by itself
     # shellcheck disable=SC2086
-    "$bin" $args --res 160x120 --threads 2 -q -o "$out/$name" >/dev/null 2>"$out/$name.stderr" ||
+    case " $args " in *" --res "*) res=() ;; *) res=(--res 160x120) ;; esac
+    "$bin" $args "${res[@]}" --threads 2 -q -o "$out/$name" >/dev/null 2>"$out/$name.stderr" ||
       echo "exit $? for $name" >>"$out/exit_codes"
   done
   ;;

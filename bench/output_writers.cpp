@@ -87,7 +87,6 @@ int main(int argc, char** argv)
                 sides.channels.size(), threads);
 
     const std::string exr = (dir / ".bench.exr").string();
-    report("exr.deflate.float", repeats, [&] { vdbc::writeExr(exr, sides, attrs, threads); });
     vdbc::ExrOptions floats;
     floats.threads = threads;
     report("exr.openexr.float", repeats, [&] { vdbc::writeExrFile(exr, sides, floats); });
@@ -132,14 +131,10 @@ int main(int argc, char** argv)
     for (bool images : {false, true}) {
         vdbc::OutputSettings s;
         s.vdbImages = images;
-        for (vdbc::VdbWriter w : {vdbc::VdbWriter::OpenVDB, vdbc::VdbWriter::Parallel}) {
-            const std::string name = std::string("vdb.") + (w == vdbc::VdbWriter::OpenVDB ? "openvdb" : "parallel") +
-                                     (images ? ".images" : ".hits");
-            report(name.c_str(), repeats, [&] {
-                const openvdb::GridPtrVec grids = vdbc::resultGrids(sides, a, &b, {0.11}, s);
-                vdbc::writeVdb(vdb, grids, openvdb::MetaMap(), w);
-            });
-        }
+        report(images ? "vdb.images" : "vdb.hits", repeats, [&] {
+            const openvdb::GridPtrVec grids = vdbc::resultGrids(sides, a, &b, {0.11}, s);
+            vdbc::writeVdb(vdb, grids, openvdb::MetaMap());
+        });
     }
     fs::remove(exr);
     fs::remove(vdb);

@@ -12,8 +12,8 @@ find_package(Freetype REQUIRED)                # libfreetype-dev: text in figure
 find_package(ZLIB REQUIRED)                    # zlib1g-dev: gzip-encoded NRRD / compressed MHD
 find_package(nlohmann_json 3 CONFIG REQUIRED)  # nlohmann-json3-dev: summary.json
 find_package(Boost 1.71 REQUIRED COMPONENTS program_options)
-# libdeflate-dev: the DEFLATE of the EXR writer's ZIP blocks (README, "Dependencies": about half
-# zlib's time for the same format). 1.14 ships a pkg-config file, no CMake package.
+# libdeflate-dev: the zlib streams of the float planes report.html embeds (docs/DESIGN.md,
+# "Dependencies"). 1.14 ships a pkg-config file, no CMake package.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET GLOBAL libdeflate)
 

@@ -32,6 +32,7 @@ set(VDBC_TEST_SOURCES
   TestSkipping.cpp
   TestStability.cpp
   TestStepUnits.cpp
+  TestToyReconstruction.cpp
   TestVectorContinue.cpp
   TestVectorMetrics.cpp
   TestVolumeLoader.cpp

@@ -1,7 +1,7 @@
 /// @file TestExrIO.cpp
 /// @brief EXR round trip (bit-exact floats, NaN payloads, attributes), header layout,
-/// byte-for-byte determinism and the atomic-write guarantees of writeExr, and its ZIP blocks
-/// decoded by hand (zlib) as the file format defines them.
+/// byte-for-byte determinism and the atomic-write guarantees of writeExrFile, and its ZIP
+/// blocks decoded by hand (zlib) as the file format defines them.
 
 #include <vdbc/core/Exceptions.h>
 #include <vdbc/io/ExrIO.h>
@@ -73,6 +73,18 @@ const vdbc::Channel& channelOf(const vdbc::Image& img, const std::string& name)
     return *c;
 }
 
+/// writeExrFile with string attributes only and every channel FLOAT.
+void writeExr(const std::string& path, const vdbc::Image& image,
+              const vdbc::StringAttributes& attributes, int threads = 1,
+              vdbc::ExrCompression compression = vdbc::ExrCompression::Zip)
+{
+    vdbc::ExrOptions options;
+    options.compression = compression;
+    options.threads = threads;
+    for (const auto& [name, value] : attributes) options.attributes.push_back({name, value});
+    vdbc::writeExrFile(path, image, options);
+}
+
 } // namespace
 
 TEST(ExrIO, RoundTripIsBitExact)
@@ -83,7 +95,7 @@ TEST(ExrIO, RoundTripIsBitExact)
                                           {"vdbc.specA", "volume=a.vdb step=0.5"},
                                           {"vdbc.threshold", ""}};
     const std::string path = dir.file("metrics.exr");
-    vdbc::writeExr(path, img, attrs);
+    writeExr(path, img, attrs);
     EXPECT_EQ(entries(dir), std::vector<std::string>{"metrics.exr"});
 
     vdbc::StringAttributes backAttrs;
@@ -121,7 +133,7 @@ TEST(ExrIO, HeaderLayout)
 {
     TempDir dir("vdbc_exr_");
     const std::string path = dir.file("layout.exr");
-    vdbc::writeExr(path, makeImage(), {});
+    writeExr(path, makeImage(), {});
     Imf::InputFile in(path.c_str());
     const Imf::Header& h = in.header();
     EXPECT_EQ(h.compression(), Imf::ZIP_COMPRESSION);
@@ -153,12 +165,12 @@ TEST(ExrIO, OutputIsDeterministic)
     }
     const vdbc::StringAttributes attrs = {{"vdbc.version", "0.1.0"}};
 
-    vdbc::writeExr(dir.file("a.exr"), img, attrs);
-    vdbc::writeExr(dir.file("b.exr"), img, attrs);
-    // Blocks encoded by 2 workers, and by one per hardware thread (writeExr's threads, TBB's
-    // workers): written in order, the same bytes
-    vdbc::writeExr(dir.file("c.exr"), img, attrs, 2);
-    vdbc::writeExr(dir.file("d.exr"), img, attrs, 0);
+    writeExr(dir.file("a.exr"), img, attrs);
+    writeExr(dir.file("b.exr"), img, attrs);
+    // Blocks encoded by 2 threads, and by one per hardware thread: written in order, the
+    // same bytes
+    writeExr(dir.file("c.exr"), img, attrs, 2);
+    writeExr(dir.file("d.exr"), img, attrs, 0);
 
     const std::string a = vdbc::test::readFile(dir.file("a.exr"));
     ASSERT_FALSE(a.empty());
@@ -172,7 +184,7 @@ TEST(ExrIO, MissingFolderThrowsNamingItAndLeavesNothing)
     TempDir dir("vdbc_exr_");
     const std::string missing = dir.file("no_such_folder");
     try {
-        vdbc::writeExr(missing + "/m.exr", makeImage(), {});
+        writeExr(missing + "/m.exr", makeImage(), {});
         FAIL() << "expected OutputError";
     } catch (const vdbc::OutputError& e) {
         EXPECT_NE(std::string(e.what()).find(missing), std::string::npos) << e.what();
@@ -184,7 +196,7 @@ TEST(ExrIO, TargetIsDirectoryFailsAndLeavesNoTemporary)
 {
     TempDir dir("vdbc_exr_");
     fs::create_directory(dir.file("taken.exr"));
-    EXPECT_THROW(vdbc::writeExr(dir.file("taken.exr"), makeImage(), {}), vdbc::OutputError);
+    EXPECT_THROW(writeExr(dir.file("taken.exr"), makeImage(), {}), vdbc::OutputError);
     EXPECT_TRUE(fs::is_directory(dir.file("taken.exr")));
     EXPECT_EQ(entries(dir), std::vector<std::string>{"taken.exr"});
 }
@@ -193,23 +205,23 @@ TEST(ExrIO, FailedWriteKeepsEarlierFile)
 {
     TempDir dir("vdbc_exr_");
     const std::string path = dir.file("keep.exr");
-    vdbc::writeExr(path, makeImage(), {{"run", "first"}});
+    writeExr(path, makeImage(), {{"run", "first"}});
     const std::string before = vdbc::test::readFile(path);
     ASSERT_FALSE(before.empty());
 
     // "compression" is a standard attribute: refused after the temporary file was set up
     try {
-        vdbc::writeExr(path, makeImage(), {{"compression", "none"}});
+        writeExr(path, makeImage(), {{"compression", "none"}});
         FAIL() << "expected OutputError";
     } catch (const vdbc::OutputError& e) {
         EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
     }
     // A duplicate attribute name is refused too, and so are the part attributes the file's
     // writer sets itself
-    EXPECT_THROW(vdbc::writeExr(path, makeImage(), {{"run", "a"}, {"run", "b"}}),
+    EXPECT_THROW(writeExr(path, makeImage(), {{"run", "a"}, {"run", "b"}}),
                  vdbc::OutputError);
-    EXPECT_THROW(vdbc::writeExr(path, makeImage(), {{"type", "deepscanline"}}), vdbc::OutputError);
-    EXPECT_THROW(vdbc::writeExr(path, makeImage(), {{"name", "left"}}), vdbc::OutputError);
+    EXPECT_THROW(writeExr(path, makeImage(), {{"type", "deepscanline"}}), vdbc::OutputError);
+    EXPECT_THROW(writeExr(path, makeImage(), {{"name", "left"}}), vdbc::OutputError);
     EXPECT_EQ(vdbc::test::readFile(path), before);
     EXPECT_EQ(entries(dir), std::vector<std::string>{"keep.exr"});
 }
@@ -239,10 +251,10 @@ TEST(ExrIO, MalformedImageIsRefusedBeforeWriting)
     TempDir dir("vdbc_exr_");
     vdbc::Image img = makeImage();
     img.channels[0].data.pop_back();
-    EXPECT_THROW(vdbc::writeExr(dir.file("bad.exr"), img, {}), std::invalid_argument);
+    EXPECT_THROW(writeExr(dir.file("bad.exr"), img, {}), std::invalid_argument);
     vdbc::Image dup = makeImage();
     dup.channels[1].name = dup.channels[0].name;
-    EXPECT_THROW(vdbc::writeExr(dir.file("bad.exr"), dup, {}), std::invalid_argument);
+    EXPECT_THROW(writeExr(dir.file("bad.exr"), dup, {}), std::invalid_argument);
     EXPECT_TRUE(entries(dir).empty());
 }
 
@@ -337,7 +349,7 @@ TEST(ExrIO, ZipBlocksDecodeByTheFormatsDefinition)
         g[i] = -float(i / 29);
     }
     int stored = -1;
-    vdbc::writeExr(dir.file("smooth.exr"), img, {{"vdbc.version", "0.1.0"}}, 2);
+    writeExr(dir.file("smooth.exr"), img, {{"vdbc.version", "0.1.0"}}, 2);
     const std::string smooth = vdbc::test::readFile(dir.file("smooth.exr"));
     EXPECT_EQ(decodeZipExr(smooth, 2 * 29 * 4, 37, &stored), expectedLines(img));
     EXPECT_EQ(stored, 0);
@@ -347,7 +359,7 @@ TEST(ExrIO, ZipBlocksDecodeByTheFormatsDefinition)
     for (size_t i = 0; i < img.pixelCount(); ++i) noise[i] = fromBits(uint32_t(rng()));
     for (size_t i = 0; i < img.pixelCount(); ++i) r[i] = fromBits(uint32_t(rng()));
     for (size_t i = 0; i < img.pixelCount(); ++i) g[i] = fromBits(uint32_t(rng()));
-    vdbc::writeExr(dir.file("noise.exr"), img, {}, 1);
+    writeExr(dir.file("noise.exr"), img, {}, 1);
     const std::string noisy = vdbc::test::readFile(dir.file("noise.exr"));
     EXPECT_EQ(decodeZipExr(noisy, 3 * 29 * 4, 37, &stored), expectedLines(img));
     EXPECT_EQ(stored, 3);
@@ -364,7 +376,7 @@ TEST(ExrIO, LongNamesRoundTrip)
     float* v = img.addChannel(name);
     for (int i = 0; i < 6; ++i) v[i] = float(i);
     const std::string key(40, 'k');
-    vdbc::writeExr(dir.file("long.exr"), img, {{key, "value"}});
+    writeExr(dir.file("long.exr"), img, {{key, "value"}});
     const std::string f = vdbc::test::readFile(dir.file("long.exr"));
     EXPECT_NE(le<uint32_t>(f, 4) & 0x400u, 0u);
     vdbc::StringAttributes attrs;
@@ -375,7 +387,7 @@ TEST(ExrIO, LongNamesRoundTrip)
     EXPECT_EQ(attrs, (vdbc::StringAttributes{{key, "value"}}));
 
     // Short names leave the flag off, as OpenEXR's own writer does
-    vdbc::writeExr(dir.file("short.exr"), makeImage(), {});
+    writeExr(dir.file("short.exr"), makeImage(), {});
     EXPECT_EQ(le<uint32_t>(vdbc::test::readFile(dir.file("short.exr")), 4) & 0x400u, 0u);
 }
 
@@ -386,7 +398,7 @@ TEST(ExrIO, UncompressedLinesAreTheFloatsAsTheyAre)
     TempDir dir("vdbc_exr_");
     const vdbc::Image img = makeImage(); // 5x3, three channels, NaN payloads, -0, a denormal
     const std::string path = dir.file("none.exr");
-    vdbc::writeExr(path, img, {{"vdbc.version", "0.1.0"}}, 2, vdbc::ExrCompression::None);
+    writeExr(path, img, {{"vdbc.version", "0.1.0"}}, 2, vdbc::ExrCompression::None);
     EXPECT_EQ(entries(dir), std::vector<std::string>{"none.exr"});
     {
         Imf::InputFile in(path.c_str());

@@ -458,7 +458,7 @@ TEST(Outputs, HitGridsSayWhatTheyAre)
                                  vdbc::lazyHitGrid(b, *tA, {"B", 0, 0.11}),
                                  vdbc::lazyHitDiffGrid(a, *tA, b, *tA, 0, 0.11)};
     const std::string path = dir.path() + "/metrics.vdb";
-    vdbc::writeVdb(path, grids, openvdb::MetaMap(), vdbc::VdbWriter::OpenVDB);
+    vdbc::writeVdb(path, grids, openvdb::MetaMap());
 
     openvdb::io::File file(path);
     file.open();
@@ -499,8 +499,7 @@ TEST(Outputs, HitDiffMapsTheOtherSidesVoxelsThroughWorldSpace)
     const std::vector<Coord> a = {Coord(4, 4, 4)};
     const std::vector<Coord> b = {Coord(2, 2, 2), Coord(3, 0, 0)};
     const std::string path = dir.path() + "/d.vdb";
-    vdbc::writeVdb(path, {vdbc::lazyHitDiffGrid(a, *tA, b, *tB, 1, 0.5)}, openvdb::MetaMap(),
-                   vdbc::VdbWriter::OpenVDB);
+    vdbc::writeVdb(path, {vdbc::lazyHitDiffGrid(a, *tA, b, *tB, 1, 0.5)}, openvdb::MetaMap());
     openvdb::io::File file(path);
     file.open();
     auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid("diff_tau1_hits"));
@@ -520,7 +519,7 @@ TEST(Outputs, VdbPrintExplainsTheHitGrids)
     const std::vector<openvdb::Coord> a = {openvdb::Coord(1, 2, 3)};
     auto t = openvdb::math::Transform::createLinearTransform(0.5);
     const std::string path = dir.path() + "/metrics.vdb";
-    vdbc::writeVdb(path, {vdbc::lazyHitGrid(a, *t, {"A", 0, 0.11})}, openvdb::MetaMap(), vdbc::VdbWriter::OpenVDB);
+    vdbc::writeVdb(path, {vdbc::lazyHitGrid(a, *t, {"A", 0, 0.11})}, openvdb::MetaMap());
     int status = 0;
     const std::string out = run("vdb_print -l " + path, &status);
     EXPECT_EQ(status, 0) << out;

@@ -960,7 +960,6 @@ TEST(VolumeLoader, VdbLeavesAreReadInFullAndAsAnEagerReadReadsThem)
             ++leaves;
         }
         EXPECT_GT(leaves, 10u);
-        EXPECT_EQ(vol.directLeaves, leaves);
         auto acc = vol.grid->getConstAccessor();
         size_t differ = 0;
         for (auto it = eager->cbeginValueOn(); it; ++it) {
@@ -1000,14 +999,14 @@ size_t leavesDifferingFromEagerRead(const openvdb::FloatGrid& loaded, const std:
     return leaves == loaded.constTree().leafCount() ? differ : size_t(-2);
 }
 
-TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
+TEST(VolumeLoader, VdbLeavesLoadAsOpenVdbsEagerReadGivesThem)
 {
-    // The loader decodes each leaf straight from the file's bytes (VolumeLoader.cpp,
-    // readLeavesDirect): every way io::writeCompressedValues can store a leaf must come back
-    // as OpenVDB's own eager read gives it, every value of every leaf, and by that path (all
-    // leaves counted in Volume::directLeaves). The leaves below hold inactive values that are
-    // the background, minus the background, one other value, two other values, and more than
-    // two (each a different record layout), in every compression io::File writes.
+    // The loader reads a grid with delayed loading and then loads every leaf in parallel
+    // (VolumeLoader.cpp, loadAllLeaves): every way io::writeCompressedValues can store a leaf
+    // must come back as OpenVDB's own eager read gives it, every value of every leaf. The
+    // leaves below hold inactive values that are the background, minus the background, one
+    // other value, two other values, and more than two (each a different record layout), in
+    // every compression io::File writes.
     TempDir dir;
     openvdb::initialize();
     using openvdb::Coord;
@@ -1076,7 +1075,6 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
             vdbc::LoadOptions o;
             o.gridName = name;
             const vdbc::Volume vol = vdbc::loadVolume(path, o);
-            EXPECT_EQ(vol.directLeaves, vol.grid->constTree().leafCount());
             EXPECT_EQ(vol.grid->constTree().leafCount(), size_t(kLeaves));
             size_t differ = 0;
             if (name == "d") differ = leavesDifferingFromEagerRead<openvdb::DoubleGrid>(*vol.grid, path, name);
@@ -1098,42 +1096,7 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
         }
     }
 
-    // A leaf whose record disagrees with the topology (a bit of the last leaf's value mask
-    // flipped in its record; without compression every value is stored, so the records'
-    // lengths still add up): that leaf is left to OpenVDB's delayed loading, the others are
-    // decoded directly, and every value is still the one written
-    {
-        const std::string path = dir.file("flipped.vdb");
-        openvdb::io::File out(path);
-        out.setCompression(openvdb::io::COMPRESS_NONE);
-        out.write({f});
-        out.close();
-        const size_t record = 64 + 1 + 512 * sizeof(float); // mask, flags byte, values
-        std::fstream io(path, std::ios::in | std::ios::out | std::ios::binary);
-        io.seekg(0, std::ios::end);
-        const std::streamoff last = io.tellg() - std::streamoff(record); // the grid ends the file
-        char byte = 0;
-        io.seekg(last);
-        io.read(&byte, 1);
-        byte = char(byte ^ 0x02); // voxel 1 of the last leaf, inactive in the topology
-        io.seekp(last);
-        io.write(&byte, 1);
-        io.close();
-        vdbc::LoadOptions o;
-        o.gridName = "f";
-        const vdbc::Volume vol = vdbc::loadVolume(path, o);
-        EXPECT_EQ(vol.directLeaves, size_t(kLeaves - 1));
-        auto acc = vol.grid->getConstAccessor();
-        size_t wrong = 0;
-        for (int k = 0; k < kLeaves; ++k)
-            for (int i = 0; i < 512; ++i) {
-                const float want = float(active(k, i) ? 0.25 * (1 + i) : inactiveValue(k, i, 0.5));
-                wrong += acc.getValue(voxel(k, i)) != want || acc.isValueOn(voxel(k, i)) != active(k, i);
-            }
-        EXPECT_EQ(wrong, 0u);
-    }
-
-    // An instance (its tree is another grid's, written once): decoded by OpenVDB, the same values
+    // An instance (its tree is another grid's, written once): the same values
     auto twin = f->copyGrid(); // shares f's tree
     twin->setName("twin");
     const std::string path = dir.file("instance.vdb");
@@ -1141,10 +1104,7 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
     vdbc::LoadOptions o;
     o.gridName = "twin";
     const vdbc::Volume vol = vdbc::loadVolume(path, o);
-    EXPECT_EQ(vol.directLeaves, 0u);
     EXPECT_EQ(leavesDifferingFromEagerRead<openvdb::FloatGrid>(*vol.grid, path, "twin"), 0u);
-    o.gridName = "f";
-    EXPECT_EQ(vdbc::loadVolume(path, o).directLeaves, size_t(kLeaves));
 }
 
 TEST(VolumeLoader, VdbScalarGridsConvertedToFloat)

@@ -202,8 +202,8 @@ struct Cells8
     __m256i cell[3];
 };
 
-/// cells8 (Cells8) and lerpCorners8 are always inlined: called, their registers of corners
-/// and weights went through the stack (3 % of the cortex smoke's ray loop).
+/// cells8 (Cells8) and lerpCorners8 are always inlined, so that their corners and weights
+/// stay in registers rather than pass through the stack.
 __attribute__((target("avx2"), always_inline)) inline void cells8(const Vec3d& eye,
                                                                   const Vec3d& dir, double base,
                                                                   uint64_t k, double dt,

@@ -31,6 +31,9 @@ namespace vdbc {
 template<class AccT>
 struct AdaptiveSampling
 {
+    static constexpr bool kOnFaces = false; ///< (the points inside a cell are not on faces)
+    static constexpr bool kRegular = false;
+    static constexpr bool kHasStep = false; ///< (its spacing follows `err`, per cell)
     const AccT* acc = nullptr;
     const ExactTransfer* tf = nullptr;
     openvdb::CoordBBox domain;

@@ -77,20 +77,10 @@ openvdb::GridBase::Ptr lazyHitDiffGrid(const std::vector<openvdb::Coord>& voxels
                                        const openvdb::math::Transform& transformB,
                                        int thresholdIndex, double threshold);
 
-/// Which writer writeVdb() uses: OpenVDB's io::File (the default), or the parallel writer
-/// of this file, which writes the same bytes but for the header's random UUID and was kept
-/// for metrics.vdb with 2D image grids (--vdb-images); see docs/OUTPUTS.md for the numbers.
-enum class VdbWriter { OpenVDB, Parallel };
-
-/// Write @a grids with @a fileMetadata atomically (TempFile). VdbWriter::OpenVDB: io::File::write.
-/// VdbWriter::Parallel: the bytes of io::File::write but for the header's random UUID. Grids with unique, non-empty names and trees of their own are
-/// serialised several at a time (each as an archive of its own, on TBB's workers, at most as
-/// many at once as there are workers: lazy grids build their trees then) and their records
-/// put together in order; other sets go through io::File::write. The records of lazy grids
-/// are written here (with OpenVDB 10), each leaf compressed once instead of twice and its
-/// inactive values not scanned. The grids must not change meanwhile.
-/// @throw OutputError naming the file.
+/// Write @a grids with @a fileMetadata atomically (TempFile), with OpenVDB's io::File::write
+/// (lazy grids build their trees while written). The grids must not change meanwhile.
+/// @throw OutputError naming the file (nothing is left behind; an earlier file is kept).
 void writeVdb(const std::string& path, const openvdb::GridPtrVec& grids,
-              const openvdb::MetaMap& fileMetadata, VdbWriter writer = VdbWriter::Parallel);
+              const openvdb::MetaMap& fileMetadata);
 
 } // namespace vdbc

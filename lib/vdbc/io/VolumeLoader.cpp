@@ -1343,270 +1343,12 @@ VdbDirectory readVdbDirectory(const std::string& path)
     return dir;
 }
 
-/// Read-only bytes [begin, end) of a file, memory-mapped from the page before @a begin and
-/// populated at once (one call instead of a fault per page). Empty if the file cannot be
-/// mapped; the caller then takes another way.
-class FileBytes
-{
-public:
-    FileBytes(const std::string& path, int64_t begin, int64_t end)
-    {
-        const long page = ::sysconf(_SC_PAGESIZE);
-        if (begin < 0 || end <= begin || page <= 0) return;
-        const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-        if (fd < 0) return;
-        mStart = begin - begin % page;
-        mSize = size_t(end - mStart);
-#ifdef MAP_POPULATE
-        constexpr int kFlags = MAP_PRIVATE | MAP_POPULATE; // Linux
-#else
-        constexpr int kFlags = MAP_PRIVATE;
-#endif
-        void* p = ::mmap(nullptr, mSize, PROT_READ, kFlags, fd, off_t(mStart));
-        ::close(fd);
-        if (p != MAP_FAILED) mData = static_cast<const char*>(p);
-    }
-    ~FileBytes()
-    {
-        if (mData) ::munmap(const_cast<char*>(mData), mSize);
-    }
-    FileBytes(const FileBytes&) = delete;
-    FileBytes& operator=(const FileBytes&) = delete;
-
-    explicit operator bool() const { return mData != nullptr; }
-    const char* data() const { return mData; }
-    size_t size() const { return mSize; }
-    /// Position of file offset @a filePos in data()
-    int64_t at(int64_t filePos) const { return filePos - mStart; }
-
-private:
-    const char* mData = nullptr;
-    int64_t mStart = 0;
-    size_t mSize = 0;
-};
-
-/// A seekable std::streambuf over bytes in memory: Boost.Iostreams' array source, the one
-/// io::MappedFile::createBuffer() hands each delayed leaf load (here without its stat() call),
-/// for the reads and seeks of io::readCompressedValues and NodeMask::load
-using MemoryStreamBuf = boost::iostreams::stream_buffer<boost::iostreams::array_source>;
-
-/// The length of a leaf's record in a grid's leaf buffers (file version 222 on), found the way
-/// io::readCompressedValues skips one without decoding it: the value mask; a byte that says
-/// what follows; up to two inactive values (of the grid's type) and a selection mask, as that
-/// byte says (with mask compression on; otherwise all values are stored); then the values, as
-/// a chunk of an 8-byte signed size and |size| bytes if they are compressed with Blosc or zip,
-/// else as plain values (16-bit half floats for a grid saved as half). Returns 0 if the record
-/// would run past @a end.
-template<class ValueT, class MaskT>
-int64_t leafRecordLength(const char* p, const char* end, uint32_t compression, bool fromHalf,
-                         const MaskT& mask)
-{
-    namespace io = openvdb::io;
-    const int64_t avail = end - p;
-    int64_t length = int64_t(MaskT::memUsage());
-    if (avail < length + 1) return 0;
-    const bool maskCompressed = (compression & io::COMPRESS_ACTIVE_MASK) != 0;
-    const int8_t flags = maskCompressed ? int8_t(p[length]) : int8_t(io::NO_MASK_AND_ALL_VALS);
-    length += 1;
-    if (flags == io::NO_MASK_AND_ONE_INACTIVE_VAL || flags == io::MASK_AND_ONE_INACTIVE_VAL) {
-        length += int64_t(sizeof(ValueT));
-    } else if (flags == io::MASK_AND_TWO_INACTIVE_VALS) {
-        length += 2 * int64_t(sizeof(ValueT));
-    }
-    if (flags == io::MASK_AND_NO_INACTIVE_VALS || flags == io::MASK_AND_ONE_INACTIVE_VAL ||
-        flags == io::MASK_AND_TWO_INACTIVE_VALS) {
-        length += int64_t(MaskT::memUsage());
-    }
-    const int64_t count = maskCompressed && flags != io::NO_MASK_AND_ALL_VALS ? int64_t(mask.countOn())
-                                                                             : int64_t(MaskT::SIZE);
-    const bool half = fromHalf && io::RealToHalf<ValueT>::isReal;
-    if (half && count == 0) return length <= avail ? length : 0; // no chunk at all (io::HalfReader)
-    if (compression & (io::COMPRESS_BLOSC | io::COMPRESS_ZIP)) {
-        int64_t chunk = 0;
-        if (avail < length + int64_t(sizeof chunk)) return 0;
-        std::memcpy(&chunk, p + length, sizeof chunk);
-        length += int64_t(sizeof chunk);
-        if (chunk == std::numeric_limits<int64_t>::min()) return 0;
-        const int64_t bytes = chunk < 0 ? -chunk : chunk;
-        if (bytes > avail - length) return 0; // (and no overflow below)
-        length += bytes;
-    } else {
-        using HalfT = typename io::RealToHalf<ValueT>::HalfT;
-        length += count * int64_t(half ? sizeof(HalfT) : sizeof(ValueT));
-    }
-    return length <= avail ? length : 0;
-}
-
-/// io::readCompressedValues(is, dest, MaskT::SIZE, valueMask, fromHalf) for a leaf buffer read
-/// in full (not skipped, no delayed-load metadata): the record is read the same way (the
-/// flags byte, the inactive values and selection mask it announces, then the values through
-/// io::readData: the same decompression), but the inactive values are restored a mask word at
-/// a time and the active values stored by their set bits (OpenVDB's loop branches per
-/// voxel), and the active values go through @a temp's reused storage rather than a fresh
-/// array per leaf. Half-float grids and files older than per-leaf flags go to OpenVDB's.
-template<class ValueT, class MaskT>
-void decodeLeafValues(std::istream& is, ValueT* dest, const MaskT& valueMask, bool fromHalf,
-                      std::vector<ValueT>& temp)
-{
-    namespace io = openvdb::io;
-    if (fromHalf || io::getFormatVersion(is) < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) {
-        io::readCompressedValues(is, dest, MaskT::SIZE, valueMask, fromHalf);
-        return;
-    }
-    const uint32_t compression = io::getDataCompression(is);
-    int8_t flags = io::NO_MASK_AND_ALL_VALS;
-    is.read(reinterpret_cast<char*>(&flags), 1);
-    ValueT background = openvdb::zeroVal<ValueT>();
-    if (const void* bg = io::getGridBackgroundValuePtr(is)) background = *static_cast<const ValueT*>(bg);
-    ValueT inactive1 = background;
-    ValueT inactive0 =
-        flags == io::NO_MASK_OR_INACTIVE_VALS ? background : openvdb::math::negative(background);
-    if (flags == io::NO_MASK_AND_ONE_INACTIVE_VAL || flags == io::MASK_AND_ONE_INACTIVE_VAL ||
-        flags == io::MASK_AND_TWO_INACTIVE_VALS) {
-        is.read(reinterpret_cast<char*>(&inactive0), sizeof(ValueT));
-        if (flags == io::MASK_AND_TWO_INACTIVE_VALS) {
-            is.read(reinterpret_cast<char*>(&inactive1), sizeof(ValueT));
-        }
-    }
-    MaskT selection;
-    if (flags == io::MASK_AND_NO_INACTIVE_VALS || flags == io::MASK_AND_ONE_INACTIVE_VAL ||
-        flags == io::MASK_AND_TWO_INACTIVE_VALS) {
-        selection.load(is);
-    }
-    const bool masked = (compression & io::COMPRESS_ACTIVE_MASK) && flags != io::NO_MASK_AND_ALL_VALS;
-    const openvdb::Index count = masked ? valueMask.countOn() : MaskT::SIZE;
-    if (count == MaskT::SIZE) {
-        io::readData<ValueT>(is, dest, count, compression);
-        return;
-    }
-    // The active values; the storage is never null (io::readData skips the values for a null
-    // pointer)
-    temp.resize(std::max<size_t>(count, 1));
-    io::readData<ValueT>(is, temp.data(), count, compression);
-    if (!is) return;
-    const ValueT* src = temp.data();
-    constexpr openvdb::Index kWord = 64;
-    for (openvdb::Index w = 0; w < MaskT::SIZE / kWord; ++w) {
-        const uint64_t on = valueMask.template getWord<uint64_t>(w);
-        const uint64_t sel = selection.template getWord<uint64_t>(w);
-        ValueT* d = dest + w * kWord;
-        if (on == ~uint64_t(0)) {
-            std::copy(src, src + kWord, d);
-            src += kWord;
-            continue;
-        }
-        // The inactive values of the word first (selected by index, not by a branch), then
-        // the active values over them, one per set bit
-        if (sel == 0) {
-            std::fill(d, d + kWord, inactive0);
-        } else {
-            const ValueT inactive[2] = {inactive0, inactive1};
-            for (openvdb::Index i = 0; i < kWord; ++i) d[i] = inactive[(sel >> i) & 1];
-        }
-        for (uint64_t bits = on; bits; bits &= bits - 1) d[openvdb::util::FindLowestOn(bits)] = *src++;
-    }
-}
-
-/// Decode every leaf buffer of @a grid, just read with delayed loading (topology only, each
-/// leaf's values out of core), straight from the file's bytes, on every core. Returns the
-/// number of leaves it decoded; the caller loads whatever is left out of core the usual way.
-///
-/// OpenVDB loads an out-of-core leaf through io::MappedFile::createBuffer(), which checks the
-/// file's modification time (a stat() system call) and allocates a stream buffer, for every
-/// leaf: 17.6 k stat() calls for embryo, 47.9 k for the blob scene of docs/BENCHMARKS.md. Here
-/// one pass over the grid's buffers finds where each leaf's record starts (leafRecordLength(),
-/// the sizes only, from a few bytes of each record), then the leaves are decoded in parallel,
-/// each through decodeLeafValues() on a stream set up as OpenVDB sets it for that grid (file
-/// and library version, the grid's compression flags, background, half floats): OpenVDB's
-/// reading of the record and its decompression on the same bytes, so the same values (tests:
-/// every value against OpenVDB's eager read).
-///
-/// The pass must end exactly at the grid's end (its descriptor's end position) and each
-/// leaf's value mask in the buffers must equal the one read with the topology; otherwise
-/// nothing, or not that leaf, is decoded here. Instances (their buffers are their parent's)
-/// and files older than per-grid compression flags are left to OpenVDB.
-template<class GridT>
-size_t readLeavesDirect(GridT& grid, const std::string& path, const VdbDirectory& dir,
-                        const VdbGridPlace& place)
-{
-    namespace io = openvdb::io;
-    using TreeT = typename GridT::TreeType;
-    using LeafT = typename TreeT::LeafNodeType;
-    using ValueT = typename GridT::ValueType;
-    using MaskT = typename LeafT::NodeMaskType;
-    if (place.instance || dir.fileVersion < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION ||
-        place.gridPos < 0 || place.blockPos < place.gridPos || place.endPos < place.blockPos) {
-        return 0;
-    }
-    openvdb::tree::LeafManager<TreeT> leaves(grid.tree());
-    const size_t n = leaves.leafCount();
-    if (n == 0 || !leaves.leaf(0).buffer().isOutOfCore()) return 0;
-    const FileBytes bytes(path, place.gridPos, place.endPos);
-    if (!bytes || place.endPos - place.gridPos < int64_t(sizeof(uint32_t))) return 0;
-
-    // The grid's compression flags open its record (io::Archive::readGridCompression)
-    uint32_t compression = 0;
-    std::memcpy(&compression, bytes.data() + bytes.at(place.gridPos), sizeof compression);
-    const ValueT background = grid.background();
-    const bool fromHalf = grid.saveFloatAsHalf();
-    auto prepare = [&](std::istream& is) {
-        io::setVersion(is, dir.library, dir.fileVersion);
-        io::setDataCompression(is, compression);
-        io::setGridBackgroundValuePtr(is, &background);
-        io::setHalfFloat(is, fromHalf);
-    };
-
-    // Where each leaf's record starts
-    std::vector<int64_t> starts(n);
-    {
-        const char* const begin = bytes.data();
-        const char* const end = begin + bytes.size();
-        int64_t pos = bytes.at(place.blockPos);
-        for (size_t i = 0; i < n; ++i) {
-            starts[i] = pos;
-            const int64_t length = leafRecordLength<ValueT>(begin + pos, end, compression, fromHalf,
-                                                            leaves.leaf(i).getValueMask());
-            if (length == 0) return 0;
-            pos += length;
-        }
-        if (pos != bytes.at(place.endPos)) return 0;
-    }
-
-    std::atomic<size_t> decoded{0};
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
-        MemoryStreamBuf buf(bytes.data(), bytes.size());
-        std::istream is(&buf);
-        prepare(is);
-        std::vector<ValueT> temp;
-        size_t count = 0;
-        for (size_t i = r.begin(); i != r.end(); ++i) {
-            LeafT& leaf = leaves.leaf(i);
-            if (!leaf.buffer().isOutOfCore()) continue;
-            is.seekg(starts[i]);
-            MaskT mask;
-            mask.load(is);
-            if (!is || mask != leaf.getValueMask()) continue;
-            typename LeafT::Buffer values; // allocated, not filled: every value is decoded
-            decodeLeafValues(is, values.data(), mask, fromHalf, temp);
-            if (!is) {
-                is.clear();
-                continue;
-            }
-            leaf.swap(values); // `values` now holds the file reference, and frees it
-            ++count;
-        }
-        decoded += count;
-    });
-    return decoded;
-}
-
-/// Read every leaf buffer still out of core now, on every core: what readLeavesDirect() did
-/// not decode (all of them for an instance or an old file). readGrid() with delayed loading
+/// Read every leaf buffer now, on every core. readGrid() with delayed loading
 /// only reads the topology and notes where each leaf's values lie in the memory-mapped file;
 /// OpenVDB loads a leaf on its first access, thread-safely. Loading them all here, in
-/// parallel, decompresses and allocates the leaves on every core instead of one (reading a
-/// 256^3 float grid: 0.47 -> 0.26 s against an eager read on the 2-core machine of
-/// docs/BENCHMARKS.md). The values are the same: the same decoder reads the same bytes.
+/// parallel, decompresses and allocates the leaves on every core instead of one
+/// (docs/BENCHMARKS.md, loading). The values are the same: the same decoder reads the same
+/// bytes.
 /// Afterwards the tree holds no reference to the file, so the mapping is released and later
 /// changes to the file cannot reach the grid (until then, as with any memory-mapped read, a
 /// file truncated by another process would fault).
@@ -1688,14 +1430,10 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
 
     // Read only this grid, then convert it to float.
     openvdb::GridBase::Ptr base;
-    size_t directLeaves = 0;
     try {
         base = file.readGrid(name);
         file.close();
-        if (const VdbGridPlace* place = dir.find(name)) {
-            base->apply<ScalarGrids>([&](auto& grid) { directLeaves = readLeavesDirect(grid, path, dir, *place); });
-        }
-        loadAllLeaves(*base); // what readLeavesDirect() left out of core, if anything
+        loadAllLeaves(*base);
     } catch (const std::exception& e) {
         throw notVdb(path, e.what());
     }
@@ -1751,7 +1489,6 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
     vol.minValue = scan.lo;
     vol.maxValue = scan.hi;
     vol.nonFiniteCount = scan.nonFinite;
-    vol.directLeaves = directLeaves;
     return vol;
 }
 

@@ -171,7 +171,7 @@ void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statis
         record(exrPath);
     }
     if (job.writeVdbFile) {
-        writeVdb(vdbPath.string(), grids, meta, job.outputs.vdbWriter);
+        writeVdb(vdbPath.string(), grids, meta);
         record(vdbPath);
     }
     if (job.writePreviews) writePreviews(job, scene, rendered, stats, all, record);

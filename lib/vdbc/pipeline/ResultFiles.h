@@ -26,7 +26,6 @@ struct OutputSettings
 {
     bool exrFloat = false;   ///< colour channels as FLOAT too (default HALF)
     bool vdbImages = false;  ///< metrics.vdb also holds every 2D metric image as a grid
-    VdbWriter vdbWriter = VdbWriter::OpenVDB;
     ColorMap colormap = ColorMap::Viridis; ///< for unsigned metrics; differences: cool-warm
     /// NAME -> [lo, hi] for the pictures of channel NAME: a side channel's name without the
     /// side ("tau0.volDist": A's and B's pictures) or a difference's ("diff.tau0.volDist")

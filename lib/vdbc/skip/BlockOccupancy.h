@@ -6,9 +6,8 @@
 /// Contract:
 ///   - Block b (integer coordinates) covers the index-space points p with floor(p / 4) = b,
 ///     the half-open cube [4b, 4b + 4)^3; voxel v lies in block floor(v / 4). A *group* is 16^3
-///     blocks (64^3 voxels), the coarse level. (Measured on the cortex smoke, embryo and the
-///     blob scene of docs/BENCHMARKS.md: 4^3 blocks gave 7-10 % faster renders than 8^3, whose
-///     spans hold more empty samples, and than 2^3, whose walk takes more steps.)
+///     blocks (64^3 voxels), the coarse level. (4^3 balances the empty samples a coarser block
+///     leaves in a span against the steps a finer one adds to the walk: docs/BENCHMARKS.md.)
 ///   - The structure covers the blocks of a domain (a voxel box, the integrator's clip box);
 ///     markVoxels() marks every block of the domain that meets a voxel box. Each marked block
 ///     also keeps its *voxel box*: the bounding box of the voxels of the block that the marked
