@@ -84,9 +84,7 @@ TEST(Probe, RecordsEqualTheRenderAtThatPixel)
     }
 }
 
-// Disabled: on this in-memory constant box the probe's ray holds 2 samples where 17 are
-// expected (the shipped volumes' probes equal the render: ProbeCli.*); not yet understood
-TEST(Probe, DISABLED_SamplesOfAHomogeneousMediumByHand)
+TEST(Probe, SamplesOfAHomogeneousMediumByHand)
 {
     // A constant box of a = 0.3 per unit (linear TF, value 0.3), looked at down -z: the ray
     // enters at eye distance 11 and leaves at 19 (8 units); regular step 0.5 takes the samples
@@ -99,8 +97,9 @@ TEST(Probe, DISABLED_SamplesOfAHomogeneousMediumByHand)
     s.integrator.stopOpacity = 1.0;
     s.rangeLo = 0.0f;
     s.rangeHi = 1.0f;
-    const auto a = makeSideIntegrator(vol, parseAlgorithmSpec("regular:step=0.5"), cam,
-                                      test::linearTf(), s);
+    // (the integrator keeps references to the volume, camera and transfer function)
+    const TransferFunction tf = test::linearTf();
+    const auto a = makeSideIntegrator(vol, parseAlgorithmSpec("regular:step=0.5"), cam, tf, s);
     const ProbeResult p =
         probePixel({a.get()}, {"A"}, {"regular:step=0.5"}, cam, effectiveIntegratorSettings(s), 4, 4);
     const ProbeSide& side = p.sides.at(0);
@@ -139,7 +138,8 @@ TEST(Probe, DISABLED_SamplesOfAHomogeneousMediumByHand)
     EXPECT_EQ(A["samples"]["segment"][16], 0.0);
     EXPECT_EQ(A["tau"][0]["threshold"], "0.5");
     EXPECT_EQ(A["tau"][0]["reached"], true);
-    EXPECT_NEAR(A["tau"][0]["volDist"].get<double>(), std::log(0.5) / std::log(0.7), 1e-9);
+    // Beer-Lambert with the voxels' opacity as stored, 0.3f: 1 - (1 - 0.3f)^d = 0.5
+    EXPECT_NEAR(A["tau"][0]["volDist"].get<double>(), std::log(0.5) / std::log(1.0 - double(0.3f)), 1e-9);
     EXPECT_NEAR(A["entryDist"].get<double>(), 11.0, 1e-9);
     // Outside the image: a usage error naming the valid range
     try {

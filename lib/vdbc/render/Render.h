@@ -155,9 +155,10 @@ public:
     virtual std::shared_ptr<const BrickMap> bricks() const { return nullptr; }
 };
 
-/// Make the integrator of @a spec. @a sibling, if given and bound to the same Volume object
-/// (and made with the same settings.brickBudget), lends its voxel bricks instead of building a
-/// second copy (compare with two algorithms on one volume). @throw UsageError for unsupported
+/// Make the integrator of @a spec. It keeps references to @a volume, @a camera and @a tf,
+/// which must outlive it. @a sibling, if given and bound to the same Volume object (and made
+/// with the same settings.brickBudget), lends its voxel bricks instead of building a second
+/// copy (compare with two algorithms on one volume). @throw UsageError for unsupported
 /// combinations.
 std::unique_ptr<SideIntegrator> makeSideIntegrator(const Volume& volume, const AlgorithmSpec& spec,
                                                    const Camera& camera,
