@@ -16,7 +16,7 @@ option(VDBC_BUILD_TOOLS "Build the vdb_compare command-line tools" ON)
 option(VDBC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VDBC_STRICT_WARNINGS "Treat warnings in project code as errors" OFF)
 option(VDBC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-option(VDBC_PYTHON "Build the Python module vdbcompare (unfinished: its link needs vdbc built with -fPIC, see docs/GATES.md)" OFF)
+option(VDBC_PYTHON "Build the Python module vdbcompare when Python 3 (headers, NumPy) and pybind11 are found" ON)
 option(VDBC_FUZZ "Build the libFuzzer targets in fuzz/ (clang; implies VDBC_SANITIZE)" OFF)
 if(VDBC_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -29,6 +29,13 @@ include(cmake/VdbcCompilerCache.cmake)
 include(cmake/VdbcDependencies.cmake)
 include(cmake/VdbcWarnings.cmake)
 include(cmake/VdbcPython.cmake)
+
+# One compile of the library serves the tool, the tests and the Python module's shared object:
+# all of the project's code is position-independent (-fPIC; the executables are still linked
+# as PIE, Debian's default), the precompiled header they share included (GCC ignores a PCH
+# built with another -fpic/-fpie). -fno-semantic-interposition lets calls inside the library
+# bind and inline as in PIE code (nothing interposes vdbc's symbols). docs/DESIGN.md.
+add_compile_options(-fPIC -fno-semantic-interposition)
 
 add_subdirectory(lib)
 if(VDBC_BUILD_TOOLS)

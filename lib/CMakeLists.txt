@@ -158,11 +158,6 @@ target_link_libraries(vdbc
   PRIVATE OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE PNG::PNG ${FREETYPE_LIBRARIES} ZLIB::ZLIB nlohmann_json::nlohmann_json
           vdbc_warnings vdbc_sanitize)
 target_link_libraries(vdbc PUBLIC vdbc_sanitize)
-# The Python module links this static library, compiled as for an executable (Debian's default
-# -fPIE: the same code as the tool's), into its shared object with -Bsymbolic (python/). Only
-# ExrIO.cpp's thread-local error text needs position-independent code (an executable's TLS
-# access cannot be relocated in a shared object).
-set_source_files_properties(vdbc/io/ExrIO.cpp PROPERTIES COMPILE_OPTIONS -fPIC)
 # OpenVDB's headers cost 5-30 s per translation unit: parse them once.
 target_precompile_headers(vdbc PRIVATE <openvdb/openvdb.h>)
 

@@ -36,8 +36,10 @@ py::dict channelsOf(const vdbc::Image& image)
     return channels;
 }
 
-/// run(argv) -> {"summary": str, "table": str, "files": [str], "width": int, "height": int,
+/// run(argv) -> {"summary": str, "table": str, "verdict": str, "exit_code": int,
+///               "files": [str], "width": int, "height": int,
 ///               "channels": {name: float32 array of shape (height, width)}}
+/// exit_code and verdict are the tool's (0 pass, 1 warning, 2 failure; its last stdout line).
 py::dict run(const std::vector<std::string>& args)
 {
     std::vector<const char*> argv;
@@ -57,6 +59,8 @@ py::dict run(const std::vector<std::string>& args)
     py::dict out;
     out["summary"] = report.summaryJson;
     out["table"] = report.table;
+    out["verdict"] = report.verdict;
+    out["exit_code"] = report.exitCode;
     out["files"] = report.files;
     out["width"] = image.width;
     out["height"] = image.height;

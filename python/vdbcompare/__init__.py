@@ -3,17 +3,18 @@
     import vdbcompare
     r = vdbcompare.compare("volumes/hipip_ironProt_64x64x64_uint8.nhdr",
                            a_spec="regular:step=0.5", b_spec="cellface",
-                           fail_metric="tau0.volDist>2@1%", res="128x128")
+                           fail_metric="tau1.volDist>2@1%", threshold=[0.11, 0.5])
     r["diff.tau0.volDist"]        # numpy float32 array, shape (height, width)
     r.summary["gates"]["result"]  # "PASS", "WARNING" or "FAILURE"
     r.exit_code                   # 0, 1 or 2, as the command line's
 
 Keyword options are the command line's long options with "_" for "-" (view_dir=(1, 0.6, -0.8)
-is --view-dir 1,0.6,-0.8) and go through the command line's own option layer: the same
-defaults, the same validation, the same messages. A value True gives a switch (no_skip=True is
---no-skip); False or None leaves the option out; a list or tuple of numbers is joined with
-commas (threshold=[0.11, 0.5]); a list of strings repeats the option
-(fail_metric=["tau0.volDist>2", "nSamples>10@5%"]).
+is --view-dir 1,0.6,-0.8; o="dir" is -o dir) and go through the command line's own option
+layer: the same defaults, the same validation, the same messages. A value True gives a switch
+(no_skip=True is --no-skip); False or None leaves the option out; a list, tuple or numpy array
+of numbers is joined with commas (threshold=[0.11, 0.5]); a list of strings repeats the option
+(fail_metric=["tau0.volDist>2", "nSamples>10@5%"]). Numbers are written in their shortest
+round-trip form, so the option layer reads the same doubles.
 
 A volume is a path, or a 3D numpy array indexed [x, y, z] (spacing=(sx, sy, sz) gives its
 voxel size; default 1): the array is written to a temporary raw file and read as
@@ -35,6 +36,9 @@ from ._vdbcompare import Error, InputError, OutputError, UsageError, exr_channel
 __all__ = ["compare", "render", "exr_channels", "Result", "Error", "UsageError", "InputError",
            "OutputError", "version"]
 
+# the command line's short options by their long names (--a and --b are long ones)
+_SHORT = {"o": "output", "q": "quiet", "h": "help"}
+
 # numpy dtype -> --raw-type
 _RAW_TYPES = {"uint8": "u8", "int8": "i8", "uint16": "u16", "int16": "i16",
               "uint32": "u32", "int32": "i32", "float32": "f32", "float64": "f64"}
@@ -50,6 +54,8 @@ class Result:
     def __init__(self, native):
         self.channels = native["channels"]
         self.summary = json.loads(native["summary"])
+        self.exit_code = native["exit_code"]  # 0 pass, 1 warning, 2 failure: the tool's exit code
+        self.verdict = native["verdict"]      # the tool's last stdout line: "PASS (no gates)"
         self.table = native["table"]
         self.files = list(native["files"])
         self.width = native["width"]
@@ -78,16 +84,6 @@ class Result:
         """"PASS", "WARNING" or "FAILURE" """
         return self.gates["result"]
 
-    @property
-    def exit_code(self):
-        """0 pass, 1 warning, 2 failure: the command line's exit code for this run"""
-        return self.gates["exitCode"]
-
-    @property
-    def verdict(self):
-        """The command line's last stdout line, e.g. "PASS (no gates)" """
-        return self.gates["line"]
-
     def __repr__(self):
         return "<vdbcompare.Result %dx%d, %d channels: %s>" % (
             self.width, self.height, len(self.channels), self.verdict)
@@ -102,7 +98,7 @@ def _format(value):
 def _options_argv(options):
     argv = []
     for key, value in options.items():
-        flag = "--" + key.replace("_", "-")
+        flag = "--" + _SHORT.get(key, key).replace("_", "-")
         if value is None or value is False:
             continue
         if value is True:
@@ -137,13 +133,21 @@ class _Volumes:
         self.tmp = None
         self.paths = []
         self.raw = None
-        for i, v in enumerate(volumes):
-            if v is None:
-                continue
-            if isinstance(v, (str, os.PathLike)):
-                self.paths.append(os.fspath(v))
-                continue
-            self.paths.append(self._write(v, i, spacing))
+        try:
+            for i, v in enumerate(volumes):
+                if v is None:
+                    continue
+                if isinstance(v, (str, os.PathLike)):
+                    self.paths.append(os.fspath(v))
+                    continue
+                self.paths.append(self._write(v, i, spacing))
+            if spacing is not None and self.raw is None:
+                raise UsageError("spacing=%s is the voxel size of a volume array; a file's "
+                                 "comes from its header (a raw file's from raw_spacing=)"
+                                 % (spacing,))
+        except BaseException:
+            self.close()
+            raise
 
     def _write(self, array, i, spacing):
         import numpy as np
@@ -193,9 +197,11 @@ def _run(command, volumes, spacing, options):
             shutil.rmtree(out_tmp, ignore_errors=True)
 
 
-def compare(a, b=None, a_spec=None, b_spec=None, spacing=None, **options):
-    """Compare two renderings: algorithm a_spec against b_spec on volume a, or one algorithm
-    on volumes a and b (b_spec defaults to a_spec). Returns a Result."""
+def compare(a, b=None, a_spec="regular:step=0.5", b_spec="cellface", spacing=None, **options):
+    """Compare two renderings of volume a (a_spec against b_spec), or of volumes a and b.
+    b_spec=None renders B with a_spec (the command line's rule for --b), which compares two
+    volumes with one algorithm: compare(a, b, a_spec="cellface", b_spec=None). Returns a
+    Result."""
     if a_spec is not None:
         options["a"] = a_spec
     if b_spec is not None:
@@ -204,8 +210,8 @@ def compare(a, b=None, a_spec=None, b_spec=None, spacing=None, **options):
 
 
 def render(volume, algo=None, spacing=None, **options):
-    """Render one side (algorithm algo, default regular). Returns a Result whose channels are
-    "A.*"."""
+    """Render one side with algorithm spec algo (None: the command line's default, regular).
+    Returns a Result whose channels are "A.*"."""
     if algo is not None:
         options["algo"] = algo
     return _run("render", [volume], spacing, options)
