@@ -34,14 +34,15 @@ print("samples per ray: A %.1f, B %.1f" % (r["A.nSamples"].mean(), r["B.nSamples
 
 # %% [markdown]
 # ## Gates
-# Fail when the tau = 0.5 surface moved by more than 2 voxels on more than 1 % of the pixels,
-# warn when the image differs by more than 0.05 anywhere. The result carries the tool's exit
-# code and its verdict line.
+# Fail when the tau = 0.5 surface moved by more than 2 voxels on more than 1 % of the pixels or
+# a pixel's colour differs by more than 0.5, warn when it differs by more than 0.05 anywhere
+# (as in idiff, an image gate given without --fail gets --fail 1e-06). The result carries the
+# tool's exit code and its verdict line.
 
 # %%
 g = vdbcompare.compare(hipip, a_spec="regular:step=0.5", b_spec="cellface",
                        view_dir=(1, 0.6, -0.8), res="128x128", threshold=[0.11, 0.5],
-                       fail_metric="tau1.volDist>2@1%", warn=0.05, warnpercent=0,
+                       fail_metric="tau1.volDist>2@1%", fail=0.5, warn=0.05, warnpercent=0,
                        no_previews=True)
 print(g.verdict, "-> exit code", g.exit_code)
 for gate in g.gates["gates"]:
