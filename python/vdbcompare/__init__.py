@@ -48,7 +48,9 @@ class Result:
     """A finished run: every channel as a numpy array, the summary as a dict, the gates.
 
     result["B.tau0.volDist"] is a float32 array of shape (height, width), row 0 at the top,
-    bit for bit the channel the command line writes to compare.exr / render.exr.
+    bit for bit the channel the command line writes to compare.exr / render.exr (whose A.R ...
+    B.A colour channels are these rounded to half unless exr_float=True). The EXR's top-level
+    R, G, B, A are copies of the candidate side's (B, or A for render) and are not repeated.
     """
 
     def __init__(self, native):

@@ -108,7 +108,7 @@ def test_channels_hold_the_runs_values():
 
 def test_summary_is_summary_json(tmp_path):
     args, run = JOBS["compare"]
-    r = run(no_previews=True, output=str(tmp_path / "mod"), fail_metric="tau1.volDist>2@1%")
+    r = run(no_previews=True, o=str(tmp_path / "mod"), fail_metric="tau1.volDist>2@1%")
     # the module's dict is the file it wrote
     assert r.summary == json.loads((tmp_path / "mod" / "summary.json").read_text())
     assert r.files == r.summary["files"] and "compare.exr" in r.files
