@@ -21,7 +21,11 @@ VOL = os.path.join(SRC, "volumes")
 HIPIP = os.path.join(VOL, "hipip_ironProt_64x64x64_uint8.nhdr")
 HEADSQ = os.path.join(VOL, "headsq_quarter_64x64x93_uint16le.nhdr")
 
-oiio = pytest.importorskip("OpenImageIO", reason="python3-openimageio (tools/bootstrap.sh)")
+try:
+    import OpenImageIO as oiio
+except ImportError as e:  # a failure, not a skip: the EXR comparison is this file's point
+    raise ImportError("these tests read the tool's EXR files with OpenImageIO's Python binding: "
+                      "apt-get install python3-openimageio (tools/bootstrap.sh does)") from e
 
 
 def tool(*args):
