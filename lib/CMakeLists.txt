@@ -121,6 +121,17 @@ set(VDBC_PIPELINE_SOURCES
   vdbc/pipeline/Summary.cpp
   vdbc/pipeline/SummaryJson.cpp
   vdbc/pipeline/SummaryJson.h
+  vdbc/pipeline/TileRun.cpp
+  vdbc/pipeline/TileRun.h
+)
+# sequence: frame patterns and ranges, a run per frame, the sequence summary, progress
+set(VDBC_SEQUENCE_SOURCES
+  vdbc/sequence/FramePattern.cpp
+  vdbc/sequence/FramePattern.h
+  vdbc/sequence/Progress.cpp
+  vdbc/sequence/Progress.h
+  vdbc/sequence/Sequence.cpp
+  vdbc/sequence/Sequence.h
 )
 # bench: the bench command: run time against error, analytic scenes
 set(VDBC_BENCH_SOURCES
@@ -142,6 +153,7 @@ add_library(vdbc STATIC
   ${VDBC_DIFF_SOURCES}
   ${VDBC_REPORT_SOURCES}
   ${VDBC_PIPELINE_SOURCES}
+  ${VDBC_SEQUENCE_SOURCES}
   ${VDBC_BENCH_SOURCES}
 )
 add_library(vdbc::vdbc ALIAS vdbc)
@@ -168,7 +180,8 @@ target_precompile_headers(vdbc PRIVATE <openvdb/openvdb.h>)
 
 # cli: the option layer of every subcommand, shared by the tool and the Python module
 add_library(vdbc_cli STATIC vdbc/cli/GateOptions.cpp vdbc/cli/GateOptions.h vdbc/cli/Options.cpp
-  vdbc/cli/Options.h vdbc/cli/OutputOptions.cpp vdbc/cli/OutputOptions.h)
+  vdbc/cli/Options.h vdbc/cli/OutputOptions.cpp vdbc/cli/OutputOptions.h
+  vdbc/cli/SequenceOptions.cpp vdbc/cli/SequenceOptions.h)
 add_library(vdbc::cli ALIAS vdbc_cli)
 target_link_libraries(vdbc_cli PUBLIC vdbc::vdbc PRIVATE Boost::program_options vdbc_warnings)
 target_precompile_headers(vdbc_cli REUSE_FROM vdbc)

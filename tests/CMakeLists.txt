@@ -27,11 +27,13 @@ set(VDBC_TEST_SOURCES
   TestReconstruction.cpp
   TestReport.cpp
   TestSampleVectors.cpp
+  TestSequence.cpp
   TestScene.cpp
   TestSimd.cpp
   TestSkipping.cpp
   TestStability.cpp
   TestStepUnits.cpp
+  TestTiles.cpp
   TestVectorContinue.cpp
   TestVectorMetrics.cpp
   TestVolumeLoader.cpp
@@ -74,3 +76,10 @@ if(Python3_Interpreter_FOUND)
 else()
   message(STATUS "python.summary_schema test skipped: no Python 3 interpreter")
 endif()
+# A real single-node Slurm cluster (slurm-wlm, munge): a sequence and a tile split submitted
+# through tools/slurm/submit.sh, merged outputs against a local run (skipped, exit 77, with the
+# reason when the daemons are missing or cannot start)
+add_test(NAME Slurm.SequenceAndTilesOnACluster
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_cluster_test.sh
+                 $<TARGET_FILE:vdb_compare> ${PROJECT_SOURCE_DIR})
+set_tests_properties(Slurm.SequenceAndTilesOnACluster PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE)

@@ -4,7 +4,7 @@ before it in ORDER (and from itself). Exit 1, naming each include that breaks th
 import os, re, sys
 
 ORDER = ['core', 'scene', 'io', 'integrate', 'access', 'skip', 'render', 'compare', 'report', 'pipeline',
-         'bench', 'diff', 'cli']
+         'sequence', 'bench', 'diff', 'cli']
 root = os.path.join(sys.argv[1] if len(sys.argv) > 1 else '.', 'lib', 'vdbc')
 include = re.compile(r'#include\s+[<"]vdbc/([a-z_]+)/')
 bad = []

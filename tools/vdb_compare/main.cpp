@@ -12,6 +12,9 @@
 #include <vdbc/cli/Options.h>
 #include <vdbc/core/Exceptions.h>
 #include <vdbc/pipeline/ProbeRun.h>
+#include <vdbc/pipeline/TileRun.h>
+#include <vdbc/sequence/Progress.h>
+#include <vdbc/sequence/Sequence.h>
 
 #include <chrono>
 #include <cstdio>
@@ -19,6 +22,7 @@
 #include <cstring>
 #include <iostream>
 #include <new>
+#include <optional>
 #include <unistd.h>
 #if defined(VDBC_HAVE_MIMALLOC)
 #include <mimalloc.h>
@@ -138,20 +142,53 @@ int main(int argc, char** argv)
             return report.exitCode; // idiff's: 0 pass, 1 warning, 2 failure
         }
 
-        // Progress on stderr for long work, when stderr is a terminal
-        const bool tty = ::isatty(STDERR_FILENO) == 1;
-        if (!pc.quiet) {
-            pc.job.log = [](const std::string& m) { std::cerr << m << "\n"; };
+        if (pc.command == vdbc::cli::Command::Merge) {
+            if (pc.mergeTiles) { // the whole run's outputs from its tiles (TileRun.h)
+                const vdbc::Report report = vdbc::mergeTiles(pc.job, pc.mergeDirs);
+                if (pc.json) std::cout << report.summaryJson;
+                else if (!pc.quiet) std::cout << report.table << report.verdict << "\n";
+                return report.exitCode;
+            }
+            const vdbc::SequenceReport report = vdbc::mergeSequenceFolders(pc.mergeDirs, pc.mergeOut, pc.plot);
+            if (pc.json) std::cout << report.sequenceJson;
+            else if (!pc.quiet) std::cout << report.table << report.verdict << "\n";
+            return report.exitCode;
         }
-        if (!pc.quiet && tty) {
-            auto start = std::chrono::steady_clock::now();
-            pc.job.render.progress = [start](size_t done, size_t total) {
-                const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() -
-                                                               start).count();
-                if (s > 1.0 || done == total) {
-                    std::fprintf(stderr, "\rrendering %3d%%", int(100.0 * double(done) / double(total)));
-                    if (done == total) std::fprintf(stderr, "\n");
-                }
+
+        // Progress on stderr (--progress: a bar redrawn at most 4 times a second on a
+        // terminal, or lines for farm logs; Progress.h)
+        const bool tty = ::isatty(STDERR_FILENO) == 1;
+        // (a single run off a terminal prints progress only when --progress asks for it)
+        const vdbc::ProgressMode progress =
+            pc.quiet || (!pc.sequence && !tty && pc.progress == "auto")
+                ? vdbc::ProgressMode::None
+                : vdbc::parseProgressMode(pc.progress, tty);
+        const auto toStderr = [](const std::string& t) {
+            std::fputs(t.c_str(), stderr);
+            std::fflush(stderr);
+        };
+        if (pc.sequence) {
+            pc.sequence->progress = progress;
+            pc.sequence->progressOut = toStderr;
+            if (!pc.quiet) pc.sequence->log = [](const std::string& m) { std::cerr << m << "\n"; };
+            const vdbc::SequenceReport report = vdbc::runSequence(*pc.sequence);
+            if (pc.json) {
+                std::cout << report.sequenceJson;
+            } else if (!pc.quiet) {
+                std::cout << report.table << report.verdict << "\n";
+            }
+            return report.exitCode; // the worst frame's
+        }
+        std::optional<vdbc::ProgressMeter> meter;
+        if (progress != vdbc::ProgressMode::None) {
+            meter.emplace(progress, 1, toStderr);
+            meter->beginFrame(0, -1);
+            pc.job.render.progress = [&meter](size_t done, size_t total) { meter->renderProgress(done, total); };
+        }
+        if (!pc.quiet) {
+            pc.job.log = [&meter, tty](const std::string& m) {
+                if (meter && tty) std::cerr << "\r\033[K"; // the bar's line, cleared
+                std::cerr << m << "\n";
             };
         }
         if (std::getenv("VDBC_TEST_INTERNAL_ERROR")) {
@@ -160,6 +197,7 @@ int main(int argc, char** argv)
         const vdbc::Report report = pc.command == vdbc::cli::Command::Probe
                                         ? vdbc::runProbe(pc.job, pc.probeX, pc.probeY)
                                         : vdbc::runJob(pc.job);
+        if (meter) meter->finish();
         if (pc.json) {
             std::cout << report.summaryJson; // stdout holds the summary and nothing else
         } else if (!pc.quiet) {

@@ -5,6 +5,7 @@
 #include "vdbc/core/MemoryBudget.h"
 #include "vdbc/core/Text.h"
 #include "vdbc/cli/OutputOptions.h"
+#include "vdbc/cli/SequenceOptions.h"
 #include "vdbc/integrate/ThresholdSpec.h"
 
 #include <boost/program_options.hpp>
@@ -374,6 +375,7 @@ po::options_description commandOptions(Command command)
         .add(thresholdOptions(in.thresholds, in.stopOpacity)).add(integrationOptions(compare));
     if (command == Command::Compare) all.add(gateOptions());
     all.add(outputOptions(true)).add(limitOptions(true));
+    if (command != Command::Probe) all.add(sequenceOptions()); // SequenceOptions.h
     if (command == Command::Probe) {
         po::options_description probe("Probe");
         probe.add_options()("pixel", po::value<std::string>(),
@@ -888,7 +890,7 @@ std::vector<std::string> commandNames()
 {
     std::vector<std::string> names;
     for (const CommandInfo& c : kCommands) names.push_back(c.name);
-    for (const char* n : {"list", "help", "version"}) names.push_back(n);
+    for (const char* n : {"list", "help", "version", "merge"}) names.push_back(n);
     return names;
 }
 
@@ -897,7 +899,7 @@ std::vector<std::string> commandNames()
 std::string usageText(const std::string& topic)
 {
     const CommandInfo* one = findCommand(topic);
-    if (!topic.empty() && topic != "list" && topic != "all" && !one) {
+    if (!topic.empty() && topic != "list" && topic != "all" && topic != "merge" && !one) {
         throw UsageError("help: unknown command '" + topic + "'" + didYouMean(topic, commandNames()) +
                          "; valid commands: " + join(commandNames(), ", "));
     }
@@ -908,7 +910,9 @@ std::string usageText(const std::string& topic)
         if (!one || one == &c) s << "  vdb_compare " << c.synopsis << "\n";
     }
     if (!one) {
-        s << "  vdb_compare list        algorithms, their keys and defaults, TF presets\n"
+        s << "  vdb_compare merge DIR... -o OUT   the --tile folders of one run into its outputs, or\n"
+             "      sequence folders (frames written by many jobs) into one sequence summary\n"
+             "  vdb_compare list        algorithms, their keys and defaults, TF presets\n"
              "  vdb_compare help [COMMAND|all]   this text, or the options of one or every command\n"
              "  vdb_compare --version\n";
     }
@@ -971,6 +975,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         pc.command = Command::List;
         return pc;
     }
+    if (cmd == "merge") return parseMerge(std::vector<std::string>(argv + 2, argv + argc));
     const CommandInfo* info = findCommand(cmd);
     if (!info) {
         throw UsageError("unknown command '" + cmd + "'" + didYouMean(cmd, commandNames()) +
@@ -1021,7 +1026,16 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         applyDiff(vm, pc.diff);
         return pc;
     }
+    if (vm.count("progress")) pc.progress = text(vm, "progress");
+    if (pc.command != Command::Probe) { // a frame sequence: one job per frame (SequenceOptions.h)
+        pc.sequence = sequenceFromOptions(vm, info->name, tokens);
+        if (pc.sequence) {
+            pc.json = vm["json"].as<bool>();
+            return pc;
+        }
+    }
     applyJob(vm, info->command, info->name, pc.job);
+    if (pc.command != Command::Probe) applyTile(vm, pc.job, tokens); // --tile I/N
     pc.job.outputs.commandLine = commandLineText(argc, argv);
     if (pc.command == Command::Probe) {
         if (!vm.count("pixel")) throw UsageError("probe needs the pixel: --pixel X,Y");

@@ -14,6 +14,9 @@
 #include "vdbc/bench/Bench.h"
 #include "vdbc/diff/DiffJob.h"
 #include "vdbc/pipeline/Pipeline.h"
+#include "vdbc/sequence/Sequence.h"
+
+#include <optional>
 
 #include <string>
 #include <vector>
@@ -21,7 +24,7 @@
 namespace vdbc {
 namespace cli {
 
-enum class Command { Compare, Render, Probe, Bench, Diff, List, Help, Version };
+enum class Command { Compare, Render, Probe, Bench, Diff, List, Help, Version, Merge };
 
 struct ParsedCommand
 {
@@ -35,6 +38,16 @@ struct ParsedCommand
     bool quiet = false;
     bool json = false;         ///< --json: the summary on stdout, nothing else
     std::string runIni;        ///< effective settings in the --config format
+    std::string progress = "auto"; ///< --progress (Progress.h: parseProgressMode)
+    /// compare, render of a frame sequence (a volume pattern, --frames): its frames' jobs; job
+    /// is then unset
+    std::optional<vdbc::SequenceJob> sequence;
+    /// merge: the folders, the output folder; tile folders (then job is the whole run) or
+    /// sequence folders (their frames, then the sequence summary with the columns of plot)
+    std::vector<std::string> mergeDirs;
+    std::string mergeOut;
+    bool mergeTiles = false;
+    std::vector<std::string> plot;
 };
 
 /// @throw vdbc::UsageError naming the option, the value and the valid choices.

@@ -101,7 +101,7 @@ std::string commandLineText(int argc, const char* const* argv)
 {
     // Left out: the output folder and the switches documented to leave every output as it is
     // (so that those runs still write byte-identical EXRs)
-    const std::set<std::string> withValue = {"-o", "--output", "--threads", "--brick-mb"};
+    const std::set<std::string> withValue = {"-o", "--output", "--threads", "--brick-mb", "--progress"};
     const std::set<std::string> alone = {"-q", "--quiet", "--timings", "--no-skip", "--no-simd"};
     std::string s = "vdb_compare";
     for (int i = 1; i < argc; ++i) {

@@ -502,6 +502,62 @@ Rgb8Image scatterPlot(const float* x, const float* y, size_t n, const std::strin
     return img;
 }
 
+Rgb8Image linePlot(const std::vector<double>& x, const std::vector<double>& y,
+                   const std::string& title, const std::string& xLabel, double markX,
+                   const std::string& markLabel)
+{
+    const size_t n = std::min(x.size(), y.size());
+    double xlo = 0, xhi = 0, ylo = 0, yhi = 0;
+    bool any = false;
+    for (size_t i = 0; i < n; ++i) {
+        if (!std::isfinite(x[i]) || !std::isfinite(y[i])) continue;
+        xlo = any ? std::min(xlo, x[i]) : x[i];
+        xhi = any ? std::max(xhi, x[i]) : x[i];
+        ylo = any ? std::min(ylo, y[i]) : y[i];
+        yhi = any ? std::max(yhi, y[i]) : y[i];
+        any = true;
+    }
+    if (!(xhi > xlo)) xhi = xlo + 1.0;
+    if (!(yhi > ylo)) yhi = ylo + (ylo == 0.0 ? 1.0 : std::abs(ylo));
+    PlotFrame f;
+    f.w = 480;
+    Rgb8Image img = blank(f.x0 + f.w + 16, f.y0 + f.h + 40);
+    drawText(img, 8, 18, title, kTextPx + 1, kBlack);
+    const auto px = [&](double v) { return f.x0 + int(std::lround((v - xlo) / (xhi - xlo) * (f.w - 1))); };
+    const auto py = [&](double v) { return f.y0 + f.h - 1 - int(std::lround((v - ylo) / (yhi - ylo) * (f.h - 1))); };
+    const uint8_t red[3] = {200, 40, 40};
+    if (std::isfinite(markX)) {
+        const int mx = std::clamp(px(markX), f.x0, f.x0 + f.w - 1);
+        fillRect(img, mx, f.y0, 1, f.h, red);
+        const int tw = textWidth(markLabel, kTextPx);
+        drawText(img, std::clamp(mx - tw / 2, 0, std::max(0, img.width - tw)), f.y0 - 4, markLabel, kTextPx, red);
+    }
+    const uint8_t ink[3] = {40, 80, 160};
+    int lastX = 0, lastY = 0;
+    bool joined = false;
+    for (size_t i = 0; i < n; ++i) {
+        if (!std::isfinite(x[i]) || !std::isfinite(y[i])) {
+            joined = false;
+            continue;
+        }
+        const int cx = px(x[i]), cy = py(y[i]);
+        if (joined) line(img, lastX, lastY, cx, cy, ink);
+        fillRect(img, cx - 1, cy - 1, 3, 3, ink);
+        lastX = cx;
+        lastY = cy;
+        joined = true;
+    }
+    frame(img, f.x0 - 1, f.y0 - 1, f.w + 2, f.h + 2, kBlack);
+    drawText(img, f.x0, f.y0 + f.h + 15, number(xlo), kTextPx, kBlack);
+    const std::string xhiText = number(xhi);
+    drawText(img, f.x0 + f.w - textWidth(xhiText, kTextPx), f.y0 + f.h + 15, xhiText, kTextPx, kBlack);
+    drawText(img, f.x0 + (f.w - textWidth(xLabel, kTextPx)) / 2, f.y0 + f.h + 32, xLabel, kTextPx, kGrey);
+    const std::string yhiText = number(yhi), yloText = number(ylo);
+    drawText(img, std::max(0, f.x0 - 4 - textWidth(yhiText, kTextPx)), f.y0 + kTextPx, yhiText, kTextPx, kBlack);
+    drawText(img, std::max(0, f.x0 - 4 - textWidth(yloText, kTextPx)), f.y0 + f.h, yloText, kTextPx, kBlack);
+    return img;
+}
+
 Rgb8Image composeSheet(const std::vector<std::vector<Rgb8Image>>& rows, const std::string& heading)
 {
     const int gap = 4;

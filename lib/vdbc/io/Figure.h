@@ -122,6 +122,14 @@ Rgb8Image histogramPlot(const float* values, size_t n, const ScalarRange& range,
 Rgb8Image scatterPlot(const float* x, const float* y, size_t n, const std::string& title,
                       const std::string& xLabel, const std::string& yLabel);
 
+/// A line plot of @a y against @a x (points in the order given, joined; a NaN y breaks the
+/// line), over the finite values' ranges, with the title, the x label and both ranges on the
+/// axes; each point a 3x3 dot. When @a markX is finite, a red vertical line at it labelled
+/// @a markLabel.
+Rgb8Image linePlot(const std::vector<double>& x, const std::vector<double>& y,
+                   const std::string& title, const std::string& xLabel, double markX,
+                   const std::string& markLabel);
+
 /// Panels side by side in rows (each row's panels top-aligned, rows one under the other),
 /// on white, with a heading on top if @a heading is not empty.
 Rgb8Image composeSheet(const std::vector<std::vector<Rgb8Image>>& rows, const std::string& heading);

@@ -118,7 +118,8 @@ std::vector<std::string> outputNames(const Job& job)
     // Every name a run writes, whatever this job writes: an earlier run's render.exr does not
     // stay beside a new compare's summary.json
     std::vector<std::string> names{"summary.json", "compare.exr", "render.exr", "metrics.vdb",
-                                   "preview", "run.ini", "report.html"};
+                                   "preview", "run.ini", "report.html",
+                                   "tile.json", "tile.bin"}; // (TileRun.h)
     for (const auto& kv : job.extraFiles) {
         if (std::find(names.begin(), names.end(), kv.first) == names.end()) names.push_back(kv.first);
     }

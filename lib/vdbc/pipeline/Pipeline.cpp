@@ -4,6 +4,7 @@
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/core/OutputSet.h"
 #include "vdbc/pipeline/Stages.h"
+#include "vdbc/pipeline/TileRun.h"
 #include "vdbc/report/Report.h"
 
 #include <tbb/global_control.h>
@@ -60,7 +61,8 @@ Report runJob(const Job& job)
     times.stop("load");
     checkOutputsSpareInputs(job, volumes); // every file read, the data files too
 
-    const Scene scene = resolveScene(job, volumes, log);
+    Scene scene = resolveScene(job, volumes, log);
+    if (job.tileCount > 0) restrictToTile(job, scene); // one band of rows (TileRun.h)
 
     times.start();
     Integrators integrators = buildIntegrators(job, volumes, scene, log);
@@ -72,7 +74,14 @@ Report runJob(const Job& job)
     if (job.mode == JobMode::Render) times.add("renderA", rendered.a.seconds);
     log("rendered " + std::string(job.mode == JobMode::Compare ? "A and B" : "A") + " in " +
         fmt(renderSeconds, 3) + " s");
+    if (job.tileCount > 0) return writeTile(job, scene, rendered);
+    return finishRun(job, scene, rendered, times);
+}
 
+namespace pipeline {
+
+Report finishRun(const Job& job, const Scene& scene, Rendered& rendered, StageTimes& times)
+{
     times.start();
     Statistics stats = computeStatistics(job, scene, rendered);
     // The gates read the planes that compare.exr gets, before writeOutputs moves them
@@ -120,4 +129,5 @@ Report runJob(const Job& job)
     return report;
 }
 
+} // namespace pipeline
 } // namespace vdbc

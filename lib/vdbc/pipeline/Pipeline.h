@@ -77,6 +77,12 @@ struct Job
     std::vector<std::pair<std::string, std::string>> inputFiles;
     std::vector<std::pair<std::string, std::string>> settingsEcho; ///< recorded in the summary
     std::function<void(const std::string&)> log;    ///< progress lines (may be empty)
+    /// `--tile I/N` (1 <= I <= N): render only band I of N of the rows and write the partial
+    /// outputs that `vdb_compare merge` assembles (TileRun.h); 0: the whole image
+    int tileIndex = 0, tileCount = 0;
+    /// The command line's arguments after the command name (tile.json records them, so that
+    /// merge makes the Job of the whole run)
+    std::vector<std::string> arguments;
 };
 
 struct Report

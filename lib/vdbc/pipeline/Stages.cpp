@@ -139,15 +139,12 @@ Volumes loadVolumes(const Job& job, const Logger& log)
 
 Scene resolveScene(const Job& job, const Volumes& volumes, const Logger& log)
 {
-    Scene scene;
-    RenderSettings& settings = scene.settings;
-    settings = job.render;
-    settings.collectHits = settings.collectHits && job.writeVdbFile;
+    SceneBounds b;
     const Volume& volA = volumes.a;
     const Volume& volB = volumes.b;
     if (job.range) {
-        settings.rangeLo = float(job.range->first);
-        settings.rangeHi = float(job.range->second);
+        b.rangeLo = float(job.range->first);
+        b.rangeHi = float(job.range->second);
     } else {
         double lo = std::min({double(volA.minValue), double(volA.grid->background())});
         double hi = std::max({double(volA.maxValue), double(volA.grid->background())});
@@ -155,25 +152,40 @@ Scene resolveScene(const Job& job, const Volumes& volumes, const Logger& log)
             lo = std::min({lo, double(volB.minValue), double(volB.grid->background())});
             hi = std::max({hi, double(volB.maxValue), double(volB.grid->background())});
         }
-        settings.rangeLo = float(lo);
-        settings.rangeHi = float(hi);
+        b.rangeLo = float(lo);
+        b.rangeHi = float(hi);
         log("value range " + fmt(lo, 9) + ".." + fmt(hi, 9) + " (data min..max; --range sets it)");
     }
     if (job.opacityUnit) {
-        settings.integrator.opacityUnit = *job.opacityUnit;
+        b.opacityUnit = *job.opacityUnit;
     } else {
         const Vec3d vs = volA.grid->voxelSize();
-        settings.integrator.opacityUnit = std::min({vs[0], vs[1], vs[2]});
+        b.opacityUnit = std::min({vs[0], vs[1], vs[2]});
     }
-    validateSettings(settings);
     Vec3d wsLo(std::numeric_limits<double>::max()), wsHi(-std::numeric_limits<double>::max());
     expandWorldBounds(volA, wsLo, wsHi);
     if (volumes.compare) expandWorldBounds(volB, wsLo, wsHi);
-    scene.camera = makeCamera(job.camera, wsLo, wsHi);
+    b.wsLo = wsLo;
+    b.wsHi = wsHi;
+    return sceneFromBounds(job, b, volumes.compare);
+}
+
+Scene sceneFromBounds(const Job& job, const SceneBounds& bounds, bool compare)
+{
+    Scene scene;
+    scene.bounds = bounds;
+    RenderSettings& settings = scene.settings;
+    settings = job.render;
+    settings.collectHits = settings.collectHits && job.writeVdbFile;
+    settings.rangeLo = bounds.rangeLo;
+    settings.rangeHi = bounds.rangeHi;
+    settings.integrator.opacityUnit = bounds.opacityUnit;
+    validateSettings(settings);
+    scene.camera = makeCamera(job.camera, bounds.wsLo, bounds.wsHi);
 
     scene.vectorStop = job.vectorStop.value_or(settings.integrator.stopOpacity);
     if (!job.vectorMetrics.empty()) {
-        if (!volumes.compare) throw UsageError("--vector-metrics compares two sides: use compare");
+        if (!compare) throw UsageError("--vector-metrics compares two sides: use compare");
         if (!(scene.vectorStop >= 0.0 && scene.vectorStop <= settings.integrator.stopOpacity)) {
             throw UsageError("--vector-stop " + fmt(scene.vectorStop) + " must lie in [0, " +
                              fmt(settings.integrator.stopOpacity) +

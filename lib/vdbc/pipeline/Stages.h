@@ -67,9 +67,19 @@ struct Volumes
     bool sameVolume = true;   ///< B renders volume A (no second path, or the same path)
 };
 
+/// What the scene takes from the volumes (resolveScene): the value range, the opacity unit and
+/// the world box both sides' volumes span
+struct SceneBounds
+{
+    float rangeLo = 0.0f, rangeHi = 1.0f;
+    double opacityUnit = 1.0;
+    Vec3d wsLo{0.0}, wsHi{0.0};
+};
+
 /// Stage "resolve the scene": what both sides share
 struct Scene
 {
+    SceneBounds bounds;       ///< what it was made from (sceneFromBounds)
     RenderSettings settings;  ///< the job's, with range, opacity unit and hit collection filled in
     Camera camera;
     double vectorStop = 0.0;  ///< where the sample vectors end (vector metrics only)
@@ -107,6 +117,9 @@ struct Statistics
 void checkOutputFolder(const Job& job);
 Volumes loadVolumes(const Job& job, const Logger& log);
 Scene resolveScene(const Job& job, const Volumes& volumes, const Logger& log);
+/// The scene of @a job with @a bounds (resolveScene's second half: the merge of tiles, whose
+/// volumes are not loaded again)
+Scene sceneFromBounds(const Job& job, const SceneBounds& bounds, bool compare);
 Integrators buildIntegrators(const Job& job, const Volumes& volumes, const Scene& scene,
                              const Logger& log);
 /// Renders, then frees @a integrators and the grids of @a volumes
@@ -132,6 +145,10 @@ Json summarise(const Job& job, const Scene& scene, const Rendered& rendered,
                const Statistics& stats, const Report& report, const StageTimes* times);
 std::string formatTable(const Job& job, const Scene& scene, const Rendered& rendered,
                         const Statistics& stats, const Report& report, const StageTimes* times);
+
+/// The stages after the render (runJob's end): statistics, gates, the files into an OutputSet
+/// of Job::outDir, the summary and the table. Also the end of a merge of tiles (TileRun.h).
+Report finishRun(const Job& job, const Scene& scene, Rendered& rendered, StageTimes& times);
 
 /// Text of a number for logs, tables and attributes: @a prec significant digits, "-" for NaN
 std::string fmt(double v, int prec = 6);

@@ -329,7 +329,9 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
     using VoxelLists = std::vector<std::vector<openvdb::Coord>>;
     tbb::combinable<VoxelLists> voxels(
         [&] { return VoxelLists(size_t(numSides * numTau)); });
-    const size_t numTiles = size_t((height + kTile - 1) / kTile) * size_t((width + kTile - 1) / kTile);
+    const int rowBegin = std::clamp(settings.rowBegin, 0, height);
+    const int rowEnd = settings.rowEnd < 0 ? height : std::clamp(settings.rowEnd, rowBegin, height);
+    const size_t numTiles = size_t((rowEnd - rowBegin + kTile - 1) / kTile) * size_t((width + kTile - 1) / kTile);
     std::atomic<size_t> tilesDone{0};
     std::mutex progressMutex;
 
@@ -389,7 +391,7 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
     const int threads = settings.threads > 0 ? settings.threads : tbb::task_arena::automatic;
     tbb::task_arena arena(threads);
     arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range2d<int>(0, height, kTile, 0, width, kTile), body,
+        tbb::parallel_for(tbb::blocked_range2d<int>(rowBegin, rowEnd, kTile, 0, width, kTile), body,
                           tbb::simple_partitioner());
     });
 

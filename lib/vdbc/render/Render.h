@@ -100,6 +100,10 @@ struct RenderSettings
     uint64_t maxMemory = 0;
     /// Called after each finished tile (from worker threads, serialised by the renderer).
     std::function<void(size_t done, size_t total)> progress;
+    /// Only the image rows [rowBegin, rowEnd) are rendered (rowEnd -1: to the last row); the
+    /// other pixels keep the planes' initial 0 and miss (a band of `--tile`, TileRun.h)
+    int rowBegin = 0;
+    int rowEnd = -1;
 };
 
 /// Largest RenderSettings::threads: 4 per hardware thread, at least 16 (more threads only add

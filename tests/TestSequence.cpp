@@ -1,0 +1,350 @@
+/// @file TestSequence.cpp
+/// @brief Frame sequences (issue 33): patterns and frame lists, the progress meter's redraw
+/// limit, and whole `vdb_compare compare` sequences of tiny raw and .vdb volumes written here:
+/// each frame's outputs against a single run of that frame, the exit code against the frames'
+/// gates, missing frames, --resume, sequence.json/csv/png.
+
+#include "support/Run.h"
+#include "support/TempDir.h"
+
+#include <vdbc/core/Exceptions.h>
+#include <vdbc/io/Preview.h>
+#include <vdbc/sequence/FramePattern.h>
+#include <vdbc/sequence/Progress.h>
+
+#include <nlohmann/json.hpp>
+#include <openvdb/openvdb.h>
+#include <openvdb/io/File.h>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::json;
+using vdbc::test::readFile;
+using vdbc::test::runTool;
+using vdbc::test::TempDir;
+using vdbc::test::writeFile;
+
+// ------------------------------------------------------------------------------------------------
+// Patterns and frame lists
+
+TEST(FramePattern, TokensPadAndExpand)
+{
+    const auto hashes = vdbc::parseFramePattern("cache/smoke.####.vdb");
+    ASSERT_TRUE(hashes);
+    EXPECT_EQ(hashes->path(7), "cache/smoke.0007.vdb");
+    EXPECT_EQ(hashes->path(12345), "cache/smoke.12345.vdb"); // wider than the padding: in full
+    EXPECT_EQ(vdbc::parseFramePattern("a.%04d.nhdr")->path(42), "a.0042.nhdr");
+    EXPECT_EQ(vdbc::parseFramePattern("a.%d.raw")->path(42), "a.42.raw");
+    EXPECT_EQ(vdbc::parseFramePattern("a.$F4.vdb")->path(3), "a.0003.vdb");
+    EXPECT_EQ(vdbc::parseFramePattern("a.$F.vdb")->path(3), "a.3.vdb");
+    EXPECT_EQ(vdbc::parseFramePattern("dir.#/a.#.vdb")->path(3), "dir.#/a.3.vdb"); // the file name only
+    EXPECT_FALSE(vdbc::parseFramePattern("volumes/plain_64.vdb"));
+    EXPECT_FALSE(vdbc::parseFramePattern("100%.vdb"));
+    EXPECT_THROW(vdbc::parseFramePattern("a.####.$F4.vdb"), vdbc::UsageError);
+}
+
+TEST(FramePattern, FramesOnDiskReadBackExactly)
+{
+    TempDir dir;
+    for (const char* n : {"s.0001.vdb", "s.0002.vdb", "s.0010.vdb", "s.12345.vdb", "s.02.vdb",
+                          "s.00003.vdb", "s.0004.vdb.bak", "t.0005.vdb"}) {
+        writeFile(dir.file(n), "x");
+    }
+    const auto p = vdbc::parseFramePattern(dir.file("s.####.vdb"));
+    // s.02 and s.00003 are not what path() writes for 2 and 3
+    EXPECT_EQ(p->framesOnDisk(), (std::vector<int>{1, 2, 10, 12345}));
+}
+
+TEST(FrameList, Grammar)
+{
+    EXPECT_EQ(vdbc::parseFrameList("1001-1003"), (std::vector<int>{1001, 1002, 1003}));
+    EXPECT_EQ(vdbc::parseFrameList("1-9x4,8,2"), (std::vector<int>{1, 2, 5, 8, 9}));
+    EXPECT_EQ(vdbc::parseFrameList("7"), (std::vector<int>{7}));
+    for (const char* bad : {"", "5-1", "1-3x0", "a", "1-", "-3", "1,,2", "1-3x"}) {
+        EXPECT_THROW(vdbc::parseFrameList(bad), vdbc::UsageError) << bad;
+    }
+    try {
+        vdbc::parseFrameList("9-2");
+    } catch (const vdbc::UsageError& e) {
+        EXPECT_NE(std::string(e.what()).find("--frames '9-2'"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(vdbc::frameListText({1, 2, 3, 7, 9, 10}), "1-3,7,9-10");
+}
+
+// ------------------------------------------------------------------------------------------------
+// Progress
+
+TEST(Progress, BarRedrawsAtMostFourTimesASecond)
+{
+    using Clock = vdbc::ProgressMeter::Clock;
+    Clock::time_point now{};
+    std::string out;
+    vdbc::ProgressMeter m(vdbc::ProgressMode::Bar, 2, [&](const std::string& s) { out += s; },
+                          [&] { return now; });
+    m.beginFrame(0, 1001); // drawn: the start of a frame
+    EXPECT_EQ(m.draws(), 1);
+    // 2000 tiles in 1.6 s: a draw at most every 0.25 s, so 1.6 / 0.25 = 6 more at most
+    for (int i = 1; i <= 2000; ++i) {
+        now = Clock::time_point{} + std::chrono::microseconds(800 * i);
+        m.renderProgress(size_t(i), 2000);
+    }
+    EXPECT_LE(m.draws(), 1 + 7);
+    EXPECT_GE(m.draws(), 1 + 5);
+    const int before = m.draws();
+    m.endFrame("PASS"); // the end of a frame is always drawn
+    EXPECT_EQ(m.draws(), before + 1);
+    EXPECT_NE(out.find("frame 1/2 (1001)  50%"), std::string::npos) << out;
+    // Half the work in 1.6 s: 1.6 s left
+    EXPECT_NE(out.find("ETA 2s"), std::string::npos) << out;
+    EXPECT_EQ(out.find('\n'), std::string::npos); // redrawn in place
+}
+
+TEST(Progress, LinesPerFrameAndPerTenPercent)
+{
+    std::string out;
+    vdbc::ProgressMeter m(vdbc::ProgressMode::Lines, 4, [&](const std::string& s) { out += s; });
+    m.beginFrame(0, 7);
+    for (int i = 1; i <= 256; ++i) m.renderProgress(size_t(i), 256);
+    m.endFrame("PASS");
+    int lines = 0;
+    for (char c : out) lines += c == '\n';
+    EXPECT_EQ(lines, 10 + 1) << out;
+    EXPECT_NE(out.find("frame 7: rendering 10%\n"), std::string::npos) << out;
+    EXPECT_NE(out.find("frame 7: rendering 100%\n"), std::string::npos) << out;
+    EXPECT_NE(out.find("frame 7 PASS (1/4, 25%, ETA"), std::string::npos) << out;
+    EXPECT_THROW(vdbc::parseProgressMode("loud", true), vdbc::UsageError);
+    EXPECT_EQ(vdbc::parseProgressMode("auto", false), vdbc::ProgressMode::Lines);
+    EXPECT_EQ(vdbc::parseProgressMode("auto", true), vdbc::ProgressMode::Bar);
+}
+
+// ------------------------------------------------------------------------------------------------
+// Whole sequences through the tool
+
+constexpr int kN = 6; // voxels per axis
+
+/// Frame k of side A: (7x + 3y + kz) mod 120, u8, x fastest; frame 3 is 1 everywhere
+std::vector<unsigned char> volumeA(int k)
+{
+    std::vector<unsigned char> v(size_t(kN * kN * kN));
+    for (int z = 0; z < kN; ++z)
+        for (int y = 0; y < kN; ++y)
+            for (int x = 0; x < kN; ++x)
+                v[size_t((z * kN + y) * kN + x)] = k == 3 ? 1 : (unsigned char)((7 * x + 3 * y + k * z) % 120);
+    return v;
+}
+
+/// Side B: A, but frame 2 has voxel (3,3,3) one step higher and frame 3 is 255 everywhere.
+/// With the grey TF (opacity 0.1 u per voxel, colour white, u = value / 255 in frame 3's range
+/// 0..255): frame 3's B opacity through the centre of the 5-voxel-wide volume is at least
+/// 1 - 0.9^5 = 0.41 against A's at most 1 - (1 - 0.1 / 255)^(6 sqrt 3) = 0.004, |d| > 0.3; frame 2's one step (du = 1/255 within the
+/// voxel's trilinear support, at most 2 sqrt(3) voxels of any ray) changes a pixel by at most
+/// about 0.1 * 3.5 / 255 = 0.0014 < 0.3, and the pixel nearest the voxel by far more than 1e-6.
+std::vector<unsigned char> volumeB(int k)
+{
+    std::vector<unsigned char> v = volumeA(k);
+    if (k == 2) v[size_t((3 * kN + 3) * kN + 3)] += 1;
+    if (k == 3) std::fill(v.begin(), v.end(), 255);
+    return v;
+}
+
+/// Frames 1..4 of both sides: a.NNNN.raw and b.NNNN.raw
+void writeRawFrames(const TempDir& dir)
+{
+    for (int k = 1; k <= 4; ++k) {
+        char a[32], b[32];
+        std::snprintf(a, sizeof a, "a.%04d.raw", k);
+        std::snprintf(b, sizeof b, "b.%04d.raw", k);
+        writeFile(dir.file(a), volumeA(k));
+        writeFile(dir.file(b), volumeB(k));
+    }
+}
+
+/// The options of every run: frame 2 warns (|d| > 1e-6), frame 3 fails (|d| > 0.3)
+const std::string kOpts = " --raw-dims 6,6,6 --raw-type u8 --tf grey --res 16x16 --warn 1e-6 --fail 0.3";
+
+Json readJson(const std::string& path) { return Json::parse(readFile(path)); }
+
+std::string seqArgs(const TempDir& dir, const std::string& out)
+{
+    return "compare '" + dir.file("a.####.raw") + "' '" + dir.file("b.$F4.raw") + "'" + kOpts +
+           " -o '" + dir.file(out) + "'";
+}
+
+TEST(Sequence, ExitCodeIsTheWorstFrames)
+{
+    TempDir dir;
+    writeRawFrames(dir);
+    // Frames 1 and 4: A = B, PASS; frame 2 warns; frame 3 fails
+    EXPECT_EQ(runTool(seqArgs(dir, "all") + " -q").exitCode, 2);
+    EXPECT_EQ(runTool(seqArgs(dir, "p124") + " --frames 1-2,4 -q").exitCode, 1);
+    EXPECT_EQ(runTool(seqArgs(dir, "p14") + " --frames 1-4x3 -q").exitCode, 0);
+    const Json s = readJson(dir.file("all/sequence.json"));
+    ASSERT_EQ(s["frames"].size(), 4u);
+    const int expected[4] = {0, 1, 2, 0};
+    for (int i = 0; i < 4; ++i) {
+        EXPECT_EQ(s["frames"][i]["frame"], i + 1);
+        EXPECT_EQ(s["frames"][i]["exitCode"], expected[i]) << i;
+        EXPECT_EQ(s["frames"][i]["folder"], "frames/000" + std::to_string(i + 1));
+    }
+    EXPECT_EQ(s["worstFrame"], 3);
+    EXPECT_EQ(s["exitCode"], 2);
+    // A = B: exactly zero difference
+    EXPECT_EQ(s["frames"][0]["statistics"]["image.rms"], 0.0);
+    EXPECT_EQ(s["frames"][3]["statistics"]["image.maxAbs"], 0.0);
+    EXPECT_EQ(s["frames"][2]["result"], "FAILURE");
+    EXPECT_EQ(s["frames"][2]["gate"]["text"], "image --fail 0.3");
+    EXPECT_EQ(readJson(dir.file("p14/sequence.json"))["worstFrame"], 1); // ties: the first
+    const auto out = runTool(seqArgs(dir, "all"));
+    EXPECT_NE(out.output.find("FAILURE: frame 3 (1 of 4 frames failed)"), std::string::npos) << out.output;
+}
+
+TEST(Sequence, EachFrameIsASingleRunOfThatFrame)
+{
+    TempDir dir;
+    writeRawFrames(dir);
+    ASSERT_EQ(runTool(seqArgs(dir, "seq") + " -q").exitCode, 2);
+    for (int k = 2; k <= 3; ++k) {
+        const std::string f = "000" + std::to_string(k);
+        const std::string single = "s" + f;
+        // the same command line, with the frame's files
+        const auto r = runTool("compare '" + dir.file("a." + f + ".raw") + "' '" + dir.file("b." + f + ".raw") +
+                               "'" + kOpts + " -o '" + dir.file(single) + "' -q");
+        ASSERT_EQ(r.exitCode, k == 2 ? 1 : 2) << r.output;
+        const std::string frameDir = dir.file("seq/frames/" + f);
+        // The EXR byte for byte (its attributes hold the command line and the volumes' paths)
+        EXPECT_EQ(readFile(frameDir + "/compare.exr"), readFile(dir.file(single + "/compare.exr")));
+        EXPECT_EQ(readFile(frameDir + "/preview/diff.luminance.png"), readFile(dir.file(single + "/preview/diff.luminance.png")));
+        const Json a = readJson(frameDir + "/summary.json"), b = readJson(dir.file(single + "/summary.json"));
+        for (const char* key : {"sides", "difference", "gates", "effective", "exitCode", "files"}) {
+            EXPECT_EQ(a[key], b[key]) << key;
+        }
+        // run.ini: the single run's, but for its folder
+        std::string ini = readFile(dir.file(single + "/run.ini"));
+        const size_t o = ini.find("output = ");
+        ini.replace(o, ini.find('\n', o) - o, "output = " + frameDir);
+        EXPECT_EQ(readFile(frameDir + "/run.ini"), ini);
+        // sequence.csv's row of the frame: the summary's numbers
+        const Json s = readJson(dir.file("seq/sequence.json"));
+        EXPECT_EQ(s["frames"][k - 1]["statistics"]["image.rms"], b["difference"]["image"]["rms"]);
+        EXPECT_EQ(s["frames"][k - 1]["statistics"]["diff.tau0.volDist.max"], b["difference"]["metrics"]["tau0.volDist"]["max"]);
+        EXPECT_EQ(s["frames"][k - 1]["worstPixel"]["x"], b["difference"]["image"]["maxPixel"][0]);
+    }
+    // sequence.csv: a header and one row per frame, the frame's exit code in column 3
+    std::istringstream csv(readFile(dir.file("seq/sequence.csv")));
+    std::vector<std::string> rows;
+    for (std::string l; std::getline(csv, l);) rows.push_back(l);
+    ASSERT_EQ(rows.size(), 5u);
+    EXPECT_EQ(rows[0].rfind("frame,status,exitCode,result,image.rms,", 0), 0u) << rows[0];
+    EXPECT_EQ(rows[3].rfind("3,done,2,FAILURE,", 0), 0u) << rows[3];
+    const vdbc::Rgb8Image png = vdbc::readPng(dir.file("seq/sequence.png"));
+    EXPECT_GT(png.width, 400);
+    EXPECT_GT(png.height, 400); // two plots, one under the other
+}
+
+TEST(Sequence, VdbFramesFoundOnDisk)
+{
+    openvdb::initialize();
+    TempDir dir;
+    for (int k : {5, 6, 8}) {
+        auto g = openvdb::FloatGrid::create(0.0f);
+        g->setName("density");
+        g->tree().setValue(openvdb::Coord(1, 2, 3), float(k));
+        g->tree().setValue(openvdb::Coord(2, 2, 3), 1.0f);
+        char name[32];
+        std::snprintf(name, sizeof name, "v.%04d.vdb", k);
+        openvdb::io::File(dir.file(name)).write({g});
+    }
+    // Every frame found (5, 6, 8), B the same volumes: PASS
+    const auto r = runTool("compare '" + dir.file("v.%04d.vdb") + "' '" + dir.file("v.%04d.vdb") +
+                           "' --res 8x8 --fail 0.1 -o '" + dir.file("out") + "' --progress lines");
+    EXPECT_EQ(r.exitCode, 0) << r.output;
+    const Json s = readJson(dir.file("out/sequence.json"));
+    ASSERT_EQ(s["frames"].size(), 3u);
+    EXPECT_EQ(s["frames"][2]["frame"], 8);
+    EXPECT_TRUE(fs::exists(dir.file("out/frames/0008/compare.exr")));
+    EXPECT_NE(r.output.find("frame 8 PASS (3/3, 100%"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("PASS (3 frames)"), std::string::npos) << r.output;
+}
+
+TEST(Sequence, MissingFramesAreAnInputErrorOrSkipped)
+{
+    TempDir dir;
+    writeRawFrames(dir);
+    fs::remove(dir.file("b.0002.raw"));
+    fs::remove(dir.file("a.0004.raw"));
+    auto r = runTool(seqArgs(dir, "out"));
+    EXPECT_EQ(r.exitCode, 4) << r.output;
+    EXPECT_NE(r.output.find("2 of 4 frames missing: A '" + dir.file("a.####.raw") + "' frames 4; B '" +
+                            dir.file("b.$F4.raw") + "' frames 2"), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir.file("out/frames/0001"))); // refused before any frame ran
+    r = runTool(seqArgs(dir, "out") + " --missing skip -q");
+    EXPECT_EQ(r.exitCode, 2) << r.output; // frame 3 still fails
+    const Json s = readJson(dir.file("out/sequence.json"));
+    EXPECT_EQ(s["framesMissing"], Json::array({2, 4}));
+    EXPECT_EQ(s["frames"][1]["status"], "missing");
+    EXPECT_EQ(runTool(seqArgs(dir, "x") + " --missing ignore").exitCode, 3);
+    EXPECT_EQ(runTool(seqArgs(dir, "x") + " --frames 3-1").exitCode, 3);
+    // --frames without a pattern
+    EXPECT_EQ(runTool("compare '" + dir.file("a.0001.raw") + "' --b cellface" + kOpts + " --frames 1 -o '" +
+                      dir.file("x") + "'").exitCode, 3);
+}
+
+TEST(Sequence, ChunksMergedEqualOneProcess)
+{
+    TempDir dir;
+    writeRawFrames(dir);
+    // One process into out, moved aside (the frames' files name their folder)
+    ASSERT_EQ(runTool(seqArgs(dir, "out") + " -q").exitCode, 2);
+    fs::rename(dir.file("out"), dir.file("one"));
+    // Two chunks into the same folder, then the summary
+    ASSERT_EQ(runTool(seqArgs(dir, "out") + " --frames 3-4 --no-sequence-summary -q").exitCode, 2);
+    ASSERT_EQ(runTool(seqArgs(dir, "out") + " --frames 1-2 --no-sequence-summary -q").exitCode, 1);
+    EXPECT_FALSE(fs::exists(dir.file("out/sequence.json")));
+    EXPECT_EQ(runTool("merge '" + dir.file("out") + "' -o '" + dir.file("out") + "' -q").exitCode, 2);
+    for (const char* f : {"sequence.json", "sequence.csv", "sequence.png", "frames/0003/compare.exr"}) {
+        EXPECT_EQ(readFile(dir.file(std::string("out/") + f)), readFile(dir.file(std::string("one/") + f))) << f;
+    }
+    // Chunks in two folders: the frames copied, the same summary
+    ASSERT_EQ(runTool(seqArgs(dir, "c1") + " --frames 1-2 --no-sequence-summary -q").exitCode, 1);
+    ASSERT_EQ(runTool(seqArgs(dir, "c2") + " --frames 3-4 --no-sequence-summary -q").exitCode, 2);
+    EXPECT_EQ(runTool("merge '" + dir.file("c1") + "' '" + dir.file("c2") + "' -o '" + dir.file("m") + "' -q").exitCode, 2);
+    EXPECT_EQ(readFile(dir.file("m/sequence.json")), readFile(dir.file("one/sequence.json")));
+    EXPECT_TRUE(fs::exists(dir.file("m/frames/0004/compare.exr")));
+    const auto r = runTool("merge '" + dir.file("c1") + "' '" + dir.file("m") + "' -o '" + dir.file("m2") + "'");
+    EXPECT_EQ(r.exitCode, 4);
+    EXPECT_NE(r.output.find("frame 0001 is in both"), std::string::npos) << r.output;
+    // An unknown --plot column, with the closest valid one
+    const auto p = runTool(seqArgs(dir, "p") + " --plot image.rmss");
+    EXPECT_EQ(p.exitCode, 3);
+    EXPECT_NE(p.output.find("did you mean 'image.rms'"), std::string::npos) << p.output;
+}
+
+TEST(Sequence, ResumeSkipsFramesWithTheSameRunIni)
+{
+    TempDir dir;
+    writeRawFrames(dir);
+    ASSERT_EQ(runTool(seqArgs(dir, "out") + " --frames 1-2 -q").exitCode, 1);
+    writeFile(dir.file("out/frames/0001/compare.exr"), "kept"); // a resumed frame is not written again
+    auto r = runTool(seqArgs(dir, "out") + " --frames 1-3 --resume --progress lines");
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_EQ(readFile(dir.file("out/frames/0001/compare.exr")), "kept");
+    EXPECT_NE(r.output.find("frame 1 resumed (1/3"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("frame 3 FAILURE (3/3"), std::string::npos) << r.output;
+    const Json s = readJson(dir.file("out/sequence.json"));
+    EXPECT_EQ(s["frames"][1]["exitCode"], 1); // frame 2's record read back
+    // Other settings: every frame runs again
+    r = runTool(seqArgs(dir, "out") + " --frames 1 --resume --stop-opacity 0.95 -q");
+    EXPECT_EQ(r.exitCode, 0) << r.output;
+    EXPECT_NE(readFile(dir.file("out/frames/0001/compare.exr")), "kept");
+    EXPECT_EQ(readJson(dir.file("out/frames/0001/summary.json"))["effective"]["stopOpacity"], 0.95);
+}
+
+} // namespace
