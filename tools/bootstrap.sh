@@ -18,7 +18,8 @@ packages=(cmake g++ make ccache libopenvdb-dev libboost-iostreams-dev zlib1g-dev
           libfreetype-dev fonts-dejavu-core openimageio-tools libopenvdb-tools
           chromium chromium-driver
           python3-dev python3-numpy python3-pytest python3-jsonschema pybind11-dev
-          clang libclang-rt-14-dev)
+          clang libclang-rt-14-dev
+          slurm-wlm munge)
 
 # Install only what is missing (apt-get needs root: use sudo when not root)
 missing=()
