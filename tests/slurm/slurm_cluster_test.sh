@@ -128,6 +128,11 @@ timeout 300 bash "$submit" --frames 1-4 --chunk 1 --tool "$tool" --wait -- "${se
 timeout 300 bash "$submit" --tiles 4 --tool "$tool" --wait -- "${tile_cmd[@]}" -o tiled; rc=$?
 [[ $rc -eq $local_tiled_rc ]] || fail "Slurm tiles: the merge job's exit $rc, the local run's $local_tiled_rc"
 
+# A task's error (frame 5 missing: exit 4) holds the merge back, and --wait says so
+timeout 300 bash "$submit" --frames 4-5 --chunk 1 --tool "$tool" --wait -- "${seq_cmd[@]}" -o seq_err; rc=$?
+[[ $rc -eq 4 ]] || fail "Slurm sequence with a missing frame: exit $rc, expected 4 (the failed task's)"
+[[ ! -f seq_err/sequence.json ]] || fail "the merge ran although a task failed"
+
 # Byte for byte
 for k in 0001 0002 0003 0004; do
     cmp -s "seq/frames/$k/compare.exr" "seq_local/frames/$k/compare.exr" || fail "frame $k: compare.exr differs"

@@ -12,7 +12,8 @@
 # Options: --cpus N (per task, default 1; each task runs --threads $SLURM_CPUS_PER_TASK),
 #   --tool PATH (default: vdb_compare on PATH), --partition P, --sbatch "ARGS" (added to both
 #   sbatch calls), --wait (return when the merge job ends, with its exit code).
-# Prints the array job's and the merge job's ids. Task logs (stderr, --progress lines) go to
+# Prints the array job's and the merge job's ids. With --wait, the exit code is the merge job's
+# or, when a task failed (and the merge was cancelled), that task's. Task logs (stderr, --progress lines) go to
 # DIR.slurm/task_<array>_<index>.log, the merge's to DIR.slurm/merge_<id>.log.
 # A task exits 0 when vdb_compare exits 0, 1 or 2 (pass, warning, failure: the merge job
 # reports the gates' level as its exit code) and with vdb_compare's code for 3-6 (an error),
@@ -108,13 +109,18 @@ $task_cmd --threads "\${SLURM_CPUS_PER_TASK:-1}"
 rc=\$?
 # 1 and 2 are gate results, reported by the merge job; 3-6 are errors
 if [[ \$rc -le 2 ]]; then exit 0; fi
+echo \$rc > $(printf '%q' "$jobs_dir")/task_\${SLURM_ARRAY_TASK_ID}.rc
 exit \$rc
 TASK
 cat > "$jobs_dir/merge.sh" <<MERGE
 #!/usr/bin/env bash
 # The merge: every task has succeeded (afterok); its exit code is the gates' level (0, 1, 2)
-exec $merge_cmd
+$merge_cmd
+rc=\$?
+echo \$rc > $(printf '%q' "$jobs_dir")/merge.rc
+exit \$rc
 MERGE
+rm -f "$jobs_dir"/*.rc
 
 array=$(sbatch "${common[@]}" --array=1-"$n" --job-name=vdbc_tasks \
         --output="$jobs_dir/task_%A_%a.log" "$jobs_dir/task.sh")
@@ -126,4 +132,15 @@ merge=$(sbatch "${common[@]}" $wait --dependency=afterok:"$array" --kill-on-inva
 rc=$?
 set -e
 echo "merge job ${merge%%;*} (after array job $array)"
-exit $rc
+if [[ -n "$wait" ]]; then
+    # A task's error cancels the merge job (afterok), and sbatch --wait then reports 0: the
+    # code is the merge's, or the worst failed task's
+    if [[ -f "$jobs_dir/merge.rc" ]]; then
+        rc=$(cat "$jobs_dir/merge.rc")
+    else
+        rc=$(cat "$jobs_dir"/task_*.rc 2>/dev/null | sort -n | tail -n 1)
+        echo "submit.sh: the merge job did not run: a task failed (exit ${rc:-unknown}; logs in $jobs_dir)" >&2
+        rc=${rc:-6}
+    fi
+fi
+exit "$rc"
