@@ -25,17 +25,22 @@ std::string stepSpec(const std::string& base, double h)
     return base + (base.find(':') == std::string::npos ? ":" : ",") + "step=" + std::to_string(h);
 }
 
-/// Errors of @a base at the steps @a hs: against the exact answer, or (@a selfRef) against the
-/// same algorithm at hs.back() / 16.
+/// The answer a stepped render is measured against: the scene's analytic exact() (a field the
+/// reconstruction reproduces), or the exact reference integrator `ref` on the same voxels (the
+/// trilinear, data-interpolated model integrated to 1e-10: docs/ACCURACY.md). Either is free of
+/// any step, so a bias that does not vanish with the step stays in the error.
+enum class Oracle { Analytic, Ref };
+
+/// Errors of @a base at the steps @a hs against @a oracle.
 std::vector<double> stepErrors(const AnalyticScene& s, const Volume& vol, const std::string& base,
-                               const std::vector<double>& hs, bool selfRef, const Camera& cam)
+                               const std::vector<double>& hs, Oracle oracle, const Camera& cam)
 {
-    SideResult fine;
-    if (selfRef) fine = renderScene(s, vol, stepSpec(base, hs.back() / 16.0), cam);
+    SideResult ref;
+    if (oracle == Oracle::Ref) ref = renderScene(s, vol, "ref", cam);
     std::vector<double> e;
     for (double h : hs) {
         const SideResult r = renderScene(s, vol, stepSpec(base, h), cam);
-        e.push_back(selfRef ? rmsBetween(r, fine) : rmsAgainstExact(s, r, cam));
+        e.push_back(oracle == Oracle::Ref ? rmsBetween(r, ref) : rmsAgainstExact(s, r, cam));
     }
     return e;
 }
@@ -123,31 +128,31 @@ TEST(Convergence, RegularStepOrderIsTwoOnLinearFields)
         const auto s = makeAnalyticScene(name);
         const Volume vol = s->makeVolume(17);
         const Camera cam = sceneCamera(*s, 8);
-        const std::vector<double> e = stepErrors(*s, vol, "regular", hs, false, cam);
+        const std::vector<double> e = stepErrors(*s, vol, "regular", hs, Oracle::Analytic, cam);
         expectOrders(hs, e, 1.9, 2.1, name);
         // Data and unweighted colour interpolation commute for a linear TF: same order
-        expectOrders(hs, stepErrors(*s, vol, "regular:value=color,weighted=no", hs, false, cam),
+        expectOrders(hs, stepErrors(*s, vol, "regular:value=color,weighted=no", hs, Oracle::Analytic, cam),
                      1.9, 2.1, std::string(name) + " colour");
         // 3D-texture slicing: regular planes along every (orthographic) ray
-        expectOrders(hs, stepErrors(*s, vol, "texture:weighted=no", hs, false, cam), 1.9, 2.1,
+        expectOrders(hs, stepErrors(*s, vol, "texture:weighted=no", hs, Oracle::Analytic, cam), 1.9, 2.1,
                      std::string(name) + " texture");
     }
 }
 
 TEST(Convergence, RegularStepOrderIsTwoOnSmoothFields)
 {
-    // Against the same algorithm at h / 16, so that the reconstruction error (common to every
-    // step) cancels: the quadrature of the reconstructed field is second order too (its kinks
-    // at the cell faces add O(h^2) per cell face)
+    // Against ref on the same voxels: the reconstruction is the model ref integrates exactly, so
+    // the whole error is the quadrature's, second order (the segment rule; the kinks of the
+    // trilinear model at the cell faces add O(h^2) per cell face). A bias that does not vanish
+    // with the step would level the error off and the order with it. ref integrates data
+    // interpolation: the colour-interpolating variants are measured on the linear fields above.
     const std::vector<double> hs{1.0, 0.5, 0.25};
     {
         const auto s = makeAnalyticScene("gaussian");
         const Volume vol = s->makeVolume(33);
         const Camera cam = sceneCamera(*s, 8);
-        expectOrders(hs, stepErrors(*s, vol, "regular", hs, true, cam), 1.85, 2.15, "gaussian");
-        expectOrders(hs, stepErrors(*s, vol, "regular:recon=cubic", hs, true, cam), 1.85, 2.15,
-                     "gaussian cubic");
-        expectOrders(hs, stepErrors(*s, vol, "texture", hs, true, cam), 1.85, 2.15,
+        expectOrders(hs, stepErrors(*s, vol, "regular", hs, Oracle::Ref, cam), 1.85, 2.15, "gaussian");
+        expectOrders(hs, stepErrors(*s, vol, "texture:value=data", hs, Oracle::Ref, cam), 1.85, 2.15,
                      "gaussian texture");
     }
     {
@@ -155,7 +160,7 @@ TEST(Convergence, RegularStepOrderIsTwoOnSmoothFields)
         const auto s = makeAnalyticScene("marschner-lobb");
         const Volume vol = s->makeVolume(41);
         const Camera cam = sceneCamera(*s, 8);
-        expectOrders(hs, stepErrors(*s, vol, "regular", hs, true, cam), 1.7, 2.3, "marschner-lobb");
+        expectOrders(hs, stepErrors(*s, vol, "regular", hs, Oracle::Ref, cam), 1.7, 2.3, "marschner-lobb");
     }
 }
 

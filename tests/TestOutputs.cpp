@@ -23,6 +23,7 @@
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 
+#include "support/Pictures.h"
 #include "support/TempDir.h"
 
 #include <gtest/gtest.h>
@@ -40,15 +41,10 @@ namespace {
 using vdbc::ColorMap;
 using vdbc::PixelState;
 using vdbc::Rgb8Image;
+using vdbc::test::pixel;
 using vdbc::test::TempDir;
 
 const float kNaN = std::numeric_limits<float>::quiet_NaN();
-
-std::vector<int> pixel(const Rgb8Image& img, int x, int y)
-{
-    const uint8_t* p = &img.rgb[(size_t(y) * size_t(img.width) + size_t(x)) * 3];
-    return {p[0], p[1], p[2]};
-}
 
 std::vector<int> rgb255(double r, double g, double b)
 {

@@ -4,6 +4,7 @@
 /// against the EXR's tau0.reached counts, the previews' pixels against their channels through
 /// the colour map, the options' errors and files.
 
+#include "support/Pictures.h"
 #include "support/Run.h"
 #include "support/TempDir.h"
 
@@ -36,6 +37,9 @@
 namespace {
 
 namespace fs = std::filesystem;
+using vdbc::test::mapped;
+using vdbc::test::panelPixel;
+using vdbc::test::pixel;
 using vdbc::test::runTool;
 using vdbc::test::TempDir;
 
@@ -51,19 +55,6 @@ std::string readText(const std::string& path)
     return s.str();
 }
 
-std::vector<int> pixel(const vdbc::Rgb8Image& img, int x, int y)
-{
-    const uint8_t* p = &img.rgb[(size_t(y) * size_t(img.width) + size_t(x)) * 3];
-    return {p[0], p[1], p[2]};
-}
-
-std::vector<int> mapped(vdbc::ColorMap map, double u)
-{
-    uint8_t c[3];
-    vdbc::colorMapLookup(map, float(u), c);
-    return {c[0], c[1], c[2]};
-}
-
 /// Every finite value of @a values (w x h) is drawn in @a panel's picture as @a map at u(value).
 template <class U>
 void expectMapped(const vdbc::Rgb8Image& panel, const std::vector<float>& values, int w, int h,
@@ -73,7 +64,7 @@ void expectMapped(const vdbc::Rgb8Image& panel, const std::vector<float>& values
         for (int x = 0; x < w; ++x) {
             const float v = values[size_t(y * w + x)];
             if (!std::isfinite(v)) continue;
-            ASSERT_EQ(pixel(panel, vdbc::kPanelMargin + x, vdbc::kTitleHeight + y), mapped(map, u(v)))
+            ASSERT_EQ(panelPixel(panel, x, y), mapped(map, u(v)))
                 << x << "," << y;
         }
     }
@@ -215,7 +206,7 @@ TEST(OutputsCli, PreviewPixelsAreTheirChannelsThroughTheMap)
     for (int y = 0; y < h; ++y) {
         for (int x = 0; x < w; ++x) {
             const float v = va[size_t(y * w + x)];
-            const std::vector<int> got = pixel(panel, vdbc::kPanelMargin + x, vdbc::kTitleHeight + y);
+            const std::vector<int> got = panelPixel(panel, x, y);
             if (std::isfinite(v)) {
                 ASSERT_EQ(got, mapped(vdbc::ColorMap::Viridis, (v - lo) / (hi - lo))) << x << "," << y;
                 ++values;

@@ -1,21 +1,25 @@
-// The outputs' contents read back (compare.exr, metrics.vdb, summary.json, the stdout table,
-// the previews, bench.csv) against the EXR's pixels and against each other, and their
-// independence of the thread count (more threads than cores).
+// The outputs of one whole compare run read back with the format's own readers (OpenEXR,
+// OpenVDB, nlohmann_json, libpng) and checked against each other and against what
+// docs/OUTPUTS.md, docs/METRICS.md and docs/GATES.md say they hold: compare.exr's channels and
+// typed attributes, metrics.vdb's grids, summary.json, the stdout table, every preview, bench.csv;
+// and their independence of the thread count (more threads than cores).
 //
-// Written against the layout documented today (README, "Output"); issue 32 changes the EXR
-// layout and metrics.vdb's contents. Every fact about the layout that these tests rely on is in
-// namespace layout below, so that a change of layout is a change there.
+// Every fact about the layout that these tests rely on is in namespace layout below, so that a
+// change of layout is a change there.
 #include "support/Files.h"
+#include "support/Pictures.h"
 #include "support/Run.h"
 #include "support/TempDir.h"
 
 #include <vdbc/io/ExrIO.h>
-#include <vdbc/io/Preview.h>
 #include <vdbc/io/VolumeLoader.h>
 
 #include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFloatAttribute.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfIntAttribute.h>
+#include <OpenEXR/ImfMatrixAttribute.h>
 #include <OpenEXR/ImfStringAttribute.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -29,8 +33,12 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <set>
 #include <sstream>
+#include <tuple>
 
+using vdbc::test::mapped;
+using vdbc::test::panelPixel;
 using vdbc::test::readFile;
 using vdbc::test::runTool;
 using vdbc::test::TempDir;
@@ -39,27 +47,60 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// ------------------------------------------------------------------------------------------
-// The documented layout (README "Output", lib/vdbc/io/GridIO.h)
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// DISABLED: these read-back checks were written against the layout before issue 32's outputs
-// (no top-level RGBA, string attributes, 2D grids in metrics.vdb by default, bare previews);
-// they need porting to the new layout (docs/OUTPUTS.md: TestOutputs.cpp and TestOutputsCli.cpp
-// check it) before they run again. OutputsReadBackBench runs.
+// ------------------------------------------------------------------------------------------
+// The documented layout (docs/OUTPUTS.md, docs/METRICS.md, docs/GATES.md)
+
 namespace layout {
 
 const char* kCompareExr = "compare.exr";
 const char* kMetricsVdb = "metrics.vdb";
 const char* kSummary = "summary.json";
 
-/// The sides' channel prefixes and the difference's ("diff." = B - A).
+/// The sides' channel prefixes; "diff." is B - A.
 const std::vector<std::string> kSides = {"A", "B"};
 
-/// The EXR's attributes are "vdbc.*" strings; metrics.vdb holds the same as file metadata.
+/// The channels of one side with every metric group and @a numTau thresholds, in the
+/// documented order (METRICS.md, "Per-pixel metrics of one side").
+std::vector<std::string> sideChannels(int numTau)
+{
+    std::vector<std::string> n = {"R", "G", "B", "A", "nSamples", "minValue", "maxValue", "entryDist", "exitDist"};
+    for (int i = 0; i < numTau; ++i) {
+        for (const char* m : {"samples", "eyeDist", "volDist", "reached"}) n.push_back("tau" + std::to_string(i) + "." + m);
+    }
+    return n;
+}
+
+/// The top-level R, G, B, A of compare.exr: the candidate side's colour.
+const std::vector<std::string> kTopLevel = {"R", "G", "B", "A"};
+const std::string kCandidate = "B";
+bool isTopLevel(const std::string& channel) { return channel.find('.') == std::string::npos; }
+
+/// The sample-vector metric "vec.K.C.M" has the mask channel "vec.mask.K.C.M".
+std::string maskOf(const std::string& vectorMetric) { return "vec.mask." + vectorMetric.substr(4); }
+
+/// compare.exr's attributes: the tool's numbers typed, its text strings (OUTPUTS.md,
+/// "Attributes"); the range as two floats.
+const std::set<std::string> kFloatAttributes = {"vdbc.opacityUnit", "vdbc.stopOpacity", "vdbc.vectorStop",
+                                                 "vdbc.rangeLo", "vdbc.rangeHi"};
+bool isFloatAttribute(const std::string& name)
+{
+    return kFloatAttributes.count(name) ||
+           (name.rfind("vdbc.tau", 0) == 0 && name.find_first_not_of("0123456789", 8) == std::string::npos);
+}
+const std::set<std::string> kIntAttributes = {"vdbc.width", "vdbc.height"};
 const std::string kAttributePrefix = "vdbc.";
 
-/// A channel "A.tau0.volDist" is the grid "A_tau0_volDist" of metrics.vdb, with string
-/// metadata "vdbc_channel" holding the channel's name.
+/// metrics.vdb's file metadata: the same vdbc.* settings, each a string, the range as
+/// "vdbc.range" = "LO,HI" and no image size.
+bool inFileMetadata(const std::string& exrAttribute)
+{
+    return exrAttribute != "vdbc.rangeLo" && exrAttribute != "vdbc.rangeHi" && !kIntAttributes.count(exrAttribute);
+}
+
+/// The 2D grid of channel "A.tau0.volDist" is "A_tau0_volDist" (--vdb-images), with string
+/// metadata "vdbc_channel" holding the channel's name; the top-level colour has none.
 std::string gridName(std::string channel)
 {
     std::replace(channel.begin(), channel.end(), '.', '_');
@@ -71,21 +112,26 @@ const char* kChannelMeta = "vdbc_channel";
 /// transform is the identity with unit voxels.
 openvdb::Coord voxelOf(int x, int y, int height) { return openvdb::Coord(x, height - 1 - y, 0); }
 
-/// The hit grid of side S and threshold i: "S_tau<i>_hits", in the volume's index space.
+/// The hit grids of threshold i: "<S>_tau<i>_hits" for S = A, B (fog volumes counting the rays
+/// whose tau point is nearest that voxel) and "diff_tau<i>_hits" (B - A where they differ).
 std::string hitGridName(const std::string& side, int i) { return side + "_tau" + std::to_string(i) + "_hits"; }
+std::string hitSideMeta(const std::string& side) { return side == "diff" ? "B-A" : side; }
 
 /// A side's 2D grids are active where its ray met the volume (its entryDist is finite),
 /// diff.* where either side's did, vec.* where the metric's mask channel is set (the mask
 /// channels themselves where either ray met the volume).
+bool hit(const vdbc::Image& exr, const std::string& side, size_t p)
+{
+    return std::isfinite(exr.find(side + ".entryDist")->data[p]);
+}
 bool activeFor(const std::string& channel, const vdbc::Image& exr, size_t p)
 {
-    auto hit = [&](const std::string& side) { return std::isfinite(exr.find(side + ".entryDist")->data[p]); };
     if (channel.rfind("vec.", 0) == 0 && channel.rfind("vec.mask.", 0) != 0) {
-        return exr.find("vec.mask." + channel.substr(4))->data[p] > 0.5f;
+        return exr.find(maskOf(channel))->data[p] > 0.5f;
     }
-    if (channel.rfind("A.", 0) == 0) return hit("A");
-    if (channel.rfind("B.", 0) == 0) return hit("B");
-    return hit("A") || hit("B");
+    if (channel.rfind("A.", 0) == 0) return hit(exr, "A", p);
+    if (channel.rfind("B.", 0) == 0) return hit(exr, "B", p);
+    return hit(exr, "A", p) || hit(exr, "B", p);
 }
 
 /// summary.json: per side sides.<S>.metrics.<name>, the difference difference.metrics.<name>,
@@ -98,17 +144,55 @@ const Json& statsOf(const Json& summary, const std::string& channel)
     return summary["sides"][channel.substr(0, 1)]["metrics"][channel.substr(2)];
 }
 
-/// Previews: preview/<S>.png is the premultiplied colour (round(255 v), clamped); a side's
-/// metric preview/<S>.<name>.png is viridis over the range the two sides share (the colour
-/// channel A over 0..1); preview/diff.<name>.png cool-warm over -m..m, m = max |B - A|; NaN
-/// is black. The metrics' previews are written for these channels:
-const std::vector<std::string> kPreviewMetrics = {"A", "nSamples", "tau0.volDist", "tau1.eyeDist", "maxValue"};
+/// The rays (OUTPUTS.md, summary.json's effective.camera, orthographic): pixel (x, y) is the
+/// ray from eye + right u + up v along forward, u = ((x + 1/2) / w * 2 - 1) halfWidth,
+/// v = (1 - (y + 1/2) / h * 2) halfWidth h / w; eyeDist is the distance along it.
+struct Rays
+{
+    explicit Rays(const Json& camera)
+    {
+        for (int k = 0; k < 3; ++k) {
+            eye[k] = camera["eye"][size_t(k)].get<double>();
+            forward[k] = camera["forward"][size_t(k)].get<double>();
+            right[k] = camera["right"][size_t(k)].get<double>();
+            up[k] = camera["up"][size_t(k)].get<double>();
+        }
+        width = camera["width"].get<int>();
+        height = camera["height"].get<int>();
+        halfWidth = camera["halfWidth"].get<double>();
+    }
+    openvdb::Vec3d at(int x, int y, double eyeDist) const
+    {
+        const double u = ((x + 0.5) / width * 2.0 - 1.0) * halfWidth;
+        const double v = (1.0 - (y + 0.5) / height * 2.0) * halfWidth * height / width;
+        return eye + right * u + up * v + forward * eyeDist;
+    }
+    openvdb::Vec3d eye, forward, right, up;
+    int width = 0, height = 0;
+    double halfWidth = 0.0;
+};
+
+/// Previews (OUTPUTS.md, "preview/"): <S>.png the sRGB-encoded colour (bare); for every side
+/// channel n but R, G, B a panel <S>.<n>.png through the side map (viridis) over min..max of
+/// both sides' values, and diff.<n>.png through cool-warm over [-m, m], m the 99th percentile
+/// (nearest rank) of |d| (the largest |d| when that is 0); a degenerate range maps every value
+/// to the map's middle. A pixel whose ray missed (either ray, for a difference) is black, a NaN
+/// where it met the volume is hatched. diff.luminance.png: Rec. 709 luminance of diff.R, G, B
+/// the same way; diff.signedRGB.png (titled): +R red, -R cyan, +G green, -G magenta, +B blue,
+/// -B yellow, full at the 99th percentile of the largest band |d|. Vector metrics: bare, a dot
+/// of a unit-range channel over 0..1 (viridis), a correlation over -1..1 (cool-warm).
+const vdbc::ColorMap kSideMap = vdbc::ColorMap::Viridis;
+const vdbc::ColorMap kDiffMap = vdbc::ColorMap::CoolWarm;
+bool hasPanel(const std::string& name) { return name != "R" && name != "G" && name != "B"; }
+const double kRobustPercentile = 99.0;
 
 } // namespace layout
 
 // ------------------------------------------------------------------------------------------
 
 const std::string kHipip = "volumes/hipip_ironProt_64x64x64_uint8.nhdr";
+const int kWidth = 40, kHeight = 32, kNumTau = 2;
+const double kFailAbove = 0.05;
 
 /// One compare run whose files every test below reads (run once for the suite).
 class OutputsReadBack : public ::testing::Test
@@ -159,68 +243,184 @@ Stats statsOf(const std::vector<float>& v)
     return s;
 }
 
-double jsonNumber(const Json& j) { return j.is_null() ? std::numeric_limits<double>::quiet_NaN() : j.get<double>(); }
+double jsonNumber(const Json& j) { return j.is_null() ? kNaN : j.get<double>(); }
+
+/// The channel names the run writes (its side channels, B - A, the vector metrics and masks;
+/// the top level with @a topLevel), from the documented lists.
+std::vector<std::string> expectedChannels(bool topLevel)
+{
+    std::vector<std::string> names;
+    if (topLevel) names = layout::kTopLevel;
+    for (const char* prefix : {"A.", "B.", "diff."}) {
+        for (const std::string& n : layout::sideChannels(kNumTau)) names.push_back(prefix + n);
+    }
+    for (const char* v : {"vec.dot.opacity.index", "vec.corr.data.index"}) {
+        names.push_back(v);
+        names.push_back(layout::maskOf(v));
+    }
+    return vdbc::test::sorted(names);
+}
+
+/// @a p times the matrix @a m (row vector, Imath's convention), with the homogeneous divide.
+openvdb::Vec3d times(const openvdb::Vec3d& p, const Imath::M44f& m)
+{
+    Imath::V3f out;
+    m.multVecMatrix(Imath::V3f(float(p[0]), float(p[1]), float(p[2])), out);
+    return openvdb::Vec3d(out.x, out.y, out.z);
+}
 
 } // namespace
 
-TEST_F(OutputsReadBack, DISABLED_ExrAttributesHoldTheSettings)
+TEST_F(OutputsReadBack, ExrAttributesHoldTheSettings)
 {
-    vdbc::StringAttributes attrs;
-    const vdbc::Image exr = vdbc::readExr(file(layout::kCompareExr), &attrs);
-    std::map<std::string, std::string> a(attrs.begin(), attrs.end());
-    EXPECT_EQ(a["vdbc.command"], "compare");
-    EXPECT_EQ(a["vdbc.A.volume"], kHipip);
-    EXPECT_EQ(a["vdbc.B.volume"], kHipip);
-    EXPECT_EQ(a["vdbc.A.spec"], "regular:recon=trilinear,value=data,step=0.5");
-    EXPECT_EQ(a["vdbc.B.spec"], "cellface:recon=trilinear,value=data");
-    EXPECT_EQ(std::stod(a["vdbc.tau0"]), 0.1);
-    EXPECT_EQ(std::stod(a["vdbc.tau1"]), 0.5);
-    EXPECT_EQ(a.count("vdbc.tau2"), 0u);
-    EXPECT_EQ(std::stod(a["vdbc.stopOpacity"]), 0.97);
-    EXPECT_EQ(std::stod(a["vdbc.opacityUnit"]), 1.0); // one voxel of hipip (spacing 1)
-    EXPECT_EQ(a["vdbc.direction"], "front-to-back");
-    EXPECT_EQ(a["vdbc.range"], "0,255"); // hipip's values span 0..255
-    EXPECT_EQ(a["vdbc.vectorMetrics"], "dot:opacity:index,corr:data:index");
-    EXPECT_EQ(std::stod(a["vdbc.vectorStop"]), 0.97); // defaults to the stop opacity
-    EXPECT_NE(a["vdbc.camera"].find("orthographic 40x32"), std::string::npos) << a["vdbc.camera"];
-    EXPECT_EQ(a.count("vdbc.metrics"), 0u); // written only for a subset of the metrics
-    // The pixels: 40 x 32, every channel FLOAT
-    EXPECT_EQ(exr.width, 40);
-    EXPECT_EQ(exr.height, 32);
+    const Json s = summary();
     Imf::InputFile in(file(layout::kCompareExr).c_str());
-    const Imath::Box2i dw = in.header().dataWindow();
-    EXPECT_EQ(dw.max.x - dw.min.x + 1, 40);
-    EXPECT_EQ(dw.max.y - dw.min.y + 1, 32);
-    int channels = 0;
-    for (auto it = in.header().channels().begin(); it != in.header().channels().end(); ++it, ++channels) {
+    const Imf::Header& h = in.header();
+    auto text = [&](const std::string& n) -> std::string {
+        const auto* a = h.findTypedAttribute<Imf::StringAttribute>(n);
+        return a ? a->value() : "(no string attribute " + n + ")";
+    };
+    auto number = [&](const std::string& n) -> double {
+        const auto* a = h.findTypedAttribute<Imf::FloatAttribute>(n);
+        return a ? double(a->value()) : kNaN;
+    };
+    auto integer = [&](const std::string& n) -> int {
+        const auto* a = h.findTypedAttribute<Imf::IntAttribute>(n);
+        return a ? a->value() : -1;
+    };
+    EXPECT_EQ(text("software"), "vdb_compare " + s["version"].get<std::string>());
+    EXPECT_EQ(text("comments"), "vdb_compare " + sArgs); // the command line but -o
+    // The tool's text settings as strings
+    EXPECT_EQ(text("vdbc.version"), s["version"].get<std::string>());
+    EXPECT_EQ(text("vdbc.command"), "compare");
+    EXPECT_EQ(text("vdbc.A.volume"), kHipip);
+    EXPECT_EQ(text("vdbc.B.volume"), kHipip);
+    EXPECT_EQ(text("vdbc.A.spec"), "regular:recon=trilinear,value=data,step=0.5");
+    EXPECT_EQ(text("vdbc.B.spec"), "cellface:recon=trilinear,value=data");
+    EXPECT_EQ(text("vdbc.direction"), "front-to-back");
+    EXPECT_EQ(text("vdbc.vectorMetrics"), "dot:opacity:index,corr:data:index");
+    EXPECT_EQ(text("vdbc.camera"), s["effective"]["camera"]["text"].get<std::string>());
+    EXPECT_EQ(text("vdbc.camera").rfind("orthographic 40x32 ", 0), 0u) << text("vdbc.camera");
+    EXPECT_EQ(text("vdbc.transferFunction"), s["effective"]["transferFunction"]["points"].get<std::string>());
+    // Its numbers typed: float, the image size int
+    EXPECT_EQ(number("vdbc.tau0"), double(0.1f));
+    EXPECT_EQ(number("vdbc.tau1"), double(0.5f));
+    EXPECT_EQ(number("vdbc.stopOpacity"), double(0.97f));
+    EXPECT_EQ(number("vdbc.vectorStop"), double(0.97f)); // defaults to the stop opacity
+    EXPECT_EQ(number("vdbc.opacityUnit"), 1.0);           // one voxel of hipip (spacing 1)
+    EXPECT_EQ(number("vdbc.rangeLo"), 0.0);               // hipip's values span 0..255
+    EXPECT_EQ(number("vdbc.rangeHi"), 255.0);
+    EXPECT_EQ(integer("vdbc.width"), kWidth);
+    EXPECT_EQ(integer("vdbc.height"), kHeight);
+    // Every vdbc.* attribute has its documented type, and there are no others (no vdbc.tau2,
+    // no vdbc.metrics: written only for a subset of the metrics, no vdbc.range: two floats)
+    std::set<std::string> seen;
+    for (auto it = h.begin(); it != h.end(); ++it) {
+        const std::string name = it.name();
+        if (name.rfind(layout::kAttributePrefix, 0) != 0) continue;
+        seen.insert(name);
+        const std::string type = it.attribute().typeName();
+        const char* documented = layout::isFloatAttribute(name)          ? "float"
+                                 : layout::kIntAttributes.count(name) ? "int"
+                                                                      : "string";
+        EXPECT_EQ(type, documented) << name;
+    }
+    EXPECT_EQ(seen, (std::set<std::string>{"vdbc.version", "vdbc.command", "vdbc.A.volume", "vdbc.B.volume",
+                                           "vdbc.A.spec", "vdbc.B.spec", "vdbc.camera", "vdbc.transferFunction",
+                                           "vdbc.opacityUnit", "vdbc.stopOpacity", "vdbc.direction",
+                                           "vdbc.vectorMetrics", "vdbc.vectorStop", "vdbc.tau0", "vdbc.tau1",
+                                           "vdbc.rangeLo", "vdbc.rangeHi", "vdbc.width", "vdbc.height"}));
+
+    // worldToCamera: the eye at the origin, right, up and forward the unit axes; worldToNDC:
+    // the image plane's centre (the orthographic eye) at (1/2, 1/2), its right edge at x = 1,
+    // its top edge at y = 0, every point of a ray at its pixel's centre
+    const auto* toCam = h.findTypedAttribute<Imf::M44fAttribute>("worldToCamera");
+    const auto* toNdc = h.findTypedAttribute<Imf::M44fAttribute>("worldToNDC");
+    ASSERT_TRUE(toCam && toNdc);
+    const layout::Rays rays(s["effective"]["camera"]);
+    const double tol = 1e-5 * rays.halfWidth; // float matrices, world coordinates ~ 100
+    auto expectNear = [&](const openvdb::Vec3d& got, const openvdb::Vec3d& want, const char* what) {
+        for (int k = 0; k < 3; ++k) EXPECT_NEAR(got[k], want[k], tol) << what << " [" << k << "]";
+    };
+    expectNear(times(rays.eye, toCam->value()), openvdb::Vec3d(0, 0, 0), "eye");
+    expectNear(times(rays.eye + rays.right, toCam->value()), openvdb::Vec3d(1, 0, 0), "right");
+    expectNear(times(rays.eye + rays.up, toCam->value()), openvdb::Vec3d(0, 1, 0), "up");
+    expectNear(times(rays.eye + rays.forward * 7.0, toCam->value()), openvdb::Vec3d(0, 0, 7), "forward");
+    const openvdb::Vec3d centre = times(rays.eye, toNdc->value());
+    EXPECT_NEAR(centre[0], 0.5, 1e-5);
+    EXPECT_NEAR(centre[1], 0.5, 1e-5);
+    EXPECT_NEAR(times(rays.eye + rays.right * rays.halfWidth, toNdc->value())[0], 1.0, 1e-5);
+    EXPECT_NEAR(times(rays.eye + rays.up * (rays.halfWidth * kHeight / kWidth), toNdc->value())[1], 0.0, 1e-5);
+    for (auto [x, y] : {std::pair{0, 0}, std::pair{39, 31}, std::pair{17, 5}}) {
+        const openvdb::Vec3d q = times(rays.at(x, y, 60.0), toNdc->value());
+        EXPECT_NEAR(q[0], (x + 0.5) / kWidth, 1e-5) << x << "," << y;
+        EXPECT_NEAR(q[1], (y + 0.5) / kHeight, 1e-5) << x << "," << y;
+    }
+
+    // The pixels: 40 x 32, one part, the documented channels, every one FLOAT (--exr-float),
+    // the top level the candidate side's colour bit for bit
+    const Imath::Box2i dw = h.dataWindow();
+    EXPECT_EQ(dw.max.x - dw.min.x + 1, kWidth);
+    EXPECT_EQ(dw.max.y - dw.min.y + 1, kHeight);
+    std::vector<std::string> names;
+    for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
+        names.push_back(it.name());
         EXPECT_EQ(it.channel().type, Imf::FLOAT) << it.name();
     }
-    EXPECT_EQ(channels, 3 * 17 + 4); // A, B, diff x 17 channels (two thresholds), 2 metrics + masks
+    EXPECT_EQ(vdbc::test::sorted(names), expectedChannels(true));
+    const vdbc::Image exr = vdbc::readExr(file(layout::kCompareExr));
+    for (const std::string& c : layout::kTopLevel) {
+        const std::vector<float>& top = exr.find(c)->data;
+        const std::vector<float>& side = exr.find(layout::kCandidate + "." + c)->data;
+        ASSERT_EQ(top.size(), side.size());
+        EXPECT_EQ(std::memcmp(top.data(), side.data(), top.size() * sizeof(float)), 0) << c;
+    }
 }
 
-TEST_F(OutputsReadBack, DISABLED_MetricsVdbGridsAreTheExrChannelsWithMetadataAndTransforms)
+TEST_F(OutputsReadBack, MetricsVdbGridsAreTheExrChannelsWithMetadataAndTransforms)
 {
-    vdbc::StringAttributes attrs;
-    const vdbc::Image exr = vdbc::readExr(file(layout::kCompareExr), &attrs);
+    const Json s = summary();
+    const vdbc::Image exr = vdbc::readExr(file(layout::kCompareExr));
+    Imf::InputFile in(file(layout::kCompareExr).c_str());
     openvdb::initialize();
     openvdb::io::File vdb(file(layout::kMetricsVdb));
     vdb.open(false);
-    // File metadata: the EXR's settings
+    // File metadata: the EXR's settings, as strings
     const openvdb::MetaMap::Ptr meta = vdb.getMetadata();
-    for (const auto& [key, value] : attrs) {
-        if (key.rfind(layout::kAttributePrefix, 0) != 0) continue;
-        EXPECT_EQ(meta->metaValue<std::string>(key), value) << key;
+    size_t settings = 0;
+    for (auto it = in.header().begin(); it != in.header().end(); ++it) {
+        const std::string key = it.name();
+        if (key.rfind(layout::kAttributePrefix, 0) != 0 || !layout::inFileMetadata(key)) continue;
+        SCOPED_TRACE(key);
+        ++settings;
+        const std::string value = meta->metaValue<std::string>(key);
+        if (const auto* f = dynamic_cast<const Imf::FloatAttribute*>(&it.attribute())) {
+            EXPECT_EQ(std::stof(value), f->value()) << value;
+        } else {
+            EXPECT_EQ(value, dynamic_cast<const Imf::StringAttribute&>(it.attribute()).value());
+        }
     }
-    size_t grids2d = 0;
+    const std::string range = meta->metaValue<std::string>("vdbc.range");
+    EXPECT_EQ(std::stof(range.substr(0, range.find(','))), in.header().typedAttribute<Imf::FloatAttribute>("vdbc.rangeLo").value());
+    EXPECT_EQ(std::stof(range.substr(range.find(',') + 1)), in.header().typedAttribute<Imf::FloatAttribute>("vdbc.rangeHi").value());
+    size_t vdbcMeta = 0;
+    for (auto it = meta->beginMeta(); it != meta->endMeta(); ++it) vdbcMeta += it->first.rfind(layout::kAttributePrefix, 0) == 0;
+    EXPECT_EQ(vdbcMeta, settings + 1); // and vdbc.range
+    EXPECT_GT(settings, 10u);
+
+    // --vdb-images: every channel but the top level, active exactly where the layout says,
+    // with the channel's value, bit for bit
+    std::vector<std::string> expectedGrids;
     for (const vdbc::Channel& c : exr.channels) {
+        if (layout::isTopLevel(c.name)) continue;
         SCOPED_TRACE(c.name);
+        expectedGrids.push_back(layout::gridName(c.name));
         const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(vdb.readGrid(layout::gridName(c.name)));
         ASSERT_TRUE(grid);
-        ++grids2d;
         EXPECT_EQ(grid->metaValue<std::string>(layout::kChannelMeta), c.name);
+        EXPECT_EQ(grid->getGridClass(), openvdb::GRID_UNKNOWN);
         EXPECT_EQ(grid->transform(), openvdb::math::Transform()) << grid->transform();
         EXPECT_EQ(grid->background(), 0.0f);
-        // Every pixel: active exactly where the layout says, with the channel's value, bit for bit
         auto acc = grid->getConstAccessor();
         uint64_t active = 0;
         for (int y = 0; y < exr.height; ++y) {
@@ -237,43 +437,100 @@ TEST_F(OutputsReadBack, DISABLED_MetricsVdbGridsAreTheExrChannelsWithMetadataAnd
             }
         }
         EXPECT_EQ(grid->activeVoxelCount(), active);
+        EXPECT_GT(active, 100u);
     }
-    // The hit grids: in hipip's index space (its transform), one count per ray that reached the
-    // threshold, at the voxel of its eye distance (checked per voxel in TestRayIntegrator.cpp)
+
+    // The hit grids, in hipip's index space (its transform): each ray that reached tau_i counts
+    // once at the voxel nearest its tau point, found here from the EXR's eyeDist along the
+    // summary's camera ray; B - A voxel by voxel where the sides differ
     const vdbc::Volume vol = vdbc::loadVolume(std::string(VDBC_SOURCE_DIR) + "/" + kHipip, {});
-    size_t grids3d = 0;
-    for (const std::string& side : layout::kSides) {
-        for (int i = 0; i < 2; ++i) {
+    const layout::Rays rays(s["effective"]["camera"]);
+    for (int i = 0; i < kNumTau; ++i) {
+        std::map<std::string, openvdb::FloatGrid::Ptr> grids;
+        for (const char* side : {"A", "B", "diff"}) {
             SCOPED_TRACE(layout::hitGridName(side, i));
-            const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(vdb.readGrid(layout::hitGridName(side, i)));
-            ASSERT_TRUE(grid);
-            ++grids3d;
-            EXPECT_EQ(grid->transform(), vol.grid->transform());
-            double total = 0.0;
-            for (auto it = grid->cbeginValueOn(); it; ++it) {
-                total += *it;
-                EXPECT_TRUE(vol.isBBox.isInside(it.getCoord())) << it.getCoord();
-            }
-            double reached = 0.0;
-            for (float r : exr.find(side + ".tau" + std::to_string(i) + ".reached")->data) reached += r;
-            EXPECT_EQ(total, reached);
-            EXPECT_GT(total, 50.0);
+            expectedGrids.push_back(layout::hitGridName(side, i));
+            auto g = openvdb::gridPtrCast<openvdb::FloatGrid>(vdb.readGrid(layout::hitGridName(side, i)));
+            ASSERT_TRUE(g);
+            EXPECT_EQ(g->getGridClass(), std::string(side) == "diff" ? openvdb::GRID_UNKNOWN : openvdb::GRID_FOG_VOLUME);
+            EXPECT_EQ(g->transform(), vol.grid->transform());
+            EXPECT_EQ(g->metaValue<std::string>("vdbc_side"), layout::hitSideMeta(side));
+            EXPECT_EQ(g->metaValue<std::string>("vdbc_metric"), "tau" + std::to_string(i) + ".hits");
+            EXPECT_EQ(g->metaValue<float>("vdbc_threshold"), float(s["effective"]["thresholds"][size_t(i)].get<double>()));
+            EXPECT_EQ(g->metaValue<int32_t>("vdbc_threshold_index"), i);
+            EXPECT_EQ(g->metaValue<std::string>("vdbc_unit"), "rays");
+            EXPECT_FALSE(g->metaValue<std::string>("vdbc_description").empty());
+            grids[side] = g;
         }
+        for (const std::string& side : layout::kSides) {
+            SCOPED_TRACE(layout::hitGridName(side, i));
+            const std::string tau = side + ".tau" + std::to_string(i);
+            const std::vector<float>& reached = exr.find(tau + ".reached")->data;
+            const std::vector<float>& eyeDist = exr.find(tau + ".eyeDist")->data;
+            std::map<openvdb::Coord, int> expected;
+            int rays_ = 0, ambiguous = 0;
+            for (int y = 0; y < kHeight; ++y) {
+                for (int x = 0; x < kWidth; ++x) {
+                    const size_t p = size_t(y) * kWidth + size_t(x);
+                    if (reached[p] != 1.0f) continue;
+                    ++rays_;
+                    const openvdb::Vec3d ijk = vol.grid->transform().worldToIndex(rays.at(x, y, eyeDist[p]));
+                    bool nearHalf = false;
+                    for (int k = 0; k < 3; ++k) nearHalf |= std::abs(ijk[k] - std::floor(ijk[k]) - 0.5) < 1e-3;
+                    if (nearHalf) {
+                        ++ambiguous; // (the float eyeDist cannot say which voxel is nearest)
+                        continue;
+                    }
+                    ++expected[openvdb::Coord::round(ijk)];
+                }
+            }
+            EXPECT_GT(rays_, 50);
+            EXPECT_LT(ambiguous, rays_ / 10);
+            double total = 0.0;
+            for (auto it = grids[side]->cbeginValueOn(); it; ++it) total += *it;
+            EXPECT_EQ(total, double(rays_));
+            auto acc = grids[side]->getConstAccessor();
+            for (const auto& [voxel, n] : expected) {
+                EXPECT_GE(acc.getValue(voxel), float(n)) << voxel; // ambiguous rays may add one
+                EXPECT_TRUE(acc.isValueOn(voxel)) << voxel;
+            }
+            if (ambiguous == 0) {
+                EXPECT_EQ(grids[side]->activeVoxelCount(), expected.size());
+            }
+        }
+        // diff = B - A, active exactly where that is not 0
+        std::set<openvdb::Coord> voxels;
+        for (const std::string& side : layout::kSides) {
+            for (auto it = grids[side]->cbeginValueOn(); it; ++it) voxels.insert(it.getCoord());
+        }
+        auto a = grids["A"]->getConstAccessor(), b = grids["B"]->getConstAccessor(), d = grids["diff"]->getConstAccessor();
+        size_t differ = 0;
+        for (const openvdb::Coord& c : voxels) {
+            const float want = b.getValue(c) - a.getValue(c);
+            EXPECT_EQ(d.isValueOn(c), want != 0.0f) << c;
+            if (want != 0.0f) {
+                EXPECT_EQ(d.getValue(c), want) << c;
+            }
+            differ += want != 0.0f;
+        }
+        EXPECT_EQ(grids["diff"]->activeVoxelCount(), differ);
+        EXPECT_GT(differ, 0u);
     }
-    EXPECT_EQ(vdbc::test::gridNames(file(layout::kMetricsVdb)).size(), grids2d + grids3d);
+    EXPECT_EQ(vdbc::test::gridNames(file(layout::kMetricsVdb)), vdbc::test::sorted(expectedGrids));
     vdb.close();
 }
 
-TEST_F(OutputsReadBack, DISABLED_SummaryJsonStatisticsAreTheExrsChannels)
+TEST_F(OutputsReadBack, SummaryJsonStatisticsAreTheExrsChannels)
 {
     const vdbc::Image exr = vdbc::readExr(file(layout::kCompareExr));
     const Json s = summary();
     int checked = 0;
     for (const vdbc::Channel& c : exr.channels) {
-        if (c.name.rfind("vec.mask.", 0) == 0) continue; // the masks have no statistics
+        // (the masks have no statistics; the top level is B's colour)
+        if (c.name.rfind("vec.mask.", 0) == 0 || layout::isTopLevel(c.name)) continue;
         SCOPED_TRACE(c.name);
         const Json& j = layout::statsOf(s, c.name);
-        ASSERT_FALSE(j.is_null());
+        ASSERT_TRUE(j.is_object());
         const Stats e = statsOf(c.data);
         EXPECT_EQ(j["count"].get<uint64_t>(), e.count);
         if (e.count == 0) {
@@ -285,22 +542,26 @@ TEST_F(OutputsReadBack, DISABLED_SummaryJsonStatisticsAreTheExrsChannels)
         EXPECT_NEAR(jsonNumber(j["mean"]), e.sum / double(e.count), 1e-12 * std::max(1.0, std::abs(e.max)));
         ++checked;
     }
-    EXPECT_GE(checked, 3 * 17 - 3); // all but channels without a finite value
+    EXPECT_EQ(checked, 3 * 17 + 2); // every channel has a finite value here
+    EXPECT_EQ(s["sides"]["A"]["metrics"].size(), 17u);
+    EXPECT_EQ(s["vectorMetrics"]["metrics"].size(), 2u);
+    EXPECT_EQ(s["vectorMetrics"]["stopOpacity"].get<double>(), 0.97);
+
     // The image difference over R, G, B, A: sums of |d| and d^2 over 4 n values, the first
-    // largest |d| in pixel order (R, G, B, A within a pixel), the pixels whose largest |d|
-    // exceeds --fail-above 0.05, PSNR 10 log10(1 / MSE)
+    // largest |d| in pixel order (R, G, B, A within a pixel), PSNR 10 log10(1 / MSE)
     const char* rgba[] = {"R", "G", "B", "A"};
     double sumSq = 0.0, sumAbs = 0.0, maxAbs = 0.0;
-    int maxX = -1, maxY = -1, over = 0;
+    int maxX = -1, maxY = -1;
     std::string maxChannel;
+    // and per pixel the largest |d| of the four (what the image gates read, docs/GATES.md)
+    std::vector<double> pixelMax(exr.pixelCount(), 0.0);
     for (size_t p = 0; p < exr.pixelCount(); ++p) {
-        double pixelMax = 0.0;
         for (const char* ch : rgba) {
             const double d = std::abs(double(exr.find(std::string("diff.") + ch)->data[p]));
             EXPECT_EQ(float(d), std::abs(exr.find(std::string("B.") + ch)->data[p] - exr.find(std::string("A.") + ch)->data[p]));
             sumSq += d * d;
             sumAbs += d;
-            pixelMax = std::max(pixelMax, d);
+            pixelMax[p] = std::max(pixelMax[p], d);
             if (d > maxAbs) {
                 maxAbs = d;
                 maxX = int(p % size_t(exr.width));
@@ -308,7 +569,6 @@ TEST_F(OutputsReadBack, DISABLED_SummaryJsonStatisticsAreTheExrsChannels)
                 maxChannel = ch;
             }
         }
-        over += pixelMax > 0.05;
     }
     const double n = 4.0 * double(exr.pixelCount());
     const Json& im = s["difference"]["image"];
@@ -318,127 +578,355 @@ TEST_F(OutputsReadBack, DISABLED_SummaryJsonStatisticsAreTheExrsChannels)
     EXPECT_EQ(im["maxPixel"], Json({maxX, maxY}));
     EXPECT_EQ(im["maxChannel"], maxChannel);
     EXPECT_NEAR(im["psnr"].get<double>(), 10.0 * std::log10(n / sumSq), 1e-9);
-    EXPECT_EQ(im["pixelsOverFail"].get<int>(), over);
-    EXPECT_GT(over, 0);
-    EXPECT_EQ(im["failAbove"].get<double>(), 0.05);
-    EXPECT_EQ(s["exitCode"].get<int>(), 1);
+
+    // --fail-above 0.05 is --fail 0.05 and --warn 0.05: a pixel is over when its largest |d|
+    // exceeds 0.05; both gates trip, the failure decides (exit code 2)
+    int over = 0;
+    double sumMax = 0.0, minMax = std::numeric_limits<double>::infinity();
+    for (double m : pixelMax) over += m > kFailAbove, sumMax += m, minMax = std::min(minMax, m);
+    ASSERT_GT(over, 0);
+    const Json& gates = s["gates"];
+    EXPECT_EQ(gates["result"], "FAILURE");
+    EXPECT_EQ(gates["exitCode"].get<int>(), 2);
+    EXPECT_EQ(s["exitCode"].get<int>(), 2);
+    ASSERT_EQ(gates["gates"].size(), 2u);
+    const char* levels[] = {"failure", "warning"};
+    const char* results[] = {"FAILURE", "WARNING"};
+    const char* texts[] = {"image --fail 0.05", "image --warn 0.05"};
+    const layout::Rays rays(s["effective"]["camera"]);
+    for (size_t g = 0; g < 2; ++g) {
+        const Json& gate = gates["gates"][g];
+        SCOPED_TRACE(texts[g]);
+        EXPECT_EQ(gate["text"], texts[g]);
+        EXPECT_EQ(gate["metric"], "image");
+        EXPECT_EQ(gate["level"], levels[g]);
+        EXPECT_EQ(gate["result"], results[g]);
+        EXPECT_EQ(gate["threshold"].get<double>(), kFailAbove);
+        EXPECT_EQ(gate["pixels"].get<int>(), kWidth * kHeight);
+        EXPECT_EQ(gate["over"].get<int>(), over);
+        EXPECT_NEAR(gate["percent"].get<double>(), 100.0 * over / (kWidth * kHeight), 1e-12);
+        EXPECT_TRUE(gate["countTripped"].get<bool>());
+        EXPECT_EQ(gate["worst"]["value"].get<double>(), maxAbs);
+        EXPECT_EQ(gate["worst"]["pixel"], Json({maxX, maxY}));
+        EXPECT_EQ(gate["worst"]["channel"], maxChannel);
+        EXPECT_EQ(gate["stats"]["count"].get<int>(), kWidth * kHeight);
+        EXPECT_EQ(gate["stats"]["min"].get<double>(), minMax);
+        EXPECT_EQ(gate["stats"]["max"].get<double>(), maxAbs);
+        EXPECT_NEAR(gate["stats"]["mean"].get<double>(), sumMax / (kWidth * kHeight), 1e-15);
+        // The world position of the worst pixel's tau0 point on each side
+        for (const std::string& side : layout::kSides) {
+            const float t = exr.find(side + ".tau0.eyeDist")->data[size_t(maxY * kWidth + maxX)];
+            ASSERT_TRUE(std::isfinite(t));
+            const openvdb::Vec3d w = rays.at(maxX, maxY, t);
+            for (int k = 0; k < 3; ++k) EXPECT_NEAR(gate["worst"]["world" + side][size_t(k)].get<double>(), w[k], 1e-4) << side;
+        }
+    }
+    EXPECT_EQ(gates["line"].get<std::string>().rfind("FAILURE: image --fail 0.05: " + std::to_string(over) + " pixels", 0), 0u)
+        << gates["line"];
+
     // The settings as resolved
-    EXPECT_EQ(s["effective"]["resolution"], Json({40, 32}));
+    EXPECT_EQ(s["command"], "compare");
+    EXPECT_EQ(s["effective"]["resolution"], Json({kWidth, kHeight}));
     EXPECT_EQ(s["effective"]["thresholds"], Json({0.1, 0.5}));
     EXPECT_EQ(s["effective"]["range"], Json({0.0, 255.0}));
     EXPECT_EQ(s["effective"]["stopOpacity"].get<double>(), 0.97);
-    EXPECT_EQ(s["sides"]["B"]["spec"], "cellface:recon=trilinear,value=data");
-    // The files written, each of which exists
-    int files = 0;
+    EXPECT_EQ(s["effective"]["camera"]["projection"], "orthographic");
+    EXPECT_EQ(s["sides"]["B"]["spec"]["canonical"], "cellface:recon=trilinear,value=data");
+    EXPECT_EQ(s["sides"]["A"]["spec"]["keys"]["step"].get<double>(), 0.5);
+    // The files written: each exists, and every file of the folder is listed once
+    std::set<std::string> listed;
     for (const Json& f : s["files"]) {
-        EXPECT_TRUE(fs::exists(file(f.get<std::string>()))) << f;
-        ++files;
+        EXPECT_TRUE(fs::is_regular_file(file(f.get<std::string>()))) << f;
+        EXPECT_TRUE(listed.insert(f.get<std::string>()).second) << f;
     }
-    EXPECT_GT(files, 10);
+    std::set<std::string> present;
+    for (const auto& e : fs::recursive_directory_iterator(sDir->path())) {
+        if (e.is_regular_file()) present.insert(fs::relative(e.path(), sDir->path()).string());
+    }
+    EXPECT_EQ(listed, present);
 }
 
-TEST_F(OutputsReadBack, DISABLED_StdoutTableIsTheSummarysStatistics)
+namespace {
+
+/// The numbers of a line of the stdout table after its first word ("nan" for NaN).
+std::vector<double> numbersOf(std::istringstream& words)
 {
-    // "metric A min A max A mean B min ... B-A mean" rows: each of the 9 numbers is the
-    // summary's, to the table's 5 significant digits; then the image line
+    std::vector<double> cells;
+    for (std::string w; words >> w;) cells.push_back(w == "nan" ? kNaN : std::stod(w));
+    return cells;
+}
+
+/// @a got is @a expected to the table's 5 significant digits (NaN as NaN).
+void expectFiveDigits(double got, double expected, const std::string& what)
+{
+    if (std::isnan(expected)) {
+        EXPECT_TRUE(std::isnan(got)) << what;
+    } else {
+        EXPECT_NEAR(got, expected, 6e-5 * std::abs(expected)) << what;
+    }
+}
+
+} // namespace
+
+TEST_F(OutputsReadBack, StdoutTableIsTheSummarysStatistics)
+{
+    // The sides, then "metric A min A max A mean B min ... B-A mean" and a row per channel in
+    // the documented order, each of its 9 numbers the summary's to 5 significant digits; the
+    // image line; the gates; the sample vectors; the verdict last
     const Json s = summary();
-    std::istringstream out(sRun->output);
-    int rows = 0;
-    bool header = false;
-    for (std::string line; std::getline(out, line);) {
+    std::vector<std::string> lines;
+    {
+        std::istringstream out(sRun->output);
+        for (std::string line; std::getline(out, line);) lines.push_back(line);
+    }
+    auto hasLine = [&](const std::string& line) { return std::find(lines.begin(), lines.end(), line) != lines.end(); };
+    auto lineStarting = [&](const std::string& start) -> std::string {
+        for (const std::string& l : lines)
+            if (l.rfind(start, 0) == 0) return l;
+        ADD_FAILURE() << "no line starting '" << start << "' in\n" << sRun->output;
+        return "";
+    };
+    for (const std::string& side : layout::kSides) {
+        const std::string line = side + ": " + kHipip + "  " + s["sides"][side]["spec"]["canonical"].get<std::string>();
+        EXPECT_TRUE(hasLine(line)) << line << "\n" << sRun->output;
+    }
+    const size_t header = size_t(std::find_if(lines.begin(), lines.end(),
+                                              [](const std::string& l) { return l.rfind("metric ", 0) == 0; }) -
+                                 lines.begin());
+    ASSERT_LT(header, lines.size()) << sRun->output;
+    {
+        std::istringstream words(lines[header]);
+        std::vector<std::string> heads;
+        for (std::string w; words >> w;) heads.push_back(w);
+        EXPECT_EQ(heads, (std::vector<std::string>{"metric", "A", "min", "A", "max", "A", "mean", "B", "min", "B", "max",
+                                                   "B", "mean", "B-A", "min", "B-A", "max", "B-A", "mean"}));
+    }
+    const std::vector<std::string> names = layout::sideChannels(kNumTau);
+    ASSERT_LT(header + names.size(), lines.size());
+    for (size_t r = 0; r < names.size(); ++r) {
+        const std::string& line = lines[header + 1 + r];
+        SCOPED_TRACE(line);
         std::istringstream words(line);
         std::string name;
         words >> name;
-        if (name == "metric") {
-            header = true;
-            continue;
-        }
-        if (!header || name.empty() || !s["sides"]["A"]["metrics"].contains(name)) continue;
-        SCOPED_TRACE(line);
-        std::vector<double> cells;
-        for (std::string w; words >> w;) cells.push_back(w == "nan" ? std::numeric_limits<double>::quiet_NaN() : std::stod(w));
+        ASSERT_EQ(name, names[r]);
+        const std::vector<double> cells = numbersOf(words);
         ASSERT_EQ(cells.size(), 9u);
         const Json* parts[3] = {&s["sides"]["A"]["metrics"][name], &s["sides"]["B"]["metrics"][name],
                                 &s["difference"]["metrics"][name]};
+        const char* keys[3] = {"min", "max", "mean"};
         for (int k = 0; k < 3; ++k) {
-            const char* keys[3] = {"min", "max", "mean"};
             for (int m = 0; m < 3; ++m) {
-                const double expected = jsonNumber((*parts[k])[keys[m]]);
-                const double got = cells[size_t(3 * k + m)];
-                if (std::isnan(expected)) {
-                    EXPECT_TRUE(std::isnan(got)) << keys[m];
-                } else {
-                    EXPECT_NEAR(got, expected, 6e-5 * std::abs(expected) + 1e-300) << k << " " << keys[m];
-                }
+                expectFiveDigits(cells[size_t(3 * k + m)], jsonNumber((*parts[k])[keys[m]]),
+                                 std::to_string(k) + " " + keys[m]);
             }
         }
-        ++rows;
     }
-    EXPECT_EQ(rows, 17);
+    // "image B-A over RGBA: RMS r  mean |d| m  max |d| x at (X,Y) C  PSNR p dB"
     const Json& im = s["difference"]["image"];
-    const size_t at = sRun->output.find("image B-A over RGBA: RMS ");
-    ASSERT_NE(at, std::string::npos) << sRun->output;
-    EXPECT_NEAR(std::stod(sRun->output.substr(at + 25)), im["rms"].get<double>(), 1e-5 * im["rms"].get<double>());
-    std::ostringstream maxAt;
-    maxAt << "at (" << im["maxPixel"][0].get<int>() << "," << im["maxPixel"][1].get<int>() << ") "
-          << im["maxChannel"].get<std::string>();
-    EXPECT_NE(sRun->output.find(maxAt.str()), std::string::npos) << maxAt.str() << "\n" << sRun->output;
-    EXPECT_NE(sRun->output.find("pixels over --fail-above 0.05: " + std::to_string(im["pixelsOverFail"].get<int>())),
-              std::string::npos);
+    {
+        const std::string line = lineStarting("image B-A over RGBA: RMS ");
+        std::istringstream words(line.substr(25));
+        double rms = 0, meanAbs = 0, maxAbs = 0, psnr = 0;
+        std::string w1, w2, w3, w4, at, pixel, channel, w5;
+        words >> rms >> w1 >> w2 >> meanAbs >> w3 >> w4 >> maxAbs >> at >> pixel >> channel >> w5 >> psnr;
+        expectFiveDigits(rms, im["rms"].get<double>(), "rms");
+        expectFiveDigits(meanAbs, im["meanAbs"].get<double>(), "mean |d|");
+        expectFiveDigits(maxAbs, im["maxAbs"].get<double>(), "max |d|");
+        EXPECT_EQ(pixel, "(" + std::to_string(im["maxPixel"][0].get<int>()) + "," +
+                             std::to_string(im["maxPixel"][1].get<int>()) + ")");
+        EXPECT_EQ(channel, im["maxChannel"].get<std::string>());
+        EXPECT_NEAR(psnr, im["psnr"].get<double>(), 1e-3 * im["psnr"].get<double>());
+    }
+    // "gates", then per gate "  RESULT  TEXT: N pixels (P%) over T, ..."
+    for (const Json& g : s["gates"]["gates"]) {
+        const std::string line = lineStarting("  " + g["result"].get<std::string>());
+        EXPECT_NE(line.find(g["text"].get<std::string>() + ": " + std::to_string(g["over"].get<int>()) + " pixels ("),
+                  std::string::npos) << line;
+    }
+    // The sample vectors: name, min, max, mean, rays
+    for (const auto& [name, v] : s["vectorMetrics"]["metrics"].items()) {
+        std::istringstream words(lineStarting(name + " "));
+        std::string first;
+        words >> first;
+        const std::vector<double> cells = numbersOf(words);
+        ASSERT_EQ(cells.size(), 4u) << name;
+        expectFiveDigits(cells[0], jsonNumber(v["min"]), name + " min");
+        expectFiveDigits(cells[1], jsonNumber(v["max"]), name + " max");
+        expectFiveDigits(cells[2], jsonNumber(v["mean"]), name + " mean");
+        EXPECT_EQ(cells[3], v["count"].get<double>()) << name;
+    }
+    // The verdict, last
+    std::string last;
+    for (auto it = lines.rbegin(); it != lines.rend() && last.empty(); ++it) last = *it;
+    EXPECT_EQ(last, s["gates"]["line"].get<std::string>());
 }
 
-TEST_F(OutputsReadBack, DISABLED_PreviewPixelsAreTheirChannelThroughTheColourMap)
+namespace {
+
+/// The colour of a Value pixel @a v of a map over [lo, hi] (the middle when the range is
+/// degenerate; saturated outside it).
+std::vector<int> expectedColour(vdbc::ColorMap map, double lo, double hi, float v)
+{
+    if (!(hi > lo)) return mapped(map, 0.5);
+    return mapped(map, std::clamp((double(v) - lo) / (hi - lo), 0.0, 1.0));
+}
+
+/// The nearest-rank @a percentile of |v| over @a values where @a valid; the largest |v| when
+/// that is 0.
+double robustMagnitude(const std::vector<float>& values, const std::function<bool(size_t)>& valid)
+{
+    std::vector<double> mags;
+    for (size_t p = 0; p < values.size(); ++p) {
+        if (valid(p) && std::isfinite(values[p])) mags.push_back(std::abs(double(values[p])));
+    }
+    if (mags.empty()) return 0.0;
+    std::sort(mags.begin(), mags.end());
+    const size_t rank = std::max<size_t>(1, size_t(std::ceil(layout::kRobustPercentile / 100.0 * double(mags.size()))));
+    return mags[rank - 1] > 0.0 ? mags[rank - 1] : mags.back();
+}
+
+/// The counts of the kinds of pixels a picture was checked on.
+struct PixelKinds
+{
+    int values = 0, hatched = 0, black = 0;
+};
+
+} // namespace
+
+TEST_F(OutputsReadBack, PreviewPixelsAreTheirChannelThroughTheColourMap)
 {
     const vdbc::Image exr = vdbc::readExr(file(layout::kCompareExr));
-    const Json s = summary();
     const size_t n = exr.pixelCount();
-    auto expectPng = [&](const std::string& name, const std::function<void(size_t, uint8_t[3])>& colour) {
+    const int w = exr.width, h = exr.height;
+    auto channel = [&](const std::string& name) -> const std::vector<float>& { return exr.find(name)->data; };
+    auto hitAny = [&](size_t p) { return layout::hit(exr, "A", p) || layout::hit(exr, "B", p); };
+    // Every pixel of the picture of preview/NAME.png (bare, or in a panel) against @a expected,
+    // which says what kind of pixel it is (0 a value, 1 hatched, 2 black) and by how much a
+    // byte may differ (1 where the exact value is within 1e-3 of a rounding tie)
+    using Expected = std::function<std::vector<int>(size_t, int&, int&)>;
+    auto expectPicture = [&](const std::string& name, bool panel, const Expected& expected) {
         SCOPED_TRACE(name);
+        PixelKinds kinds;
         const vdbc::Rgb8Image png = vdbc::readPng(file("preview/" + name + ".png"));
-        ASSERT_EQ(png.width, exr.width);
-        ASSERT_EQ(png.height, exr.height);
-        int differ = 0, nonBlack = 0;
-        for (size_t p = 0; p < n; ++p) {
-            uint8_t e[3];
-            colour(p, e);
-            for (int k = 0; k < 3; ++k) differ += png.rgb[3 * p + size_t(k)] != e[k];
-            nonBlack += e[0] || e[1] || e[2];
+        const bool sized = panel ? png.width >= w + 2 * vdbc::kPanelMargin && png.height >= h + vdbc::kTitleHeight
+                                 : png.width == w && png.height == h;
+        if (!sized) {
+            ADD_FAILURE() << png.width << "x" << png.height;
+            return kinds;
+        }
+        int differ = 0;
+        for (int y = 0; y < h; ++y) {
+            for (int x = 0; x < w; ++x) {
+                int kind = 0, slack = 0;
+                const std::vector<int> e = expected(size_t(y * w + x), kind, slack);
+                const std::vector<int> got = panel ? panelPixel(png, x, y) : vdbc::test::pixel(png, x, y);
+                bool same = true;
+                for (int k = 0; k < 3; ++k) same &= std::abs(got[size_t(k)] - e[size_t(k)]) <= slack;
+                if (!same && differ++ < 3) {
+                    ADD_FAILURE() << "pixel " << x << "," << y << ": " << got[0] << " " << got[1] << " " << got[2]
+                                  << ", expected " << e[0] << " " << e[1] << " " << e[2];
+                }
+                (kind == 0 ? kinds.values : kind == 1 ? kinds.hatched : kinds.black)++;
+            }
         }
         EXPECT_EQ(differ, 0);
-        EXPECT_GT(nonBlack, 0);
+        EXPECT_GT(kinds.values, 20);
+        return kinds;
     };
-    // Colour previews: premultiplied R, G, B rounded to 8 bits
+    auto hatch = [](size_t p, int w_) {
+        const uint8_t* c = vdbc::hatchColour(int(p % size_t(w_)), int(p / size_t(w_)));
+        return std::vector<int>{c[0], c[1], c[2]};
+    };
+    const std::vector<int> black = {0, 0, 0};
+
+    // The colour images: the sRGB formula (IEC 61966-2-1) of the clamped linear colour
     for (const std::string& side : layout::kSides) {
-        const float *r = exr.find(side + ".R")->data.data(), *g = exr.find(side + ".G")->data.data(),
-                    *b = exr.find(side + ".B")->data.data();
-        expectPng(side, [&](size_t p, uint8_t e[3]) {
-            const float c[3] = {r[p], g[p], b[p]};
-            for (int k = 0; k < 3; ++k) e[k] = uint8_t(std::lround(std::min(std::max(double(c[k]), 0.0), 1.0) * 255.0));
+        expectPicture(side, false, [&](size_t p, int& kind, int& slack) {
+            std::vector<int> e;
+            for (const char* c : {".R", ".G", ".B"}) {
+                const double v = std::clamp(double(channel(side + c)[p]), 0.0, 1.0);
+                const double byte = 255.0 * (v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055);
+                e.push_back(int(std::lround(byte)));
+                if (std::abs(byte - std::floor(byte) - 0.5) < 1e-3) slack = 1;
+            }
+            kind = e == black ? 2 : 0;
+            return e;
         });
     }
-    for (const std::string& metric : layout::kPreviewMetrics) {
-        // Each side through viridis over the range of both (0..1 for the opacity)
-        const Json& a = s["sides"]["A"]["metrics"][metric];
-        const Json& b = s["sides"]["B"]["metrics"][metric];
-        double lo = std::min(jsonNumber(a["min"]), jsonNumber(b["min"]));
-        double hi = std::max(jsonNumber(a["max"]), jsonNumber(b["max"]));
-        if (metric == "A") lo = 0.0, hi = 1.0;
+    // Every metric panel of each side, over the range both sides share, and of B - A
+    int panels = 0, hatchedPanels = 0;
+    for (const std::string& name : layout::sideChannels(kNumTau)) {
+        if (!layout::hasPanel(name)) continue;
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
         for (const std::string& side : layout::kSides) {
-            const std::vector<float>& v = exr.find(side + "." + metric)->data;
-            expectPng(side + "." + metric, [&](size_t p, uint8_t e[3]) {
-                const float flo = float(lo), fhi = float(hi);
-                vdbc::colorMapLookup(vdbc::ColorMap::Sequential,
-                                     float((double(v[p]) - double(flo)) / (double(fhi) - double(flo))), e);
-            });
+            const std::vector<float>& v = channel(side + "." + name);
+            for (size_t p = 0; p < n; ++p) {
+                if (!layout::hit(exr, side, p) || !std::isfinite(v[p])) continue;
+                lo = std::min(lo, double(v[p]));
+                hi = std::max(hi, double(v[p]));
+            }
         }
-        // The difference through cool-warm, symmetric about 0
-        const Json& d = s["difference"]["metrics"][metric];
-        const double m = std::max(std::abs(jsonNumber(d["min"])), std::abs(jsonNumber(d["max"])));
-        const std::vector<float>& v = exr.find("diff." + metric)->data;
-        expectPng("diff." + metric, [&](size_t p, uint8_t e[3]) {
-            const float fm = float(m);
-            vdbc::colorMapLookup(vdbc::ColorMap::Diverging,
-                                 float((double(v[p]) + double(fm)) / (2.0 * double(fm))), e);
+        for (const std::string& side : layout::kSides) {
+            const std::vector<float>& v = channel(side + "." + name);
+            const PixelKinds k = expectPicture(side + "." + name, true, [&](size_t p, int& kind, int&) {
+                if (!layout::hit(exr, side, p)) return kind = 2, black;
+                if (std::isnan(v[p])) return kind = 1, hatch(p, w);
+                return expectedColour(layout::kSideMap, lo, hi, v[p]);
+            });
+            EXPECT_GT(k.black, 50);
+            hatchedPanels += k.hatched > 0;
+            ++panels;
+        }
+        const std::vector<float>& d = channel("diff." + name);
+        const double m = robustMagnitude(d, hitAny);
+        expectPicture("diff." + name, true, [&](size_t p, int& kind, int&) {
+            if (!hitAny(p)) return kind = 2, black;
+            if (std::isnan(d[p])) return kind = 1, hatch(p, w);
+            return expectedColour(layout::kDiffMap, -m, m, d[p]);
+        });
+        ++panels;
+    }
+    EXPECT_EQ(panels, 3 * 14);
+    EXPECT_GE(hatchedPanels, 2 * 6); // the tau channels (samples, eyeDist, volDist) of both sides
+    // The luminance difference, the same way
+    std::vector<float> luma(n);
+    for (size_t p = 0; p < n; ++p) {
+        luma[p] = 0.2126f * channel("diff.R")[p] + 0.7152f * channel("diff.G")[p] + 0.0722f * channel("diff.B")[p];
+    }
+    const double ml = robustMagnitude(luma, hitAny);
+    expectPicture("diff.luminance", true, [&](size_t p, int& kind, int&) {
+        if (!hitAny(p)) return kind = 2, black;
+        return expectedColour(layout::kDiffMap, -ml, ml, luma[p]);
+    });
+    // The signed RGB difference: each band's |d| / scale to its hue (sign and band), summed
+    std::vector<float> bandMax(n);
+    for (size_t p = 0; p < n; ++p) {
+        bandMax[p] = std::max({std::abs(channel("diff.R")[p]), std::abs(channel("diff.G")[p]), std::abs(channel("diff.B")[p])});
+    }
+    const double scale = robustMagnitude(bandMax, hitAny);
+    ASSERT_GT(scale, 0.0);
+    expectPicture("diff.signedRGB", true, [&](size_t p, int& kind, int&) {
+        double rgb[3] = {0, 0, 0};
+        const char* bands[3] = {"diff.R", "diff.G", "diff.B"};
+        for (int b = 0; b < 3; ++b) {
+            const double d = channel(bands[b])[p] / scale;
+            if (std::isnan(d)) return kind = 2, black;
+            for (int k = 0; k < 3; ++k) rgb[k] += d > 0 ? (k == b ? d : 0.0) : (k == b ? 0.0 : -d);
+        }
+        std::vector<int> e;
+        for (double c : rgb) e.push_back(int(std::lround(std::min(c, 1.0) * 255.0)));
+        kind = e == black ? 2 : 0;
+        return e;
+    });
+    // The vector metrics (NaN black): the dot product of opacities over 0..1, the correlation
+    // over -1..1
+    for (auto [metric, map, lo] : {std::tuple{"vec.dot.opacity.index", layout::kSideMap, 0.0},
+                                   std::tuple{"vec.corr.data.index", layout::kDiffMap, -1.0}}) {
+        const std::vector<float>& v = channel(metric);
+        expectPicture(metric, false, [&, map = map, lo = lo](size_t p, int& kind, int&) {
+            if (std::isnan(v[p])) return kind = 2, black;
+            return expectedColour(map, lo, 1.0, v[p]);
         });
     }
 }
@@ -456,23 +944,27 @@ Json resultOf(Json s)
 
 } // namespace
 
-TEST(OutputsReadBackThreads, DISABLED_MoreThreadsThanCoresGiveTheSameFiles)
+TEST(OutputsReadBackThreads, MoreThreadsThanCoresGiveTheSameFiles)
 {
     // --threads 1 against --threads 7 (this machine and CI have 2 cores): every file the same,
-    // metrics.vdb grid by grid (its header has a random UUID), the vector metrics included
+    // metrics.vdb grid by grid (its header has a random UUID) with --vdb-images, the vector
+    // metrics included
     TempDir one, many;
     const std::string args = "compare " + kHipip + " --b splat --res 36x30 --view-dir 0.2,1,-0.4 "
-                             "--threshold 0.1,0.5 --vector-metrics dot:opacity,corr:data:resample-short -q";
+                             "--threshold 0.1,0.5 --vector-metrics dot:opacity,corr:data:resample-short "
+                             "--vdb-images -q";
     ASSERT_EQ(runTool(args + " --threads 1 -o " + one.path()).exitCode, 0);
     ASSERT_EQ(runTool(args + " --threads 7 -o " + many.path()).exitCode, 0);
     const Json s1 = Json::parse(readFile(one.file(layout::kSummary)));
     const Json s7 = Json::parse(readFile(many.file(layout::kSummary)));
     EXPECT_EQ(resultOf(s1), resultOf(s7));
-    EXPECT_EQ(s1["files"], s7["files"]);
+    EXPECT_EQ(s1["options"]["threads"].get<int>(), 1);
+    EXPECT_EQ(s7["options"]["threads"].get<int>(), 7);
     EXPECT_GT(s1["vectorMetrics"]["metrics"]["vec.dot.opacity.index"]["count"].get<int>(), 100);
+    int compared = 0;
     for (const Json& f : s1["files"]) {
         const std::string name = f.get<std::string>();
-        if (name == layout::kMetricsVdb || name == layout::kSummary) continue;
+        if (name == layout::kMetricsVdb || name == layout::kSummary) continue; // (compared above)
         if (name == "run.ini") {
             // The options as given: only the thread count and the output folder differ
             auto settings = [](const std::string& text) {
@@ -488,13 +980,17 @@ TEST(OutputsReadBackThreads, DISABLED_MoreThreadsThanCoresGiveTheSameFiles)
             continue;
         }
         EXPECT_TRUE(readFile(one.file(name)) == readFile(many.file(name))) << name;
+        ++compared;
     }
+    EXPECT_GT(compared, 40); // compare.exr, report.html and the previews
     const auto grids = vdbc::test::gridNames(one.file(layout::kMetricsVdb));
     EXPECT_EQ(vdbc::test::gridNames(many.file(layout::kMetricsVdb)), grids);
     for (const std::string& g : grids) {
         EXPECT_EQ(vdbc::test::sameGrid(one.file(layout::kMetricsVdb), many.file(layout::kMetricsVdb), g), "");
     }
-    EXPECT_NE(std::find(grids.begin(), grids.end(), "vec_corr_data_resample-short"), grids.end());
+    for (const char* g : {"vec_corr_data_resample-short", "A_tau1_hits", "diff_tau0_hits", "B_tau0_volDist"}) {
+        EXPECT_NE(std::find(grids.begin(), grids.end(), g), grids.end()) << g;
+    }
 }
 
 namespace {
