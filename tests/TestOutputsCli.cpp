@@ -118,9 +118,11 @@ TEST(OutputsCli, CompareExrLayoutTypesAndAttributes)
     EXPECT_NE(h.findTypedAttribute<Imf::M44fAttribute>("worldToNDC"), nullptr);
     ASSERT_NE(h.findTypedAttribute<Imf::FloatAttribute>("vdbc.tau0"), nullptr);
     EXPECT_EQ(h.findTypedAttribute<Imf::FloatAttribute>("vdbc.tau0")->value(), 0.11f);
+    ASSERT_NE(h.findTypedAttribute<Imf::FloatAttribute>("vdbc.stopOpacity"), nullptr);
     EXPECT_EQ(h.findTypedAttribute<Imf::FloatAttribute>("vdbc.stopOpacity")->value(), 0.99f);
     ASSERT_NE(h.findTypedAttribute<Imf::IntAttribute>("vdbc.width"), nullptr);
     EXPECT_EQ(h.findTypedAttribute<Imf::IntAttribute>("vdbc.width")->value(), 40);
+    ASSERT_NE(h.findTypedAttribute<Imf::IntAttribute>("vdbc.height"), nullptr);
     EXPECT_EQ(h.findTypedAttribute<Imf::IntAttribute>("vdbc.height")->value(), 32);
     EXPECT_NE(h.findTypedAttribute<Imf::FloatAttribute>("vdbc.rangeHi"), nullptr);
     EXPECT_NE(h.findTypedAttribute<Imf::StringAttribute>("vdbc.A.spec"), nullptr);
