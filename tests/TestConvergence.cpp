@@ -136,6 +136,9 @@ TEST(Convergence, RegularStepOrderIsTwoOnLinearFields)
         // 3D-texture slicing: regular planes along every (orthographic) ray
         expectOrders(hs, stepErrors(*s, vol, "texture:weighted=no", hs, Oracle::Analytic, cam), 1.9, 2.1,
                      std::string(name) + " texture");
+        // Catmull-Rom reproduces linear fields too: the same quadrature error
+        expectOrders(hs, stepErrors(*s, vol, "regular:recon=cubic", hs, Oracle::Analytic, cam), 1.9, 2.1,
+                     std::string(name) + " cubic");
     }
 }
 
@@ -144,8 +147,9 @@ TEST(Convergence, RegularStepOrderIsTwoOnSmoothFields)
     // Against ref on the same voxels: the reconstruction is the model ref integrates exactly, so
     // the whole error is the quadrature's, second order (the segment rule; the kinks of the
     // trilinear model at the cell faces add O(h^2) per cell face). A bias that does not vanish
-    // with the step would level the error off and the order with it. ref integrates data
-    // interpolation: the colour-interpolating variants are measured on the linear fields above.
+    // with the step would level the error off and the order with it. ref integrates the
+    // trilinear, data-interpolated model: cubic and the colour-interpolating variants are
+    // measured on the linear fields above, against exact().
     const std::vector<double> hs{1.0, 0.5, 0.25};
     {
         const auto s = makeAnalyticScene("gaussian");

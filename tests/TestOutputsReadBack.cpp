@@ -468,12 +468,12 @@ TEST_F(OutputsReadBack, MetricsVdbGridsAreTheExrChannelsWithMetadataAndTransform
             const std::vector<float>& reached = exr.find(tau + ".reached")->data;
             const std::vector<float>& eyeDist = exr.find(tau + ".eyeDist")->data;
             std::map<openvdb::Coord, int> expected;
-            int rays_ = 0, ambiguous = 0;
+            int reachedRays = 0, ambiguous = 0;
             for (int y = 0; y < kHeight; ++y) {
                 for (int x = 0; x < kWidth; ++x) {
                     const size_t p = size_t(y) * kWidth + size_t(x);
                     if (reached[p] != 1.0f) continue;
-                    ++rays_;
+                    ++reachedRays;
                     const openvdb::Vec3d ijk = vol.grid->transform().worldToIndex(rays.at(x, y, eyeDist[p]));
                     bool nearHalf = false;
                     for (int k = 0; k < 3; ++k) nearHalf |= std::abs(ijk[k] - std::floor(ijk[k]) - 0.5) < 1e-3;
@@ -484,11 +484,11 @@ TEST_F(OutputsReadBack, MetricsVdbGridsAreTheExrChannelsWithMetadataAndTransform
                     ++expected[openvdb::Coord::round(ijk)];
                 }
             }
-            EXPECT_GT(rays_, 50);
-            EXPECT_LT(ambiguous, rays_ / 10);
+            EXPECT_GT(reachedRays, 50);
+            EXPECT_LT(ambiguous, reachedRays / 10);
             double total = 0.0;
             for (auto it = grids[side]->cbeginValueOn(); it; ++it) total += *it;
-            EXPECT_EQ(total, double(rays_));
+            EXPECT_EQ(total, double(reachedRays));
             auto acc = grids[side]->getConstAccessor();
             for (const auto& [voxel, n] : expected) {
                 EXPECT_GE(acc.getValue(voxel), float(n)) << voxel; // ambiguous rays may add one
@@ -786,11 +786,21 @@ double robustMagnitude(const std::vector<float>& values, const std::function<boo
     return mags[rank - 1] > 0.0 ? mags[rank - 1] : mags.back();
 }
 
+/// What a preview pixel shows: a value through the map, the hatch (undefined), black (no volume).
+enum Kind { kValue, kHatched, kBlack };
+
 /// The counts of the kinds of pixels a picture was checked on.
 struct PixelKinds
 {
     int values = 0, hatched = 0, black = 0;
 };
+
+/// @a colour, recording that it shows @a k.
+std::vector<int> shows(int& kind, Kind k, std::vector<int> colour)
+{
+    kind = k;
+    return colour;
+}
 
 } // namespace
 
@@ -802,7 +812,7 @@ TEST_F(OutputsReadBack, PreviewPixelsAreTheirChannelThroughTheColourMap)
     auto channel = [&](const std::string& name) -> const std::vector<float>& { return exr.find(name)->data; };
     auto hitAny = [&](size_t p) { return layout::hit(exr, "A", p) || layout::hit(exr, "B", p); };
     // Every pixel of the picture of preview/NAME.png (bare, or in a panel) against @a expected,
-    // which says what kind of pixel it is (0 a value, 1 hatched, 2 black) and by how much a
+    // which says what kind of pixel it is (a Kind) and by how much a
     // byte may differ (1 where the exact value is within 1e-3 of a rounding tie)
     using Expected = std::function<std::vector<int>(size_t, int&, int&)>;
     auto expectPicture = [&](const std::string& name, bool panel, const Expected& expected) {
@@ -818,7 +828,7 @@ TEST_F(OutputsReadBack, PreviewPixelsAreTheirChannelThroughTheColourMap)
         int differ = 0;
         for (int y = 0; y < h; ++y) {
             for (int x = 0; x < w; ++x) {
-                int kind = 0, slack = 0;
+                int kind = kValue, slack = 0;
                 const std::vector<int> e = expected(size_t(y * w + x), kind, slack);
                 const std::vector<int> got = panel ? panelPixel(png, x, y) : vdbc::test::pixel(png, x, y);
                 bool same = true;
@@ -827,7 +837,7 @@ TEST_F(OutputsReadBack, PreviewPixelsAreTheirChannelThroughTheColourMap)
                     ADD_FAILURE() << "pixel " << x << "," << y << ": " << got[0] << " " << got[1] << " " << got[2]
                                   << ", expected " << e[0] << " " << e[1] << " " << e[2];
                 }
-                (kind == 0 ? kinds.values : kind == 1 ? kinds.hatched : kinds.black)++;
+                (kind == kValue ? kinds.values : kind == kHatched ? kinds.hatched : kinds.black)++;
             }
         }
         EXPECT_EQ(differ, 0);
@@ -850,7 +860,7 @@ TEST_F(OutputsReadBack, PreviewPixelsAreTheirChannelThroughTheColourMap)
                 e.push_back(int(std::lround(byte)));
                 if (std::abs(byte - std::floor(byte) - 0.5) < 1e-3) slack = 1;
             }
-            kind = e == black ? 2 : 0;
+            kind = e == black ? kBlack : kValue;
             return e;
         });
     }
@@ -870,8 +880,8 @@ TEST_F(OutputsReadBack, PreviewPixelsAreTheirChannelThroughTheColourMap)
         for (const std::string& side : layout::kSides) {
             const std::vector<float>& v = channel(side + "." + name);
             const PixelKinds k = expectPicture(side + "." + name, true, [&](size_t p, int& kind, int&) {
-                if (!layout::hit(exr, side, p)) return kind = 2, black;
-                if (std::isnan(v[p])) return kind = 1, hatch(p, w);
+                if (!layout::hit(exr, side, p)) return shows(kind, kBlack, black);
+                if (std::isnan(v[p])) return shows(kind, kHatched, hatch(p, w));
                 return expectedColour(layout::kSideMap, lo, hi, v[p]);
             });
             EXPECT_GT(k.black, 50);
@@ -881,8 +891,8 @@ TEST_F(OutputsReadBack, PreviewPixelsAreTheirChannelThroughTheColourMap)
         const std::vector<float>& d = channel("diff." + name);
         const double m = robustMagnitude(d, hitAny);
         expectPicture("diff." + name, true, [&](size_t p, int& kind, int&) {
-            if (!hitAny(p)) return kind = 2, black;
-            if (std::isnan(d[p])) return kind = 1, hatch(p, w);
+            if (!hitAny(p)) return shows(kind, kBlack, black);
+            if (std::isnan(d[p])) return shows(kind, kHatched, hatch(p, w));
             return expectedColour(layout::kDiffMap, -m, m, d[p]);
         });
         ++panels;
@@ -896,7 +906,7 @@ TEST_F(OutputsReadBack, PreviewPixelsAreTheirChannelThroughTheColourMap)
     }
     const double ml = robustMagnitude(luma, hitAny);
     expectPicture("diff.luminance", true, [&](size_t p, int& kind, int&) {
-        if (!hitAny(p)) return kind = 2, black;
+        if (!hitAny(p)) return shows(kind, kBlack, black);
         return expectedColour(layout::kDiffMap, -ml, ml, luma[p]);
     });
     // The signed RGB difference: each band's |d| / scale to its hue (sign and band), summed
@@ -911,12 +921,12 @@ TEST_F(OutputsReadBack, PreviewPixelsAreTheirChannelThroughTheColourMap)
         const char* bands[3] = {"diff.R", "diff.G", "diff.B"};
         for (int b = 0; b < 3; ++b) {
             const double d = channel(bands[b])[p] / scale;
-            if (std::isnan(d)) return kind = 2, black;
+            if (std::isnan(d)) return shows(kind, kBlack, black);
             for (int k = 0; k < 3; ++k) rgb[k] += d > 0 ? (k == b ? d : 0.0) : (k == b ? 0.0 : -d);
         }
         std::vector<int> e;
         for (double c : rgb) e.push_back(int(std::lround(std::min(c, 1.0) * 255.0)));
-        kind = e == black ? 2 : 0;
+        kind = e == black ? kBlack : kValue;
         return e;
     });
     // The vector metrics (NaN black): the dot product of opacities over 0..1, the correlation
@@ -925,7 +935,7 @@ TEST_F(OutputsReadBack, PreviewPixelsAreTheirChannelThroughTheColourMap)
                                    std::tuple{"vec.corr.data.index", layout::kDiffMap, -1.0}}) {
         const std::vector<float>& v = channel(metric);
         expectPicture(metric, false, [&, map = map, lo = lo](size_t p, int& kind, int&) {
-            if (std::isnan(v[p])) return kind = 2, black;
+            if (std::isnan(v[p])) return shows(kind, kBlack, black);
             return expectedColour(map, lo, 1.0, v[p]);
         });
     }
