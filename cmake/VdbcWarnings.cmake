@@ -10,6 +10,11 @@ add_library(vdbc_sanitize INTERFACE)
 if(VDBC_SANITIZE)
   target_compile_options(vdbc_sanitize INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                                                  -fno-sanitize-recover=undefined)
+  if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    # Known false positives in dependencies' headers (the file says which and why)
+    target_compile_options(vdbc_sanitize INTERFACE
+                           -fsanitize-ignorelist=${PROJECT_SOURCE_DIR}/cmake/ubsan_ignorelist.txt)
+  endif()
   target_link_options(vdbc_sanitize INTERFACE -fsanitize=address,undefined)
 endif()
 if(VDBC_FUZZ)

@@ -8,7 +8,7 @@ add_library(vdbc_fuzz_parsers STATIC
   ${p}/core/AtomicFile.cpp ${p}/core/InputChecks.cpp ${p}/core/MemoryBudget.cpp
   ${p}/core/OutputSet.cpp ${p}/core/Process.cpp
   ${p}/scene/Algorithm.cpp ${p}/scene/Camera.cpp ${p}/scene/TransferFunction.cpp
-  ${p}/io/VolumeLoader.cpp
+  ${p}/io/VolumeLoader.cpp ${p}/io/VdbStructure.cpp
   ${p}/compare/VectorMetrics.cpp ${p}/compare/SampleVectors.cpp)
 target_include_directories(vdbc_fuzz_parsers PUBLIC ${PROJECT_SOURCE_DIR}/lib)
 target_compile_definitions(vdbc_fuzz_parsers PUBLIC VDBC_VERSION="${PROJECT_VERSION}")

@@ -39,6 +39,8 @@ set(VDBC_IO_SOURCES
   vdbc/io/GridIO.h
   vdbc/io/Preview.cpp
   vdbc/io/Preview.h
+  vdbc/io/VdbStructure.cpp
+  vdbc/io/VdbStructure.h
   vdbc/io/VolumeLoader.cpp
   vdbc/io/VolumeLoader.h
 )

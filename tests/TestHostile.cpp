@@ -15,6 +15,7 @@
 #include <vdbc/core/MemoryBudget.h>
 #include <vdbc/core/OutputSet.h>
 #include <vdbc/core/Process.h>
+#include <vdbc/io/VdbStructure.h>
 #include <vdbc/io/VolumeLoader.h>
 #include <vdbc/render/Render.h>
 #include <vdbc/render/WorkLimits.h>
@@ -24,12 +25,16 @@
 #include <openvdb/openvdb.h>
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
+#include <chrono>
 #include <csignal>
+#include <fstream>
 #include <cstring>
 #include <filesystem>
 #include <functional>
 #include <random>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -680,55 +685,162 @@ std::vector<unsigned char> smallVdb(const std::string& path, uint32_t compressio
     return std::vector<unsigned char>(bytes.begin(), bytes.end());
 }
 
+/// This process's address space (bytes), from /proc/self/statm
+size_t addressSpaceBytes()
+{
+    std::ifstream in("/proc/self/statm");
+    size_t pages = 0;
+    in >> pages;
+    return pages * size_t(::sysconf(_SC_PAGESIZE));
+}
+
+/// Where to mutate a .vdb: anywhere, in its first 1 KB (header, file metadata, descriptors,
+/// the first grid's metadata and transform), or in a grid's topology
+struct MutationRegions
+{
+    size_t size = 0;
+    size_t topologyBegin = 0, topologyEnd = 0; ///< the first grid's topology
+};
+
+MutationRegions regionsOf(const std::string& path, size_t size)
+{
+    MutationRegions r;
+    r.size = size;
+    const vdbc::VdbDirectory dir = vdbc::readVdbStructure(path);
+    if (!dir.grids.empty() && !dir.grids.front().instance()) {
+        r.topologyBegin = size_t(dir.grids.front().topologyPos);
+        r.topologyEnd = size_t(dir.grids.front().blockPos);
+    }
+    return r;
+}
+
+/// One deterministic mutation of @a b: 1-4 random bytes (at random places, in the first 1 KB
+/// or in the topology), one bit flipped, a run of 4-8 bytes set to 0xff, or a truncation
+void mutate(std::vector<unsigned char>& b, const MutationRegions& r, std::mt19937& rng)
+{
+    auto place = [&](int where) -> size_t {
+        if (where == 1) return rng() % std::min<size_t>(b.size(), 1024);
+        if (where == 2 && r.topologyEnd > r.topologyBegin) {
+            return r.topologyBegin + rng() % (r.topologyEnd - r.topologyBegin);
+        }
+        return rng() % b.size();
+    };
+    const int kind = int(rng() % 6), where = int(rng() % 3);
+    if (kind < 2) {
+        for (int k = 0, n = 1 + int(rng() % 4); k < n; ++k) b[place(where)] = static_cast<unsigned char>(rng());
+    } else if (kind == 2) {
+        b[place(where)] ^= static_cast<unsigned char>(1u << (rng() % 8));
+    } else if (kind == 3) {
+        b[place(where)] = (rng() % 2) ? 0xff : 0x00;
+    } else if (kind == 4) {
+        const size_t at = place(where);
+        for (size_t k = at; k < std::min(b.size(), at + 4 + rng() % 5); ++k) b[k] = 0xff;
+    } else {
+        b.resize(place(where));
+    }
+}
+
 } // namespace
 
-// DISABLED: still fails (issue 35 finding 7 is open). 16 of these 1,250 mutated files end in
-// a signal (first: cube_4x4x4.vdb mutation 29, SIGSEGV), and a run of 0xff bytes at offset 404
-// of cube_4x4x4.vdb makes OpenVDB's topology reader allocate without bound (killed, or an abort
-// under ulimit -v). Run it with --gtest_also_run_disabled_tests; it takes about 4 minutes.
-TEST(Hostile, DISABLED_MutatedVdbFilesGiveInputErrorsNeverASignal)
+// Two of the structure checks, on purpose: a root child whose origin is not a root entry's
+// (a multiple of 4096), and a fixed-size metadata entry whose size field is not its type's
+// (OpenVDB would read 8 bytes of an int64 whatever the field says and lose its place)
+TEST(Hostile, VdbStructureChecksRefuseMisplacedChildrenAndMetadataSizes)
+{
+    TempDir dir;
+    const std::string b = vdbc::test::readFile(kVolumes + "cube_4x4x4.vdb");
+    const std::string original = dir.file("cube.vdb");
+    writeFile(original, std::vector<unsigned char>(b.begin(), b.end()));
+    const vdbc::VdbDirectory d = vdbc::readVdbStructure(original);
+    ASSERT_EQ(d.grids.size(), 1u);
+    // The topology: buffer count, float background, tile and child counts, then (no tiles in
+    // this file) the first child's origin x
+    std::vector<unsigned char> child(b.begin(), b.end());
+    const size_t at = size_t(d.grids[0].topologyPos);
+    uint32_t tiles = 0;
+    std::memcpy(&tiles, &child[at + 8], 4);
+    ASSERT_EQ(tiles, 0u);
+    child[at + 16] ^= 1;
+    const std::string p1 = dir.file("child.vdb");
+    writeFile(p1, child);
+    expectError<vdbc::InputError>([&] { loadVolume(p1, LoadOptions()); }, {p1, "multiple of 4096"});
+
+    // "file_voxel_count" (an int64): its name, the type name "int64", then the size field
+    std::vector<unsigned char> meta(b.begin(), b.end());
+    const size_t name = b.find("file_voxel_count");
+    ASSERT_NE(name, std::string::npos);
+    const size_t sizeField = name + 16 + 4 + 5;
+    ASSERT_EQ(b.substr(name + 16 + 4, 5), "int64");
+    ASSERT_EQ(meta[sizeField], 8);
+    meta[sizeField] = 4;
+    const std::string p2 = dir.file("meta.vdb");
+    writeFile(p2, meta);
+    expectError<vdbc::InputError>([&] { loadVolume(p2, LoadOptions()); }, {p2, "holds 4 bytes, not 8"});
+}
+
+// Every shipped .vdb and small files of every record kind (zip, Blosc, uncompressed, half
+// floats), each mutated many times (deterministic seeds) and loaded in a forked child under a
+// memory limit and an alarm: each load must return or end in an InputError naming the file,
+// never a signal (abort, segfault, the alarm of a hang), another exception or an allocation
+// failure. Budget: about 20 s on a 2-core machine.
+TEST(Hostile, MutatedVdbFilesGiveInputErrorsNeverASignal)
 {
     TempDir dir;
     namespace io = openvdb::io;
-    std::vector<std::pair<std::string, std::vector<unsigned char>>> seeds;
-    {
-        const std::string b = vdbc::test::readFile(kVolumes + "cube_4x4x4.vdb");
-        seeds.emplace_back("cube_4x4x4.vdb", std::vector<unsigned char>(b.begin(), b.end()));
+    struct Seed { std::string name; std::vector<unsigned char> bytes; int mutations; };
+    std::vector<Seed> seeds;
+    for (const auto& [file, n] : std::vector<std::pair<std::string, int>>{
+             {"cube_4x4x4.vdb", 300}, {"marschner_lobb_41.vdb", 120}, {"cortex_sphere_levelset.vdb", 60},
+             {"cortex_smoke_fog.vdb", 40}}) {
+        const std::string b = vdbc::test::readFile(kVolumes + file);
+        seeds.push_back({file, std::vector<unsigned char>(b.begin(), b.end()), n});
     }
-    seeds.emplace_back("zip", smallVdb(dir.file("zip.vdb"), io::COMPRESS_ZIP | io::COMPRESS_ACTIVE_MASK, false));
-    seeds.emplace_back("blosc", smallVdb(dir.file("blosc.vdb"), io::COMPRESS_BLOSC | io::COMPRESS_ACTIVE_MASK, false));
-    seeds.emplace_back("none", smallVdb(dir.file("none.vdb"), io::COMPRESS_NONE, false));
-    seeds.emplace_back("half", smallVdb(dir.file("half.vdb"), io::COMPRESS_ACTIVE_MASK, true));
-    std::mt19937 rng(35);
-    int signals = 0, others = 0, runs = 0;
+    seeds.push_back({"zip", smallVdb(dir.file("zip.vdb"), io::COMPRESS_ZIP | io::COMPRESS_ACTIVE_MASK, false), 200});
+    seeds.push_back({"blosc", smallVdb(dir.file("blosc.vdb"), io::COMPRESS_BLOSC | io::COMPRESS_ACTIVE_MASK, false), 200});
+    seeds.push_back({"none", smallVdb(dir.file("none.vdb"), io::COMPRESS_NONE, false), 150});
+    seeds.push_back({"half", smallVdb(dir.file("half.vdb"), io::COMPRESS_ACTIVE_MASK, true), 150});
+    int failures = 0, errors = 0, loads = 0, runs = 0;
     std::string first;
-    for (const auto& [name, seed] : seeds) {
-        for (int m = 0; m < 250; ++m) {
-            std::vector<unsigned char> b = seed;
-            // 1-4 bytes replaced, or one run of 4-8 bytes set to 0xff, or a truncation
-            const int kind = int(rng() % 4);
-            if (kind < 2) {
-                for (int k = 0, n = 1 + int(rng() % 4); k < n; ++k) b[rng() % b.size()] = static_cast<unsigned char>(rng());
-            } else if (kind == 2) {
-                const size_t at = rng() % b.size();
-                for (size_t k = at; k < std::min(b.size(), at + 4 + rng() % 5); ++k) b[k] = 0xff;
-            } else {
-                b.resize(rng() % b.size());
-            }
+    const auto t0 = std::chrono::steady_clock::now();
+    for (size_t s = 0; s < seeds.size(); ++s) {
+        const Seed& seed = seeds[s];
+        const std::string original = dir.file("orig_" + std::to_string(s) + ".vdb");
+        writeFile(original, seed.bytes);
+        const MutationRegions regions = regionsOf(original, seed.bytes.size());
+        std::mt19937 rng(35 + unsigned(s));
+        for (int m = 0; m < seed.mutations; ++m) {
+            std::vector<unsigned char> b = seed.bytes;
+            mutate(b, regions, rng);
             const std::string p = dir.file("m.vdb");
             writeFile(p, b);
-            const std::string r = isolated([&] { loadVolume(p, LoadOptions()); }, 30);
+            const std::string r = isolated([&] {
+                // One thread (a forked child of a process whose TBB workers it does not have),
+                // and 2 GB of address space more than the parent's: a runaway allocation fails
+                tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+                struct rlimit lim {};
+                lim.rlim_cur = lim.rlim_max = rlim_t(addressSpaceBytes()) + (rlim_t(2) << 30);
+                ::setrlimit(RLIMIT_AS, &lim);
+                loadVolume(p, LoadOptions());
+            }, 10);
             ++runs;
-            const bool bad = contains(r, "signal") || contains(r, "exception:");
-            if (contains(r, "signal")) ++signals;
-            else if (bad) ++others;
-            if (bad && first.empty()) {
-                first = name + " mutation " + std::to_string(m) + ": " + r;
+            const bool ok = r == "ok" || (contains(r, "error: ") && contains(r, p) &&
+                                           !contains(r, "bad_alloc") && !contains(r, "memory"));
+            if (r == "ok") ++loads;
+            else if (ok) ++errors;
+            else if (++failures == 1) {
+                first = seed.name + " mutation " + std::to_string(m) + ": " + r;
                 writeFile(dir.file("first_failure.vdb"), b);
+                std::filesystem::copy_file(dir.file("first_failure.vdb"), ::testing::TempDir() + "vdbc_first_failure.vdb",
+                                           std::filesystem::copy_options::overwrite_existing);
             }
         }
     }
-    EXPECT_EQ(signals, 0) << first;
-    EXPECT_EQ(others, 0) << first;
-    EXPECT_EQ(runs, 1250);
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_EQ(failures, 0) << first << " (the file: " << ::testing::TempDir() << "vdbc_first_failure.vdb)";
+    EXPECT_EQ(runs, 1220);
+    // The mutations reach the checks: most are refused, some still load (a changed value)
+    EXPECT_GT(errors, runs / 2);
+    EXPECT_GT(loads, 0);
+    EXPECT_LT(secs, 60.0);
+    std::printf("mutated .vdb files: %d loaded, %d refused, %d failed, %.1f s\n", loads, errors, failures, secs);
 }

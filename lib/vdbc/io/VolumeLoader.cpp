@@ -15,6 +15,7 @@
 #include "vdbc/core/InputChecks.h"
 #include "vdbc/core/MemoryBudget.h"
 #include "vdbc/core/Text.h"
+#include "vdbc/io/VdbStructure.h"
 
 #include <openvdb/io/Compression.h>
 #include <openvdb/io/DelayedLoadMetadata.h>
@@ -1250,99 +1251,6 @@ InputError notVdb(const std::string& path, const std::string& why)
     return InputError(q(path) + " is not a readable OpenVDB file (" + why + ")");
 }
 
-/// Where one grid lies in a .vdb: its descriptor's byte offsets (io::GridDescriptor).
-struct VdbGridPlace
-{
-    std::string name;      ///< "name", or "name[N]" for repeated names (as --grid takes it)
-    int64_t gridPos = 0;   ///< start of the grid's record: its compression flags
-    int64_t blockPos = 0;  ///< start of its leaf buffers
-    int64_t endPos = 0;    ///< end of its record
-    bool instance = false; ///< an instance of another grid: the buffers are its parent's
-};
-
-/// A .vdb's versions and its grids in file order (empty for pre-2013 files without grid
-/// offsets).
-struct VdbDirectory
-{
-    uint32_t fileVersion = 0;
-    openvdb::VersionId library{0, 0};
-    std::vector<VdbGridPlace> grids;
-
-    const VdbGridPlace* find(const std::string& name) const
-    {
-        for (const VdbGridPlace& g : grids) {
-            if (g.name == name) return &g;
-        }
-        return nullptr;
-    }
-};
-
-/// The header and grid descriptors of a .vdb, read the way io::File::open() reads them. Also
-/// checks that every grid lies inside the file: OpenVDB reads past the end of a truncated file
-/// without an error.
-VdbDirectory readVdbDirectory(const std::string& path)
-{
-    const uint64_t size = fileSize(path);
-    std::ifstream is(path, std::ios::binary);
-    if (!is) throw InputError("cannot open " + q(path) + ": " + std::strerror(errno));
-    auto read = [&](void* dst, size_t n) { return bool(is.read(static_cast<char*>(dst), std::streamsize(n))); };
-
-    // Header: magic, file version, library version, grid-offsets flag, (compression), UUID
-    VdbDirectory dir;
-    int64_t magic = 0;
-    uint32_t major = 0, minor = 0;
-    if (!read(&magic, sizeof magic)) throw notVdb(path, "the file is shorter than a VDB header");
-    if (magic != openvdb::OPENVDB_MAGIC) throw notVdb(path, "it does not start with the VDB magic number");
-    if (!read(&dir.fileVersion, sizeof dir.fileVersion)) throw notVdb(path, "its header is truncated");
-    if (dir.fileVersion < 212) return dir;
-    char hasGridOffsets = 0;
-    char uuid[36];
-    bool ok = read(&major, sizeof major) && read(&minor, sizeof minor) && read(&hasGridOffsets, 1);
-    if (ok && dir.fileVersion >= openvdb::OPENVDB_FILE_VERSION_SELECTIVE_COMPRESSION &&
-        dir.fileVersion < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) {
-        char compressed = 0;
-        ok = read(&compressed, 1);
-    }
-    ok = ok && read(uuid, dir.fileVersion >= openvdb::OPENVDB_FILE_VERSION_BOOST_UUID ? 36 : 16);
-    if (!ok) throw notVdb(path, "its header is truncated");
-    dir.library = openvdb::VersionId(major, minor);
-    if (!hasGridOffsets) return dir;
-
-    // File metadata, then one descriptor per grid with the grid's end position.
-    try {
-        openvdb::io::setVersion(is, dir.library, dir.fileVersion);
-        openvdb::MetaMap fileMeta;
-        fileMeta.readMeta(is);
-        int32_t gridCount = 0;
-        if (!is || !read(&gridCount, sizeof gridCount) || gridCount < 0) {
-            throw notVdb(path, "it is truncated before its grid list");
-        }
-        for (int32_t i = 0; i < gridCount; ++i) {
-            openvdb::io::GridDescriptor gd;
-            gd.read(is);
-            VdbGridPlace place;
-            place.name = openvdb::io::GridDescriptor::nameAsString(gd.uniqueName());
-            if (!is) throw notVdb(path, "it is truncated in the descriptor of grid " + std::to_string(i + 1));
-            if (gd.getEndPos() < 0 || uint64_t(gd.getEndPos()) > size) {
-                throw notVdb(path, "truncated: grid " + q(place.name) + " ends at byte " +
-                                       std::to_string(gd.getEndPos()) + " but the file holds " +
-                                       std::to_string(size) + " bytes");
-            }
-            place.gridPos = gd.getGridPos();
-            place.blockPos = gd.getBlockPos();
-            place.endPos = gd.getEndPos();
-            place.instance = gd.isInstance();
-            dir.grids.push_back(place);
-            gd.seekToEnd(is);
-        }
-    } catch (const InputError&) {
-        throw;
-    } catch (const std::exception& e) {
-        throw notVdb(path, e.what());
-    }
-    return dir;
-}
-
 /// Read-only bytes [begin, end) of a file, memory-mapped from the page before @a begin and
 /// populated at once (one call instead of a fault per page). Empty if the file cannot be
 /// mapped; the caller then takes another way.
@@ -1389,53 +1297,6 @@ private:
 /// io::MappedFile::createBuffer() hands each delayed leaf load (here without its stat() call),
 /// for the reads and seeks of io::readCompressedValues and NodeMask::load
 using MemoryStreamBuf = boost::iostreams::stream_buffer<boost::iostreams::array_source>;
-
-/// The length of a leaf's record in a grid's leaf buffers (file version 222 on), found the way
-/// io::readCompressedValues skips one without decoding it: the value mask; a byte that says
-/// what follows; up to two inactive values (of the grid's type) and a selection mask, as that
-/// byte says (with mask compression on; otherwise all values are stored); then the values, as
-/// a chunk of an 8-byte signed size and |size| bytes if they are compressed with Blosc or zip,
-/// else as plain values (16-bit half floats for a grid saved as half). Returns 0 if the record
-/// would run past @a end.
-template<class ValueT, class MaskT>
-int64_t leafRecordLength(const char* p, const char* end, uint32_t compression, bool fromHalf,
-                         const MaskT& mask)
-{
-    namespace io = openvdb::io;
-    const int64_t avail = end - p;
-    int64_t length = int64_t(MaskT::memUsage());
-    if (avail < length + 1) return 0;
-    const bool maskCompressed = (compression & io::COMPRESS_ACTIVE_MASK) != 0;
-    const int8_t flags = maskCompressed ? int8_t(p[length]) : int8_t(io::NO_MASK_AND_ALL_VALS);
-    length += 1;
-    if (flags == io::NO_MASK_AND_ONE_INACTIVE_VAL || flags == io::MASK_AND_ONE_INACTIVE_VAL) {
-        length += int64_t(sizeof(ValueT));
-    } else if (flags == io::MASK_AND_TWO_INACTIVE_VALS) {
-        length += 2 * int64_t(sizeof(ValueT));
-    }
-    if (flags == io::MASK_AND_NO_INACTIVE_VALS || flags == io::MASK_AND_ONE_INACTIVE_VAL ||
-        flags == io::MASK_AND_TWO_INACTIVE_VALS) {
-        length += int64_t(MaskT::memUsage());
-    }
-    const int64_t count = maskCompressed && flags != io::NO_MASK_AND_ALL_VALS ? int64_t(mask.countOn())
-                                                                             : int64_t(MaskT::SIZE);
-    const bool half = fromHalf && io::RealToHalf<ValueT>::isReal;
-    if (half && count == 0) return length <= avail ? length : 0; // no chunk at all (io::HalfReader)
-    if (compression & (io::COMPRESS_BLOSC | io::COMPRESS_ZIP)) {
-        int64_t chunk = 0;
-        if (avail < length + int64_t(sizeof chunk)) return 0;
-        std::memcpy(&chunk, p + length, sizeof chunk);
-        length += int64_t(sizeof chunk);
-        if (chunk == std::numeric_limits<int64_t>::min()) return 0;
-        const int64_t bytes = chunk < 0 ? -chunk : chunk;
-        if (bytes > avail - length) return 0; // (and no overflow below)
-        length += bytes;
-    } else {
-        using HalfT = typename io::RealToHalf<ValueT>::HalfT;
-        length += count * int64_t(half ? sizeof(HalfT) : sizeof(ValueT));
-    }
-    return length <= avail ? length : 0;
-}
 
 /// io::readCompressedValues(is, dest, MaskT::SIZE, valueMask, fromHalf) for a leaf buffer read
 /// in full (not skipped, no delayed-load metadata): the record is read the same way (the
@@ -1509,68 +1370,56 @@ void decodeLeafValues(std::istream& is, ValueT* dest, const MaskT& valueMask, bo
 
 /// Decode every leaf buffer of @a grid, just read with delayed loading (topology only, each
 /// leaf's values out of core), straight from the file's bytes, on every core. Returns the
-/// number of leaves it decoded; the caller loads whatever is left out of core the usual way.
+/// number of leaves it decoded (all of them, or none if they are not out of core).
 ///
 /// OpenVDB loads an out-of-core leaf through io::MappedFile::createBuffer(), which checks the
 /// file's modification time (a stat() system call) and allocates a stream buffer, for every
 /// leaf: 17.6 k stat() calls for embryo, 47.9 k for the blob scene of docs/BENCHMARKS.md. Here
-/// one pass over the grid's buffers finds where each leaf's record starts (leafRecordLength(),
-/// the sizes only, from a few bytes of each record), then the leaves are decoded in parallel,
-/// each through decodeLeafValues() on a stream set up as OpenVDB sets it for that grid (file
-/// and library version, the grid's compression flags, background, half floats): OpenVDB's
-/// reading of the record and its decompression on the same bytes, so the same values (tests:
-/// every value against OpenVDB's eager read).
+/// the leaf records that checkVdbGridData() found and checked (@a records: where each starts,
+/// in leaf order) are decoded in parallel, each through decodeLeafValues() on a stream set up
+/// as OpenVDB sets it for that grid (file and library version, the grid's compression flags,
+/// background, half floats): OpenVDB's reading of the record and its decompression on the same
+/// bytes, so the same values (tests: every value against OpenVDB's eager read).
 ///
-/// The pass must end exactly at the grid's end (its descriptor's end position) and each
-/// leaf's value mask in the buffers must equal the one read with the topology; otherwise
-/// nothing, or not that leaf, is decoded here. Instances (their buffers are their parent's)
-/// and files older than per-grid compression flags are left to OpenVDB.
+/// Every leaf is decoded here, or an InputError thrown: OpenVDB's own delayed load of a leaf
+/// leaves the leaf's buffer corrupt when its decompression throws (a damaged zip or Blosc
+/// chunk), and the tree's destructor then frees a wild pointer. @a records are the leaf
+/// records of the tree the grid holds (an instance's: its parent's).
 template<class GridT>
 size_t readLeavesDirect(GridT& grid, const std::string& path, const VdbDirectory& dir,
-                        const VdbGridPlace& place)
+                        const VdbLeafRecords& records)
 {
     namespace io = openvdb::io;
     using TreeT = typename GridT::TreeType;
     using LeafT = typename TreeT::LeafNodeType;
     using ValueT = typename GridT::ValueType;
     using MaskT = typename LeafT::NodeMaskType;
-    if (place.instance || dir.fileVersion < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION ||
-        place.gridPos < 0 || place.blockPos < place.gridPos || place.endPos < place.blockPos) {
-        return 0;
-    }
+    const VdbGridPlace& place = records.tree;
     openvdb::tree::LeafManager<TreeT> leaves(grid.tree());
     const size_t n = leaves.leafCount();
     if (n == 0 || !leaves.leaf(0).buffer().isOutOfCore()) return 0;
+    if (n != records.starts.size()) {
+        throw notVdb(path, "grid " + q(place.name) + " has " + std::to_string(n) + " leaves but " +
+                               std::to_string(records.starts.size()) + " leaf records");
+    }
     const FileBytes bytes(path, place.gridPos, place.endPos);
-    if (!bytes || place.endPos - place.gridPos < int64_t(sizeof(uint32_t))) return 0;
+    if (!bytes || place.endPos - place.gridPos < int64_t(sizeof(uint32_t))) {
+        throw InputError("cannot map the leaf buffers of " + q(path) + " grid " + q(place.name) +
+                         ": " + std::strerror(errno));
+    }
 
     // The grid's compression flags open its record (io::Archive::readGridCompression)
     uint32_t compression = 0;
     std::memcpy(&compression, bytes.data() + bytes.at(place.gridPos), sizeof compression);
     const ValueT background = grid.background();
-    const bool fromHalf = grid.saveFloatAsHalf();
+    const bool fromHalf = place.half;
+    const openvdb::VersionId library(dir.libraryMajor, dir.libraryMinor);
     auto prepare = [&](std::istream& is) {
-        io::setVersion(is, dir.library, dir.fileVersion);
+        io::setVersion(is, library, dir.fileVersion);
         io::setDataCompression(is, compression);
         io::setGridBackgroundValuePtr(is, &background);
         io::setHalfFloat(is, fromHalf);
     };
-
-    // Where each leaf's record starts
-    std::vector<int64_t> starts(n);
-    {
-        const char* const begin = bytes.data();
-        const char* const end = begin + bytes.size();
-        int64_t pos = bytes.at(place.blockPos);
-        for (size_t i = 0; i < n; ++i) {
-            starts[i] = pos;
-            const int64_t length = leafRecordLength<ValueT>(begin + pos, end, compression, fromHalf,
-                                                            leaves.leaf(i).getValueMask());
-            if (length == 0) return 0;
-            pos += length;
-        }
-        if (pos != bytes.at(place.endPos)) return 0;
-    }
 
     std::atomic<size_t> decoded{0};
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
@@ -1582,15 +1431,18 @@ size_t readLeavesDirect(GridT& grid, const std::string& path, const VdbDirectory
         for (size_t i = r.begin(); i != r.end(); ++i) {
             LeafT& leaf = leaves.leaf(i);
             if (!leaf.buffer().isOutOfCore()) continue;
-            is.seekg(starts[i]);
+            is.seekg(bytes.at(records.starts[i]));
             MaskT mask;
             mask.load(is);
-            if (!is || mask != leaf.getValueMask()) continue;
+            if (!is || mask != leaf.getValueMask()) {
+                throw notVdb(path, "grid " + q(place.name) + ": leaf " + std::to_string(i) +
+                                       "'s record does not match its topology");
+            }
             typename LeafT::Buffer values; // allocated, not filled: every value is decoded
             decodeLeafValues(is, values.data(), mask, fromHalf, temp);
             if (!is) {
-                is.clear();
-                continue;
+                throw notVdb(path, "grid " + q(place.name) + ": leaf " + std::to_string(i) +
+                                       "'s values cannot be read");
             }
             leaf.swap(values); // `values` now holds the file reference, and frees it
             ++count;
@@ -1601,7 +1453,7 @@ size_t readLeavesDirect(GridT& grid, const std::string& path, const VdbDirectory
 }
 
 /// Read every leaf buffer still out of core now, on every core: what readLeavesDirect() did
-/// not decode (all of them for an instance or an old file). readGrid() with delayed loading
+/// did not decode (a file without grid offsets, read by io::File::open). readGrid() with delayed loading
 /// only reads the topology and notes where each leaf's values lie in the memory-mapped file;
 /// OpenVDB loads a leaf on its first access, thread-safely. Loading them all here, in
 /// parallel, decompresses and allocates the leaves on every core instead of one (reading a
@@ -1625,7 +1477,7 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
 {
     // Check the structure ourselves first, then open and list the grids in file order
     // (metadata and transforms only).
-    const VdbDirectory dir = readVdbDirectory(path);
+    const VdbDirectory dir = readVdbStructure(path);
     openvdb::io::File file(path);
     openvdb::GridPtrVec metas;
     try {
@@ -1689,13 +1541,24 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
     // Read only this grid, then convert it to float.
     openvdb::GridBase::Ptr base;
     size_t directLeaves = 0;
+    // The grid io::File::readGrid reads for this name: the one of that name, else the first
+    // whose name is that without its "[N]" suffix (File::findDescriptor); its topology and
+    // leaf buffers are checked before OpenVDB reads them
+    const VdbGridPlace* place = dir.find(name);
+    for (auto g = dir.grids.begin(); !place && g != dir.grids.end(); ++g) {
+        if (openvdb::io::GridDescriptor::stripSuffix(g->uniqueName) == name) place = &*g;
+    }
+    if (dir.hasGridOffsets && !place) throw notVdb(path, "grid " + q(name) + " has no descriptor");
+    const VdbLeafRecords records = place ? checkVdbGridData(path, dir, *place) : VdbLeafRecords();
     try {
         base = file.readGrid(name);
         file.close();
-        if (const VdbGridPlace* place = dir.find(name)) {
-            base->apply<ScalarGrids>([&](auto& grid) { directLeaves = readLeavesDirect(grid, path, dir, *place); });
+        if (place) {
+            base->apply<ScalarGrids>([&](auto& grid) { directLeaves = readLeavesDirect(grid, path, dir, records); });
         }
         loadAllLeaves(*base); // what readLeavesDirect() left out of core, if anything
+    } catch (const InputError&) {
+        throw;
     } catch (const std::exception& e) {
         throw notVdb(path, e.what());
     }
@@ -1838,7 +1701,7 @@ Volume loadVolume(const std::string& path, const LoadOptions& options)
     // compressed sizes, a hint for skipping leaves) is parsed by OpenVDB without checks: a
     // mutated one fails an assertion or decompresses past its buffer. Unregistered, it is read
     // as opaque bytes (UnknownMetadata, skipped by its length), and every leaf record is found
-    // and checked by leafRecordLength() or read by OpenVDB's own record reader instead
+    // and checked by checkVdbGridData() (io/VdbStructure.h) before OpenVDB reads it
     static std::once_flag once;
     std::call_once(once, [] {
         if (openvdb::io::DelayedLoadMetadata::isRegisteredType()) {
