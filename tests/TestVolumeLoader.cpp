@@ -1100,8 +1100,8 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
 
     // A leaf whose record disagrees with the topology (a bit of the last leaf's value mask
     // flipped in its record; without compression every value is stored, so the records'
-    // lengths still add up): that leaf is left to OpenVDB's delayed loading, the others are
-    // decoded directly, and every value is still the one written
+    // lengths still add up): a damaged file (OpenVDB's eager and delayed reads would disagree
+    // on that voxel), refused naming the file and the leaf
     {
         const std::string path = dir.file("flipped.vdb");
         openvdb::io::File out(path);
@@ -1121,19 +1121,13 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
         io.close();
         vdbc::LoadOptions o;
         o.gridName = "f";
-        const vdbc::Volume vol = vdbc::loadVolume(path, o);
-        EXPECT_EQ(vol.directLeaves, size_t(kLeaves - 1));
-        auto acc = vol.grid->getConstAccessor();
-        size_t wrong = 0;
-        for (int k = 0; k < kLeaves; ++k)
-            for (int i = 0; i < 512; ++i) {
-                const float want = float(active(k, i) ? 0.25 * (1 + i) : inactiveValue(k, i, 0.5));
-                wrong += acc.getValue(voxel(k, i)) != want || acc.isValueOn(voxel(k, i)) != active(k, i);
-            }
-        EXPECT_EQ(wrong, 0u);
+        expectError<vdbc::InputError>([&] { vdbc::loadVolume(path, o); },
+                                      {"'" + path + "'", "leaf " + std::to_string(kLeaves - 1) +
+                                                             "'s value mask in its buffer is not the one in the topology"});
     }
 
-    // An instance (its tree is another grid's, written once): decoded by OpenVDB, the same values
+    // An instance (its tree is another grid's, written once): its parent's records decoded
+    // directly, the same values
     auto twin = f->copyGrid(); // shares f's tree
     twin->setName("twin");
     const std::string path = dir.file("instance.vdb");
@@ -1141,7 +1135,7 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
     vdbc::LoadOptions o;
     o.gridName = "twin";
     const vdbc::Volume vol = vdbc::loadVolume(path, o);
-    EXPECT_EQ(vol.directLeaves, 0u);
+    EXPECT_EQ(vol.directLeaves, size_t(kLeaves));
     EXPECT_EQ(leavesDifferingFromEagerRead<openvdb::FloatGrid>(*vol.grid, path, "twin"), 0u);
     o.gridName = "f";
     EXPECT_EQ(vdbc::loadVolume(path, o).directLeaves, size_t(kLeaves));

@@ -42,7 +42,8 @@ namespace io = openvdb::io;
 
 std::string q(const std::string& s) { return "'" + s + "'"; }
 
-/// A whole file, memory-mapped read-only (pages are read as they are touched).
+/// A whole file, memory-mapped read-only: pages are read as they are touched, or those of a
+/// range at once with populate() (one call instead of a fault per page)
 class MappedBytes
 {
 public:
@@ -77,6 +78,21 @@ public:
 
     const char* data() const { return mData; }
     uint64_t size() const { return mSize; }
+
+    /// Read the pages of [begin, end) now (Linux 5.14 on; elsewhere they are read as touched)
+    void populate(uint64_t begin, uint64_t end) const
+    {
+#ifdef MADV_POPULATE_READ
+        const uint64_t page = uint64_t(::sysconf(_SC_PAGESIZE));
+        end = std::min(end, mSize);
+        if (!mData || page == 0 || begin >= end) return;
+        begin -= begin % page;
+        (void)::madvise(const_cast<char*>(mData) + begin, size_t(end - begin), MADV_POPULATE_READ);
+#else
+        (void)begin;
+        (void)end;
+#endif
+    }
 
 private:
     const char* mData = nullptr;
@@ -533,6 +549,7 @@ VdbLeafRecords checkVdbGridData(const std::string& path, const VdbDirectory& dir
         if (!tree || tree->instance()) return records;
     }
     const MappedBytes bytes(path);
+    bytes.populate(uint64_t(std::max<int64_t>(tree->topologyPos, 0)), uint64_t(std::max<int64_t>(tree->endPos, 0)));
     Cursor c(bytes, path);
     c.setWhere("grid " + q(tree->name.substr(0, 80)));
     c.seek(uint64_t(tree->topologyPos), "the topology");
