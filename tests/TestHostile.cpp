@@ -844,3 +844,25 @@ TEST(Hostile, MutatedVdbFilesGiveInputErrorsNeverASignal)
     EXPECT_LT(secs, 60.0);
     std::printf("mutated .vdb files: %d loaded, %d refused, %d failed, %.1f s\n", loads, errors, failures, secs);
 }
+
+// DISABLED: open (issue 35). Found by fuzz_vdb (2026-12-24, 13.7 k executions): these 13 bytes
+// changed in marschner_lobb_41.vdb pass the structure checks, a leaf's zip chunk then fails to
+// decompress ("Expected to decompress 2048 bytes, got -1"), and destroying the grid reads
+// uninitialised memory as a leaf buffer's file reference (UBSan: member call on 0xbebebebe...;
+// valgrind: conditional jump on uninitialised value in Tree::clear). In this test's forked
+// child it ends in SIGSEGV; the CLI happened to exit 4 with the message above.
+TEST(Hostile, DISABLED_FuzzVdbCrashDamagedZipChunkIsRefusedCleanly)
+{
+    TempDir dir;
+    const std::string b = vdbc::test::readFile(kVolumes + "marschner_lobb_41.vdb");
+    std::vector<unsigned char> m(b.begin(), b.end());
+    const std::pair<size_t, unsigned> edits[] = {
+        {17, 036},     {20, 00},      {40610, 064},  {120234, 0116}, {159458, 0130},
+        {159459, 0166}, {159460, 0143}, {159461, 0216}, {163748, 044},  {165805, 072},
+        {199683, 0366}, {205045, 0365}, {205047, 012}};
+    for (const auto& [at, v] : edits) m[at] = static_cast<unsigned char>(v);
+    const std::string p = dir.file("crash.vdb");
+    writeFile(p, m);
+    const std::string r = isolated([&] { loadVolume(p, LoadOptions()); }, 30);
+    EXPECT_TRUE(contains(r, "error: ") && contains(r, p)) << r;
+}
