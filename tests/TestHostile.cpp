@@ -845,13 +845,12 @@ TEST(Hostile, MutatedVdbFilesGiveInputErrorsNeverASignal)
     std::printf("mutated .vdb files: %d loaded, %d refused, %d failed, %.1f s\n", loads, errors, failures, secs);
 }
 
-// DISABLED: open (issue 35). Found by fuzz_vdb (2026-12-24, 13.7 k executions): these 13 bytes
-// changed in marschner_lobb_41.vdb pass the structure checks, a leaf's zip chunk then fails to
-// decompress ("Expected to decompress 2048 bytes, got -1"), and destroying the grid reads
-// uninitialised memory as a leaf buffer's file reference (UBSan: member call on 0xbebebebe...;
-// valgrind: conditional jump on uninitialised value in Tree::clear). In this test's forked
-// child it ends in SIGSEGV; the CLI happened to exit 4 with the message above.
-TEST(Hostile, DISABLED_FuzzVdbCrashDamagedZipChunkIsRefusedCleanly)
+// Found by fuzz_vdb (13.7 k executions): 13 bytes changed in marschner_lobb_41.vdb, among them
+// the header's grid-offsets flag (so OpenVDB reads the whole file at open) and a leaf's zip
+// chunk, which then fails to decompress. OpenVDB's delayed load of that leaf left its buffer
+// corrupt and destroying the grid crashed (SIGSEGV; UBSan: member call on 0xbebebebe...); such
+// files are now read eagerly.
+TEST(Hostile, FuzzVdbCrashDamagedZipChunkIsRefusedCleanly)
 {
     TempDir dir;
     const std::string b = vdbc::test::readFile(kVolumes + "marschner_lobb_41.vdb");

@@ -1484,7 +1484,9 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
         // Delayed loading (loadAllLeaves() reads the voxels right after the grid), on the file
         // itself: OpenVDB's private copy of the file for delayed loading is not needed
         file.setCopyMaxBytes(0);
-        file.open(/*delayLoad=*/true);
+        // A file without grid offsets is read whole here, eagerly: OpenVDB's delayed load of a
+        // leaf whose chunk fails to decompress leaves the leaf corrupt (see readLeavesDirect())
+        file.open(/*delayLoad=*/dir.hasGridOffsets);
         if (dir.grids.empty()) {
             metas = *file.readAllGridMetadata();
         } else {
