@@ -960,6 +960,7 @@ TEST(VolumeLoader, VdbLeavesAreReadInFullAndAsAnEagerReadReadsThem)
             ++leaves;
         }
         EXPECT_GT(leaves, 10u);
+        EXPECT_EQ(vol.directLeaves, leaves);
         auto acc = vol.grid->getConstAccessor();
         size_t differ = 0;
         for (auto it = eager->cbeginValueOn(); it; ++it) {
@@ -999,14 +1000,14 @@ size_t leavesDifferingFromEagerRead(const openvdb::FloatGrid& loaded, const std:
     return leaves == loaded.constTree().leafCount() ? differ : size_t(-2);
 }
 
-TEST(VolumeLoader, VdbLeavesLoadAsOpenVdbsEagerReadGivesThem)
+TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
 {
-    // The loader reads a grid with delayed loading and then loads every leaf in parallel
-    // (VolumeLoader.cpp, loadAllLeaves): every way io::writeCompressedValues can store a leaf
-    // must come back as OpenVDB's own eager read gives it, every value of every leaf. The
-    // leaves below hold inactive values that are the background, minus the background, one
-    // other value, two other values, and more than two (each a different record layout), in
-    // every compression io::File writes.
+    // The loader decodes each leaf straight from the file's bytes (VolumeLoader.cpp,
+    // readLeavesDirect): every way io::writeCompressedValues can store a leaf must come back
+    // as OpenVDB's own eager read gives it, every value of every leaf, and by that path (all
+    // leaves counted in Volume::directLeaves). The leaves below hold inactive values that are
+    // the background, minus the background, one other value, two other values, and more than
+    // two (each a different record layout), in every compression io::File writes.
     TempDir dir;
     openvdb::initialize();
     using openvdb::Coord;
@@ -1075,6 +1076,7 @@ TEST(VolumeLoader, VdbLeavesLoadAsOpenVdbsEagerReadGivesThem)
             vdbc::LoadOptions o;
             o.gridName = name;
             const vdbc::Volume vol = vdbc::loadVolume(path, o);
+            EXPECT_EQ(vol.directLeaves, vol.grid->constTree().leafCount());
             EXPECT_EQ(vol.grid->constTree().leafCount(), size_t(kLeaves));
             size_t differ = 0;
             if (name == "d") differ = leavesDifferingFromEagerRead<openvdb::DoubleGrid>(*vol.grid, path, name);
@@ -1096,7 +1098,36 @@ TEST(VolumeLoader, VdbLeavesLoadAsOpenVdbsEagerReadGivesThem)
         }
     }
 
-    // An instance (its tree is another grid's, written once): the same values
+    // A leaf whose record disagrees with the topology (a bit of the last leaf's value mask
+    // flipped in its record; without compression every value is stored, so the records'
+    // lengths still add up): a damaged file (OpenVDB's eager and delayed reads would disagree
+    // on that voxel), refused naming the file and the leaf
+    {
+        const std::string path = dir.file("flipped.vdb");
+        openvdb::io::File out(path);
+        out.setCompression(openvdb::io::COMPRESS_NONE);
+        out.write({f});
+        out.close();
+        const size_t record = 64 + 1 + 512 * sizeof(float); // mask, flags byte, values
+        std::fstream io(path, std::ios::in | std::ios::out | std::ios::binary);
+        io.seekg(0, std::ios::end);
+        const std::streamoff last = io.tellg() - std::streamoff(record); // the grid ends the file
+        char byte = 0;
+        io.seekg(last);
+        io.read(&byte, 1);
+        byte = char(byte ^ 0x02); // voxel 1 of the last leaf, inactive in the topology
+        io.seekp(last);
+        io.write(&byte, 1);
+        io.close();
+        vdbc::LoadOptions o;
+        o.gridName = "f";
+        expectError<vdbc::InputError>([&] { vdbc::loadVolume(path, o); },
+                                      {"'" + path + "'", "leaf " + std::to_string(kLeaves - 1) +
+                                                             "'s value mask in its buffer is not the one in the topology"});
+    }
+
+    // An instance (its tree is another grid's, written once): its parent's records decoded
+    // directly, the same values
     auto twin = f->copyGrid(); // shares f's tree
     twin->setName("twin");
     const std::string path = dir.file("instance.vdb");
@@ -1104,7 +1135,10 @@ TEST(VolumeLoader, VdbLeavesLoadAsOpenVdbsEagerReadGivesThem)
     vdbc::LoadOptions o;
     o.gridName = "twin";
     const vdbc::Volume vol = vdbc::loadVolume(path, o);
+    EXPECT_EQ(vol.directLeaves, size_t(kLeaves));
     EXPECT_EQ(leavesDifferingFromEagerRead<openvdb::FloatGrid>(*vol.grid, path, "twin"), 0u);
+    o.gridName = "f";
+    EXPECT_EQ(vdbc::loadVolume(path, o).directLeaves, size_t(kLeaves));
 }
 
 TEST(VolumeLoader, VdbScalarGridsConvertedToFloat)

@@ -15,6 +15,7 @@
 #include "vdbc/core/InputChecks.h"
 #include "vdbc/core/MemoryBudget.h"
 #include "vdbc/core/Text.h"
+#include "vdbc/io/VdbStructure.h"
 
 #include <openvdb/io/Compression.h>
 #include <openvdb/io/DelayedLoadMetadata.h>
@@ -1250,105 +1251,214 @@ InputError notVdb(const std::string& path, const std::string& why)
     return InputError(q(path) + " is not a readable OpenVDB file (" + why + ")");
 }
 
-/// Where one grid lies in a .vdb: its descriptor's byte offsets (io::GridDescriptor).
-struct VdbGridPlace
+/// Read-only bytes [begin, end) of a file, memory-mapped from the page before @a begin and
+/// populated at once (one call instead of a fault per page). Empty if the file cannot be
+/// mapped; the caller then takes another way.
+class FileBytes
 {
-    std::string name;      ///< "name", or "name[N]" for repeated names (as --grid takes it)
-    int64_t gridPos = 0;   ///< start of the grid's record: its compression flags
-    int64_t blockPos = 0;  ///< start of its leaf buffers
-    int64_t endPos = 0;    ///< end of its record
-    bool instance = false; ///< an instance of another grid: the buffers are its parent's
-};
-
-/// A .vdb's versions and its grids in file order (empty for pre-2013 files without grid
-/// offsets).
-struct VdbDirectory
-{
-    uint32_t fileVersion = 0;
-    openvdb::VersionId library{0, 0};
-    std::vector<VdbGridPlace> grids;
-
-    const VdbGridPlace* find(const std::string& name) const
+public:
+    FileBytes(const std::string& path, int64_t begin, int64_t end)
     {
-        for (const VdbGridPlace& g : grids) {
-            if (g.name == name) return &g;
-        }
-        return nullptr;
+        const long page = ::sysconf(_SC_PAGESIZE);
+        if (begin < 0 || end <= begin || page <= 0) return;
+        const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+        if (fd < 0) return;
+        mStart = begin - begin % page;
+        mSize = size_t(end - mStart);
+#ifdef MAP_POPULATE
+        constexpr int kFlags = MAP_PRIVATE | MAP_POPULATE; // Linux
+#else
+        constexpr int kFlags = MAP_PRIVATE;
+#endif
+        void* p = ::mmap(nullptr, mSize, PROT_READ, kFlags, fd, off_t(mStart));
+        ::close(fd);
+        if (p != MAP_FAILED) mData = static_cast<const char*>(p);
     }
+    ~FileBytes()
+    {
+        if (mData) ::munmap(const_cast<char*>(mData), mSize);
+    }
+    FileBytes(const FileBytes&) = delete;
+    FileBytes& operator=(const FileBytes&) = delete;
+
+    explicit operator bool() const { return mData != nullptr; }
+    const char* data() const { return mData; }
+    size_t size() const { return mSize; }
+    /// Position of file offset @a filePos in data()
+    int64_t at(int64_t filePos) const { return filePos - mStart; }
+
+private:
+    const char* mData = nullptr;
+    int64_t mStart = 0;
+    size_t mSize = 0;
 };
 
-/// The header and grid descriptors of a .vdb, read the way io::File::open() reads them. Also
-/// checks that every grid lies inside the file: OpenVDB reads past the end of a truncated file
-/// without an error.
-VdbDirectory readVdbDirectory(const std::string& path)
+/// A seekable std::streambuf over bytes in memory: Boost.Iostreams' array source, the one
+/// io::MappedFile::createBuffer() hands each delayed leaf load (here without its stat() call),
+/// for the reads and seeks of io::readCompressedValues and NodeMask::load
+using MemoryStreamBuf = boost::iostreams::stream_buffer<boost::iostreams::array_source>;
+
+/// io::readCompressedValues(is, dest, MaskT::SIZE, valueMask, fromHalf) for a leaf buffer read
+/// in full (not skipped, no delayed-load metadata): the record is read the same way (the
+/// flags byte, the inactive values and selection mask it announces, then the values through
+/// io::readData: the same decompression), but the inactive values are restored a mask word at
+/// a time and the active values stored by their set bits (OpenVDB's loop branches per
+/// voxel), and the active values go through @a temp's reused storage rather than a fresh
+/// array per leaf. Half-float grids and files older than per-leaf flags go to OpenVDB's.
+template<class ValueT, class MaskT>
+void decodeLeafValues(std::istream& is, ValueT* dest, const MaskT& valueMask, bool fromHalf,
+                      std::vector<ValueT>& temp)
 {
-    const uint64_t size = fileSize(path);
-    std::ifstream is(path, std::ios::binary);
-    if (!is) throw InputError("cannot open " + q(path) + ": " + std::strerror(errno));
-    auto read = [&](void* dst, size_t n) { return bool(is.read(static_cast<char*>(dst), std::streamsize(n))); };
-
-    // Header: magic, file version, library version, grid-offsets flag, (compression), UUID
-    VdbDirectory dir;
-    int64_t magic = 0;
-    uint32_t major = 0, minor = 0;
-    if (!read(&magic, sizeof magic)) throw notVdb(path, "the file is shorter than a VDB header");
-    if (magic != openvdb::OPENVDB_MAGIC) throw notVdb(path, "it does not start with the VDB magic number");
-    if (!read(&dir.fileVersion, sizeof dir.fileVersion)) throw notVdb(path, "its header is truncated");
-    if (dir.fileVersion < 212) return dir;
-    char hasGridOffsets = 0;
-    char uuid[36];
-    bool ok = read(&major, sizeof major) && read(&minor, sizeof minor) && read(&hasGridOffsets, 1);
-    if (ok && dir.fileVersion >= openvdb::OPENVDB_FILE_VERSION_SELECTIVE_COMPRESSION &&
-        dir.fileVersion < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) {
-        char compressed = 0;
-        ok = read(&compressed, 1);
+    namespace io = openvdb::io;
+    if (fromHalf || io::getFormatVersion(is) < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) {
+        io::readCompressedValues(is, dest, MaskT::SIZE, valueMask, fromHalf);
+        return;
     }
-    ok = ok && read(uuid, dir.fileVersion >= openvdb::OPENVDB_FILE_VERSION_BOOST_UUID ? 36 : 16);
-    if (!ok) throw notVdb(path, "its header is truncated");
-    dir.library = openvdb::VersionId(major, minor);
-    if (!hasGridOffsets) return dir;
-
-    // File metadata, then one descriptor per grid with the grid's end position.
-    try {
-        openvdb::io::setVersion(is, dir.library, dir.fileVersion);
-        openvdb::MetaMap fileMeta;
-        fileMeta.readMeta(is);
-        int32_t gridCount = 0;
-        if (!is || !read(&gridCount, sizeof gridCount) || gridCount < 0) {
-            throw notVdb(path, "it is truncated before its grid list");
+    const uint32_t compression = io::getDataCompression(is);
+    int8_t flags = io::NO_MASK_AND_ALL_VALS;
+    is.read(reinterpret_cast<char*>(&flags), 1);
+    ValueT background = openvdb::zeroVal<ValueT>();
+    if (const void* bg = io::getGridBackgroundValuePtr(is)) background = *static_cast<const ValueT*>(bg);
+    ValueT inactive1 = background;
+    ValueT inactive0 =
+        flags == io::NO_MASK_OR_INACTIVE_VALS ? background : openvdb::math::negative(background);
+    if (flags == io::NO_MASK_AND_ONE_INACTIVE_VAL || flags == io::MASK_AND_ONE_INACTIVE_VAL ||
+        flags == io::MASK_AND_TWO_INACTIVE_VALS) {
+        is.read(reinterpret_cast<char*>(&inactive0), sizeof(ValueT));
+        if (flags == io::MASK_AND_TWO_INACTIVE_VALS) {
+            is.read(reinterpret_cast<char*>(&inactive1), sizeof(ValueT));
         }
-        for (int32_t i = 0; i < gridCount; ++i) {
-            openvdb::io::GridDescriptor gd;
-            gd.read(is);
-            VdbGridPlace place;
-            place.name = openvdb::io::GridDescriptor::nameAsString(gd.uniqueName());
-            if (!is) throw notVdb(path, "it is truncated in the descriptor of grid " + std::to_string(i + 1));
-            if (gd.getEndPos() < 0 || uint64_t(gd.getEndPos()) > size) {
-                throw notVdb(path, "truncated: grid " + q(place.name) + " ends at byte " +
-                                       std::to_string(gd.getEndPos()) + " but the file holds " +
-                                       std::to_string(size) + " bytes");
-            }
-            place.gridPos = gd.getGridPos();
-            place.blockPos = gd.getBlockPos();
-            place.endPos = gd.getEndPos();
-            place.instance = gd.isInstance();
-            dir.grids.push_back(place);
-            gd.seekToEnd(is);
-        }
-    } catch (const InputError&) {
-        throw;
-    } catch (const std::exception& e) {
-        throw notVdb(path, e.what());
     }
-    return dir;
+    MaskT selection;
+    if (flags == io::MASK_AND_NO_INACTIVE_VALS || flags == io::MASK_AND_ONE_INACTIVE_VAL ||
+        flags == io::MASK_AND_TWO_INACTIVE_VALS) {
+        selection.load(is);
+    }
+    const bool masked = (compression & io::COMPRESS_ACTIVE_MASK) && flags != io::NO_MASK_AND_ALL_VALS;
+    const openvdb::Index count = masked ? valueMask.countOn() : MaskT::SIZE;
+    if (count == MaskT::SIZE) {
+        io::readData<ValueT>(is, dest, count, compression);
+        return;
+    }
+    // The active values; the storage is never null (io::readData skips the values for a null
+    // pointer)
+    temp.resize(std::max<size_t>(count, 1));
+    io::readData<ValueT>(is, temp.data(), count, compression);
+    if (!is) return;
+    const ValueT* src = temp.data();
+    constexpr openvdb::Index kWord = 64;
+    for (openvdb::Index w = 0; w < MaskT::SIZE / kWord; ++w) {
+        const uint64_t on = valueMask.template getWord<uint64_t>(w);
+        const uint64_t sel = selection.template getWord<uint64_t>(w);
+        ValueT* d = dest + w * kWord;
+        if (on == ~uint64_t(0)) {
+            std::copy(src, src + kWord, d);
+            src += kWord;
+            continue;
+        }
+        // The inactive values of the word first (selected by index, not by a branch), then
+        // the active values over them, one per set bit
+        if (sel == 0) {
+            std::fill(d, d + kWord, inactive0);
+        } else {
+            const ValueT inactive[2] = {inactive0, inactive1};
+            for (openvdb::Index i = 0; i < kWord; ++i) d[i] = inactive[(sel >> i) & 1];
+        }
+        for (uint64_t bits = on; bits; bits &= bits - 1) d[openvdb::util::FindLowestOn(bits)] = *src++;
+    }
 }
 
-/// Read every leaf buffer now, on every core. readGrid() with delayed loading
+/// Decode every leaf buffer of @a grid, just read with delayed loading (topology only, each
+/// leaf's values out of core), straight from the file's bytes, on every core. Returns the
+/// number of leaves it decoded (all of them, or none if they are not out of core).
+///
+/// OpenVDB loads an out-of-core leaf through io::MappedFile::createBuffer(), which checks the
+/// file's modification time (a stat() system call) and allocates a stream buffer, for every
+/// leaf: 17.6 k stat() calls for embryo, 47.9 k for the blob scene of docs/BENCHMARKS.md. Here
+/// the leaf records that checkVdbGridData() found and checked (@a records: where each starts,
+/// in leaf order) are decoded in parallel, each through decodeLeafValues() on a stream set up
+/// as OpenVDB sets it for that grid (file and library version, the grid's compression flags,
+/// background, half floats): OpenVDB's reading of the record and its decompression on the same
+/// bytes, so the same values (tests: every value against OpenVDB's eager read).
+///
+/// Every leaf is decoded here, or an InputError thrown: OpenVDB's own delayed load of a leaf
+/// leaves the leaf's buffer corrupt when its decompression throws (a damaged zip or Blosc
+/// chunk), and the tree's destructor then frees a wild pointer. @a records are the leaf
+/// records of the tree the grid holds (an instance's: its parent's).
+template<class GridT>
+size_t readLeavesDirect(GridT& grid, const std::string& path, const VdbDirectory& dir,
+                        const VdbLeafRecords& records)
+{
+    namespace io = openvdb::io;
+    using TreeT = typename GridT::TreeType;
+    using LeafT = typename TreeT::LeafNodeType;
+    using ValueT = typename GridT::ValueType;
+    using MaskT = typename LeafT::NodeMaskType;
+    const VdbGridPlace& place = records.tree;
+    openvdb::tree::LeafManager<TreeT> leaves(grid.tree());
+    const size_t n = leaves.leafCount();
+    if (n == 0 || !leaves.leaf(0).buffer().isOutOfCore()) return 0;
+    if (n != records.starts.size()) {
+        throw notVdb(path, "grid " + q(place.name) + " has " + std::to_string(n) + " leaves but " +
+                               std::to_string(records.starts.size()) + " leaf records");
+    }
+    const FileBytes bytes(path, place.gridPos, place.endPos);
+    if (!bytes || place.endPos - place.gridPos < int64_t(sizeof(uint32_t))) {
+        throw InputError("cannot map the leaf buffers of " + q(path) + " grid " + q(place.name) +
+                         ": " + std::strerror(errno));
+    }
+
+    // The grid's compression flags open its record (io::Archive::readGridCompression)
+    uint32_t compression = 0;
+    std::memcpy(&compression, bytes.data() + bytes.at(place.gridPos), sizeof compression);
+    const ValueT background = grid.background();
+    const bool fromHalf = place.half;
+    const openvdb::VersionId library(dir.libraryMajor, dir.libraryMinor);
+    auto prepare = [&](std::istream& is) {
+        io::setVersion(is, library, dir.fileVersion);
+        io::setDataCompression(is, compression);
+        io::setGridBackgroundValuePtr(is, &background);
+        io::setHalfFloat(is, fromHalf);
+    };
+
+    std::atomic<size_t> decoded{0};
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
+        MemoryStreamBuf buf(bytes.data(), bytes.size());
+        std::istream is(&buf);
+        prepare(is);
+        std::vector<ValueT> temp;
+        size_t count = 0;
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            LeafT& leaf = leaves.leaf(i);
+            if (!leaf.buffer().isOutOfCore()) continue;
+            is.seekg(bytes.at(records.starts[i]));
+            MaskT mask;
+            mask.load(is);
+            if (!is || mask != leaf.getValueMask()) {
+                throw notVdb(path, "grid " + q(place.name) + ": leaf " + std::to_string(i) +
+                                       "'s record does not match its topology");
+            }
+            typename LeafT::Buffer values; // allocated, not filled: every value is decoded
+            decodeLeafValues(is, values.data(), mask, fromHalf, temp);
+            if (!is) {
+                throw notVdb(path, "grid " + q(place.name) + ": leaf " + std::to_string(i) +
+                                       "'s values cannot be read");
+            }
+            leaf.swap(values); // `values` now holds the file reference, and frees it
+            ++count;
+        }
+        decoded += count;
+    });
+    return decoded;
+}
+
+/// Read every leaf buffer still out of core now, on every core: what readLeavesDirect() did
+/// did not decode (a file without grid offsets, read by io::File::open). readGrid() with delayed loading
 /// only reads the topology and notes where each leaf's values lie in the memory-mapped file;
 /// OpenVDB loads a leaf on its first access, thread-safely. Loading them all here, in
-/// parallel, decompresses and allocates the leaves on every core instead of one
-/// (docs/BENCHMARKS.md, loading). The values are the same: the same decoder reads the same
-/// bytes.
+/// parallel, decompresses and allocates the leaves on every core instead of one (reading a
+/// 256^3 float grid: 0.47 -> 0.26 s against an eager read on the 2-core machine of
+/// docs/BENCHMARKS.md). The values are the same: the same decoder reads the same bytes.
 /// Afterwards the tree holds no reference to the file, so the mapping is released and later
 /// changes to the file cannot reach the grid (until then, as with any memory-mapped read, a
 /// file truncated by another process would fault).
@@ -1367,14 +1477,16 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
 {
     // Check the structure ourselves first, then open and list the grids in file order
     // (metadata and transforms only).
-    const VdbDirectory dir = readVdbDirectory(path);
+    const VdbDirectory dir = readVdbStructure(path);
     openvdb::io::File file(path);
     openvdb::GridPtrVec metas;
     try {
         // Delayed loading (loadAllLeaves() reads the voxels right after the grid), on the file
         // itself: OpenVDB's private copy of the file for delayed loading is not needed
         file.setCopyMaxBytes(0);
-        file.open(/*delayLoad=*/true);
+        // A file without grid offsets is read whole here, eagerly: OpenVDB's delayed load of a
+        // leaf whose chunk fails to decompress leaves the leaf corrupt (see readLeavesDirect())
+        file.open(/*delayLoad=*/dir.hasGridOffsets);
         if (dir.grids.empty()) {
             metas = *file.readAllGridMetadata();
         } else {
@@ -1430,10 +1542,25 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
 
     // Read only this grid, then convert it to float.
     openvdb::GridBase::Ptr base;
+    size_t directLeaves = 0;
+    // The grid io::File::readGrid reads for this name: the one of that name, else the first
+    // whose name is that without its "[N]" suffix (File::findDescriptor); its topology and
+    // leaf buffers are checked before OpenVDB reads them
+    const VdbGridPlace* place = dir.find(name);
+    for (auto g = dir.grids.begin(); !place && g != dir.grids.end(); ++g) {
+        if (openvdb::io::GridDescriptor::stripSuffix(g->uniqueName) == name) place = &*g;
+    }
+    if (dir.hasGridOffsets && !place) throw notVdb(path, "grid " + q(name) + " has no descriptor");
+    const VdbLeafRecords records = place ? checkVdbGridData(path, dir, *place) : VdbLeafRecords();
     try {
         base = file.readGrid(name);
         file.close();
-        loadAllLeaves(*base);
+        if (place) {
+            base->apply<ScalarGrids>([&](auto& grid) { directLeaves = readLeavesDirect(grid, path, dir, records); });
+        }
+        loadAllLeaves(*base); // what readLeavesDirect() left out of core, if anything
+    } catch (const InputError&) {
+        throw;
     } catch (const std::exception& e) {
         throw notVdb(path, e.what());
     }
@@ -1489,6 +1616,7 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
     vol.minValue = scan.lo;
     vol.maxValue = scan.hi;
     vol.nonFiniteCount = scan.nonFinite;
+    vol.directLeaves = directLeaves;
     return vol;
 }
 
@@ -1575,7 +1703,7 @@ Volume loadVolume(const std::string& path, const LoadOptions& options)
     // compressed sizes, a hint for skipping leaves) is parsed by OpenVDB without checks: a
     // mutated one fails an assertion or decompresses past its buffer. Unregistered, it is read
     // as opaque bytes (UnknownMetadata, skipped by its length), and every leaf record is found
-    // and checked by leafRecordLength() or read by OpenVDB's own record reader instead
+    // and checked by checkVdbGridData() (io/VdbStructure.h) before OpenVDB reads it
     static std::once_flag once;
     std::call_once(once, [] {
         if (openvdb::io::DelayedLoadMetadata::isRegisteredType()) {
