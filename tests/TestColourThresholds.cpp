@@ -1,6 +1,7 @@
 // Colour thresholds (ThresholdQuantity): the distance at which the accumulated luminance or a
 // colour channel reaches tau, against the closed form of a homogeneous medium, for every
 // algorithm family and both directions; their parsing.
+#include "support/SideChannels.h"
 #include "support/Scenes.h"
 
 #include <vdbc/core/Exceptions.h>
@@ -32,26 +33,15 @@ struct Threshold
 
 RenderSettings settingsWith(const std::vector<Threshold>& taus)
 {
-    RenderSettings s;
-    s.integrator.thresholds.clear();
+    RenderSettings s = vdbc::test::linearSettings({});
     for (const Threshold& t : taus) {
         s.integrator.thresholds.push_back(t.tau);
         s.integrator.thresholdQuantities.push_back(t.q);
     }
-    s.integrator.stopOpacity = 1.0;
-    s.integrator.opacityUnit = 1.0;
-    s.rangeLo = 0.0f;
-    s.rangeHi = 1.0f;
-    s.threads = 1;
     return s;
 }
 
-float at(const SideResult& r, const std::string& name, int x, int y)
-{
-    const Channel* c = r.image.find("A." + name);
-    EXPECT_NE(c, nullptr) << name;
-    return c ? c->data[size_t(y) * size_t(r.image.width) + size_t(x)] : NAN;
-}
+float at(const SideResult& r, const std::string& name, int x, int y) { return vdbc::test::sideAt(r, name, x, y); }
 
 } // namespace
 

@@ -1,4 +1,5 @@
 // Closed-form checks of the one ray integrator: sampling positions, compositing, thresholds.
+#include "support/SideChannels.h"
 #include "support/Crossings.h"
 #include "support/HitGrids.h"
 #include "support/Scenes.h"
@@ -45,26 +46,9 @@ std::vector<double> cellFaceTimes(const IsRay& r, double t0, double t1)
 
 using vdbc::test::countPlaneCrossings;
 
-RenderSettings linearSettings(std::vector<double> taus = {0.11})
-{
-    RenderSettings s;
-    s.integrator.thresholds = std::move(taus);
-    s.integrator.stopOpacity = 1.0;
-    s.integrator.opacityUnit = 1.0;
-    s.rangeLo = 0.0f;
-    s.rangeHi = 1.0f;
-    s.threads = 1;
-    return s;
-}
+using vdbc::test::linearSettings;
 
-
-
-float at(const SideResult& r, const std::string& name, int x, int y)
-{
-    const Channel* c = r.image.find("A." + name);
-    EXPECT_NE(c, nullptr) << name;
-    return c ? c->data[size_t(y) * r.image.width + x] : NAN;
-}
+float at(const SideResult& r, const std::string& name, int x, int y) { return vdbc::test::sideAt(r, name, x, y); }
 
 } // namespace
 
