@@ -30,7 +30,8 @@ set(VDBC_SCENE_SOURCES
   vdbc/scene/TransferFunction.cpp
   vdbc/scene/TransferFunction.h
 )
-# io: one file per format: volumes in (.vdb, raw, NRRD, MetaImage), EXR, VDB grids and PNG out
+# io: one file per format: volumes in (.vdb, raw, NRRD, MetaImage; the .vdb structure checks and
+# leaf decoder in io/vdb/), EXR, VDB grids and PNG out
 set(VDBC_IO_SOURCES
   vdbc/io/ExrIO.cpp
   vdbc/io/ExrIO.h
@@ -39,10 +40,20 @@ set(VDBC_IO_SOURCES
   vdbc/io/GridIO.h
   vdbc/io/Preview.cpp
   vdbc/io/Preview.h
-  vdbc/io/VdbStructure.cpp
-  vdbc/io/VdbStructure.h
+  vdbc/io/DenseLoader.cpp
+  vdbc/io/LoaderSupport.cpp
+  vdbc/io/LoaderSupport.h
+  vdbc/io/MetaImageLoader.cpp
+  vdbc/io/NrrdLoader.cpp
+  vdbc/io/RawLoader.cpp
+  vdbc/io/VdbLoader.cpp
   vdbc/io/VolumeLoader.cpp
   vdbc/io/VolumeLoader.h
+  vdbc/io/vdb/DirectLeaves.cpp
+  vdbc/io/vdb/DirectLeaves.h
+  vdbc/io/vdb/MappedBytes.h
+  vdbc/io/vdb/VdbStructure.cpp
+  vdbc/io/vdb/VdbStructure.h
 )
 # integrate: the one ray integrator: sampling, reconstruction, compositing
 set(VDBC_INTEGRATE_SOURCES

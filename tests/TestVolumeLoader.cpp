@@ -1002,10 +1002,11 @@ size_t leavesDifferingFromEagerRead(const openvdb::FloatGrid& loaded, const std:
 
 TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
 {
-    // The loader decodes each leaf straight from the file's bytes (VolumeLoader.cpp,
-    // readLeavesDirect): every way io::writeCompressedValues can store a leaf must come back
+    // The loader decodes each leaf straight from the file's bytes (io/vdb/DirectLeaves.h,
+    // VdbLeaves::Direct): every way io::writeCompressedValues can store a leaf must come back
     // as OpenVDB's own eager read gives it, every value of every leaf, and by that path (all
-    // leaves counted in Volume::directLeaves). The leaves below hold inactive values that are
+    // leaves counted in Volume::directLeaves); the loader's other reader (VdbLeaves::OpenVdb,
+    // that eager read) must give the values written too. The leaves below hold inactive values that are
     // the background, minus the background, one other value, two other values, and more than
     // two (each a different record layout), in every compression io::File writes.
     TempDir dir;
@@ -1071,12 +1072,15 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
         out.setCompression(compression);
         out.write({f, h, d, i32, i64});
         out.close();
-        for (const std::string name : {"f", "h", "d", "i32", "i64"}) {
-            SCOPED_TRACE(label + " " + name);
+        for (const std::string name : {"f", "h", "d", "i32", "i64"})
+        for (const vdbc::VdbLeaves reader : {vdbc::VdbLeaves::Direct, vdbc::VdbLeaves::OpenVdb}) {
+            const bool direct = reader == vdbc::VdbLeaves::Direct;
+            SCOPED_TRACE(label + " " + name + (direct ? " direct" : " openvdb"));
             vdbc::LoadOptions o;
             o.gridName = name;
+            o.vdbLeaves = reader;
             const vdbc::Volume vol = vdbc::loadVolume(path, o);
-            EXPECT_EQ(vol.directLeaves, vol.grid->constTree().leafCount());
+            EXPECT_EQ(vol.directLeaves, direct ? vol.grid->constTree().leafCount() : 0u);
             EXPECT_EQ(vol.grid->constTree().leafCount(), size_t(kLeaves));
             size_t differ = 0;
             if (name == "d") differ = leavesDifferingFromEagerRead<openvdb::DoubleGrid>(*vol.grid, path, name);
@@ -1119,11 +1123,14 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
         io.seekp(last);
         io.write(&byte, 1);
         io.close();
-        vdbc::LoadOptions o;
-        o.gridName = "f";
-        expectError<vdbc::InputError>([&] { vdbc::loadVolume(path, o); },
-                                      {"'" + path + "'", "leaf " + std::to_string(kLeaves - 1) +
-                                                             "'s value mask in its buffer is not the one in the topology"});
+        for (const vdbc::VdbLeaves reader : {vdbc::VdbLeaves::Direct, vdbc::VdbLeaves::OpenVdb}) {
+            vdbc::LoadOptions o;
+            o.gridName = "f";
+            o.vdbLeaves = reader; // the structure check refuses it before either reader runs
+            expectError<vdbc::InputError>([&] { vdbc::loadVolume(path, o); },
+                                          {"'" + path + "'", "leaf " + std::to_string(kLeaves - 1) +
+                                                                 "'s value mask in its buffer is not the one in the topology"});
+        }
     }
 
     // An instance (its tree is another grid's, written once): its parent's records decoded

@@ -3,6 +3,8 @@
 
 #include "vdbc/core/OutputSet.h"
 
+#include "vdbc/core/Text.h"
+
 #include "vdbc/core/Exceptions.h"
 
 #include <algorithm>
@@ -27,8 +29,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr const char* kStagingTag = ".vdbc-tmp-";
-
-std::string q(const std::string& s) { return "'" + s + "'"; }
 
 /// The target without trailing slashes ("out/" -> "out"), so that DIR + suffix is a sibling.
 std::string normalTarget(std::string t)
@@ -88,13 +88,13 @@ OutputSet::OutputSet(std::string target) : mTarget(normalTarget(std::move(target
     if (fs::is_symlink(fs::symlink_status(mTarget, ec))) mTarget = fs::canonical(mTarget, ec).string();
     const fs::file_status st = fs::status(mTarget, ec);
     if (fs::exists(st) && !fs::is_directory(st)) {
-        throw OutputError("output folder " + q(mTarget) + " exists and is not a folder");
+        throw OutputError("output folder " + quote(mTarget) + " exists and is not a folder");
     }
     // The exchange moves the folder itself: refuse one that holds the working directory
     const fs::path cwd = fs::current_path(ec);
     const fs::path canon = fs::weakly_canonical(fs::absolute(mTarget, ec), ec);
     if (!cwd.empty() && isInside(cwd, canon)) {
-        throw OutputError("output folder " + q(mTarget) + " is the current folder or holds it; "
+        throw OutputError("output folder " + quote(mTarget) + " is the current folder or holds it; "
                           "give a folder of its own for the results (e.g. -o out)");
     }
     removeStaleStaging(mTarget);
@@ -102,7 +102,7 @@ OutputSet::OutputSet(std::string target) : mTarget(normalTarget(std::move(target
     std::vector<char> buf(tmpl.begin(), tmpl.end());
     buf.push_back('\0');
     if (!::mkdtemp(buf.data())) {
-        throw OutputError("cannot create a staging folder beside " + q(mTarget) + " (" +
+        throw OutputError("cannot create a staging folder beside " + quote(mTarget) + " (" +
                           tmpl + "): " + std::strerror(errno));
     }
     mStaging = buf.data();
@@ -120,14 +120,14 @@ std::string OutputSet::path(const std::string& relative)
 {
     const fs::path rel(relative);
     if (rel.empty() || rel.is_absolute() || *rel.begin() == "..") {
-        throw OutputError("output name " + q(relative) + " is not a path inside the output folder");
+        throw OutputError("output name " + quote(relative) + " is not a path inside the output folder");
     }
     const std::string first = rel.begin()->string();
     if (std::find(mNames.begin(), mNames.end(), first) == mNames.end()) mNames.push_back(first);
     const fs::path p = fs::path(mStaging) / rel;
     std::error_code ec;
     if (p.has_parent_path()) fs::create_directories(p.parent_path(), ec);
-    if (ec) throw OutputError("cannot create " + q(p.parent_path().string()) + ": " + ec.message());
+    if (ec) throw OutputError("cannot create " + quote(p.parent_path().string()) + ": " + ec.message());
     return p.string();
 }
 
@@ -161,18 +161,18 @@ void OutputSet::commit()
                 std::error_code mv;
                 fs::rename(it->path(), to, mv);
                 if (mv) {
-                    throw OutputError("cannot keep " + q(it->path().string()) + " while replacing " +
-                                      q(mTarget) + ": " + mv.message() + " (the earlier results are unchanged)");
+                    throw OutputError("cannot keep " + quote(it->path().string()) + " while replacing " +
+                                      quote(mTarget) + ": " + mv.message() + " (the earlier results are unchanged)");
                 }
                 moved.push_back(name);
             }
-            if (ec) throw OutputError("cannot list " + q(mTarget) + ": " + ec.message());
+            if (ec) throw OutputError("cannot list " + quote(mTarget) + ": " + ec.message());
         }
         // (2) one step: exchange, or (no RENAME_EXCHANGE) aside + in
         step("exchange");
         if (!had) {
             if (::rename(mStaging.c_str(), mTarget.c_str()) != 0) {
-                throw OutputError("cannot rename " + q(mStaging) + " to " + q(mTarget) + ": " +
+                throw OutputError("cannot rename " + quote(mStaging) + " to " + quote(mTarget) + ": " +
                                   std::strerror(errno));
             }
             mCommitted = true;
@@ -181,12 +181,12 @@ void OutputSet::commit()
         if (!exchangePaths(mStaging, mTarget)) {
             const std::string aside = mStaging + ".old";
             if (::rename(mTarget.c_str(), aside.c_str()) != 0) {
-                throw OutputError("cannot move " + q(mTarget) + " aside: " + std::strerror(errno));
+                throw OutputError("cannot move " + quote(mTarget) + " aside: " + std::strerror(errno));
             }
             if (::rename(mStaging.c_str(), mTarget.c_str()) != 0) {
                 const int err = errno;
                 ::rename(aside.c_str(), mTarget.c_str()); // put the earlier results back
-                throw OutputError("cannot rename " + q(mStaging) + " to " + q(mTarget) + ": " +
+                throw OutputError("cannot rename " + quote(mStaging) + " to " + quote(mTarget) + ": " +
                                   std::strerror(err));
             }
             if (::rename(aside.c_str(), mStaging.c_str()) != 0) mStaging = aside;
@@ -215,8 +215,8 @@ void checkInputsSpared(const std::vector<InputFile>& inputs, const std::string& 
             if (fs::is_symlink(fs::symlink_status(sub, ec))) {
                 const fs::path real = fs::weakly_canonical(sub, ec);
                 if (!isInside(real, dir)) {
-                    throw OutputError(q(sub.string()) + " is a symbolic link to " + q(real.string()) +
-                                      ", outside the output folder " + q(outDir) +
+                    throw OutputError(quote(sub.string()) + " is a symbolic link to " + quote(real.string()) +
+                                      ", outside the output folder " + quote(outDir) +
                                       ": outputs are never written through it; remove the link");
                 }
             }
@@ -236,8 +236,8 @@ void checkInputsSpared(const std::vector<InputFile>& inputs, const std::string& 
                 same = outSt.st_dev == inSt.st_dev && outSt.st_ino == inSt.st_ino;
             }
             if (same) {
-                throw OutputError("output " + q(o.string()) + " would overwrite " + in.role + " " +
-                                  q(in.path) + ": choose another -o DIR or move the input");
+                throw OutputError("output " + quote(o.string()) + " would overwrite " + in.role + " " +
+                                  quote(in.path) + ": choose another -o DIR or move the input");
             }
         }
     }

@@ -1,14 +1,22 @@
 /// @file Text.h
-/// @brief The text helpers every stage shares: trimming, joining, shortest round-trip numbers,
-/// parsing a finite number, and the closest valid name for "did you mean" messages.
+/// @brief The text helpers every stage shares: quoting, trimming, splitting into words, joining,
+/// shortest round-trip numbers, parsing whole numbers, and the closest valid name for "did you
+/// mean" messages.
 #pragma once
 
 #include <algorithm>
+#include <cerrno>
 #include <charconv>
+#include <cstdint>
+#include <cstdlib>
+#include <sstream>
 #include <string>
 #include <vector>
 
 namespace vdbc {
+
+/// @a s in single quotes, the way every message names files and values
+inline std::string quote(const std::string& s) { return "'" + s + "'"; }
 
 /// @a s without leading and trailing white space (space, tab, CR, LF, FF, VT)
 inline std::string trim(const std::string& s)
@@ -61,6 +69,41 @@ inline bool parseFinite(const std::string& s, double& x)
     const char* end = s.data() + s.size();
     const std::from_chars_result r = std::from_chars(s.data(), end, x);
     return !s.empty() && r.ec == std::errc() && r.ptr == end && x - x == 0.0;
+}
+
+/// The whitespace-separated words of @a s
+inline std::vector<std::string> words(const std::string& s)
+{
+    std::istringstream is(s);
+    std::vector<std::string> out;
+    for (std::string w; is >> w;) out.push_back(w);
+    return out;
+}
+
+/// Whether all of @a s is one decimal integer that fits in 64 bits (std::strtoll's grammar),
+/// stored in @a out
+inline bool parseInt(const std::string& s, int64_t& out)
+{
+    if (s.empty()) return false;
+    errno = 0;
+    char* end = nullptr;
+    const long long v = std::strtoll(s.c_str(), &end, 10);
+    if (errno != 0 || end != s.c_str() + s.size()) return false;
+    out = v;
+    return true;
+}
+
+/// Whether all of @a s is one floating-point number in range (std::strtod's grammar: "nan"
+/// and "inf" included), stored in @a out
+inline bool parseDouble(const std::string& s, double& out)
+{
+    if (s.empty()) return false;
+    errno = 0;
+    char* end = nullptr;
+    const double v = std::strtod(s.c_str(), &end);
+    if (errno == ERANGE || end != s.c_str() + s.size()) return false;
+    out = v;
+    return true;
 }
 
 /// Levenshtein distance of @a a and @a b (insertions, deletions, substitutions; each costs 1)

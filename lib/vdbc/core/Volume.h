@@ -32,7 +32,8 @@ struct Volume
     float maxValue = 0.0f;         ///< largest value over isBBox (finite values only)
     uint64_t nonFiniteCount = 0;   ///< NaN/Inf voxels found (and replaced by 0 under --nan zero)
     bool convertedFromLevelSet = false;
-    /// .vdb: leaves decoded by the project's leaf decoder (VolumeLoader.cpp, readLeavesDirect)
+    /// .vdb: leaves decoded by the project's leaf decoder (io/vdb/DirectLeaves.h; 0 with
+    /// LoadOptions::VdbLeaves::OpenVdb)
     uint64_t directLeaves = 0;
 };
 

@@ -24,11 +24,16 @@
 /// that fails is refused with an InputError naming the file, the grid, the field and the byte.
 #pragma once
 
+#include "vdbc/core/Exceptions.h"
+
 #include <cstdint>
 #include <string>
 #include <vector>
 
 namespace vdbc {
+
+/// "'PATH' is not a readable OpenVDB file (WHY)": every refusal of a .vdb's structure or data
+InputError notReadableVdb(const std::string& path, const std::string& why);
 
 /// One grid of a .vdb as its descriptor (io::GridDescriptor) and record give it.
 struct VdbGridPlace

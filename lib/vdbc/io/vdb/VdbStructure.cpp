@@ -3,9 +3,11 @@
 /// it (io::File, io::Archive, io::GridDescriptor, MetaMap, math::Transform, Tree, RootNode,
 /// InternalNode, LeafNode, io::readCompressedValues).
 
-#include "vdbc/io/VdbStructure.h"
+#include "vdbc/io/vdb/VdbStructure.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/Text.h"
+#include "vdbc/io/vdb/MappedBytes.h"
 
 #include <openvdb/Metadata.h>
 #include <openvdb/io/Compression.h>
@@ -21,11 +23,6 @@
 #include <limits>
 #include <sstream>
 
-#include <fcntl.h>
-#include <sys/mman.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 namespace vdbc {
 
 const VdbGridPlace* VdbDirectory::find(const std::string& name) const
@@ -36,68 +33,14 @@ const VdbGridPlace* VdbDirectory::find(const std::string& name) const
     return nullptr;
 }
 
+InputError notReadableVdb(const std::string& path, const std::string& why)
+{
+    return InputError(quote(path) + " is not a readable OpenVDB file (" + why + ")");
+}
+
 namespace {
 
 namespace io = openvdb::io;
-
-std::string q(const std::string& s) { return "'" + s + "'"; }
-
-/// A whole file, memory-mapped read-only: pages are read as they are touched, or those of a
-/// range at once with populate() (one call instead of a fault per page)
-class MappedBytes
-{
-public:
-    explicit MappedBytes(const std::string& path)
-    {
-        const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-        if (fd < 0) throw InputError("cannot open " + q(path) + ": " + std::strerror(errno));
-        struct stat st {};
-        if (::fstat(fd, &st) != 0) {
-            const int e = errno;
-            ::close(fd);
-            throw InputError("cannot read " + q(path) + ": " + std::strerror(e));
-        }
-        mSize = st.st_size > 0 ? uint64_t(st.st_size) : 0;
-        if (mSize > 0) {
-            void* p = ::mmap(nullptr, mSize, PROT_READ, MAP_PRIVATE, fd, 0);
-            if (p == MAP_FAILED) {
-                const int e = errno;
-                ::close(fd);
-                throw InputError("cannot read " + q(path) + ": " + std::strerror(e));
-            }
-            mData = static_cast<const char*>(p);
-        }
-        ::close(fd);
-    }
-    ~MappedBytes()
-    {
-        if (mData) ::munmap(const_cast<char*>(mData), mSize);
-    }
-    MappedBytes(const MappedBytes&) = delete;
-    MappedBytes& operator=(const MappedBytes&) = delete;
-
-    const char* data() const { return mData; }
-    uint64_t size() const { return mSize; }
-
-    /// Read the pages of [begin, end) now (Linux 5.14 on; elsewhere they are read as touched)
-    void populate(uint64_t begin, uint64_t end) const
-    {
-#ifdef MADV_POPULATE_READ
-        const uint64_t page = uint64_t(::sysconf(_SC_PAGESIZE));
-        end = std::min(end, mSize);
-        if (!mData || page == 0 || begin >= end) return;
-        begin -= begin % page;
-        (void)::madvise(const_cast<char*>(mData) + begin, size_t(end - begin), MADV_POPULATE_READ);
-#else
-        (void)begin;
-        (void)end;
-#endif
-    }
-
-private:
-    const char* mData = nullptr;
-    uint64_t mSize = 0;
-};
 
 /// Reads a file's bytes in order, each read checked against the bytes left; every failure is
 /// an InputError naming the file, the part being read (@a where: the grid) and the byte.
@@ -114,9 +57,8 @@ public:
 
     [[noreturn]] void fail(const std::string& why) const
     {
-        throw InputError(q(mPath) + " is not a readable OpenVDB file (" +
-                         (mWhere.empty() ? std::string() : mWhere + ": ") + why + ", at byte " +
-                         std::to_string(mPos) + ")");
+        throw notReadableVdb(mPath, (mWhere.empty() ? std::string() : mWhere + ": ") + why +
+                                        ", at byte " + std::to_string(mPos));
     }
 
     void need(uint64_t n, const char* what) const
@@ -185,11 +127,11 @@ void checkMetaMap(Cursor& c, const char* whose)
             type != io::DelayedLoadMetadata::staticTypeName()) {
             const uint32_t own = openvdb::Metadata::createMetadata(type)->size();
             if (size != own) {
-                c.fail(std::string(whose) + " metadata " + q(name) + " of type " + type + " holds " +
+                c.fail(std::string(whose) + " metadata " + quote(name) + " of type " + type + " holds " +
                        std::to_string(size) + " bytes, not " + std::to_string(own));
             }
             if (type == openvdb::BoolMetadata::staticTypeName() && uint8_t(*c.here()) > 1) {
-                c.fail(std::string(whose) + " bool metadata " + q(name) + " is neither 0 nor 1");
+                c.fail(std::string(whose) + " bool metadata " + quote(name) + " is neither 0 nor 1");
             }
         }
         c.skip(size, "a metadata value");
@@ -218,12 +160,12 @@ void checkTransform(Cursor& c)
         c.skip(6 * sizeof(double) + 2 * sizeof(double), "a frustum map");
         const std::string second = c.string("a frustum map's linear map type");
         const uint64_t n = linearMapSize(second);
-        if (n == 0) c.fail("a frustum map's second map has the unknown type " + q(second.substr(0, 40)));
+        if (n == 0) c.fail("a frustum map's second map has the unknown type " + quote(second.substr(0, 40)));
         c.skip(n, "a frustum map's linear map");
         return;
     }
     const uint64_t n = linearMapSize(type);
-    if (n == 0) c.fail("the transform has the unknown map type " + q(type.substr(0, 40)));
+    if (n == 0) c.fail("the transform has the unknown map type " + quote(type.substr(0, 40)));
     c.skip(n, "the transform's map");
 }
 
@@ -434,7 +376,7 @@ std::vector<int64_t> checkTreeRecords(Cursor& c, const VdbGridPlace& g)
 {
     ValueLayout v;
     if (!scalarLayout(g, v)) {
-        c.fail("grid type " + q(g.type.substr(0, 40)) + " is not one vdb_compare reads (float, double, "
+        c.fail("grid type " + quote(g.type.substr(0, 40)) + " is not one vdb_compare reads (float, double, "
                "int32 or int64 trees)");
     }
     const std::vector<uint64_t> leafMasks = checkTopology(c, g.compression, v);
@@ -485,7 +427,7 @@ VdbDirectory readVdbStructure(const std::string& path)
         VdbGridPlace g;
         g.uniqueName = c.string("a grid's name");
         g.name = io::GridDescriptor::nameAsString(g.uniqueName);
-        c.setWhere("grid " + q(g.name.substr(0, 80)));
+        c.setWhere("grid " + quote(g.name.substr(0, 80)));
         g.type = c.string("a grid's type");
         static const std::string kHalf = "_HalfFloat"; // GridDescriptor's HALF_FLOAT_TYPENAME_SUFFIX
         if (g.type.size() > kHalf.size() && g.type.compare(g.type.size() - kHalf.size(), kHalf.size(), kHalf) == 0) {
@@ -551,7 +493,7 @@ VdbLeafRecords checkVdbGridData(const std::string& path, const VdbDirectory& dir
     const MappedBytes bytes(path);
     bytes.populate(uint64_t(std::max<int64_t>(tree->topologyPos, 0)), uint64_t(std::max<int64_t>(tree->endPos, 0)));
     Cursor c(bytes, path);
-    c.setWhere("grid " + q(tree->name.substr(0, 80)));
+    c.setWhere("grid " + quote(tree->name.substr(0, 80)));
     c.seek(uint64_t(tree->topologyPos), "the topology");
     records.starts = checkTreeRecords(c, *tree);
     records.tree = *tree;
