@@ -10,7 +10,7 @@ add_library(vdbc_fuzz_parsers STATIC
   ${p}/scene/Algorithm.cpp ${p}/scene/Camera.cpp ${p}/scene/TransferFunction.cpp
   ${p}/io/VolumeLoader.cpp ${p}/io/LoaderSupport.cpp ${p}/io/DenseLoader.cpp ${p}/io/NrrdLoader.cpp
   ${p}/io/MetaImageLoader.cpp ${p}/io/RawLoader.cpp ${p}/io/VdbLoader.cpp
-  ${p}/io/vdb/VdbStructure.cpp ${p}/io/vdb/DirectLeaves.cpp
+  ${p}/io/vdb/VdbStructure.cpp
   ${p}/compare/VectorMetrics.cpp ${p}/compare/SampleVectors.cpp)
 target_include_directories(vdbc_fuzz_parsers PUBLIC ${PROJECT_SOURCE_DIR}/lib)
 target_compile_definitions(vdbc_fuzz_parsers PUBLIC VDBC_VERSION="${PROJECT_VERSION}")

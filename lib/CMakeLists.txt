@@ -49,8 +49,6 @@ set(VDBC_IO_SOURCES
   vdbc/io/VdbLoader.cpp
   vdbc/io/VolumeLoader.cpp
   vdbc/io/VolumeLoader.h
-  vdbc/io/vdb/DirectLeaves.cpp
-  vdbc/io/vdb/DirectLeaves.h
   vdbc/io/vdb/MappedBytes.h
   vdbc/io/vdb/VdbStructure.cpp
   vdbc/io/vdb/VdbStructure.h

@@ -29,13 +29,11 @@
 
 #include <chrono>
 #include <csignal>
-#include <exception>
 #include <fstream>
 #include <cstring>
 #include <filesystem>
 #include <functional>
 #include <random>
-#include <stdexcept>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -785,23 +783,6 @@ TEST(Hostile, VdbStructureChecksRefuseMisplacedChildrenAndMetadataSizes)
 // memory limit and an alarm: each load must return or end in an InputError naming the file,
 // never a signal (abort, segfault, the alarm of a hang), another exception or an allocation
 // failure. Budget: about 20 s on a 2-core machine.
-/// Whether @a a and @a b have the same leaves (origins, value masks, the bits of all 512
-/// values) and active voxel counts
-bool sameGrid(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b)
-{
-    if (a.constTree().leafCount() != b.constTree().leafCount() || a.activeVoxelCount() != b.activeVoxelCount()) {
-        return false;
-    }
-    auto lb = b.constTree().cbeginLeaf();
-    for (auto la = a.constTree().cbeginLeaf(); la; ++la, ++lb) {
-        if (!lb || la->origin() != lb->origin() || la->getValueMask() != lb->getValueMask() ||
-            std::memcmp(la->buffer().data(), lb->buffer().data(), sizeof(float) * la->SIZE) != 0) {
-            return false;
-        }
-    }
-    return true;
-}
-
 TEST(Hostile, MutatedVdbFilesGiveInputErrorsNeverASignal)
 {
     TempDir dir;
@@ -839,24 +820,7 @@ TEST(Hostile, MutatedVdbFilesGiveInputErrorsNeverASignal)
                 struct rlimit lim {};
                 lim.rlim_cur = lim.rlim_max = rlim_t(addressSpaceBytes()) + (rlim_t(2) << 30);
                 ::setrlimit(RLIMIT_AS, &lim);
-                // Both .vdb leaf readers in turn: both load the same grid, or both refuse
-                std::exception_ptr refusal[2];
-                openvdb::FloatGrid::Ptr grid[2];
-                for (int k = 0; k < 2; ++k) {
-                    LoadOptions o;
-                    o.vdbLeaves = k == 0 ? vdbc::VdbLeaves::Direct : vdbc::VdbLeaves::OpenVdb;
-                    try {
-                        grid[k] = loadVolume(p, o).grid;
-                    } catch (const vdbc::Error&) {
-                        refusal[k] = std::current_exception();
-                    }
-                }
-                if (bool(refusal[0]) != bool(refusal[1])) {
-                    throw std::runtime_error(refusal[0] ? "the direct reader refuses what OpenVDB's loads"
-                                                        : "OpenVDB's reader refuses what the direct one loads");
-                }
-                if (refusal[0]) std::rethrow_exception(refusal[0]);
-                if (!sameGrid(*grid[0], *grid[1])) throw std::runtime_error("the two readers give different grids");
+                loadVolume(p, LoadOptions());
             }, 10);
             ++runs;
             const bool ok = r == "ok" || (contains(r, "error: ") && contains(r, p) &&

@@ -915,8 +915,8 @@ TEST(VolumeLoader, ShippedCube4)
 
 TEST(VolumeLoader, VdbLeavesAreReadInFullAndAsAnEagerReadReadsThem)
 {
-    // The loader opens with delayed loading and then reads every leaf itself: none may be
-    // left out of core (bound to the file), and every value must be what an eager read gives:
+    // Every leaf is read when the grid is: none may be left out of core (bound to the file),
+    // and every value, converted to float, must be what an eager read gives:
     // the shipped smoke (zip-compressed leaves), a half-float grid and a double grid (then
     // converted) written here, with leaves of many values and a second grid after the first
     TempDir dir;
@@ -960,7 +960,6 @@ TEST(VolumeLoader, VdbLeavesAreReadInFullAndAsAnEagerReadReadsThem)
             ++leaves;
         }
         EXPECT_GT(leaves, 10u);
-        EXPECT_EQ(vol.directLeaves, leaves);
         auto acc = vol.grid->getConstAccessor();
         size_t differ = 0;
         for (auto it = eager->cbeginValueOn(); it; ++it) {
@@ -1000,13 +999,11 @@ size_t leavesDifferingFromEagerRead(const openvdb::FloatGrid& loaded, const std:
     return leaves == loaded.constTree().leafCount() ? differ : size_t(-2);
 }
 
-TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
+TEST(VolumeLoader, VdbLeavesOfEveryRecordLayoutAndCompressionComeBackAsWritten)
 {
-    // The loader decodes each leaf straight from the file's bytes (io/vdb/DirectLeaves.h,
-    // VdbLeaves::Direct): every way io::writeCompressedValues can store a leaf must come back
-    // as OpenVDB's own eager read gives it, every value of every leaf, and by that path (all
-    // leaves counted in Volume::directLeaves); the loader's other reader (VdbLeaves::OpenVdb,
-    // that eager read) must give the values written too. The leaves below hold inactive values that are
+    // Every way io::writeCompressedValues can store a leaf must pass the structure checks
+    // (io/vdb/VdbStructure.h) and come back with the values written, every value of every
+    // leaf, converted to float as an eager read's values are. The leaves below hold inactive values that are
     // the background, minus the background, one other value, two other values, and more than
     // two (each a different record layout), in every compression io::File writes.
     TempDir dir;
@@ -1072,15 +1069,11 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
         out.setCompression(compression);
         out.write({f, h, d, i32, i64});
         out.close();
-        for (const std::string name : {"f", "h", "d", "i32", "i64"})
-        for (const vdbc::VdbLeaves reader : {vdbc::VdbLeaves::Direct, vdbc::VdbLeaves::OpenVdb}) {
-            const bool direct = reader == vdbc::VdbLeaves::Direct;
-            SCOPED_TRACE(label + " " + name + (direct ? " direct" : " openvdb"));
+        for (const std::string name : {"f", "h", "d", "i32", "i64"}) {
+            SCOPED_TRACE(label + " " + name);
             vdbc::LoadOptions o;
             o.gridName = name;
-            o.vdbLeaves = reader;
             const vdbc::Volume vol = vdbc::loadVolume(path, o);
-            EXPECT_EQ(vol.directLeaves, direct ? vol.grid->constTree().leafCount() : 0u);
             EXPECT_EQ(vol.grid->constTree().leafCount(), size_t(kLeaves));
             size_t differ = 0;
             if (name == "d") differ = leavesDifferingFromEagerRead<openvdb::DoubleGrid>(*vol.grid, path, name);
@@ -1123,18 +1116,15 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
         io.seekp(last);
         io.write(&byte, 1);
         io.close();
-        for (const vdbc::VdbLeaves reader : {vdbc::VdbLeaves::Direct, vdbc::VdbLeaves::OpenVdb}) {
-            vdbc::LoadOptions o;
-            o.gridName = "f";
-            o.vdbLeaves = reader; // the structure check refuses it before either reader runs
-            expectError<vdbc::InputError>([&] { vdbc::loadVolume(path, o); },
-                                          {"'" + path + "'", "leaf " + std::to_string(kLeaves - 1) +
-                                                                 "'s value mask in its buffer is not the one in the topology"});
-        }
+        vdbc::LoadOptions o;
+        o.gridName = "f";
+        expectError<vdbc::InputError>([&] { vdbc::loadVolume(path, o); },
+                                      {"'" + path + "'", "leaf " + std::to_string(kLeaves - 1) +
+                                                             "'s value mask in its buffer is not the one in the topology"});
     }
 
-    // An instance (its tree is another grid's, written once): its parent's records decoded
-    // directly, the same values
+    // An instance (its tree is another grid's, written once): its parent's records checked,
+    // the same values
     auto twin = f->copyGrid(); // shares f's tree
     twin->setName("twin");
     const std::string path = dir.file("instance.vdb");
@@ -1142,10 +1132,10 @@ TEST(VolumeLoader, VdbLeavesDecodedFromTheFileBytesAsOpenVdbDecodesThem)
     vdbc::LoadOptions o;
     o.gridName = "twin";
     const vdbc::Volume vol = vdbc::loadVolume(path, o);
-    EXPECT_EQ(vol.directLeaves, size_t(kLeaves));
+    EXPECT_EQ(vol.grid->constTree().leafCount(), size_t(kLeaves));
     EXPECT_EQ(leavesDifferingFromEagerRead<openvdb::FloatGrid>(*vol.grid, path, "twin"), 0u);
     o.gridName = "f";
-    EXPECT_EQ(vdbc::loadVolume(path, o).directLeaves, size_t(kLeaves));
+    EXPECT_EQ(vdbc::loadVolume(path, o).grid->constTree().leafCount(), size_t(kLeaves));
 }
 
 TEST(VolumeLoader, VdbScalarGridsConvertedToFloat)

@@ -126,9 +126,6 @@ po::options_description inputOptions(bool twoSides = false)
         ("levelset", po::value<std::string>()->default_value("refuse"),
          "level-set grids: refuse | fog (convert with sdfToFogVolume)")
         ("nan", po::value<std::string>()->default_value("error"), "NaN/Inf voxels: error | zero")
-        ("vdb-reader", po::value<std::string>(),
-         ".vdb leaf buffers: direct (the project's decoder, on every core; default) | openvdb "
-         "(OpenVDB's own eager read); the same grid either way")
         ("raw-dims", po::value<std::string>(), "raw files: X,Y,Z")
         ("raw-type", po::value<std::string>(), "raw files: u8|i8|u16|i16|u32|i32|f32|f64")
         ("raw-endian", po::value<std::string>()->default_value("little"), "raw files: little|big")
@@ -592,10 +589,6 @@ void applyInput(const po::variables_map& vm, LoadOptions& load, const std::strin
                                             {"fog", LevelSetPolicy::Fog}});
     load.nan = choose<NanPolicy>(text(vm, "nan"), "nan",
                                  {{"error", NanPolicy::Error}, {"zero", NanPolicy::Zero}});
-    if (vm.count("vdb-reader")) {
-        load.vdbLeaves = choose<VdbLeaves>(text(vm, "vdb-reader"), "vdb-reader",
-                                           {{"direct", VdbLeaves::Direct}, {"openvdb", VdbLeaves::OpenVdb}});
-    }
     load.raw = applyRawLayout(vm, suffix);
 }
 
@@ -836,7 +829,7 @@ std::string runIni(const po::variables_map& vm, const char* cmdName, Job& job)
     for (const std::string& v : vols) job.settingsEcho.emplace_back("volume", v);
     put("a", job.specA.canonical());
     if (job.mode == JobMode::Compare) put("b", job.specB.canonical());
-    for (const auto& key : {"grid", "levelset", "nan", "vdb-reader", "raw-dims", "raw-type", "raw-endian",
+    for (const auto& key : {"grid", "levelset", "nan", "raw-dims", "raw-type", "raw-endian",
                             "raw-spacing", "grid-b", "raw-dims-b", "raw-type-b", "raw-endian-b",
                             "raw-spacing-b", "range", "projection", "res", "view-dir", "eye",
                             "lookat", "up", "direction", "pixel"}) {

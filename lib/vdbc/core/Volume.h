@@ -32,9 +32,6 @@ struct Volume
     float maxValue = 0.0f;         ///< largest value over isBBox (finite values only)
     uint64_t nonFiniteCount = 0;   ///< NaN/Inf voxels found (and replaced by 0 under --nan zero)
     bool convertedFromLevelSet = false;
-    /// .vdb: leaves decoded by the project's leaf decoder (io/vdb/DirectLeaves.h; 0 with
-    /// LoadOptions::VdbLeaves::OpenVdb)
-    uint64_t directLeaves = 0;
 };
 
 /// Grow [wsLo, wsHi] to contain the world-space image of the volume's domain (the box of its

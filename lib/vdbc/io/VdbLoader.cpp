@@ -4,12 +4,12 @@
 
 #include "vdbc/io/LoaderSupport.h"
 
-#include "vdbc/io/vdb/DirectLeaves.h"
 #include "vdbc/io/vdb/VdbStructure.h"
 
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/tools/LevelSetUtil.h>
 #include <openvdb/tree/LeafManager.h>
+#include <openvdb/io/File.h>
 
 #include <tbb/parallel_reduce.h>
 
@@ -23,6 +23,10 @@
 namespace vdbc {
 namespace loader {
 namespace {
+
+/// The grid types read from a .vdb (then converted to float).
+using VdbScalarGrids = openvdb::TypeList<openvdb::FloatGrid, openvdb::DoubleGrid, openvdb::Int32Grid,
+                                         openvdb::Int64Grid>;
 
 bool isScalarGrid(const openvdb::GridBase& g)
 {
@@ -205,27 +209,6 @@ void checkVdbTransform(const std::string& what, const openvdb::math::Transform& 
     checkVoxelGeometry(what, "its transform", {vs[0], vs[1], vs[2]}, {o[0], o[1], o[2]});
 }
 
-/// Read every leaf buffer still out of core now, on every core: what readLeavesDirect() did
-/// did not decode (a file without grid offsets, read by io::File::open). readGrid() with delayed loading
-/// only reads the topology and notes where each leaf's values lie in the memory-mapped file;
-/// OpenVDB loads a leaf on its first access, thread-safely. Loading them all here, in
-/// parallel, decompresses and allocates the leaves on every core instead of one (reading a
-/// 256^3 float grid: 0.47 -> 0.26 s against an eager read on the 2-core machine of
-/// docs/BENCHMARKS.md). The values are the same: the same decoder reads the same bytes.
-/// Afterwards the tree holds no reference to the file, so the mapping is released and later
-/// changes to the file cannot reach the grid (until then, as with any memory-mapped read, a
-/// file truncated by another process would fault).
-void loadAllLeaves(const openvdb::GridBase& base)
-{
-    base.apply<VdbScalarGrids>([](const auto& grid) {
-        using TreeT = typename std::decay_t<decltype(grid)>::TreeType;
-        openvdb::tree::LeafManager<const TreeT> leaves(grid.constTree());
-        leaves.foreach([](const typename TreeT::LeafNodeType& leaf, size_t) {
-            leaf.buffer().data(); // loads an out-of-core buffer
-        });
-    });
-}
-
 } // namespace
 
 Volume loadVdb(const std::string& path, const LoadOptions& options)
@@ -233,17 +216,13 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
     // Check the structure ourselves first, then open and list the grids in file order
     // (metadata and transforms only).
     const VdbDirectory dir = readVdbStructure(path);
-    const bool direct = options.vdbLeaves == VdbLeaves::Direct;
     openvdb::io::File file(path);
     openvdb::GridPtrVec metas;
     try {
-        // Delayed loading (loadAllLeaves() reads the voxels right after the grid), on the file
-        // itself: OpenVDB's private copy of the file for delayed loading is not needed
-        file.setCopyMaxBytes(0);
-        // Eager (OpenVDB decodes every leaf in readGrid) unless the project's decoder reads
-        // the leaves; a file without grid offsets is always read whole here, eagerly: OpenVDB's
-        // delayed load of a leaf whose chunk fails to decompress leaves the leaf corrupt
-        file.open(/*delayLoad=*/direct && dir.hasGridOffsets);
+        // Eager: readGrid decodes every leaf. OpenVDB's delayed loading is never used: a
+        // delayed leaf whose chunk fails to decompress is left corrupt, and destroying the grid
+        // then crashes
+        file.open(/*delayLoad=*/false);
         if (dir.grids.empty()) {
             metas = *file.readAllGridMetadata();
         } else {
@@ -299,7 +278,6 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
 
     // Read only this grid, then convert it to float.
     openvdb::GridBase::Ptr base;
-    size_t directLeaves = 0;
     // The grid io::File::readGrid reads for this name: the one of that name, else the first
     // whose name is that without its "[N]" suffix (File::findDescriptor); its topology and
     // leaf buffers are checked before OpenVDB reads them
@@ -308,14 +286,10 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
         if (openvdb::io::GridDescriptor::stripSuffix(g->uniqueName) == name) place = &*g;
     }
     if (dir.hasGridOffsets && !place) throw notReadableVdb(path, "grid " + quote(name) + " has no descriptor");
-    const VdbLeafRecords records = place ? checkVdbGridData(path, dir, *place) : VdbLeafRecords();
+    if (place) checkVdbGridData(path, dir, *place);
     try {
         base = file.readGrid(name);
         file.close();
-        if (place && direct) directLeaves = readLeavesDirect(*base, path, dir, records);
-        loadAllLeaves(*base); // what readLeavesDirect() left out of core, if anything
-    } catch (const InputError&) {
-        throw;
     } catch (const std::exception& e) {
         throw notReadableVdb(path, e.what());
     }
@@ -371,7 +345,6 @@ Volume loadVdb(const std::string& path, const LoadOptions& options)
     vol.minValue = scan.lo;
     vol.maxValue = scan.hi;
     vol.nonFiniteCount = scan.nonFinite;
-    vol.directLeaves = directLeaves;
     return vol;
 }
 

@@ -68,15 +68,7 @@ struct LoadOptions
     /// read whole, the decompressed bytes with the byte skip, the float grid), checked before
     /// allocating; 0: defaultMaxMemoryBytes() (MemoryBudget.h).
     uint64_t maxMemory = 0;
-    /// .vdb only: who decodes the leaf buffers. Direct: the project's decoder
-    /// (io/vdb/DirectLeaves.h), straight from the mapped file on every core; OpenVdb: OpenVDB's
-    /// own eager read (io::File without delayed loading, one thread). The same grid either way
-    /// (tests), and the file's structure is checked first either way (io/vdb/VdbStructure.h).
-    enum class VdbLeaves { Direct, OpenVdb };
-    VdbLeaves vdbLeaves = VdbLeaves::Direct;
 };
-
-using VdbLeaves = LoadOptions::VdbLeaves;
 
 /// Load @a path. Calls openvdb::initialize() itself.
 Volume loadVolume(const std::string& path, const LoadOptions& options);

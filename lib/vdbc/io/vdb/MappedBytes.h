@@ -1,6 +1,6 @@
 /// @file MappedBytes.h
-/// @brief A whole file memory-mapped read-only, for the .vdb structure checks and the leaf
-/// decoder: bytes are read as they are touched, or a range's at once with populate().
+/// @brief A whole file memory-mapped read-only, for the .vdb structure checks: bytes are read
+/// as they are touched, or a range's at once with populate().
 #pragma once
 
 #include "vdbc/core/Exceptions.h"
