@@ -6,6 +6,8 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdlib>
+#include <iostream>
 #include <sstream>
 #include <string>
 
@@ -28,6 +30,17 @@ std::array<T, N> parseList(const std::string& s, const char* what, char sep = ',
     }
     if (i != N) throw vdbc::UsageError(std::string("bad ") + what + " '" + s + "'");
     return out;
+}
+
+/// The value after option argv[i] (@a i moves onto it); a missing value ends the program with
+/// exit code 2 and a message naming @a tool and the option
+inline std::string nextArg(int argc, char** argv, int& i, const char* tool)
+{
+    if (i + 1 >= argc) {
+        std::cerr << tool << ": " << argv[i] << " needs a value\n";
+        std::exit(2);
+    }
+    return argv[++i];
 }
 
 } // namespace vdbc_bench

@@ -10,13 +10,14 @@
 #   diff_bench   the grid diff against a per-voxel accessor loop (issue 34's speed targets)
 #   make_blobs   deterministic sparse scene of Gaussian blobs in a 1024^3 box (skipping target),
 #                and --dense: a dense 256^3 u8 raw volume where every voxel is non-zero
+#   make_sequence two sequences A, B of moving Gaussian blobs in a 1024^3 box (bench/sequence_bench.sh)
 #   vdbc_kernels Google Benchmark: ns per sample for each sampling x reconstruction x value mode
 #   vdbc_backends Google Benchmark: trilinear samples from OpenVDB's BoxSampler, vdb_compare's tree
 #                and copy paths and NanoVDB (the sampling backend question of issue 5); built when
 #                NanoVDB's headers are found (Debian libnanovdb-dev, header-only)
 #
 # Same compiler flags as vdb_compare (the build type's), so the comparisons are like for like.
-foreach(tool raw_to_vdb dense_loop make_blobs output_writers diff_bench)
+foreach(tool raw_to_vdb dense_loop make_blobs make_sequence output_writers diff_bench)
   add_executable(${tool} ${tool}.cpp)
   target_link_libraries(${tool} PRIVATE vdbc::vdbc vdbc_warnings)
   target_precompile_headers(${tool} REUSE_FROM vdbc)

@@ -13,8 +13,10 @@
 ///         nothing for a renderer to skip): a smooth ellipsoidal falloff modulated by low-frequency
 ///         waves, values 16..255.
 ///
-/// Randomness: std::mt19937_64 (its output sequence is fixed by the C++ standard) mapped to
-/// [0, 1) by hand (std::uniform_real_distribution is implementation-defined).
+/// Randomness: Blobs.h.
+#include "ArgList.h"
+#include "Blobs.h"
+
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 
@@ -25,19 +27,13 @@
 #include <cstdint>
 #include <fstream>
 #include <iostream>
-#include <random>
 #include <string>
 #include <vector>
 
 namespace {
 
-struct Rng
-{
-    std::mt19937_64 gen;
-    explicit Rng(uint64_t seed) : gen(seed) {}
-    double uniform() { return double(gen() >> 11) * (1.0 / 9007199254740992.0); } // [0, 1)
-    double uniform(double a, double b) { return a + (b - a) * uniform(); }
-};
+using vdbc_bench::Blob;
+using vdbc_bench::Rng;
 
 int makeDense(const std::string& out, int n)
 {
@@ -69,7 +65,6 @@ int makeDense(const std::string& out, int n)
 
 int makeBlobs(const std::string& out, int size, int count, uint64_t seed)
 {
-    struct Blob { openvdb::Vec3d c; double s, peak; };
     Rng rng(seed);
     std::vector<Blob> blobs;
     for (int b = 0; b < count; ++b) {
@@ -89,24 +84,7 @@ int makeBlobs(const std::string& out, int size, int count, uint64_t seed)
 
     openvdb::initialize();
     auto grid = openvdb::FloatGrid::create(0.0f);
-    auto acc = grid->getAccessor();
-    for (const Blob& b : blobs) {
-        const double r = 3.0 * b.s;
-        const openvdb::Coord lo = openvdb::Coord::ceil(b.c - openvdb::Vec3d(r));
-        const openvdb::Coord hi = openvdb::Coord::floor(b.c + openvdb::Vec3d(r));
-        const double inv2s2 = 1.0 / (2.0 * b.s * b.s);
-        for (int k = std::max(0, lo.z()); k <= std::min(size - 1, hi.z()); ++k) {
-            for (int j = std::max(0, lo.y()); j <= std::min(size - 1, hi.y()); ++j) {
-                for (int i = std::max(0, lo.x()); i <= std::min(size - 1, hi.x()); ++i) {
-                    const double d2 = (openvdb::Vec3d(i, j, k) - b.c).lengthSqr();
-                    if (d2 > r * r) continue;
-                    const float v = float(b.peak * std::exp(-d2 * inv2s2));
-                    const openvdb::Coord ijk(i, j, k);
-                    if (v > acc.getValue(ijk)) acc.setValue(ijk, v);
-                }
-            }
-        }
-    }
+    vdbc_bench::splatBlobs(*grid, blobs, size);
     grid->setName("density");
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
     const openvdb::CoordBBox bbox = grid->evalActiveVoxelBoundingBox();
@@ -131,13 +109,7 @@ int main(int argc, char** argv)
     uint64_t seed = 1;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
-        auto next = [&]() -> std::string {
-            if (i + 1 >= argc) {
-                std::cerr << "make_blobs: " << a << " needs a value\n";
-                std::exit(2);
-            }
-            return argv[++i];
-        };
+        auto next = [&] { return vdbc_bench::nextArg(argc, argv, i, "make_blobs"); };
         if (a == "--dense") dense = true;
         else if (a == "--size") size = std::stoi(next());
         else if (a == "--count") count = std::stoi(next());
