@@ -18,6 +18,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <sstream>
 #include <string>
@@ -123,6 +125,79 @@ TEST(Progress, LinesPerFrameAndPerTenPercent)
     EXPECT_THROW(vdbc::parseProgressMode("loud", true), vdbc::UsageError);
     EXPECT_EQ(vdbc::parseProgressMode("auto", false), vdbc::ProgressMode::Lines);
     EXPECT_EQ(vdbc::parseProgressMode("auto", true), vdbc::ProgressMode::Bar);
+}
+
+TEST(Progress, BarShowsTheStagesAfterTheRenderWithTheirEta)
+{
+    using Clock = vdbc::ProgressMeter::Clock;
+    Clock::time_point now{};
+    const auto at = [&](int ms) { now = Clock::time_point{} + std::chrono::milliseconds(ms); };
+    std::string out;
+    vdbc::ProgressMeter m(vdbc::ProgressMode::Bar, 2, [&](const std::string& s) { out += s; },
+                          [&] { return now; });
+    m.beginFrame(0, 1001); // draw 1 at 0 s
+    for (int i = 1; i <= 100; ++i) { // the render: 0.1 s, every call within 0.25 s of draw 1
+        at(i);
+        m.renderProgress(size_t(i), 100);
+    }
+    at(120);
+    m.stage("statistics");
+    at(200);
+    m.stage("writing compare.exr");
+    EXPECT_EQ(m.draws(), 1); // both within 0.25 s of the last draw
+    // The ticker's call after 0.25 s shows the stage. Before any finished frame the render is
+    // half a frame: done = 0.5 / 2 frames = 25 %; ETA 0.26 s * 0.75 / 0.25 = 0.78 s -> 1 s
+    out.clear();
+    at(260);
+    m.tick();
+    EXPECT_EQ(m.draws(), 2);
+    EXPECT_NE(out.find("frame 1/2 (1001)  25% ETA 1s  writing compare.exr"), std::string::npos) << out;
+    at(300);
+    m.tick(); // 0.04 s after the last draw: none
+    EXPECT_EQ(m.draws(), 2);
+    at(1000);
+    m.endFrame("PASS"); // draw 3. The render's share of frame 1001: 0.1 s of 1.0 s
+    m.beginFrame(1, 1002); // draw 4 at 1.0 s
+    at(1300);
+    out.clear();
+    m.renderProgress(50, 100); // half the render = 0.05 of the frame: (1 + 0.05) / 2 = 52.5 %
+    // ETA 1.3 s * 0.475 / 0.525 = 1.18 s -> 2 s
+    EXPECT_NE(out.find("frame 2/2 (1002)  52% ETA 2s  rendering"), std::string::npos) << out;
+    EXPECT_EQ(m.draws(), 5);
+    // A tick every 10 ms for 1 s redraws every 0.25 s: at 1.55, 1.80, 2.05 and 2.30 s
+    for (int t = 1310; t <= 2300; t += 10) {
+        at(t);
+        m.tick();
+    }
+    EXPECT_EQ(m.draws(), 5 + 4);
+}
+
+TEST(Progress, LinesHaveOneLinePerStageWithTheEta)
+{
+    using Clock = vdbc::ProgressMeter::Clock;
+    Clock::time_point now{};
+    std::string out;
+    vdbc::ProgressMeter m(vdbc::ProgressMode::Lines, 4, [&](const std::string& s) { out += s; },
+                          [&] { return now; });
+    m.beginFrame(0, 7);
+    for (int i = 1; i <= 10; ++i) m.renderProgress(size_t(i), 10);
+    now = Clock::time_point{} + std::chrono::seconds(1);
+    m.stage("writing compare.exr");
+    m.tick(); // nothing in Lines mode
+    m.endFrame("PASS");
+    int lines = 0;
+    for (char c : out) lines += c == '\n';
+    EXPECT_EQ(lines, 10 + 1 + 1) << out;
+    // Half of frame 1 of 4 done: 12.5 %; ETA 1 s * 0.875 / 0.125 = 7 s
+    EXPECT_NE(out.find("frame 7: rendering 100%\nframe 7: writing compare.exr (1/4, 12%, ETA 7s)\nframe 7 PASS"),
+              std::string::npos) << out;
+    // A single run: no frame
+    std::string one;
+    vdbc::ProgressMeter s(vdbc::ProgressMode::Lines, 1, [&](const std::string& t) { one += t; },
+                          [&] { return now; });
+    s.beginFrame(0, -1);
+    s.stage("statistics");
+    EXPECT_EQ(one, "statistics (0%, ETA --)\n");
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -272,6 +347,42 @@ TEST(Sequence, VdbFramesFoundOnDisk)
     EXPECT_TRUE(fs::exists(dir.file("out/frames/0008/compare.exr")));
     EXPECT_NE(r.output.find("frame 8 PASS (3/3, 100%"), std::string::npos) << r.output;
     EXPECT_NE(r.output.find("PASS (3 frames)"), std::string::npos) << r.output;
+}
+
+TEST(Sequence, ProgressShowsEveryStageAfterTheRender)
+{
+    TempDir dir;
+    writeRawFrames(dir);
+    // Lines: per frame, after its render's 100 % line, one line per stage in the order the run
+    // writes (Pipeline.h's Job::stage), each once, then the frame's line
+    const auto r = runTool(seqArgs(dir, "lines") + " --frames 1-2 --progress lines");
+    ASSERT_EQ(r.exitCode, 1) << r.output;
+    const std::vector<std::string> stages{"statistics", "writing compare.exr", "writing metrics.vdb",
+                                          "writing previews", "writing summary.json", "writing report.html"};
+    for (int f : {1, 2}) {
+        const std::string pre = "frame " + std::to_string(f) + ": ";
+        size_t at = r.output.find(pre + "rendering 100%\n");
+        ASSERT_NE(at, std::string::npos) << r.output;
+        for (const std::string& st : stages) {
+            const std::string line = "\n" + pre + st + " (" + std::to_string(f) + "/2, ";
+            const size_t next = r.output.find(line, at);
+            ASSERT_NE(next, std::string::npos) << st << "\n" << r.output;
+            EXPECT_EQ(r.output.find(line, next + 1), std::string::npos) << st << " twice";
+            at = next;
+        }
+        EXPECT_NE(r.output.find("\nframe " + std::to_string(f) + (f == 1 ? " PASS (" : " WARNING ("), at),
+                  std::string::npos) << r.output; // the frame's line after its stages
+    }
+    // The bar, forced off a terminal: drawn at each frame's start and end, otherwise at most
+    // once per 0.25 s of the run
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto b = runTool(seqArgs(dir, "bar") + " --progress bar");
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ASSERT_EQ(b.exitCode, 2) << b.output;
+    const auto draws = std::count(b.output.begin(), b.output.end(), '\r');
+    EXPECT_GE(draws, 2 * 4);
+    EXPECT_LE(double(draws), 2 * 4 + wall / 0.25 + 1) << b.output;
+    EXPECT_NE(b.output.find("frame 4/4 (4) 100%"), std::string::npos) << b.output;
 }
 
 TEST(Sequence, MissingFramesAreAnInputErrorOrSkipped)

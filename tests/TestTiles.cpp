@@ -79,6 +79,32 @@ TEST(Tiles, MergeOfThreeIsOneProcessByteForByte)
     }
 }
 
+TEST(Tiles, MergeThreadsChangeNoByteAndOutputParentsAreCreated)
+{
+    // Tiles and the one process with one thread; the merge with two: the same files (the
+    // parallelism of the merge is not a setting of the run). OUT's parents do not exist when
+    // the merge starts: it creates them as a run does
+    TempDir dir;
+    const std::string run = "compare volumes/hipip_ironProt_64x64x64_uint8.nhdr --a regular:step=0.5 "
+                            "--b cellface --res 24x21 --threads 1 -q";
+    const std::string out = dir.file("new/deeper/out");
+    ASSERT_LE(runTool(run + " -o '" + out + "'").exitCode, 2);
+    fs::rename(out, dir.file("one"));
+    fs::remove_all(dir.file("new"));
+    for (int i = 1; i <= 2; ++i) {
+        ASSERT_EQ(runTool(run + " --tile " + std::to_string(i) + "/2 -o '" + dir.file("t" + std::to_string(i)) + "'").exitCode, 0);
+    }
+    const std::string tiles = "merge '" + dir.file("t1") + "' '" + dir.file("t2") + "'";
+    const auto m = runTool(tiles + " --threads 2 -o '" + out + "'");
+    ASSERT_LE(m.exitCode, 2) << m.output;
+    for (const char* f : {"compare.exr", "summary.json", "run.ini", "report.html", "preview/A.png", "preview/diff.luminance.png"}) {
+        EXPECT_EQ(readFile(out + "/" + f), readFile(dir.file("one") + "/" + f)) << f;
+    }
+    const auto bad = runTool(tiles + " --threads -1 -o '" + dir.file("bad") + "'");
+    EXPECT_EQ(bad.exitCode, 3) << bad.output;
+    EXPECT_NE(bad.output.find("merge --threads -1: must be 0 (all) or positive"), std::string::npos) << bad.output;
+}
+
 TEST(Tiles, MergeRefusesMissingRepeatedAndForeignTiles)
 {
     TempDir dir;

@@ -183,12 +183,14 @@ int main(int argc, char** argv)
         if (progress != vdbc::ProgressMode::None) {
             meter.emplace(progress, 1, toStderr);
             meter->beginFrame(0, -1);
+            meter->startTicker(); // redraws while the outputs are written
             pc.job.render.progress = [&meter](size_t done, size_t total) { meter->renderProgress(done, total); };
+            pc.job.stage = [&meter](const std::string& s) { meter->stage(s); };
         }
         if (!pc.quiet) {
-            pc.job.log = [&meter, tty](const std::string& m) {
-                if (meter && tty) std::cerr << "\r\033[K"; // the bar's line, cleared
-                std::cerr << m << "\n";
+            pc.job.log = [&meter](const std::string& m) {
+                if (meter) meter->print(m); // (the bar's line cleared, then drawn again)
+                else std::cerr << m << "\n";
             };
         }
         if (std::getenv("VDBC_TEST_INTERNAL_ERROR")) {

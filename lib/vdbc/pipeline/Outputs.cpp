@@ -166,16 +166,22 @@ void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statis
                             scene.settings.integrator.thresholds, job.outputs);
         for (const auto& kv : attrs) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
     }
+    const Logger log{job};
     if (job.writeExrFile) {
+        log.stage("writing " + exrPath.filename().string());
         writeResultExr(exrPath.string(), all, compare, scene.camera, attrs, job.outputs,
                        scene.settings.threads, job.exrCompression);
         record(exrPath);
     }
     if (job.writeVdbFile) {
+        log.stage("writing metrics.vdb");
         writeVdb(vdbPath.string(), grids, meta);
         record(vdbPath);
     }
-    if (job.writePreviews) writePreviews(job, scene, rendered, stats, all, record);
+    if (job.writePreviews) {
+        log.stage("writing previews");
+        writePreviews(job, scene, rendered, stats, all, record);
+    }
 
     // Extra files (the tool's run.ini)
     for (const auto& kv : job.extraFiles) {

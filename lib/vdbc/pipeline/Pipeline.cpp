@@ -82,6 +82,8 @@ namespace pipeline {
 
 Report finishRun(const Job& job, const Scene& scene, Rendered& rendered, StageTimes& times)
 {
+    const Logger log{job};
+    log.stage("statistics");
     times.start();
     Statistics stats = computeStatistics(job, scene, rendered);
     // The gates read the planes that compare.exr gets, before writeOutputs moves them
@@ -110,9 +112,11 @@ Report finishRun(const Job& job, const Scene& scene, Rendered& rendered, StageTi
     if (job.writeReport) report.files.push_back("report.html"); // written after the summary
     if (job.timings) times.finish();
     const StageTimes* shown = job.timings ? &times : nullptr;
+    log.stage("writing summary.json");
     report.summaryJson = summarise(job, scene, rendered, stats, report, shown).dump(2) + "\n";
     writeTextFile(set.path("summary.json"), report.summaryJson);
     if (job.writeReport) {
+        log.stage("writing report.html");
         ReportInput page;
         page.summaryJson = report.summaryJson;
         page.image = &rendered.written;

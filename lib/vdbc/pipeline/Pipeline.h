@@ -77,6 +77,10 @@ struct Job
     std::vector<std::pair<std::string, std::string>> inputFiles;
     std::vector<std::pair<std::string, std::string>> settingsEcho; ///< recorded in the summary
     std::function<void(const std::string&)> log;    ///< progress lines (may be empty)
+    /// The stage the run enters after the render, for progress meters (Progress.h): "statistics",
+    /// "writing compare.exr", "writing metrics.vdb", "writing previews", "writing summary.json",
+    /// "writing report.html" (may be empty; not a log line)
+    std::function<void(const std::string&)> stage;
     /// `--tile I/N` (1 <= I <= N): render only band I of N of the rows and write the partial
     /// outputs that `vdb_compare merge` assembles (TileRun.h); 0: the whole image
     int tileIndex = 0, tileCount = 0;

@@ -49,13 +49,18 @@ private:
     std::vector<std::pair<std::string, double>> mTimes;
 };
 
-/// The job's progress lines (Job::log, when set)
+/// The job's progress lines (Job::log) and stages (Job::stage), when set
 struct Logger
 {
     const Job& job;
     void operator()(const std::string& m) const
     {
         if (job.log) job.log(m);
+    }
+    /// The stage starting (Job::stage, when set)
+    void stage(const std::string& s) const
+    {
+        if (job.stage) job.stage(s);
     }
 };
 

@@ -163,6 +163,7 @@ Report writeTile(const Job& job, const Scene& scene, const Rendered& r)
     info["channels"] = {{"A", channelNames(r.a.image)}, {"B", channelNames(r.b.image)},
                         {"vectors", channelNames(r.vectors)}};
 
+    Logger{job}.stage("writing tile.bin");
     {
         const std::string bin = set.path("tile.bin");
         TempFile tmp(bin);
@@ -239,6 +240,7 @@ Report mergeTiles(const Job& job, const std::vector<std::string>& dirs)
         threadLimit.emplace(tbb::global_control::max_allowed_parallelism, size_t(job.render.threads));
     }
     if (dirs.empty()) throw UsageError("merge needs the tile folders: vdb_compare merge DIR... -o OUT");
+    checkOutputFolder(job); // created (with its parents) and writable, and no input in its way
     // Every tile of one split, each once, from the same settings
     std::map<int, std::pair<std::string, Json>> tiles;
     int count = 0;

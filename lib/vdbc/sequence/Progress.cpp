@@ -8,6 +8,13 @@
 
 namespace vdbc {
 
+namespace {
+double seconds(ProgressMeter::Clock::duration d)
+{
+    return std::chrono::duration<double>(d).count();
+}
+} // namespace
+
 ProgressMode parseProgressMode(const std::string& text, bool terminal)
 {
     if (text == "auto") return terminal ? ProgressMode::Bar : ProgressMode::Lines;
@@ -21,12 +28,55 @@ ProgressMeter::ProgressMeter(ProgressMode mode, int frames, std::function<void(c
                              std::function<Clock::time_point()> now)
     : mMode(mode), mFrames(std::max(frames, 1)), mOut(std::move(out)), mNow(std::move(now))
 {
-    mStart = mLastDraw = mNow();
+    mStart = mLastDraw = mFrameStart = mRenderEnd = mNow();
+}
+
+ProgressMeter::~ProgressMeter()
+{
+    stopTicker();
+}
+
+void ProgressMeter::startTicker()
+{
+    if (mMode != ProgressMode::Bar || mTicker.joinable()) return;
+    mTicker = std::thread([this] {
+        std::unique_lock<std::mutex> lock(mMutex);
+        while (!mWake.wait_for(lock, std::chrono::duration<double>(kRedrawSeconds), [this] { return mStop; })) {
+            if (mBegun) draw(false);
+        }
+    });
+}
+
+void ProgressMeter::stopTicker()
+{
+    {
+        std::lock_guard<std::mutex> lock(mMutex);
+        mStop = true;
+    }
+    mWake.notify_all();
+    if (mTicker.joinable()) mTicker.join();
+}
+
+void ProgressMeter::tick()
+{
+    std::lock_guard<std::mutex> lock(mMutex);
+    if (mBegun) draw(false);
+}
+
+int ProgressMeter::draws() const
+{
+    std::lock_guard<std::mutex> lock(mMutex);
+    return mDraws;
+}
+
+double ProgressMeter::doneLocked() const
+{
+    return (double(mIndex) + mFramePart) / double(mFrames);
 }
 
 std::string ProgressMeter::etaText(double done) const
 {
-    const double elapsed = std::chrono::duration<double>(mNow() - mStart).count();
+    const double elapsed = seconds(mNow() - mStart);
     if (!(done > 0.0)) return "ETA --";
     const double left = elapsed * (1.0 - done) / done;
     char buf[48];
@@ -40,17 +90,28 @@ std::string ProgressMeter::etaText(double done) const
     return buf;
 }
 
+std::string ProgressMeter::countText(double done) const
+{
+    char buf[48];
+    if (mFrame < 0) {
+        std::snprintf(buf, sizeof buf, "%d%%, ", int(100.0 * done));
+    } else {
+        std::snprintf(buf, sizeof buf, "%d/%d, %d%%, ", mIndex + 1, mFrames, int(100.0 * done));
+    }
+    return buf + etaText(done);
+}
+
 void ProgressMeter::draw(bool force)
 {
     if (mMode != ProgressMode::Bar) return;
     const Clock::time_point t = mNow();
-    if (!force && mDrawn && std::chrono::duration<double>(t - mLastDraw).count() < kRedrawSeconds) return;
+    if (!force && mDrawn && seconds(t - mLastDraw) < kRedrawSeconds) return;
     mLastDraw = t;
     mDrawn = true;
-    const double done = (double(mIndex) + mFraction) / double(mFrames);
+    const double done = doneLocked();
     char head[96];
     if (mFrame < 0) { // one run, not a sequence
-        std::snprintf(head, sizeof head, "rendering %3d%% %s", int(100.0 * done), etaText(done).c_str());
+        std::snprintf(head, sizeof head, "%3d%% %s", int(100.0 * done), etaText(done).c_str());
     } else {
         std::snprintf(head, sizeof head, "frame %d/%d (%d) %3d%% %s", mIndex + 1, mFrames, mFrame,
                       int(100.0 * done), etaText(done).c_str());
@@ -65,9 +126,13 @@ void ProgressMeter::draw(bool force)
 
 void ProgressMeter::beginFrame(int index, int frame)
 {
+    std::lock_guard<std::mutex> lock(mMutex);
+    mBegun = true;
     mIndex = index;
     mFrame = frame;
-    mFraction = 0.0;
+    mFrameStart = mNow();
+    mRendered = false;
+    mRenderFraction = mFramePart = 0.0;
     mLastDecile = -1;
     mNote.clear();
     draw(true);
@@ -76,9 +141,16 @@ void ProgressMeter::beginFrame(int index, int frame)
 void ProgressMeter::renderProgress(size_t done, size_t total)
 {
     if (total == 0) return;
-    mFraction = std::min(1.0, double(done) / double(total));
+    std::lock_guard<std::mutex> lock(mMutex);
+    mRenderFraction = std::min(1.0, double(done) / double(total));
+    const double share = mFrameSeconds > 0.0 ? mRenderSeconds / mFrameSeconds : kDefaultRenderShare;
+    mFramePart = share * mRenderFraction;
+    if (done >= total && !mRendered) {
+        mRendered = true;
+        mRenderEnd = mNow();
+    }
     if (mMode == ProgressMode::Lines) {
-        const int decile = int(std::floor(mFraction * 10.0 + 1e-9));
+        const int decile = int(std::floor(mRenderFraction * 10.0 + 1e-9));
         if (decile > mLastDecile && decile > 0) {
             mLastDecile = decile;
             mOut((mFrame < 0 ? std::string() : "frame " + std::to_string(mFrame) + ": ") + "rendering " +
@@ -87,23 +159,52 @@ void ProgressMeter::renderProgress(size_t done, size_t total)
         }
         return;
     }
+    mNote = "rendering";
     draw(false);
 }
 
 void ProgressMeter::note(const std::string& text)
 {
+    std::lock_guard<std::mutex> lock(mMutex);
     mNote = text;
     draw(false);
 }
 
+void ProgressMeter::stage(const std::string& text)
+{
+    std::lock_guard<std::mutex> lock(mMutex);
+    mNote = text;
+    if (mMode == ProgressMode::Lines) {
+        mOut((mFrame < 0 ? std::string() : "frame " + std::to_string(mFrame) + ": ") + text + " (" +
+             countText(doneLocked()) + ")\n");
+        ++mDraws;
+        return;
+    }
+    draw(false);
+}
+
+void ProgressMeter::print(const std::string& text)
+{
+    std::lock_guard<std::mutex> lock(mMutex);
+    if (mMode == ProgressMode::Bar && mDrawn) {
+        mOut("\r\033[K" + text + "\n"); // the bar's line, cleared; drawn again at the next call
+        mDrawn = false;
+    } else {
+        mOut(text + "\n");
+    }
+}
+
 void ProgressMeter::endFrame(const std::string& status)
 {
-    mFraction = 1.0;
+    std::lock_guard<std::mutex> lock(mMutex);
+    if (mRendered) {
+        const Clock::time_point t = mNow();
+        mRenderSeconds += seconds(mRenderEnd - mFrameStart);
+        mFrameSeconds += seconds(t - mFrameStart);
+    }
+    mFramePart = 1.0;
     if (mMode == ProgressMode::Lines && mFrame >= 0) {
-        const double done = double(mIndex + 1) / double(mFrames);
-        char buf[64];
-        std::snprintf(buf, sizeof buf, " (%d/%d, %d%%, ", mIndex + 1, mFrames, int(100.0 * done));
-        mOut("frame " + std::to_string(mFrame) + " " + status + buf + etaText(done) + ")\n");
+        mOut("frame " + std::to_string(mFrame) + " " + status + " (" + countText(doneLocked()) + ")\n");
         ++mDraws;
         return;
     }
@@ -113,6 +214,8 @@ void ProgressMeter::endFrame(const std::string& status)
 
 void ProgressMeter::finish()
 {
+    stopTicker();
+    std::lock_guard<std::mutex> lock(mMutex);
     if (mMode == ProgressMode::Bar && mDrawn) mOut("\n");
 }
 

@@ -398,6 +398,7 @@ SequenceReport runSequence(const SequenceJob& job)
     Summary summary;
     const int toRun = int(frames.size() - missing.size());
     ProgressMeter meter(job.progress, toRun, job.progressOut ? job.progressOut : [](const std::string&) {});
+    meter.startTicker(); // the bar stays current while a frame writes its outputs
     int index = 0;
     for (int f : frames) {
         if (missing.count(f)) {
@@ -431,6 +432,7 @@ SequenceReport runSequence(const SequenceJob& job)
         }
         if (job.progress != ProgressMode::None) {
             fj.render.progress = [&meter](size_t done, size_t total) { meter.renderProgress(done, total); };
+            fj.stage = [&meter](const std::string& s) { meter.stage(s); };
         }
         Report r;
         try {
