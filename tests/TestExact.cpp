@@ -441,3 +441,212 @@ TEST(BenchFront, ParetoFrontIsTheRunsNoOtherBeats)
     EXPECT_EQ(paretoFront(runs, true), (std::vector<size_t>{4, 0, 2, 3}));
     EXPECT_TRUE(paretoFront({}).empty());
 }
+
+// ------------------------------------------------------------------------------------------
+// Back to front on a curved field, and pre-integration's skipping
+
+TEST(Exact, ReversedCellIsTheSameCubicTraversedBackwards)
+{
+    // v(s) = c0 + c1 s + c2 s^2 + c3 s^3 on [0, L] from ray time tStart along sign: the reversed
+    // cell at s' is the cell at L - s', at the same ray time (the polynomial evaluated here)
+    ExactCell c;
+    c.tStart = 2.5;
+    c.sign = 1.0;
+    c.length = 0.83;
+    c.c[0] = 0.3;
+    c.c[1] = -0.7;
+    c.c[2] = 1.1;
+    c.c[3] = -0.45;
+    auto v = [&](double s) { return 0.3 + s * (-0.7 + s * (1.1 + s * -0.45)); };
+    const ExactCell r = c.reversed();
+    EXPECT_EQ(r.length, c.length);
+    for (double s : {0.0, 0.1, 0.4, 0.6, 0.83}) {
+        EXPECT_NEAR(r.value(s), v(0.83 - s), 1e-14) << s;
+        EXPECT_NEAR(r.t(s), 2.5 + (0.83 - s), 1e-14) << s;
+    }
+    // and back again
+    const ExactCell rr = r.reversed();
+    for (int k = 0; k < 4; ++k) EXPECT_NEAR(rr.c[k], c.c[k], 1e-14) << k;
+}
+
+namespace {
+
+/// v = i j k (exact in float), u = v / 512 on [0, 8]^3: trilinear reconstruction reproduces
+/// it, and along an oblique ray it is a cubic (c3 = d_x d_y d_z / 512 != 0).
+Volume productVolume()
+{
+    return test::denseVolume(9, 9, 9, [](int i, int j, int k) { return float(i * j * k); });
+}
+
+/// The distance back from the exit at which 1 - exp(-tau) reaches @a threshold, tau(s) =
+/// int_0^s sigma(L - x) dx: composite Simpson over @a n panels, then Simpson on a part of the
+/// crossing panel solved by bisection (the tests' own quadrature).
+double backCrossing(const std::function<double(double)>& sigmaFromEntry, double L, double threshold,
+                    int n = 20000)
+{
+    const double target = -std::log1p(-threshold);
+    auto simpson = [&](double a, double b) {
+        auto f = [&](double x) { return sigmaFromEntry(L - x); };
+        return (b - a) / 6.0 * (f(a) + 4.0 * f(0.5 * (a + b)) + f(b));
+    };
+    const double h = L / n;
+    double tau = 0.0;
+    for (int i = 0; i < n; ++i) {
+        const double a = i * h, step = simpson(a, a + h);
+        if (tau + step >= target) {
+            double lo = a, hi = a + h;
+            for (int it = 0; it < 100; ++it) {
+                const double mid = 0.5 * (lo + hi);
+                (tau + simpson(a, mid) < target ? lo : hi) = mid;
+            }
+            return 0.5 * (lo + hi);
+        }
+        tau += step;
+    }
+    return std::nan("");
+}
+
+} // namespace
+
+TEST(Exact, BackToFrontThresholdsOnACurvedField)
+{
+    // ref from the exit over a field that is a cubic along the ray (each cell traversed
+    // backwards: ExactCell::reversed): the thresholds' distances from the exit against the
+    // tests' own quadrature of sigma = -ln(1 - amax u) / unit, u = x y z / 512
+    const Volume vol = productVolume();
+    const double amax = 0.875, unit = 1.5;
+    const TransferFunction tf({{0.0f, {0.75f, 0.5f, 0.25f, 0.0f}}, {1.0f, {0.75f, 0.5f, 0.25f, 0.875f}}});
+    IntegratorSettings s = settingsFor({0.11, 0.5}, unit);
+    s.direction = Direction::BackToFront;
+    for (const Vec3d& dir : {kOblique, Vec3d(-0.2, 0.5, 0.9)}) {
+        SCOPED_TRACE("dir " + std::to_string(dir[0]) + "," + std::to_string(dir[1]));
+        const Vec3d eye = Vec3d(4.1, 3.7, 3.3) - dir.unit() * 20.0;
+        const auto [t0, t1] = chord(vol, eye, dir);
+        const Vec3d d = dir.unit(), p0 = eye + d * t0;
+        auto sigma = [&](double x) {
+            const Vec3d p = p0 + d * x;
+            return -std::log1p(-amax * p[0] * p[1] * p[2] / 512.0) / unit;
+        };
+        const double L = t1 - t0;
+        const Out o = exactRay(vol, tf, 0.0, 1.0 / 512.0, eye, dir, s);
+        for (int i = 0; i < 2; ++i) {
+            const double dist = backCrossing(sigma, L, i == 0 ? 0.11 : 0.5);
+            ASSERT_TRUE(o.rec.tau[i].reached) << i;
+            EXPECT_NEAR(o.rec.tau[i].volDist, dist, 1e-9) << i;
+            EXPECT_NEAR(o.rec.tau[i].eyeDist, t1 - dist, 1e-9) << i;
+        }
+    }
+}
+
+TEST(PreIntegrated, BackToFrontThresholdsAreItsSegmentsFromTheExit)
+{
+    // preint's model on the same field: u linear between the samples t0 + k dt (and the exit),
+    // each segment's optical depth (F(w_b) - F(w_f)) / (amax (u_b - u_f) / d) / unit (F(w) =
+    // w ln w - w, w = 1 - amax u), the crossing inside its segment as for constant extinction;
+    // summed here from the exit. Tolerance: the table's interpolation (256^2 nodes)
+    const Volume vol = productVolume();
+    const double amax = 0.875, unit = 1.5, step = 0.5;
+    const TransferFunction tf({{0.0f, {0.75f, 0.5f, 0.25f, 0.0f}}, {1.0f, {0.75f, 0.5f, 0.25f, 0.875f}}});
+    const ExactTransfer xtf(tf, 0.0, 1.0 / 512.0);
+    const Classifier classify{&tf, 0.0f, 1.0f / 512.0f};
+    IntegratorSettings s = settingsFor({0.11, 0.5}, unit);
+    s.direction = Direction::BackToFront;
+    const PreIntegrationTable table(xtf, step, unit);
+    const auto acc = vol.grid->getConstUnsafeAccessor();
+    auto F = [](double w) { return w * std::log(w) - w; };
+    for (const Vec3d& dir : {kOblique, Vec3d(-0.2, 0.5, 0.9)}) {
+        SCOPED_TRACE("dir " + std::to_string(dir[0]) + "," + std::to_string(dir[1]));
+        const IsRay ray{Vec3d(4.1, 3.7, 3.3) - dir.unit() * 20.0, dir.unit()};
+        const auto [t0, t1] = chord(vol, ray.eye, dir);
+        RayRecord rec;
+        std::vector<RaySample> buffer;
+        integratePreIntegratedRay(ray, t0, t1, RegularSampling{step}, acc, classify, xtf, table, s,
+                                  buffer, nullptr, rec);
+        // The samples: t0 + k step while before the exit (one within 1e-9 step of it is the
+        // exit), then the exit
+        std::vector<double> ts;
+        for (int k = 0; t0 + k * step < t1 - 1e-9 * step; ++k) ts.push_back(t0 + k * step);
+        ts.push_back(t1);
+        auto u = [&](double t) {
+            const Vec3d p = ray.pos(t);
+            return p[0] * p[1] * p[2] / 512.0;
+        };
+        for (int i = 0; i < 2; ++i) {
+            const double target = -std::log1p(-(i == 0 ? 0.11 : 0.5));
+            double tau = 0.0, dist = std::nan("");
+            for (size_t j = ts.size() - 1; j > 0; --j) {
+                const double dseg = ts[j] - ts[j - 1];
+                const double wf = 1.0 - amax * u(ts[j - 1]), wb = 1.0 - amax * u(ts[j]);
+                const double seg = std::abs(wb - wf) < 1e-9
+                                       ? -std::log(0.5 * (wf + wb)) * dseg / unit
+                                       : (F(wb) - F(wf)) / ((wf - wb) / dseg) / unit;
+                if (tau + seg >= target) {
+                    dist = (t1 - ts[j]) + dseg * (target - tau) / seg;
+                    break;
+                }
+                tau += seg;
+            }
+            ASSERT_TRUE(rec.tau[i].reached) << i;
+            EXPECT_NEAR(rec.tau[i].volDist, dist, 2e-4) << i;
+            EXPECT_NEAR(rec.tau[i].eyeDist, t1 - dist, 2e-4) << i;
+        }
+        EXPECT_EQ(rec.nSamples, uint32_t(ts.size()));
+    }
+}
+
+TEST(PreIntegrated, SkipsTransparentSpaceWithTheSameResult)
+{
+    // Values 0.25 (transparent: the TF's opacity is 0 up to u = 0.5) around a cube of 0.9,
+    // background 0. With the image metrics alone preint skips the transparent blocks
+    // (regular's structure, of TF-transparent values); segments between two transparent
+    // samples add nothing, as the table (exactly 0 at every node of u <= 127/255) does without
+    // skipping: the same image and counts, bit for bit, axis-aligned (no margin) and oblique
+    const int n = 40;
+    const Volume vol = test::denseVolume(n, n, n, [](int i, int j, int k) {
+        const bool in = i >= 16 && i <= 22 && j >= 14 && j <= 24 && k >= 18 && k <= 23;
+        return in ? 0.9f : 0.25f;
+    });
+    const TransferFunction tf({{0.0f, {0.2f, 0.4f, 0.6f, 0.0f}},
+                               {0.5f, {0.2f, 0.4f, 0.6f, 0.0f}},
+                               {1.0f, {0.9f, 0.7f, 0.1f, 0.8f}}});
+    RenderSettings rs;
+    rs.rangeLo = 0.0f;
+    rs.rangeHi = 1.0f;
+    rs.metrics = parseMetricSelection("image,samples,tau");
+    rs.integrator.thresholds = {0.11, 0.5};
+    rs.threads = 2;
+    CameraSpec oblique;
+    oblique.width = oblique.height = 24;
+    oblique.viewDir = Vec3d(0.3, -0.4, -1.0);
+    const Camera cams[] = {test::downZ(n, 24),
+                           makeCamera(oblique, Vec3d(0.0), Vec3d(n - 1.0))};
+    for (const Camera& cam : cams) {
+        // (step 0.7 from the entry face: the first sample after a gap, one voxel above the
+        // cube, reads it; steps 0.5 and 1 land on the block faces)
+        for (const char* spec : {"preint:step=0.5", "preint:step=1", "preint:step=0.7"}) {
+            SCOPED_TRACE(spec);
+            const AlgorithmSpec a = parseAlgorithmSpec(spec);
+            const auto side = makeSideIntegrator(vol, a, cam, tf, rs);
+            EXPECT_TRUE(side->acceleration().skipsTransparent);
+            RenderSettings off = rs;
+            off.skipEmpty = false;
+            EXPECT_FALSE(makeSideIntegrator(vol, a, cam, tf, off)->acceleration().skipping);
+            const SideResult with = renderSide(vol, a, cam, tf, rs, "A");
+            const SideResult without = renderSide(vol, a, cam, tf, off, "A");
+            double alpha = 0.0;
+            for (const char* c : {"R", "G", "B", "A", "nSamples", "tau0.volDist", "tau1.volDist"}) {
+                const std::string name = std::string("A.") + c;
+                ASSERT_NE(with.image.find(name), nullptr) << name;
+                const std::vector<float>& x = with.image.find(name)->data;
+                const std::vector<float>& y = without.image.find(name)->data;
+                ASSERT_EQ(x.size(), y.size());
+                for (size_t p = 0; p < x.size(); ++p) {
+                    EXPECT_TRUE(x[p] == y[p] || (std::isnan(x[p]) && std::isnan(y[p])))
+                        << name << " pixel " << p << ": " << x[p] << " vs " << y[p];
+                }
+            }
+            for (float v : with.image.find("A.A")->data) alpha = std::max(alpha, double(v));
+            EXPECT_GT(alpha, 0.5); // the cube is seen
+        }
+    }
+}

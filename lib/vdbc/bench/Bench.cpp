@@ -607,6 +607,9 @@ BenchReport runBench(const BenchJob& job)
         report.source = job.volumePath;
     }
     base.settings.integrator.stopOpacity = job.stopOpacity;
+    // The bench reads the image and the thresholds only: without the value range, which it
+    // never uses, every variant that can skip transparent space does (enableSkipping)
+    base.settings.metrics.range = false;
     validateSettings(base.settings);
     base.camera = makeCamera(job.camera, wsLo, wsHi);
     report.camera = base.camera.describe();

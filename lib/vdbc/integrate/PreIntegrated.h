@@ -14,10 +14,14 @@
 /// opacity a = 1 - exp(-tau unit / d) and the colour C / (1 - exp(-tau)); the compositing is
 /// every variant's (RayAccumulator::addSlab: alpha = 1 - (1 - a)^(d / unit) gives back
 /// 1 - exp(-tau); thresholds located inside the segment as for a slab of constant
-/// extinction). Segments of another length (the last one of each ray; every segment of rays
-/// whose index-space direction has another length, non-uniform voxels) are integrated directly
-/// (PreIntegrationTable::segment), not looked up. The table is built once per render, on
-/// every core.
+/// extinction). A shorter segment (the last one of each ray) is looked up too: the opacity per
+/// unit of a linear segment does not depend on its length (tau = d int_0^1 sigma(u_f + (u_b -
+/// u_f) x) dx), so the table's is its own; its colour is that of the regular length, whose
+/// self-absorption differs: that colour, a weighted mean of c along the segment, is off by at
+/// most the range of c over the segment times the regular segment's opacity. Every segment of
+/// a ray whose regular step has another world length (non-uniform voxels) is integrated
+/// directly (PreIntegrationTable::segment), not looked up. The table is built once per
+/// render, on every core.
 #pragma once
 
 #include "vdbc/integrate/Compositing.h"
@@ -110,22 +114,37 @@ private:
 /// One ray of pre-integrated classification (see the @file comment); metrics as `regular`:
 /// nSamples = samples (segments + 1), the value range over the samples, thresholds inside the
 /// segment that crosses them (front to back from the entry, or back to front from the exit).
+///
+/// Front to back, the samples come in the runs of RegularSampling::marchSpans over @a gaps
+/// (the skip structure `regular` uses, IntegratorBase::findGaps; null: none). A tree run's
+/// values are read eight at a time (TrilinearRecon::sample8: the dense copy in SIMD, the same
+/// values as one by one). In a gap, the first sample closes the segment before it; the
+/// segments between two samples of the gap add nothing, exactly as the model says, when the
+/// gap is of values the transfer function makes transparent (their linear values between two
+/// such samples stay inside the transparent interval) or of zeros whose constant segment
+/// looks up as transparent; then only the last sample of the gap is read (its value starts the
+/// next segment), and the count grows by the samples of the gap. Back to front reads every
+/// sample (no gaps).
 template<class AccT>
 void integratePreIntegratedRay(const IsRay& ray, double t0, double t1, const RegularSampling& sampling,
                                const AccT& acc, const Classifier& classify, const ExactTransfer& xtf,
                                const PreIntegrationTable& table, const IntegratorSettings& s,
                                std::vector<RaySample>& buffer, std::vector<RaySample>* record,
-                               RayRecord& rec)
+                               RayRecord& rec, GapList* gaps = nullptr)
 {
     rec.hit = true;
     rec.entry = t0;
     rec.exit = t1;
     if (record) record->clear();
     ValueRange range;
+    // The table serves the ray when its regular segments have the table's length: then for
+    // them and for the shorter last one (see the @file comment)
     const double dStd = table.length();
+    const double dtRay = sampling.world ? sampling.step : sampling.step / ray.dir.length();
+    const bool tabled = std::abs(dtRay - dStd) <= 1e-9 * dStd;
     auto segColour = [&](double ta, float ua, double tb, float ub) {
         const double d = std::abs(tb - ta);
-        if (std::abs(d - dStd) <= 1e-9 * dStd) return table.lookup(ua, ub);
+        if (tabled && d <= dStd * (1.0 + 1e-9)) return table.lookup(ua, ub);
         return PreIntegrationTable::segment(xtf, ua, ub, d, s.opacityUnit);
     };
     const bool ftb = s.direction == Direction::FrontToBack;
@@ -134,20 +153,80 @@ void integratePreIntegratedRay(const IsRay& ray, double t0, double t1, const Reg
     double tPrev = t0;
     float uPrev = 0.0f;
     buffer.clear();
-    sampling.march(ray, t0, t1, [&](double t, const Vec3d& isPos) {
-        const float v = TrilinearRecon::sample(acc, isPos);
+    // The sample at t of value v: it ends the segment from the previous one, composited
+    // (or, @a clear, known to add nothing: only counted)
+    auto take = [&](double t, float v, bool clear = false) VDBC_INLINE_LAMBDA {
         const float u = classify.normalise(v);
         if (s.valueRange) range.add(v);
-        // The first sample ends no segment (and settles the thresholds of 0)
-        const bool more = first ? image.addPoint(t, Rgba{})
-                                : image.addSlab(tPrev, t, segColour(tPrev, uPrev, t, u));
+        bool more = true;
+        if (first) {
+            more = image.addPoint(t, Rgba{}); // (ends no segment; settles the thresholds of 0)
+        } else if (clear) {
+            image.addTransparentRun(1, t, Rgba{});
+        } else {
+            more = image.addSlab(tPrev, t, segColour(tPrev, uPrev, t, u));
+        }
         first = false;
         if (!ftb) buffer.push_back(RaySample{t, v, Rgba{}, 0.0, 0.0f, double(u)});
         if (record) record->push_back(RaySample{t, v, classify(v), 0.0, image.opacity()});
         tPrev = t;
         uPrev = u;
         return more;
-    });
+    };
+    if (ftb) {
+        auto treeRun = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
+            double ts[8];
+            float vs[8];
+            for (uint64_t k = kFirst; k <= kLast; k += 8) {
+                const int n = int(std::min(uint64_t(8), kLast - k + 1));
+                if (!TrilinearRecon::sample8(acc, ray.eye, ray.dir, base, k, dt, n, kLast, ts, vs)) {
+                    for (int j = 0; j < n; ++j) {
+                        ts[j] = base + double(k + uint64_t(j)) * dt;
+                        vs[j] = TrilinearRecon::sample(acc, ray.pos(ts[j]));
+                    }
+                }
+                for (int j = 0; j < n; ++j) {
+                    if (!take(ts[j], vs[j])) return false;
+                }
+            }
+            return true;
+        };
+        // (only called with gaps)
+        auto valueInGap = [&](double t) {
+            return gaps->zeros() ? TrilinearRecon::sample(ZeroAccessor{}, ray.pos(t))
+                                 : TrilinearRecon::sample(acc, ray.pos(t));
+        };
+        auto gapRun = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
+            const double tFirst = base + double(kFirst) * dt;
+            if (!take(tFirst, valueInGap(tFirst))) return false;
+            if (kLast == kFirst) return true;
+            // Segments inside the gap: transparent values, or zeros (one constant segment)
+            const bool clear = !gaps->zeros() || !(segColour(0.0, uPrev, dt, uPrev).a > 0.0f);
+            if (clear && !record) {
+                const double tLast = base + double(kLast) * dt;
+                image.addTransparentRun(uint32_t(kLast - kFirst), tLast, Rgba{});
+                tPrev = tLast;
+                uPrev = classify.normalise(valueInGap(tLast));
+                return true;
+            }
+            for (uint64_t k = kFirst + 1; k <= kLast; ++k) {
+                const double t = base + double(k) * dt;
+                if (!take(t, valueInGap(t), clear)) return false;
+            }
+            return true;
+        };
+        const double gapTol = 1e-9 / ray.dir.length(); // (integrateRay's)
+        auto visitExit = [&](double t, const Vec3d& isPos) {
+            const bool zero = gaps && gaps->zeros() && gaps->inGap(t, gapTol);
+            return take(t, zero ? TrilinearRecon::sample(ZeroAccessor{}, isPos)
+                                : TrilinearRecon::sample(acc, isPos));
+        };
+        sampling.marchSpans(ray, t0, t1, gaps, gapTol, treeRun, gapRun, visitExit);
+    } else {
+        sampling.march(ray, t0, t1, [&](double t, const Vec3d& isPos) {
+            return take(t, TrilinearRecon::sample(acc, isPos));
+        });
+    }
     image.finishImage();
     rec.nSamples = image.count();
     if (!ftb && s.trackThresholds && !buffer.empty()) {

@@ -7,20 +7,23 @@
 #include "vdbc/render/IntegratorImpl.h"
 
 #include <cmath>
+#include <optional>
 
 namespace vdbc {
 namespace detail {
 
 namespace {
 
-/// What the three share: the transfer function in double precision (ExactTransfer). No
-/// empty-space skipping structure: each skips transparent cells or reads every sample itself.
+/// What the three share: the transfer function in double precision (ExactTransfer). `ref` and
+/// `adaptive` skip transparent cells themselves; `preint`, whose samples are regular's, asks
+/// for regular's skipping structure (@a skip).
 class ModelIntegratorBase : public IntegratorBase
 {
 public:
     ModelIntegratorBase(const Volume& volume, const Camera& camera, const TransferFunction& tf,
-                        const RenderSettings& settings, const SharedBricks& shared)
-        : IntegratorBase(volume, camera, tf, settings, shared)
+                        const RenderSettings& settings, const SharedBricks& shared,
+                        const std::optional<SkipRequest>& skip = std::nullopt)
+        : IntegratorBase(volume, camera, tf, settings, shared, skip)
         , mTf(tf, double(mClassify.lo), double(mClassify.invRange))
     {
     }
@@ -33,7 +36,7 @@ public:
 
     std::unique_ptr<Task> makeTask() const override
     {
-        return std::make_unique<ModelTask>(mVolume.grid->tree(), nullptr, mBricks.get(),
+        return std::make_unique<ModelTask>(mVolume.grid->tree(), mSkip.get(), mBricks.get(),
                                            mSettings.simd);
     }
 
@@ -68,11 +71,15 @@ class PreIntegratedIntegrator final : public ModelIntegratorBase
 {
 public:
     /// The table is for the regular segment length: step voxels along the ray, world
-    /// step / |isDir| (uniform voxels: step times the voxel size, whatever the direction)
+    /// step / |isDir| (uniform voxels: step times the voxel size, whatever the direction).
+    /// Skipping as `regular` with trilinear data interpolation asks for it (TypedIntegrator):
+    /// the samples are regular's positions and read only their cell, and a linear value
+    /// between two samples of a transparent interval stays in it
     PreIntegratedIntegrator(const Volume& volume, const Camera& camera, const TransferFunction& tf,
                             const RenderSettings& settings, const SharedBricks& shared,
                             double step)
-        : ModelIntegratorBase(volume, camera, tf, settings, shared)
+        : ModelIntegratorBase(volume, camera, tf, settings, shared,
+                              SkipRequest{TrilinearRecon::kReach, true, true})
         , mSampling{step}
         , mTable(mTf, step / isRay(camera.width() / 2, camera.height() / 2).dir.length(),
                  mSettings.opacityUnit)
@@ -85,7 +92,7 @@ public:
         clipAndIntegrate(task, x, y, record,
                          [&](AccessorTask& t, const IsRay& ray, double t0, double t1) {
             integratePreIntegratedRay(ray, t0, t1, mSampling, t.bricked, mClassify, mTf, mTable,
-                                      mSettings, t.buffer, record, rec);
+                                      mSettings, t.buffer, record, rec, findGaps(t, ray, t0, t1));
         });
     }
 
