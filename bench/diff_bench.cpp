@@ -10,8 +10,10 @@
 ///             per-voxel loop over it with one accessor per side per task, the same statistics
 ///             (the way OpenVDB's CompareGrids works)
 /// and prints the ratio, the peak resident memory (VmHWM) against the two grids' memUsage plus
-/// the outputs'. Options: --leaves-fraction F (default 0.0466), --repeats N (default 3),
-/// --files DIR (also time runDiff from .vdb files written there: reading and writing included).
+/// the outputs', and the phases of diffGrids (GridDiffOptions::phases) of the best run.
+/// Options: --leaves-fraction F (default 0.0466), --repeats N (default 3), --case some|every
+/// (one case only: 1 % of the leaves differ, or every leaf), --files DIR (also time runDiff
+/// from .vdb files written there: reading and writing included).
 #include <vdbc/diff/DiffJob.h>
 #include <vdbc/diff/GridDiff.h>
 
@@ -29,6 +31,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -138,16 +141,63 @@ long peakKb()
     return -1;
 }
 
-template<typename F>
-double best(int repeats, F&& f)
+/// CPU seconds of the process (all threads): on a shared machine a steadier measure of the work
+/// than the wall clock
+double cpuSeconds()
 {
-    double t = 1e30;
+    timespec t{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
+/// Wall and CPU seconds of a run
+struct Times
+{
+    double wall = 1e30, cpu = 1e30;
+};
+
+/// The best of @a repeats runs of f (wall and CPU time each the least over the runs)
+template<typename F>
+Times best(int repeats, F&& f)
+{
+    Times t;
     for (int r = 0; r < repeats; ++r) {
         const auto t0 = Clock::now();
+        const double c0 = cpuSeconds();
         f();
-        t = std::min(t, std::chrono::duration<double>(Clock::now() - t0).count());
+        t.cpu = std::min(t.cpu, cpuSeconds() - c0);
+        t.wall = std::min(t.wall, std::chrono::duration<double>(Clock::now() - t0).count());
     }
     return t;
+}
+
+/// diffGrids best of @a repeats, with the phases of the best run (wall clock) in @a phases
+Times timeDiff(int repeats, const FloatGrid::Ptr& a, const FloatGrid::Ptr& b, vdbc::GridDiffOptions opt,
+                vdbc::GridDiffGrids* grids, vdbc::GridDiffResult& r, vdbc::DiffPhaseTimes& phases)
+{
+    vdbc::DiffPhaseTimes times;
+    opt.phases = &times;
+    Times t;
+    for (int k = 0; k < repeats; ++k) {
+        if (grids) *grids = vdbc::GridDiffGrids(); // the previous outputs freed outside the timing
+        const auto t0 = Clock::now();
+        const double c0 = cpuSeconds();
+        r = vdbc::diffGrids(a, b, opt, grids);
+        t.cpu = std::min(t.cpu, cpuSeconds() - c0);
+        const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+        if (s < t.wall) {
+            t.wall = s;
+            phases = times;
+        }
+    }
+    return t;
+}
+
+void printPhases(const char* what, const vdbc::DiffPhaseTimes& p)
+{
+    std::printf("    phases (%s): setup %.4f  walk %.4f  leaves %.4f  histogram %.4f  assembly %.4f  "
+                "(total %.4f s)\n",
+                what, p.setup, p.walk, p.leaves, p.histogram, p.assembly, p.total);
 }
 
 } // namespace
@@ -156,14 +206,18 @@ int main(int argc, char** argv)
 {
     double fraction = 0.0466;
     int repeats = 3;
-    std::string filesDir;
+    std::string filesDir, only;
     for (int i = 1; i < argc; ++i) {
         const std::string arg = argv[i];
         if (arg == "--leaves-fraction" && i + 1 < argc) fraction = std::atof(argv[++i]);
         else if (arg == "--repeats" && i + 1 < argc) repeats = std::atoi(argv[++i]);
         else if (arg == "--files" && i + 1 < argc) filesDir = argv[++i];
-        else {
-            std::fprintf(stderr, "usage: diff_bench [--leaves-fraction F] [--repeats N] [--files DIR]\n");
+        else if (arg == "--case" && i + 1 < argc && (std::strcmp(argv[i + 1], "some") == 0 ||
+                                                     std::strcmp(argv[i + 1], "every") == 0)) {
+            only = argv[++i];
+        } else {
+            std::fprintf(stderr, "usage: diff_bench [--leaves-fraction F] [--repeats N] [--files DIR] "
+                                 "[--case some|every]\n");
             return 2;
         }
     }
@@ -175,16 +229,15 @@ int main(int argc, char** argv)
                 (unsigned long long)a->tree().leafCount(), a->memUsage() / 1e6,
                 std::chrono::duration<double>(Clock::now() - tb).count());
     for (const bool everyLeaf : {false, true}) {
+        if (!only.empty() && everyLeaf != (only == "every")) continue;
         FloatGrid::Ptr b = makeB(*a, everyLeaf);
         const long before = peakKb();
         vdbc::GridDiffResult r;
         vdbc::GridDiffGrids grids;
         vdbc::GridDiffOptions opt;
         opt.thresholds = {1e-6, 1e-6};
-        const double tDiff = best(repeats, [&] {
-            grids = vdbc::GridDiffGrids();
-            r = vdbc::diffGrids(a, b, opt, &grids);
-        });
+        vdbc::DiffPhaseTimes phasesGrids, phasesNoGrids;
+        const Times tDiff = timeDiff(repeats, a, b, opt, &grids, r, phasesGrids);
         const long afterDiff = peakKb();
         double outMb = 0;
         for (const openvdb::GridBase::Ptr& g :
@@ -192,16 +245,22 @@ int main(int argc, char** argv)
               openvdb::GridBase::Ptr(grids.onlyB), openvdb::GridBase::Ptr(grids.valueDiffers)}) {
             outMb += g->memUsage() / 1e6;
         }
-        const double tNoGrids = best(repeats, [&] { r = vdbc::diffGrids(a, b, opt, nullptr); });
+        const Times tNoGrids = timeDiff(repeats, a, b, opt, nullptr, r, phasesNoGrids);
         Baseline base;
-        const double tBase = best(repeats, [&] { base = accessorLoop(*a, *b); });
+        const Times tBase = best(repeats, [&] { base = accessorLoop(*a, *b); });
         std::printf("\n%s: union %llu voxels, %llu values differ (baseline %llu), %llu identical leaves\n",
                     everyLeaf ? "every leaf differs" : "1 % of the leaves differ",
                     (unsigned long long)r.d.count, (unsigned long long)r.valueDiffers,
                     (unsigned long long)base.differ, (unsigned long long)r.leavesIdentical);
-        std::printf("  diff (grids built) %.3f s   diff (no grids) %.3f s   accessor loop %.3f s\n", tDiff,
-                    tNoGrids, tBase);
-        std::printf("  speed-up: %.1fx (with grids), %.1fx (without)\n", tBase / tDiff, tBase / tNoGrids);
+        std::printf("  wall: diff (grids built) %.3f s   diff (no grids) %.3f s   accessor loop %.3f s\n",
+                    tDiff.wall, tNoGrids.wall, tBase.wall);
+        std::printf("  speed-up: %.1fx (with grids), %.1fx (without)\n", tBase.wall / tDiff.wall,
+                    tBase.wall / tNoGrids.wall);
+        std::printf("  CPU (both threads): diff (grids built) %.3f s   diff (no grids) %.3f s   accessor loop %.3f s"
+                    " -> %.1fx, %.1fx\n",
+                    tDiff.cpu, tNoGrids.cpu, tBase.cpu, tBase.cpu / tDiff.cpu, tBase.cpu / tNoGrids.cpu);
+        printPhases("grids", phasesGrids);
+        printPhases("no grids", phasesNoGrids);
         std::printf("  memory: A %.0f MB + B %.0f MB, outputs %.1f MB; peak RSS before the diff %.0f MB, "
                     "after %.0f MB\n",
                     a->memUsage() / 1e6, b->memUsage() / 1e6, outMb, before / 1e3, afterDiff / 1e3);
@@ -214,8 +273,10 @@ int main(int argc, char** argv)
             job.pathB = pb;
             job.outDir = filesDir + "/out";
             job.writePlots = true;
-            const double tJob = best(1, [&] { vdbc::runDiff(job); });
-            std::printf("  runDiff from files (read both, diff, write diff.vdb, summary, plot): %.3f s\n", tJob);
+            const Times tJob = best(1, [&] { vdbc::runDiff(job); });
+            std::printf("  runDiff from files (read both, diff, write diff.vdb, summary, plot): %.3f s wall, "
+                        "%.3f s CPU\n",
+                        tJob.wall, tJob.cpu);
         }
     }
     return 0;

@@ -25,6 +25,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <sstream>
 
@@ -333,6 +334,103 @@ TEST(GridDiff, SameNumbersWhateverTheThreadCount)
     EXPECT_EQ(r1.d.rms, r2.d.rms);
     EXPECT_EQ(r1.d.maxIjk, r2.d.maxIjk);
     EXPECT_EQ(r1.histogram, r2.histogram);
+}
+
+TEST(GridDiff, InactiveTilesAndOneSidedLeaves)
+{
+    // A: a leaf-sized inactive tile of 5, a 128^3 inactive tile of 1 and a leaf with one active
+    // voxel (its other voxels hold A's background 0); B: background 2, an inactive tile of 6
+    // where A has the 5, nothing elsewhere
+    auto a = openvdb::FloatGrid::create(0.0f);
+    a->tree().addTile(1, Coord(0, 0, 0), 5.0f, false);
+    a->tree().addTile(2, Coord(128, 0, 0), 1.0f, false);
+    a->tree().setValueOn(Coord(1000, 0, 0), 7.0f);
+    auto b = openvdb::FloatGrid::create(2.0f);
+    b->tree().addTile(1, Coord(0, 0, 0), 6.0f, false);
+    vdbc::GridDiffGrids grids;
+    const GridDiffResult r = diffGrids(a, b, GridDiffOptions(), &grids);
+    // the 5/6 pair and the 1 against B's background 2; the other tiles are both backgrounds
+    EXPECT_EQ(r.inactiveTilesDiffer, 2u);
+    EXPECT_EQ(r.onlyA, 1u);
+    EXPECT_EQ(r.onlyB, 0u);
+    EXPECT_EQ(r.both, 0u);
+    EXPECT_EQ(r.activeA, 1u);
+    EXPECT_EQ(r.leavesA, 1u);
+    EXPECT_EQ(r.leavesB, 0u);
+    EXPECT_EQ(r.inactiveDiffers, 511u); // the leaf's inactive 0s against B's background 2
+    EXPECT_DOUBLE_EQ(r.d.maxAbs, 5.0);  // B's background 2 - 7
+    EXPECT_DOUBLE_EQ(r.d.mean, -5.0);
+    EXPECT_EQ(r.d.maxIjk, Coord(1000, 0, 0));
+    EXPECT_EQ(activeCount(grids.onlyA), 1u);
+    EXPECT_TRUE(grids.onlyA->tree().isValueOn(Coord(1000, 0, 0)));
+    EXPECT_EQ(grids.difference->tree().getValue(Coord(1000, 0, 0)), -5.0f);
+}
+
+TEST(GridDiff, ValueRangeIgnoresNaNAndKeepsTheFirstZero)
+{
+    // One fully active leaf of 1 + n; the value range's minimum is a zero, and its sign is the
+    // first zero's in offset order (-0 at offset 2, +0 at offset 5: different SIMD lanes)
+    auto a = openvdb::FloatGrid::create(0.0f);
+    {
+        auto* leaf = a->tree().touchLeaf(Coord(0, 0, 0));
+        float* v = leaf->buffer().data();
+        for (openvdb::Index n = 0; n < 512; ++n) v[n] = 1.0f + float(n);
+        v[2] = -0.0f;
+        v[5] = 0.0f;
+        v[0] = std::numeric_limits<float>::quiet_NaN();
+        leaf->setValuesOn();
+    }
+    for (const bool changed : {false, true}) { // identical leaves; one value changed in B
+        auto b = a->deepCopy();
+        if (changed) b->tree().setValueOn(Coord(7, 7, 7), 2000.0f); // offset 511: 512 -> 2000
+        const GridDiffResult r = diffGrids(a, b, GridDiffOptions(), nullptr);
+        EXPECT_EQ(r.leavesIdentical, changed ? 0u : 1u);
+        EXPECT_EQ(r.valueMin, 0.0);
+        EXPECT_TRUE(std::signbit(r.valueMin)) << "changed " << changed;
+        EXPECT_EQ(r.valueMax, changed ? 2000.0 : 512.0) << "NaN never enters the range";
+    }
+    // +0 first: the minimum is +0
+    auto c = a->deepCopy();
+    c->tree().setValueOn(Coord(0, 0, 2), 0.0f);
+    c->tree().setValueOn(Coord(0, 0, 5), -0.0f);
+    const GridDiffResult r = diffGrids(c, c->deepCopy(), GridDiffOptions(), nullptr);
+    EXPECT_FALSE(std::signbit(r.valueMin));
+}
+
+TEST(GridDiff, HistogramBinsAsDefined)
+{
+    // |d| at and next to every bin edge k max / bins: each voxel's bin by brute force from the
+    // definition min(int(|d| / max * bins), bins - 1)
+    const int bins = 1000;
+    const double maxAbs = 0.7;
+    auto a = openvdb::DoubleGrid::create(0.0);
+    auto b = openvdb::DoubleGrid::create(0.0);
+    std::vector<double> ds;
+    for (int k = 0; k <= bins; ++k) {
+        const double edge = k == bins ? maxAbs : double(k) * maxAbs / bins;
+        for (double x : {std::nextafter(edge, 0.0), edge, std::nextafter(edge, 1.0)}) {
+            if (x > 0.0 && x <= maxAbs) ds.push_back(x);
+        }
+    }
+    std::vector<uint64_t> expected(size_t(bins), 0);
+    for (size_t i = 0; i < ds.size(); ++i) {
+        const Coord c(int(i % 64), int(i / 64), 0);
+        a->tree().setValueOn(c, 1.0);
+        b->tree().setValueOn(c, 1.0 + ds[i]);
+    }
+    // the d each voxel really gets (1 + x - 1 rounds), binned by the definition
+    double top = 0.0;
+    std::vector<double> got;
+    for (size_t i = 0; i < ds.size(); ++i) {
+        got.push_back(std::abs((1.0 + ds[i]) - 1.0));
+        top = std::max(top, got.back());
+    }
+    for (double x : got) expected[size_t(std::min(int(x / top * bins), bins - 1))] += 1;
+    GridDiffOptions opt;
+    opt.histogramBins = bins;
+    const GridDiffResult r = diffGrids(a, b, opt, nullptr);
+    EXPECT_EQ(r.histogramMax, top);
+    EXPECT_EQ(r.histogram, expected);
 }
 
 TEST(DiffGate, IdiffRules)

@@ -6,12 +6,15 @@
 #include "vdbc/io/Preview.h"
 
 #include <nlohmann/json.hpp>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <filesystem>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -108,6 +111,31 @@ private:
     openvdb::GridBase::Ptr mVolume;
     std::vector<std::string> mNames;
 };
+
+/// Runs @a fa and @a fb at once (the two inputs are read on two cores); an exception of @a fa
+/// is thrown before one of @a fb, as if they had run one after the other
+template<typename FA, typename FB>
+void bothAtOnce(FA&& fa, FB&& fb)
+{
+    std::exception_ptr ea, eb;
+    tbb::parallel_invoke(
+        [&] {
+            try {
+                fa();
+            } catch (...) {
+                ea = std::current_exception();
+            }
+        },
+        [&] {
+            try {
+                fb();
+            } catch (...) {
+                eb = std::current_exception();
+            }
+        });
+    if (ea) std::rethrow_exception(ea);
+    if (eb) std::rethrow_exception(eb);
+}
 
 /// The pairs of grid names to compare ("" on a side: the grid is missing there)
 std::vector<std::pair<std::string, std::string>> pairs(const DiffJob& job, const Input& a, const Input& b)
@@ -239,8 +267,11 @@ DiffReport runDiff(const DiffJob& job)
     }
 
     const auto t0 = std::chrono::steady_clock::now();
-    const Input a(job.pathA, job.loadA);
-    const Input b(job.pathB, job.loadB);
+    openvdb::initialize(); // once, before the two readers start
+    std::optional<Input> inA, inB;
+    bothAtOnce([&] { inA.emplace(job.pathA, job.loadA); }, [&] { inB.emplace(job.pathB, job.loadB); });
+    const Input& a = *inA;
+    const Input& b = *inB;
     GridDiffOptions opt = job.diff;
     opt.thresholds = {job.gate.fail, job.gate.warn};
     opt.buildGrids = job.writeVdbFile;
@@ -250,8 +281,9 @@ DiffReport runDiff(const DiffJob& job)
     std::vector<std::pair<std::string, Rgb8Image>> plots;
     DiffLevel worst = DiffLevel::Pass;
     for (const auto& pr : pairs(job, a, b)) {
-        openvdb::GridBase::ConstPtr ga = pr.first.empty() ? nullptr : a.read(pr.first);
-        openvdb::GridBase::ConstPtr gb = pr.second.empty() ? nullptr : b.read(pr.second);
+        openvdb::GridBase::ConstPtr ga, gb;
+        bothAtOnce([&] { ga = pr.first.empty() ? nullptr : a.read(pr.first); },
+                   [&] { gb = pr.second.empty() ? nullptr : b.read(pr.second); });
         GridDiffGrids grids;
         GridDiffResult r = diffGrids(ga, gb, opt, job.writeVdbFile ? &grids : nullptr);
         GateOutcome gate;

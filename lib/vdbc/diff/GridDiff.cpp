@@ -2,10 +2,15 @@
 
 #include <openvdb/math/Math.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_reduce.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -18,6 +23,24 @@ namespace {
 using openvdb::Coord;
 using openvdb::Index;
 using openvdb::Vec3d;
+
+/// Adds the seconds since the last lap() to a phase of GridDiffOptions::phases (when set)
+class PhaseClock
+{
+public:
+    explicit PhaseClock(DiffPhaseTimes* t) : mTimes(t), mLast(std::chrono::steady_clock::now()) {}
+    void lap(double DiffPhaseTimes::*phase)
+    {
+        if (!mTimes) return;
+        const auto now = std::chrono::steady_clock::now();
+        mTimes->*phase += std::chrono::duration<double>(now - mLast).count();
+        mLast = now;
+    }
+
+private:
+    DiffPhaseTimes* mTimes;
+    std::chrono::steady_clock::time_point mLast;
+};
 
 // ---- values as numbers ---------------------------------------------------------------------
 
@@ -164,6 +187,326 @@ struct Acc
     }
 };
 
+// ---- leaf kernels: the per-voxel numbers of a leaf pair with equal value masks ------------
+
+using LeafMask = openvdb::util::NodeMask<3>;
+constexpr Index kLeafSize = LeafMask::SIZE;
+constexpr Index kLeafWords = LeafMask::WORD_COUNT;
+
+/// Calls f(n) for each on bit n of @a m, in increasing order
+template<typename F>
+inline void forEachOn(const LeafMask& m, F&& f)
+{
+    for (Index w = 0; w < kLeafWords; ++w) {
+        for (uint64_t bits = m.template getWord<uint64_t>(w); bits; bits &= bits - 1) {
+            f(Index(w * 64 + Index(__builtin_ctzll(bits))));
+        }
+    }
+}
+
+/// The first on bit n of @a sel with ad[n] == @a value (the first on bit when none is; 0 when
+/// @a sel is off)
+inline Index firstOf(const LeafMask& sel, const double* ad, double value)
+{
+    Index first = kLeafSize, hit = kLeafSize;
+    for (Index w = 0; w < kLeafWords && hit == kLeafSize; ++w) {
+        for (uint64_t bits = sel.template getWord<uint64_t>(w); bits; bits &= bits - 1) {
+            const Index n = w * 64 + Index(__builtin_ctzll(bits));
+            if (first == kLeafSize) first = n;
+            if (ad[n] == value) {
+                hit = n;
+                break;
+            }
+        }
+    }
+    return hit != kLeafSize ? hit : (first == kLeafSize ? 0 : first);
+}
+
+/// The numbers of a leaf pair of scalars with equal value masks. Each is the value the
+/// sequential loop over the voxels in offset order gives (checked by the tests against brute
+/// force): d and ad are B - A and |B - A| where active, +0 where not; lo/hi are
+/// min/max over active voxels of min(a, b)/max(a, b) with std::min/std::max semantics (NaN
+/// never enters; among equal values the first one, so the sign of a zero is the first zero's).
+struct LeafNums
+{
+    alignas(64) double d[kLeafSize];
+    alignas(64) double ad[kLeafSize];
+    LeafMask nonZero, differs, near; ///< ad != 0 (NaN included); beyond tolerance; |a| <= voxel
+    uint64_t inactiveDiffers = 0;    ///< inactive voxels whose values differ (+0 = -0, NaN = NaN)
+    double lo = std::numeric_limits<double>::infinity();
+    double hi = -std::numeric_limits<double>::infinity();
+    double maxAbs = 0.0;             ///< max of ad (NaN never enters)
+};
+
+/// The reference kernel, any scalar type: one voxel at a time. @a voxel < 0: no level set.
+template<typename T>
+void leafNumsScalar(const T* pa, const T* pb, const LeafMask& act, double absTol, double relTol,
+                    double voxel, LeafNums& r)
+{
+    for (Index n = 0; n < kLeafSize; ++n) {
+        const bool on = act.isOn(n);
+        const double va = double(pa[n]), vb = double(pb[n]);
+        const double x = vb - va;
+        r.d[n] = on ? x : 0.0;
+        r.ad[n] = on ? std::abs(x) : 0.0;
+        if (!on) {
+            r.inactiveDiffers += !sameValue(pa[n], pb[n]);
+            continue;
+        }
+        r.lo = std::min(r.lo, std::min(va, vb));
+        r.hi = std::max(r.hi, std::max(va, vb));
+        r.maxAbs = std::max(r.maxAbs, r.ad[n]);
+        if (r.ad[n] != 0.0) r.nonZero.setOn(n);
+        if (r.ad[n] > absTol + relTol * std::max(std::abs(va), std::abs(vb))) r.differs.setOn(n);
+        if (voxel >= 0.0 && std::abs(va) <= voxel) r.near.setOn(n);
+    }
+}
+
+#if defined(__SSE2__)
+/// On bits of 0 .. 15 (no popcnt instruction in the baseline x86-64)
+constexpr uint64_t kBits4[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+
+/// The least of the lanes of @a lo and the largest of @a hi (the sign of a zero result is not
+/// that of the first zero: the callers fix it)
+inline void mergeLanes(__m128 lo, __m128 hi, float& fl, float& fh)
+{
+    alignas(16) float l[4], u[4];
+    _mm_store_ps(l, lo);
+    _mm_store_ps(u, hi);
+    fl = std::min(std::min(l[0], l[1]), std::min(l[2], l[3]));
+    fh = std::max(std::max(u[0], u[1]), std::max(u[2], u[3]));
+}
+
+/// The float kernel in SSE2 lanes, the same numbers as leafNumsScalar<float>: element-wise IEEE
+/// operations are exact in any lane width; min/max run per lane and are merged, then a zero
+/// result takes the sign of the first zero in offset order (what the sequential loop keeps).
+inline void leafNumsFloat(const float* pa, const float* pb, const LeafMask& act, double absTol,
+                          double relTol, double voxel, LeafNums& r)
+{
+    const __m128 inf = _mm_set1_ps(std::numeric_limits<float>::infinity());
+    const __m128 ninf = _mm_set1_ps(-std::numeric_limits<float>::infinity());
+    const __m128d sign = _mm_set1_pd(-0.0), zero = _mm_setzero_pd();
+    const __m128d absT = _mm_set1_pd(absTol), relT = _mm_set1_pd(relTol), vox = _mm_set1_pd(voxel);
+    const bool levelSet = voxel >= 0.0;
+    __m128 lo = inf, hi = ninf;
+    __m128d mx = zero;
+    for (Index w = 0; w < kLeafWords; ++w) {
+        const uint64_t word = act.template getWord<uint64_t>(w);
+        uint64_t nz = 0, df = 0, nr = 0;
+        for (Index q = 0; q < 64; q += 4) {
+            const Index n = w * 64 + q;
+            const int bits = int(word >> q) & 15;
+            const __m128 m4 = _mm_castsi128_ps(_mm_set_epi32(-(bits >> 3 & 1), -(bits >> 2 & 1),
+                                                             -(bits >> 1 & 1), -(bits & 1)));
+            const __m128 a = _mm_loadu_ps(pa + n), b = _mm_loadu_ps(pb + n);
+            // std::min(a, b) = b < a ? b : a; std::min(lo, t) = t < lo ? t : lo (max alike)
+            const __m128 tlo = _mm_min_ps(b, a), thi = _mm_max_ps(b, a);
+            lo = _mm_min_ps(_mm_or_ps(_mm_and_ps(m4, tlo), _mm_andnot_ps(m4, inf)), lo);
+            hi = _mm_max_ps(_mm_or_ps(_mm_and_ps(m4, thi), _mm_andnot_ps(m4, ninf)), hi);
+            const __m128 same = _mm_or_ps(_mm_cmpeq_ps(a, b),
+                                          _mm_and_ps(_mm_cmpunord_ps(a, a), _mm_cmpunord_ps(b, b)));
+            r.inactiveDiffers += kBits4[~_mm_movemask_ps(same) & ~bits & 15];
+            for (int h = 0; h < 2; ++h) {
+                const __m128d va = _mm_cvtps_pd(h ? _mm_movehl_ps(a, a) : a);
+                const __m128d vb = _mm_cvtps_pd(h ? _mm_movehl_ps(b, b) : b);
+                const int b2 = bits >> (2 * h) & 3;
+                const __m128d m2 = _mm_castsi128_pd(_mm_set_epi64x(-int64_t(b2 >> 1), -int64_t(b2 & 1)));
+                const __m128d d = _mm_and_pd(m2, _mm_sub_pd(vb, va));
+                const __m128d ad = _mm_andnot_pd(sign, d);
+                _mm_store_pd(r.d + n + 2 * h, d);
+                _mm_store_pd(r.ad + n + 2 * h, ad);
+                mx = _mm_max_pd(ad, mx);
+                const int shift = int(q) + 2 * h;
+                nz |= uint64_t(_mm_movemask_pd(_mm_cmpneq_pd(ad, zero))) << shift;
+                // std::max(|a|, |b|) = |a| < |b| ? |b| : |a|
+                const __m128d m = _mm_max_pd(_mm_andnot_pd(sign, vb), _mm_andnot_pd(sign, va));
+                const __m128d tol = _mm_add_pd(absT, _mm_mul_pd(relT, m));
+                df |= uint64_t(_mm_movemask_pd(_mm_and_pd(m2, _mm_cmpgt_pd(ad, tol)))) << shift;
+                if (levelSet) {
+                    const __m128d near = _mm_cmple_pd(_mm_andnot_pd(sign, va), vox);
+                    nr |= uint64_t(_mm_movemask_pd(_mm_and_pd(m2, near))) << shift;
+                }
+            }
+        }
+        r.nonZero.template getWord<uint64_t>(w) = nz;
+        r.differs.template getWord<uint64_t>(w) = df;
+        r.near.template getWord<uint64_t>(w) = nr;
+    }
+    alignas(16) double m[2];
+    _mm_store_pd(m, mx);
+    float fl, fh;
+    mergeLanes(lo, hi, fl, fh);
+    if (fl == 0.0f || fh == 0.0f) { // the sign of a zero: the first one's
+        bool needLo = fl == 0.0f, needHi = fh == 0.0f;
+        forEachOn(act, [&](Index n) {
+            const float tl = std::min(pa[n], pb[n]), th = std::max(pa[n], pb[n]);
+            if (needLo && tl == 0.0f) {
+                fl = tl;
+                needLo = false;
+            }
+            if (needHi && th == 0.0f) {
+                fh = th;
+                needHi = false;
+            }
+        });
+    }
+    r.lo = double(fl);
+    r.hi = double(fh);
+    r.maxAbs = std::max(m[0], m[1]);
+}
+#endif
+
+template<typename T>
+void leafNums(const T* pa, const T* pb, const LeafMask& act, double absTol, double relTol, double voxel,
+              LeafNums& r)
+{
+#if defined(__SSE2__)
+    if constexpr (std::is_same<T, float>::value) {
+        leafNumsFloat(pa, pb, act, absTol, relTol, voxel, r);
+        return;
+    }
+#endif
+    leafNumsScalar(pa, pb, act, absTol, relTol, voxel, r);
+}
+
+/// min/max over the active values of one leaf (NaN never enters; among equal values the first
+/// one): false when no active value is a number
+template<typename T>
+bool activeRange(const T* v, const LeafMask& act, double& lo, double& hi)
+{
+#if defined(__SSE2__)
+    if constexpr (std::is_same<T, float>::value) {
+        const __m128 inf = _mm_set1_ps(std::numeric_limits<float>::infinity());
+        const __m128 ninf = _mm_set1_ps(-std::numeric_limits<float>::infinity());
+        __m128 l4 = inf, h4 = ninf;
+        if (act.isOn()) {
+            for (Index n = 0; n < kLeafSize; n += 4) {
+                const __m128 x = _mm_loadu_ps(v + n);
+                l4 = _mm_min_ps(x, l4); // x < lo ? x : lo
+                h4 = _mm_max_ps(x, h4);
+            }
+        } else {
+            for (Index n = 0; n < kLeafSize; n += 4) {
+                const int bits = int(act.template getWord<uint64_t>(n >> 6) >> (n & 63)) & 15;
+                const __m128 m4 = _mm_castsi128_ps(_mm_set_epi32(-(bits >> 3 & 1), -(bits >> 2 & 1),
+                                                                 -(bits >> 1 & 1), -(bits & 1)));
+                const __m128 x = _mm_loadu_ps(v + n);
+                l4 = _mm_min_ps(_mm_or_ps(_mm_and_ps(m4, x), _mm_andnot_ps(m4, inf)), l4);
+                h4 = _mm_max_ps(_mm_or_ps(_mm_and_ps(m4, x), _mm_andnot_ps(m4, ninf)), h4);
+            }
+        }
+        float fl, fh;
+        mergeLanes(l4, h4, fl, fh);
+        if (fl == 0.0f || fh == 0.0f) { // the sign of a zero: the first one's
+            bool needLo = fl == 0.0f, needHi = fh == 0.0f;
+            forEachOn(act, [&](Index n) {
+                if (v[n] != 0.0f) return;
+                if (needLo) fl = v[n];
+                if (needHi) fh = v[n];
+                needLo = needHi = false;
+            });
+        }
+        if (!(fl <= fh)) return false;
+        lo = double(fl);
+        hi = double(fh);
+        return true;
+    }
+#endif
+    bool any = false;
+    T l{}, h{};
+    forEachOn(act, [&](Index n) {
+        const T x = v[n];
+        if constexpr (std::is_floating_point<T>::value) {
+            if (std::isnan(x)) return;
+        }
+        if (!any) {
+            l = h = x;
+            any = true;
+        } else {
+            l = std::min(l, x);
+            h = std::max(h, x);
+        }
+    });
+    if (any) {
+        lo = double(l);
+        hi = double(h);
+    }
+    return any;
+}
+
+/// The histogram's bin of |d| = ad in [0, max]: min(int(ad / max * bins), bins - 1), the
+/// definition, found without a division per voxel: that function of ad is monotone (IEEE
+/// division and multiplication by positive numbers are), so bin k starts at the least double
+/// t[k] it maps to k or above; t is found once by bisection over the doubles' bit patterns.
+class Binner
+{
+public:
+    Binner(double maxAbs, int bins) : mMax(maxAbs), mBins(bins)
+    {
+        mFast = std::isfinite(maxAbs) && maxAbs > 0.0 && bins > 1;
+        if (!mFast) return;
+        mScale = double(bins) / maxAbs;
+        mStart.assign(size_t(bins) + 1, 0.0);
+        for (int k = 1; k < bins; ++k) {
+            // least x in [0, max] with exact(x) >= k; exact(max) = bins >= k
+            uint64_t lo = 0, hi = bitsOf(maxAbs);
+            const double guess = double(k) * (maxAbs / double(bins));
+            const uint64_t g = bitsOf(guess);
+            if (g > 64 && g + 64 < hi && exact(fromBits(g - 64)) < k && exact(fromBits(g + 64)) >= k) {
+                lo = g - 64;
+                hi = g + 64;
+            }
+            while (lo < hi) { // invariant: exact(hi) >= k; the answer is in [lo, hi]
+                const uint64_t mid = lo + (hi - lo) / 2;
+                if (exact(fromBits(mid)) >= k) hi = mid;
+                else lo = mid + 1;
+            }
+            mStart[size_t(k)] = fromBits(hi);
+        }
+        mStart[size_t(bins)] = std::numeric_limits<double>::infinity();
+    }
+
+    /// the definition (also the bin of a NaN max or ad: 0)
+    int exact(double ad) const
+    {
+        if (!(mMax > 0.0)) return 0;
+        const int k = int(ad / mMax * mBins);
+        return std::min(std::max(k, 0), mBins - 1);
+    }
+
+    /// @a ad in [0, max], not NaN
+    __attribute__((always_inline)) int operator()(double ad) const
+    {
+        if (!mFast) return exact(ad);
+        const double* start = mStart.data();
+        int k = int(ad * mScale);
+        k = std::min(std::max(k, 0), mBins - 1);
+        while (k > 0 && ad < start[k]) --k;
+        while (k + 1 < mBins && ad >= start[k + 1]) ++k;
+        return k;
+    }
+
+private:
+    static uint64_t bitsOf(double x)
+    {
+        uint64_t b;
+        std::memcpy(&b, &x, sizeof b);
+        return b;
+    }
+    static double fromBits(uint64_t b)
+    {
+        double x;
+        std::memcpy(&x, &b, sizeof x);
+        return x;
+    }
+
+    double mMax;
+    int mBins;
+    bool mFast = false;
+    double mScale = 0.0;
+    std::vector<double> mStart; ///< mStart[k]: least |d| of bin k (k = 1 .. bins - 1)
+};
+
 // ---- the walk ------------------------------------------------------------------------------
 
 template<typename GridT>
@@ -186,9 +529,10 @@ public:
     {
     }
 
-    void run(GridDiffResult& r)
+    void run(GridDiffResult& r, PhaseClock& clock)
     {
         walkRoots();
+        clock.lap(&DiffPhaseTimes::walk);
         const size_t nItems = mItems.size();
         mOut.assign(mGrids ? nItems : 0, Out{});
         mNonZero.assign(nItems, 0);
@@ -197,7 +541,12 @@ public:
         Acc acc = tbb::parallel_deterministic_reduce(
             tbb::blocked_range<size_t>(0, nItems, 16), Acc(mOpt.thresholds.size()),
             [&](const tbb::blocked_range<size_t>& range, Acc a) {
-                for (size_t i = range.begin(); i != range.end(); ++i) compareItem(i, a);
+                // the leaves are scattered on the heap: fetch them (then their values) ahead
+                for (size_t i = range.begin(); i != range.end(); ++i) prefetchLeaves(i);
+                for (size_t i = range.begin(); i != range.end(); ++i) {
+                    if (i + 2 < range.end()) prefetchValues(i + 2);
+                    compareItem(i, a);
+                }
                 return a;
             },
             [](Acc l, const Acc& rr) {
@@ -206,15 +555,17 @@ public:
             });
         Acc total = mSerial; // the tiles, walked first
         total.join(acc);
+        clock.lap(&DiffPhaseTimes::leaves);
 
         // Pass 2: the histogram of |d| over [0, max]; zeros are not revisited
         const int bins = std::max(1, mOpt.histogramBins);
         const double maxAbs = total.d.maxAbs;
+        const Binner bin(maxAbs, bins);
         std::vector<uint64_t> hist = tbb::parallel_deterministic_reduce(
             tbb::blocked_range<size_t>(0, nItems, 16), std::vector<uint64_t>(size_t(bins), 0),
             [&](const tbb::blocked_range<size_t>& range, std::vector<uint64_t> h) {
                 for (size_t i = range.begin(); i != range.end(); ++i) {
-                    if (mNonZero[i]) binItem(mItems[i], maxAbs, h);
+                    if (mNonZero[i]) binItem(mItems[i], bin, h);
                 }
                 return h;
             },
@@ -223,10 +574,11 @@ public:
                 return l;
             });
         for (const auto& t : mTileHist) {
-            if (!std::isnan(t.first)) hist[size_t(binOf(t.first, maxAbs, bins))] += t.second;
+            if (!std::isnan(t.first)) hist[size_t(bin(t.first))] += t.second;
         }
         // the voxels of the union with d == 0 (never revisited); NaN differences are not binned
         hist[0] += total.d.n - total.nonZero;
+        clock.lap(&DiffPhaseTimes::histogram);
 
         if (mGrids) {
             for (const Out& o : mOut) {
@@ -236,6 +588,7 @@ public:
                 if (o.differs) mGrids->valueDiffers->tree().addLeaf(o.differs);
             }
         }
+        clock.lap(&DiffPhaseTimes::assembly);
 
         const openvdb::math::Transform& xf = mA.transform();
         r.both = total.both;
@@ -245,6 +598,13 @@ public:
         r.inactiveDiffers = total.inactiveDiffers;
         r.inactiveTilesDiffer = total.inactiveTilesDiffer;
         r.leavesIdentical = total.leavesIdentical;
+        r.activeA = total.both + total.onlyA; // the walk covers both trees
+        r.activeB = total.both + total.onlyB;
+        r.leavesA = r.leavesB = 0;
+        for (const Item& it : mItems) {
+            r.leavesA += it.a.leaf != nullptr;
+            r.leavesB += it.b.leaf != nullptr;
+        }
         r.d = total.d.stats(xf);
         if (kVec) r.d.mean = r.d.meanAbs;
         r.angleDeg = total.angle.stats(xf);
@@ -284,13 +644,6 @@ private:
         FloatLeaf* diff = nullptr;
         MaskLeaf *onlyA = nullptr, *onlyB = nullptr, *differs = nullptr;
     };
-
-    static int binOf(double ad, double maxAbs, int bins)
-    {
-        if (!(maxAbs > 0.0)) return 0;
-        const int k = int(ad / maxAbs * bins);
-        return std::min(std::max(k, 0), bins - 1);
-    }
 
     bool beyondTolerance(double ad, const T& va, const T& vb) const
     {
@@ -341,27 +694,53 @@ private:
     template<typename NodeT>
     void descend(const NodeT* na, const T& ta, bool oa, const NodeT* nb, const T& tb, bool ob)
     {
+        // Slots with a child or an active tile on either side get the full treatment, in order;
+        // the others hold inactive tiles on both sides, which only count when their values differ
+        auto busy = [](const NodeT* node, bool on, Index w) -> uint64_t {
+            if (!node) return on ? ~uint64_t(0) : 0;
+            return node->getChildMask().template getWord<uint64_t>(w) |
+                   node->getValueMask().template getWord<uint64_t>(w);
+        };
+        for (Index w = 0; w < NodeT::NUM_VALUES / 64; ++w) {
+            const uint64_t full = busy(na, oa, w) | busy(nb, ob, w);
+            for (Index k = 0; k < 64; ++k) {
+                const Index n = w * 64 + k;
+                if (full >> k & 1) {
+                    slot(na, ta, oa, nb, tb, ob, n);
+                    continue;
+                }
+                const T va = na ? T(na->getTable()[n].getValue()) : ta;
+                const T vb = nb ? T(nb->getTable()[n].getValue()) : tb;
+                if (!sameValue(va, vb) && !(sameValue(va, mA.background()) && sameValue(vb, mB.background()))) {
+                    ++mSerial.inactiveTilesDiffer;
+                }
+            }
+        }
+    }
+
+    /// Slot @a n of the nodes @a na and @a nb (null: the parent's tile ta/oa, tb/ob there)
+    template<typename NodeT>
+    void slot(const NodeT* na, const T& ta, bool oa, const NodeT* nb, const T& tb, bool ob, Index n)
+    {
         using ChildT = typename NodeT::ChildNodeType;
         const NodeT* any = na ? na : nb;
-        for (Index n = 0; n < NodeT::NUM_VALUES; ++n) {
-            const ChildT* ca = (na && na->isChildMaskOn(n)) ? na->getTable()[n].getChild() : nullptr;
-            const ChildT* cb = (nb && nb->isChildMaskOn(n)) ? nb->getTable()[n].getChild() : nullptr;
-            const T va = na ? (ca ? T{} : T(na->getTable()[n].getValue())) : ta;
-            const T vb = nb ? (cb ? T{} : T(nb->getTable()[n].getValue())) : tb;
-            const bool sa = na ? (!ca && na->isValueMaskOn(n)) : oa;
-            const bool sb = nb ? (!cb && nb->isValueMaskOn(n)) : ob;
-            const Coord origin = any->offsetToGlobalCoord(n);
-            if (!ca && !cb) {
-                tiles(NodeT::LEVEL, origin, ChildT::DIM, va, sa, vb, sb);
-            } else if constexpr (std::is_same<ChildT, LeafT>::value) {
-                Item item;
-                item.a = Side{ca, va, sa};
-                item.b = Side{cb, vb, sb};
-                item.origin = origin;
-                mItems.push_back(item);
-            } else {
-                descend<ChildT>(ca, va, sa, cb, vb, sb);
-            }
+        const ChildT* ca = (na && na->isChildMaskOn(n)) ? na->getTable()[n].getChild() : nullptr;
+        const ChildT* cb = (nb && nb->isChildMaskOn(n)) ? nb->getTable()[n].getChild() : nullptr;
+        const T va = na ? (ca ? T{} : T(na->getTable()[n].getValue())) : ta;
+        const T vb = nb ? (cb ? T{} : T(nb->getTable()[n].getValue())) : tb;
+        const bool sa = na ? (!ca && na->isValueMaskOn(n)) : oa;
+        const bool sb = nb ? (!cb && nb->isValueMaskOn(n)) : ob;
+        const Coord origin = any->offsetToGlobalCoord(n);
+        if (!ca && !cb) {
+            tiles(NodeT::LEVEL, origin, ChildT::DIM, va, sa, vb, sb);
+        } else if constexpr (std::is_same<ChildT, LeafT>::value) {
+            Item item;
+            item.a = Side{ca, va, sa};
+            item.b = Side{cb, vb, sb};
+            item.origin = origin;
+            mItems.push_back(item);
+        } else {
+            descend<ChildT>(ca, va, sa, cb, vb, sb);
         }
     }
 
@@ -465,6 +844,26 @@ private:
         return it.a.leaf && it.b.leaf && it.a.leaf->getValueMask() == it.b.leaf->getValueMask();
     }
 
+    void prefetchLeaves(size_t i) const
+    {
+        for (const LeafT* leaf : {mItems[i].a.leaf, mItems[i].b.leaf}) {
+            if (!leaf) continue;
+            __builtin_prefetch(leaf);
+            __builtin_prefetch(reinterpret_cast<const char*>(leaf) + 64);
+        }
+    }
+
+    void prefetchValues(size_t i) const
+    {
+        if constexpr (kPlainScalar) {
+            for (const LeafT* leaf : {mItems[i].a.leaf, mItems[i].b.leaf}) {
+                if (!leaf || leaf->buffer().isOutOfCore()) continue;
+                const char* p = reinterpret_cast<const char*>(leaf->buffer().data());
+                for (int k = 0; k < 4; ++k) __builtin_prefetch(p + 64 * k);
+            }
+        }
+    }
+
     void compareItem(size_t i, Acc& acc)
     {
         const Item& it = mItems[i];
@@ -473,6 +872,10 @@ private:
             return;
         }
         Out* out = mGrids ? &mOut[i] : nullptr;
+        if (!it.a.leaf != !it.b.leaf && !(it.a.leaf ? it.b.on : it.a.on)) {
+            mNonZero[i] = oneSided(it, acc, out);
+            return;
+        }
         if constexpr (kPlainScalar) {
             if (sameMask(it)) {
                 mNonZero[i] = sameTopology(it, acc, out);
@@ -482,6 +885,38 @@ private:
         const uint64_t nonZeroBefore = acc.nonZero;
         for (Index n = 0; n < LeafT::SIZE; ++n) voxel(it, n, acc, out);
         mNonZero[i] = acc.nonZero != nonZeroBefore;
+    }
+
+    /// A leaf facing an inactive tile (or nothing: the background) on the other side: its active
+    /// voxels are onlyA (onlyB) by popcount, its mask is the output mask leaf; d, in offset
+    /// order, as voxel() gives it. @return whether some d != 0.
+    bool oneSided(const Item& it, Acc& acc, Out* out) const
+    {
+        const bool inA = it.a.leaf != nullptr;
+        const LeafT& leaf = inA ? *it.a.leaf : *it.b.leaf;
+        const T tile = inA ? it.b.tile : it.a.tile;
+        const LeafMask& mask = leaf.getValueMask();
+        const uint64_t count = mask.countOn();
+        (inA ? acc.onlyA : acc.onlyB) += count;
+        forEachOn(!mask, [&](Index n) { acc.inactiveDiffers += !sameValue(T(leaf.getValue(n)), tile); });
+        const uint64_t nonZeroBefore = acc.nonZero;
+        forEachOn(mask, [&](Index n) {
+            const T v = T(leaf.getValue(n));
+            const D dv = inA ? D(toDiff(tile) - toDiff(v)) : D(toDiff(v) - toDiff(tile));
+            const double ad = magnitude(dv);
+            addUnion(acc, dv, ad, 1, it.origin + LeafT::offsetToLocalCoord(n));
+            acc.value(valueOf(v));
+            if (ad != 0.0) {
+                ++acc.nonZero;
+                if (out) leafFor(out->diff, it.origin)->setValueOn(n, diffValue(dv));
+            }
+        });
+        if (out && count > 0) {
+            MaskLeaf* m = new MaskLeaf(it.origin, false, false);
+            m->setValueMask(mask);
+            (inA ? out->onlyA : out->onlyB) = m;
+        }
+        return acc.nonZero != nonZeroBefore;
     }
 
     /// A leaf pair equal in mask and values: every active voxel is in `both` with d = 0
@@ -494,18 +929,25 @@ private:
         const Coord first = leaf.origin() + LeafT::offsetToLocalCoord(mask.findFirstOn());
         acc.both += count;
         addUnion(acc, D(0.0), 0.0, count, first);
-        if constexpr (!kVec && !std::is_same<T, bool>::value) {
-            if (mask.isOn() && !mLevelSet) { // the common case: a plain loop the compiler vectorises
-                const T* v = leaf.buffer().data();
-                T lo = v[0], hi = v[0];
-                for (Index n = 1; n < LeafT::SIZE; ++n) {
-                    lo = std::min(lo, v[n]);
-                    hi = std::max(hi, v[n]);
-                }
-                acc.value(double(lo));
-                acc.value(double(hi));
-                return;
+        if constexpr (kPlainScalar) {
+            const T* v = leaf.buffer().data();
+            double lo = 0.0, hi = 0.0;
+            if (activeRange(v, mask, lo, hi)) {
+                acc.value(lo);
+                acc.value(hi);
             }
+            if (mLevelSet) {
+                uint64_t nearSurface = 0;
+                Coord firstSurface{0};
+                forEachOn(mask, [&](Index n) {
+                    if (std::abs(double(v[n])) <= mVoxel && nearSurface++ == 0) {
+                        firstSurface = leaf.origin() + LeafT::offsetToLocalCoord(n);
+                    }
+                });
+                acc.sdf.addN(0.0, count, first);
+                acc.surface.addN(0.0, nearSurface, firstSurface);
+            }
+            return;
         }
         uint64_t nonZeroVectors = 0, nearSurface = 0;
         Coord firstSurface{0};
@@ -533,65 +975,54 @@ private:
         }
     }
 
-    /// A leaf pair with equal value masks and scalar values, in plain loops over the 512
-    /// voxels (inactive voxels masked to d = 0). The same numbers as voxel() for every voxel
+    /// A leaf pair with equal value masks and scalar values: the per-voxel numbers in lanes
+    /// (leafNums), then the sums in offset order. The same numbers as voxel() for every voxel
     /// but for the order of the sums within the leaf. @return whether some d != 0.
     bool sameTopology(const Item& it, Acc& acc, Out* out) const
     {
         constexpr Index N = LeafT::SIZE;
         const T* pa = it.a.leaf->buffer().data();
         const T* pb = it.b.leaf->buffer().data();
-        const auto& mask = it.a.leaf->getValueMask();
+        const LeafMask& mask = it.a.leaf->getValueMask();
+        LeafNums nums;
+        leafNums(pa, pb, mask, mOpt.absTol, mOpt.relTol, mLevelSet ? mVoxel : -1.0, nums);
+        acc.inactiveDiffers += nums.inactiveDiffers;
         const uint64_t count = mask.countOn();
-        alignas(64) double d[N], ad[N];
-        alignas(64) bool act[N];
-        for (Index n = 0; n < N; ++n) act[n] = mask.isOn(n);
-
-        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-        uint64_t inactive = 0;
-        for (Index n = 0; n < N; ++n) {
-            const double va = double(pa[n]), vb = double(pb[n]);
-            const double x = vb - va;
-            d[n] = act[n] ? x : 0.0;
-            ad[n] = act[n] ? std::abs(x) : 0.0;
-            lo = act[n] ? std::min(lo, std::min(va, vb)) : lo;
-            hi = act[n] ? std::max(hi, std::max(va, vb)) : hi;
-            inactive += !act[n] && !sameValue(pa[n], pb[n]);
-        }
-        acc.inactiveDiffers += inactive;
         if (count == 0) return false;
-        acc.value(lo);
-        acc.value(hi);
+        acc.value(nums.lo);
+        acc.value(nums.hi);
         acc.both += count;
 
+        // The sums in offset order; a d of +-0 adds nothing (a sum from +0 is never -0)
+        const double* d = nums.d;
+        const double* ad = nums.ad;
+        const uint64_t nonZero = nums.nonZero.countOn();
         Moments m;
-        double maxAbs = 0.0;
-        uint64_t nonZero = 0;
-        for (Index n = 0; n < N; ++n) {
-            m.sum += d[n];
-            m.sumAbs += ad[n];
-            m.sumSq += d[n] * d[n];
-            maxAbs = std::max(maxAbs, ad[n]);
-            nonZero += ad[n] != 0.0;
+        if (nonZero == N) {
+            for (Index n = 0; n < N; ++n) {
+                m.sum += d[n];
+                m.sumAbs += ad[n];
+                m.sumSq += d[n] * d[n];
+            }
+        } else {
+            forEachOn(nums.nonZero, [&](Index n) {
+                m.sum += d[n];
+                m.sumAbs += ad[n];
+                m.sumSq += d[n] * d[n];
+            });
         }
         m.n = count;
-        m.maxAbs = maxAbs;
-        m.maxIjk = it.origin + LeafT::offsetToLocalCoord(firstOf(act, ad, maxAbs));
+        m.maxAbs = nums.maxAbs;
+        m.maxIjk = it.origin + LeafT::offsetToLocalCoord(firstOf(mask, ad, nums.maxAbs));
         acc.d.join(m);
         acc.nonZero += nonZero;
         for (size_t t = 0; t < mOpt.thresholds.size(); ++t) {
-            uint64_t above = 0;
             const double thr = mOpt.thresholds[t];
+            uint64_t above = 0; // ad is 0 where inactive (a threshold is >= 0: DiffGate checks it)
             for (Index n = 0; n < N; ++n) above += ad[n] > thr;
             acc.above[t] += above;
         }
-        openvdb::util::NodeMask<LeafT::LOG2DIM> differs;
-        for (Index n = 0; n < N; ++n) {
-            const double tol = mOpt.absTol + mOpt.relTol * std::max(std::abs(double(pa[n])),
-                                                                    std::abs(double(pb[n])));
-            if (act[n] && ad[n] > tol) differs.setOn(n);
-        }
-        acc.valueDiffers += differs.countOn();
+        acc.valueDiffers += nums.differs.countOn();
         if (mLevelSet) {
             Moments sdf = m;
             sdf.sum /= mVoxel;
@@ -600,54 +1031,38 @@ private:
             sdf.maxAbs /= mVoxel;
             acc.sdf.join(sdf);
             Moments surface;
-            alignas(64) bool near[N];
-            for (Index n = 0; n < N; ++n) near[n] = act[n] && std::abs(double(pa[n])) <= mVoxel;
+            surface.n = nums.near.countOn();
             double smax = 0.0;
-            for (Index n = 0; n < N; ++n) {
-                const double x = near[n] ? ad[n] : 0.0;
-                surface.n += near[n];
+            forEachOn(nums.near, [&](Index n) {
+                const double x = ad[n];
                 surface.sum += x;
-                surface.sumAbs += x;
                 surface.sumSq += x * x;
                 smax = std::max(smax, x);
-            }
+            });
+            surface.sumAbs = surface.sum;
             if (surface.n > 0) {
                 surface.maxAbs = smax;
-                surface.maxIjk = it.origin + LeafT::offsetToLocalCoord(firstOf(near, ad, smax));
+                surface.maxIjk = it.origin + LeafT::offsetToLocalCoord(firstOf(nums.near, ad, smax));
                 acc.surface.join(surface);
             }
         }
         if (out && nonZero > 0) {
             FloatLeaf* leaf = new FloatLeaf(it.origin, 0.0f, false);
             float* o = leaf->buffer().data();
-            openvdb::util::NodeMask<LeafT::LOG2DIM> on;
-            for (Index n = 0; n < N; ++n) {
-                if (ad[n] != 0.0) {
-                    o[n] = float(d[n]);
-                    on.setOn(n);
-                }
+            if (nonZero == N) {
+                for (Index n = 0; n < N; ++n) o[n] = float(d[n]);
+            } else {
+                forEachOn(nums.nonZero, [&](Index n) { o[n] = float(d[n]); });
             }
-            leaf->setValueMask(on);
+            leaf->setValueMask(nums.nonZero);
             out->diff = leaf;
         }
-        if (out && !differs.isOff()) {
+        if (out && !nums.differs.isOff()) {
             MaskLeaf* leaf = new MaskLeaf(it.origin, false, false);
-            leaf->setValueMask(differs);
+            leaf->setValueMask(nums.differs);
             out->differs = leaf;
         }
         return nonZero > 0;
-    }
-
-    /// The first voxel with @a sel and ad == @a value (the first selected one when none is)
-    static Index firstOf(const bool* sel, const double* ad, double value)
-    {
-        Index first = LeafT::SIZE;
-        for (Index n = 0; n < LeafT::SIZE; ++n) {
-            if (!sel[n]) continue;
-            if (first == LeafT::SIZE) first = n;
-            if (ad[n] == value) return n;
-        }
-        return first == LeafT::SIZE ? 0 : first;
     }
 
     template<typename LeafOut>
@@ -691,16 +1106,22 @@ private:
         }
     }
 
-    void binItem(const Item& it, double maxAbs, std::vector<uint64_t>& h) const
+    void binItem(const Item& it, const Binner& bin, std::vector<uint64_t>& h) const
     {
-        const int bins = int(h.size());
         if constexpr (kPlainScalar) {
             if (sameMask(it)) {
                 const T* pa = it.a.leaf->buffer().data();
                 const T* pb = it.b.leaf->buffer().data();
-                for (auto on = it.a.leaf->getValueMask().beginOn(); on; ++on) {
-                    const double ad = std::abs(double(pb[on.pos()]) - double(pa[on.pos()]));
-                    if (ad != 0.0 && !std::isnan(ad)) ++h[size_t(binOf(ad, maxAbs, bins))];
+                const LeafMask& mask = it.a.leaf->getValueMask();
+                uint64_t* counts = h.data();
+                auto one = [&](Index n) {
+                    const double ad = std::abs(double(pb[n]) - double(pa[n]));
+                    if (ad > 0.0) ++counts[bin(ad)]; // neither 0 nor NaN
+                };
+                if (mask.isOn()) {
+                    for (Index n = 0; n < LeafT::SIZE; ++n) one(n);
+                } else {
+                    forEachOn(mask, one);
                 }
                 return;
             }
@@ -708,7 +1129,7 @@ private:
         for (Index n = 0; n < LeafT::SIZE; ++n) {
             if (!it.a.isOn(n) && !it.b.isOn(n)) continue;
             const double ad = magnitude(toDiff(it.b.value(n)) - toDiff(it.a.value(n)));
-            if (ad != 0.0 && !std::isnan(ad)) ++h[size_t(binOf(ad, maxAbs, bins))];
+            if (ad != 0.0 && !std::isnan(ad)) ++h[size_t(bin(ad))];
         }
     }
 
@@ -751,7 +1172,7 @@ std::vector<MetadataDiff> metadataDiffs(const openvdb::GridBase& a, const openvd
 
 template<typename GridT>
 void diffTyped(const GridT& a, const GridT& b, const GridDiffOptions& opt, GridDiffResult& r,
-               GridDiffGrids* grids)
+               GridDiffGrids* grids, PhaseClock& clock)
 {
     using T = typename GridT::ValueType;
     r.backgroundA = valueString(a.background());
@@ -772,7 +1193,8 @@ void diffTyped(const GridT& a, const GridT& b, const GridDiffOptions& opt, GridD
             g->setTransform(a.transform().copy());
         }
     }
-    Differ<GridT>(a, b, opt, r.isLevelSet, grids).run(r);
+    clock.lap(&DiffPhaseTimes::setup);
+    Differ<GridT>(a, b, opt, r.isLevelSet, grids).run(r, clock);
 }
 
 /// Call f(typed A, typed B) for the value types vdb_compare diffs; false if not one of them.
@@ -802,6 +1224,9 @@ bool dispatch(const openvdb::GridBase& a, const openvdb::GridBase& b, F&& f)
 GridDiffResult diffGrids(const openvdb::GridBase::ConstPtr& a, const openvdb::GridBase::ConstPtr& b,
                          const GridDiffOptions& options, GridDiffGrids* grids)
 {
+    if (options.phases) *options.phases = DiffPhaseTimes();
+    const auto start = std::chrono::steady_clock::now();
+    PhaseClock clock(options.phases);
     GridDiffResult r;
     r.inA = bool(a);
     r.inB = bool(b);
@@ -815,10 +1240,17 @@ GridDiffResult diffGrids(const openvdb::GridBase::ConstPtr& a, const openvdb::Gr
         (isA ? r.typeA : r.typeB) = g->valueType();
         (isA ? r.classA : r.classB) = openvdb::GridBase::gridClassToString(g->getGridClass());
         (isA ? r.voxelSizeA : r.voxelSizeB) = g->voxelSize();
-        (isA ? r.activeA : r.activeB) = g->activeVoxelCount();
-        (isA ? r.leavesA : r.leavesB) = g->baseTree().leafCount();
     }
+    // Grids not compared voxel by voxel: their own counts (a diff counts them on its walk)
+    auto ownCounts = [&] {
+        for (const auto* g : {a.get(), b.get()}) {
+            if (!g) continue;
+            (g == a.get() ? r.activeA : r.activeB) = g->activeVoxelCount();
+            (g == a.get() ? r.leavesA : r.leavesB) = g->baseTree().leafCount();
+        }
+    };
     if (!a || !b) {
+        ownCounts();
         r.note = std::string("grid only in ") + (a ? "A" : "B");
         return r;
     }
@@ -827,12 +1259,17 @@ GridDiffResult diffGrids(const openvdb::GridBase::ConstPtr& a, const openvdb::Gr
     r.metadata = metadataDiffs(*a, *b);
     if (r.typeA != r.typeB) {
         r.note = "value types differ (" + r.typeA + " in A, " + r.typeB + " in B): voxels not compared";
+        ownCounts();
         return r;
     }
     r.compared = dispatch(*a, *b, [&](const auto& ta, const auto& tb) {
-        diffTyped(ta, tb, options, r, grids);
+        diffTyped(ta, tb, options, r, grids, clock);
     });
+    if (options.phases) {
+        options.phases->total = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    }
     if (!r.compared) {
+        ownCounts();
         r.note = "value type " + r.typeA +
                  " is not compared (valid: float, double, int32, int64, bool, mask, vec3s, vec3d)";
     } else if (r.transformDiffers) {

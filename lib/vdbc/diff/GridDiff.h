@@ -20,10 +20,12 @@
 /// Speed: both trees are walked node by node together (same tree configuration: OpenVDB's
 /// standard 5-4-3 trees); a pair of leaves whose value masks and value buffers are bytewise
 /// equal is counted by popcount and a pass over its active values (value range), without any
-/// voxel lookup; tiles are compared as tiles; only unequal leaves, leaves facing a tile and
-/// leaves on one side only are compared voxel by voxel, by offset within the leaf (no accessor).
+/// voxel lookup; a leaf facing an inactive tile (one side only) is counted by popcount; tiles
+/// are compared as tiles; only the other leaves are compared voxel by voxel, by offset within
+/// the leaf (no accessor; float leaves with equal masks in SIMD lanes, the sums in offset order).
 /// The leaves run in parallel (TBB, deterministic reduction: the same inputs give the same
-/// numbers, bit for bit, whatever the thread count).
+/// numbers, bit for bit, whatever the thread count). Value range: NaN values never enter it; a
+/// zero minimum or maximum has the sign of the first such zero in walk order.
 #pragma once
 
 #include <openvdb/openvdb.h>
@@ -35,6 +37,17 @@
 
 namespace vdbc {
 
+/// Wall-clock seconds of diffGrids' phases (see GridDiffOptions::phases)
+struct DiffPhaseTimes
+{
+    double setup = 0.0;     ///< counts of active voxels and leaves, metadata, output grids created
+    double walk = 0.0;      ///< the serial node walk (tiles compared, leaf pairs collected)
+    double leaves = 0.0;    ///< pass 1: the leaf pairs in parallel (counts, moments, output leaves)
+    double histogram = 0.0; ///< pass 2: the histogram of |d| over the leaves with some d != 0
+    double assembly = 0.0;  ///< output leaves put into the mask and difference grids
+    double total = 0.0;
+};
+
 struct GridDiffOptions
 {
     double absTol = 0.0;
@@ -44,6 +57,7 @@ struct GridDiffOptions
     /// the gates' fail and warn thresholds.
     std::vector<double> thresholds;
     bool buildGrids = true;            ///< fill GridDiffGrids (mask and difference grids)
+    DiffPhaseTimes* phases = nullptr;  ///< when set, receives the phases' times (benchmarks)
 };
 
 /// Statistics of a quantity over a set of voxels (count 0: every other field 0).
