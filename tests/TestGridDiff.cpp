@@ -496,6 +496,49 @@ TEST(DiffJob, FileAgainstItselfPassesWithToleranceZero)
     EXPECT_TRUE(s["grids"][1]["voxels"]["both"].is_number_unsigned());
 }
 
+TEST(DiffJob, VdbStructureIsCheckedBeforeOpenVdbReadsAGrid)
+{
+    // A bit of the last leaf's value mask flipped in its record (no compression, so the
+    // records' lengths still add up): OpenVDB would read it without complaint, the structure
+    // checks (io/vdb/VdbStructure.h) refuse it, naming the file; and a file cut short
+    TempDir dir;
+    auto g = boxGrid();
+    g->setName("box");
+    const std::string good = dir.file("good.vdb"), bad = dir.file("bad.vdb");
+    {
+        openvdb::io::File out(bad);
+        out.setCompression(openvdb::io::COMPRESS_NONE);
+        out.write({g});
+    }
+    openvdb::io::File(good).write({g});
+    const size_t record = 64 + 1 + 512 * sizeof(float); // mask, flags byte, values
+    const size_t leaves = g->constTree().leafCount();
+    {
+        std::fstream io(bad, std::ios::in | std::ios::out | std::ios::binary);
+        io.seekg(0, std::ios::end);
+        const std::streamoff last = io.tellg() - std::streamoff(record); // the grid ends the file
+        char byte = 0;
+        io.seekg(last);
+        io.read(&byte, 1);
+        byte = char(byte ^ 0x01); // voxel 0 of the last leaf flipped
+        io.seekp(last);
+        io.write(&byte, 1);
+    }
+    for (const auto& [a, b] : {std::pair<std::string, std::string>{good, bad}, {bad, good}}) {
+        try {
+            vdbc::runDiff(job(a, b, dir.file("out")));
+            ADD_FAILURE() << "no error for " << bad;
+        } catch (const vdbc::InputError& e) {
+            EXPECT_NE(std::string(e.what()).find("'" + bad + "'"), std::string::npos) << e.what();
+            EXPECT_NE(std::string(e.what()).find("leaf " + std::to_string(leaves - 1) +
+                                                 "'s value mask in its buffer is not the one in the topology"),
+                      std::string::npos) << e.what();
+        }
+    }
+    std::filesystem::resize_file(bad, std::filesystem::file_size(good) / 2);
+    EXPECT_THROW(vdbc::runDiff(job(good, bad, dir.file("out"))), vdbc::InputError);
+}
+
 TEST(DiffJob, HalfFloatCopyWithinHalfPrecision)
 {
     TempDir dir;

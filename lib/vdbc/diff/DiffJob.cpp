@@ -4,6 +4,7 @@
 #include "vdbc/core/Exceptions.h"
 #include "vdbc/io/GridIO.h"
 #include "vdbc/io/Preview.h"
+#include "vdbc/io/vdb/VdbStructure.h"
 
 #include <nlohmann/json.hpp>
 #include <tbb/parallel_invoke.h>
@@ -63,6 +64,9 @@ public:
             return;
         }
         openvdb::initialize();
+        // The structure checks of every .vdb read (io/vdb/VdbStructure.h) before OpenVDB
+        // trusts any count or length in the file; InputErrors naming the file and the field
+        mDirectory = readVdbStructure(path);
         try {
             mFile = std::make_unique<openvdb::io::File>(path);
             mFile->open(/*delayLoad=*/false);
@@ -72,7 +76,7 @@ public:
                     mNames.push_back(g->getName());
                 }
             }
-        } catch (const openvdb::Exception& e) {
+        } catch (const std::exception& e) {
             throw InputError("input '" + path + "' is not a readable .vdb file: " + e.what());
         }
     }
@@ -98,15 +102,29 @@ public:
         if (!has(name)) {
             throw InputError("input '" + mPath + "' has no grid '" + name + "'; its grids: " + listing());
         }
+        // A scalar tree's topology and leaf records are checked too (the checks know those
+        // layouts; other grid types are read by OpenVDB after the file-level checks only)
+        if (const VdbGridPlace* place = mDirectory.find(name); place && isScalarTree(place->type)) {
+            checkVdbGridData(mPath, mDirectory, *place);
+        }
         try {
             return mFile->readGrid(name);
-        } catch (const openvdb::Exception& e) {
+        } catch (const std::exception& e) {
             throw InputError("input '" + mPath + "': grid '" + name + "' cannot be read: " + e.what());
         }
     }
 
 private:
+    static bool isScalarTree(const std::string& type)
+    {
+        for (const char* t : {"Tree_float_5_4_3", "Tree_double_5_4_3", "Tree_int32_5_4_3", "Tree_int64_5_4_3"}) {
+            if (type == t) return true;
+        }
+        return false;
+    }
+
     std::string mPath;
+    VdbDirectory mDirectory;
     std::unique_ptr<openvdb::io::File> mFile;
     openvdb::GridBase::Ptr mVolume;
     std::vector<std::string> mNames;
