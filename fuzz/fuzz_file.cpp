@@ -2,9 +2,8 @@
 /// FUZZ_FILE_NAME and read by loadVolume() (compiled once per format, fuzz/CMakeLists.txt):
 ///   fuzz_nrrd  "in.nrrd": the NRRD header parser, attached or detached data, raw and gzip
 ///   fuzz_mhd   "in.mha":  the MetaImage header parser, LOCAL data, zlib
-///   fuzz_vdb   "in.vdb":  the directory check, the direct leaf decoder (leafRecordLength,
-///              decodeLeafValues) and OpenVDB's reader behind them, as density and as a level
-///              set converted to fog
+///   fuzz_vdb   "in.vdb":  the structure check (io/VdbStructure.h), the direct leaf decoder and
+///              OpenVDB's reader behind them, as density and as a level set converted to fog
 #include "FuzzSupport.h"
 
 #include <vdbc/io/VolumeLoader.h>

@@ -36,7 +36,7 @@ seed fuzz_config fuzz/seeds/config/*
 seed fuzz_vdb volumes/cube_4x4x4.vdb volumes/marschner_lobb_41.vdb
 
 mkdir -p "$build/crashes"
-export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1}
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 status=0
 for t in "${targets[@]}"; do
@@ -45,6 +45,7 @@ for t in "${targets[@]}"; do
     limit=(-max_total_time="$secs")
     [ -n "${FUZZ_RUNS:-}" ] && limit=(-runs="$FUZZ_RUNS" -max_total_time="$secs")
     log="$build/$t.log"
+    start=$(date +%s)
     if "$build/fuzz/$t" "$build/corpus/$t" "${limit[@]}" -max_len=$maxlen -timeout=20 \
         -rss_limit_mb=2048 -artifact_prefix="$build/crashes/$t-" -print_final_stats=1 > "$log" 2>&1; then
         result=clean
@@ -52,9 +53,11 @@ for t in "${targets[@]}"; do
         result=CRASH
         status=1
     fi
+    took=$(( $(date +%s) - start ))
     runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
+    rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
     cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 || true)
-    echo "$t: $result, $runs executions in <= ${secs}s, $cov, corpus $(ls "$build/corpus/$t" | wc -l) files"
+    echo "$t: $result, $runs executions in ${took} s ($rate/s), $cov, corpus $(ls "$build/corpus/$t" | wc -l) files"
     [ $result = clean ] || tail -30 "$log"
 done
 exit $status

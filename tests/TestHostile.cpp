@@ -27,6 +27,7 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <fstream>
@@ -776,6 +777,86 @@ TEST(Hostile, VdbStructureChecksRefuseMisplacedChildrenAndMetadataSizes)
     const std::string p2 = dir.file("meta.vdb");
     writeFile(p2, meta);
     expectError<vdbc::InputError>([&] { loadVolume(p2, LoadOptions()); }, {p2, "holds 4 bytes, not 8"});
+}
+
+// A leaf's Blosc chunk must carry a header that gives the record's sizes (blosc.h: a 16-byte
+// header, the uncompressed size as uint32 at byte 4, the compressed size at byte 12). Blosc's
+// decompressor reads as far as the compressed size says and OpenVDB compares the uncompressed
+// size only after decompressing, so the structure check refuses either, naming the header's
+// byte, before OpenVDB's decoder sees the chunk. The file: one float leaf, all 512 voxels
+// active and distinct, written with Blosc and mask compression, so its record (the last bytes
+// of the file) is the 64-byte value mask, the flags byte 6 (no selection mask, all values),
+// the chunk's int64 size C and C bytes holding 512 x 4 = 2048 bytes of values.
+TEST(Hostile, VdbBloscHeaderMustGiveTheRecordSizes)
+{
+    namespace io = openvdb::io;
+    TempDir dir;
+    openvdb::initialize();
+    openvdb::FloatGrid::Ptr g = openvdb::FloatGrid::create(0.0f);
+    for (int i = 0; i < 512; ++i) g->tree().setValue(openvdb::Coord(i % 8, (i / 8) % 8, i / 64), 0.25f * float(i));
+    ASSERT_EQ(g->tree().leafCount(), 1u);
+    g->setName("density");
+    const std::string original = dir.file("blosc.vdb");
+    {
+        io::File f(original);
+        f.setCompression(io::COMPRESS_BLOSC | io::COMPRESS_ACTIVE_MASK);
+        f.write({g});
+    }
+    const std::string s = vdbc::test::readFile(original);
+    const std::vector<unsigned char> b(s.begin(), s.end());
+    auto u32 = [](const std::vector<unsigned char>& v, size_t at) {
+        uint32_t x;
+        std::memcpy(&x, &v[at], 4);
+        return x;
+    };
+    // The chunk's size field: the int64 that counts the bytes after it to the file's end,
+    // preceded by the flags byte 6 and an all-on value mask
+    size_t sizeAt = 0;
+    for (size_t p = b.size() - 8 - 16; p > 65 && sizeAt == 0; --p) {
+        int64_t n;
+        std::memcpy(&n, &b[p], 8);
+        const bool fullMask = std::all_of(b.begin() + long(p) - 65, b.begin() + long(p) - 1, [](unsigned char c) { return c == 0xff; });
+        if (n == int64_t(b.size() - p - 8) && b[p - 1] == 6 && fullMask) sizeAt = p;
+    }
+    ASSERT_NE(sizeAt, 0u) << "no Blosc leaf record at the end of the file";
+    const size_t header = sizeAt + 8, chunk = b.size() - header;
+    ASSERT_EQ(u32(b, header + 4), 2048u);
+    ASSERT_EQ(u32(b, header + 12), chunk);
+    const Volume v = loadVolume(original, LoadOptions());
+    EXPECT_EQ(v.grid->tree().getValue(openvdb::Coord(3, 5, 7)), 0.25f * float(3 + 8 * 5 + 64 * 7));
+
+    struct Edit { const char* what; size_t at; uint32_t value; };
+    const Edit edits[] = {
+        {"uncompressed size 4 short", header + 4, 2044},   // Blosc would decompress 2044 bytes
+        {"uncompressed size of two leaves", header + 4, 4096},
+        {"compressed size 1 short", header + 12, uint32_t(chunk - 1)},
+        {"compressed size past the file", header + 12, uint32_t(chunk + 100)},
+    };
+    for (const Edit& e : edits) {
+        SCOPED_TRACE(e.what);
+        std::vector<unsigned char> m = b;
+        std::memcpy(&m[e.at], &e.value, 4);
+        const std::string p = dir.file("bad.vdb");
+        writeFile(p, m);
+        const uint32_t nbytes = u32(m, header + 4), cbytes = u32(m, header + 12);
+        const std::string r = isolated([&] { loadVolume(p, LoadOptions()); });
+        const std::string expected = "a leaf's values hold a " + std::to_string(chunk) +
+                                     "-byte Blosc chunk whose header gives " + std::to_string(nbytes) +
+                                     " uncompressed and " + std::to_string(cbytes) +
+                                     " compressed bytes, not 2048 and " + std::to_string(chunk) +
+                                     ", at byte " + std::to_string(header) + ")";
+        EXPECT_TRUE(contains(r, "error: '" + p + "' is not a readable OpenVDB file (grid 'density': ")) << r;
+        EXPECT_TRUE(contains(r, expected)) << r << "\nlacks: " << expected;
+    }
+    // A chunk too short to hold the header (its size field says 8 bytes)
+    std::vector<unsigned char> m = b;
+    const int64_t eight = 8;
+    std::memcpy(&m[sizeAt], &eight, 8);
+    const std::string p = dir.file("short.vdb");
+    writeFile(p, m);
+    expectError<vdbc::InputError>([&] { loadVolume(p, LoadOptions()); },
+                                  {p, "a leaf's values hold a 8-byte Blosc chunk, shorter than Blosc's 16-byte header, at byte " +
+                                          std::to_string(header)});
 }
 
 // Every shipped .vdb and small files of every record kind (zip, Blosc, uncompressed, half

@@ -310,18 +310,22 @@ void skipValues(Cursor& c, uint32_t compression, const ValueLayout& v, uint64_t 
     }
     c.need(uint64_t(chunk), what);
     if (compression & io::COMPRESS_BLOSC) {
-        // Blosc's header (blosc.h): version, its codec's version, flags, type size, then the
-        // uncompressed and compressed sizes as uint32 at bytes 4 and 12. blosc_decompress
-        // trusts the compressed size: it must be the chunk's
+        // Blosc's 16-byte header (blosc.h): version, its codec's version, flags, type size,
+        // then the uncompressed size, block size and compressed size as uint32 at bytes 4, 8
+        // and 12. blosc_decompress reads as far as the compressed size says, and OpenVDB
+        // checks the uncompressed size only after decompressing: both must be the record's
         constexpr int64_t kHeader = 16;
-        uint32_t nbytes = 0, cbytes = 0;
-        if (chunk >= kHeader) {
-            std::memcpy(&nbytes, c.here() + 4, 4);
-            std::memcpy(&cbytes, c.here() + 12, 4);
+        if (chunk < kHeader) {
+            c.fail(std::string(what) + " hold a " + std::to_string(chunk) +
+                   "-byte Blosc chunk, shorter than Blosc's 16-byte header");
         }
-        if (chunk < kHeader || nbytes != bytes || cbytes != uint64_t(chunk)) {
-            c.fail(std::string(what) + " hold a Blosc chunk whose header does not match its " +
-                   std::to_string(chunk) + " bytes and the " + std::to_string(bytes) + " it holds");
+        uint32_t nbytes = 0, cbytes = 0;
+        std::memcpy(&nbytes, c.here() + 4, 4);
+        std::memcpy(&cbytes, c.here() + 12, 4);
+        if (nbytes != bytes || cbytes != uint64_t(chunk)) {
+            c.fail(std::string(what) + " hold a " + std::to_string(chunk) + "-byte Blosc chunk whose header gives " +
+                   std::to_string(nbytes) + " uncompressed and " + std::to_string(cbytes) +
+                   " compressed bytes, not " + std::to_string(bytes) + " and " + std::to_string(chunk));
         }
     }
     c.skip(uint64_t(chunk), what);
