@@ -785,8 +785,9 @@ TEST(Hostile, VdbStructureChecksRefuseMisplacedChildrenAndMetadataSizes)
 // size only after decompressing, so the structure check refuses either, naming the header's
 // byte, before OpenVDB's decoder sees the chunk. The file: one float leaf, all 512 voxels
 // active and distinct, written with Blosc and mask compression, so its record (the last bytes
-// of the file) is the 64-byte value mask, the flags byte 6 (no selection mask, all values),
-// the chunk's int64 size C and C bytes holding 512 x 4 = 2048 bytes of values.
+// of the file) is the 64-byte value mask, the flags byte 0 (io::NO_MASK_OR_INACTIVE_VALS: no
+// inactive value, so no selection mask), the chunk's int64 size C and C bytes holding the 512
+// active values, 512 x 4 = 2048 bytes.
 TEST(Hostile, VdbBloscHeaderMustGiveTheRecordSizes)
 {
     namespace io = openvdb::io;
@@ -810,13 +811,13 @@ TEST(Hostile, VdbBloscHeaderMustGiveTheRecordSizes)
         return x;
     };
     // The chunk's size field: the int64 that counts the bytes after it to the file's end,
-    // preceded by the flags byte 6 and an all-on value mask
+    // preceded by the flags byte 0 and an all-on value mask
     size_t sizeAt = 0;
     for (size_t p = b.size() - 8 - 16; p > 65 && sizeAt == 0; --p) {
         int64_t n;
         std::memcpy(&n, &b[p], 8);
         const bool fullMask = std::all_of(b.begin() + long(p) - 65, b.begin() + long(p) - 1, [](unsigned char c) { return c == 0xff; });
-        if (n == int64_t(b.size() - p - 8) && b[p - 1] == 6 && fullMask) sizeAt = p;
+        if (n == int64_t(b.size() - p - 8) && b[p - 1] == io::NO_MASK_OR_INACTIVE_VALS && fullMask) sizeAt = p;
     }
     ASSERT_NE(sizeAt, 0u) << "no Blosc leaf record at the end of the file";
     const size_t header = sizeAt + 8, chunk = b.size() - header;
