@@ -30,8 +30,8 @@ set(VDBC_SCENE_SOURCES
   vdbc/scene/TransferFunction.cpp
   vdbc/scene/TransferFunction.h
 )
-# io: one file per format: volumes in (.vdb, raw, NRRD, MetaImage; the .vdb structure checks and
-# leaf decoder in io/vdb/), EXR, VDB grids and PNG out
+# io: one file per format: volumes in (.vdb, raw, NRRD, MetaImage; the .vdb structure checks in
+# io/vdb/), EXR, VDB grids and PNG out
 set(VDBC_IO_SOURCES
   vdbc/io/ExrIO.cpp
   vdbc/io/ExrIO.h

@@ -19,6 +19,7 @@
 
 #include "support/Run.h"
 #include "support/TempDir.h"
+#include "support/VdbEdits.h"
 
 #include <gtest/gtest.h>
 
@@ -511,19 +512,8 @@ TEST(DiffJob, VdbStructureIsCheckedBeforeOpenVdbReadsAGrid)
         out.write({g});
     }
     openvdb::io::File(good).write({g});
-    const size_t record = 64 + 1 + 512 * sizeof(float); // mask, flags byte, values
     const size_t leaves = g->constTree().leafCount();
-    {
-        std::fstream io(bad, std::ios::in | std::ios::out | std::ios::binary);
-        io.seekg(0, std::ios::end);
-        const std::streamoff last = io.tellg() - std::streamoff(record); // the grid ends the file
-        char byte = 0;
-        io.seekg(last);
-        io.read(&byte, 1);
-        byte = char(byte ^ 0x01); // voxel 0 of the last leaf flipped
-        io.seekp(last);
-        io.write(&byte, 1);
-    }
+    vdbc::test::flipLastLeafRecordMaskBits(bad, 0x01); // voxel 0 of the last leaf
     for (const auto& [a, b] : {std::pair<std::string, std::string>{good, bad}, {bad, good}}) {
         try {
             vdbc::runDiff(job(a, b, dir.file("out")));

@@ -308,7 +308,9 @@ TEST(Hostile, SamplesPerRayBoundHoldsOnEveryRay)
             const double bound = samplesPerRayBound(v, a, cam);
             EXPECT_LE(double(most), bound) << spec;
             // Along the diagonal the central ray crosses the whole box on every axis
-            if (dir == Vec3d(1, 1, 1)) EXPECT_GT(2.0 * double(most) + 4.0, bound) << spec << " most " << most;
+            if (dir == Vec3d(1, 1, 1)) {
+                EXPECT_GT(2.0 * double(most) + 4.0, bound) << spec << " most " << most;
+            }
         }
     }
 }
@@ -668,7 +670,7 @@ TEST(Hostile, OutputSetSurvivesAFullDisk)
 namespace {
 
 /// A small sparse grid (two leaves and a tile) written with @a compression, as half floats if
-/// @a half: the record kinds of the leaf decoder
+/// @a half: the leaf record kinds the structure checks know
 std::vector<unsigned char> smallVdb(const std::string& path, uint32_t compression, bool half)
 {
     openvdb::initialize();

@@ -5,6 +5,7 @@
 /// Expected values come from the test's own formulas, from bytes the test writes by hand, or
 /// from the sidecar .txt files of the shipped volumes, never from the loader's output.
 #include "support/TempDir.h"
+#include "support/VdbEdits.h"
 
 #include <vdbc/core/Exceptions.h>
 #include <vdbc/io/VolumeLoader.h>
@@ -1105,17 +1106,7 @@ TEST(VolumeLoader, VdbLeavesOfEveryRecordLayoutAndCompressionComeBackAsWritten)
         out.setCompression(openvdb::io::COMPRESS_NONE);
         out.write({f});
         out.close();
-        const size_t record = 64 + 1 + 512 * sizeof(float); // mask, flags byte, values
-        std::fstream io(path, std::ios::in | std::ios::out | std::ios::binary);
-        io.seekg(0, std::ios::end);
-        const std::streamoff last = io.tellg() - std::streamoff(record); // the grid ends the file
-        char byte = 0;
-        io.seekg(last);
-        io.read(&byte, 1);
-        byte = char(byte ^ 0x02); // voxel 1 of the last leaf, inactive in the topology
-        io.seekp(last);
-        io.write(&byte, 1);
-        io.close();
+        vdbc::test::flipLastLeafRecordMaskBits(path, 0x02); // voxel 1, inactive in the topology
         vdbc::LoadOptions o;
         o.gridName = "f";
         expectError<vdbc::InputError>([&] { vdbc::loadVolume(path, o); },
