@@ -356,27 +356,22 @@ std::vector<uint64_t> checkTopology(Cursor& c, uint32_t compression, const Value
 }
 
 /// Tree::readBuffers: each leaf's value mask (the topology's) and its values, in leaf order.
-/// Returns where each record starts.
-std::vector<int64_t> checkLeafBuffers(Cursor& c, uint32_t compression, const ValueLayout& v,
-                                      const std::vector<uint64_t>& leafMasks)
+void checkLeafBuffers(Cursor& c, uint32_t compression, const ValueLayout& v,
+                      const std::vector<uint64_t>& leafMasks)
 {
-    std::vector<int64_t> starts;
-    starts.reserve(leafMasks.size());
-    for (const uint64_t mask : leafMasks) {
-        starts.push_back(int64_t(c.pos()));
+    for (size_t leaf = 0; leaf < leafMasks.size(); ++leaf) {
         c.need(kLeafMaskBytes, "a leaf buffer's value mask");
-        if (std::memcmp(c.here(), c.at(mask), kLeafMaskBytes) != 0) {
-            c.fail("leaf " + std::to_string(starts.size() - 1) + "'s value mask in its buffer is not the one in the topology");
+        if (std::memcmp(c.here(), c.at(leafMasks[leaf]), kLeafMaskBytes) != 0) {
+            c.fail("leaf " + std::to_string(leaf) + "'s value mask in its buffer is not the one in the topology");
         }
         const uint64_t active = countOn(c.here(), kLeafMaskBytes);
         c.skip(kLeafMaskBytes, "a leaf buffer's value mask");
         skipValues(c, compression, v, kLeafValues, active, kLeafMaskBytes, "a leaf's values");
     }
-    return starts;
 }
 
 /// A grid's topology and leaf buffers from c.pos(), for a scalar tree
-std::vector<int64_t> checkTreeRecords(Cursor& c, const VdbGridPlace& g)
+void checkTreeRecords(Cursor& c, const VdbGridPlace& g)
 {
     ValueLayout v;
     if (!scalarLayout(g, v)) {
@@ -387,11 +382,10 @@ std::vector<int64_t> checkTreeRecords(Cursor& c, const VdbGridPlace& g)
     if (g.blockPos != 0 && c.pos() != uint64_t(g.blockPos)) {
         c.fail("the topology ends before the leaf buffers' position " + std::to_string(g.blockPos));
     }
-    std::vector<int64_t> starts = checkLeafBuffers(c, g.compression, v, leafMasks);
+    checkLeafBuffers(c, g.compression, v, leafMasks);
     if (g.endPos != 0 && c.pos() != uint64_t(g.endPos)) {
         c.fail("the leaf buffers do not end at the grid's end " + std::to_string(g.endPos));
     }
-    return starts;
 }
 
 } // namespace
@@ -482,9 +476,8 @@ VdbDirectory readVdbStructure(const std::string& path)
     return dir;
 }
 
-VdbLeafRecords checkVdbGridData(const std::string& path, const VdbDirectory& dir, const VdbGridPlace& place)
+void checkVdbGridData(const std::string& path, const VdbDirectory& dir, const VdbGridPlace& place)
 {
-    VdbLeafRecords records;
     const VdbGridPlace* tree = &place;
     if (place.instance()) {
         // io::File::readGrid reads the parent's tree; without one it throws (a KeyError)
@@ -492,16 +485,14 @@ VdbLeafRecords checkVdbGridData(const std::string& path, const VdbDirectory& dir
         for (const VdbGridPlace& g : dir.grids) {
             if (g.uniqueName == place.parent) tree = &g;
         }
-        if (!tree || tree->instance()) return records;
+        if (!tree || tree->instance()) return;
     }
     const MappedBytes bytes(path);
     bytes.populate(uint64_t(std::max<int64_t>(tree->topologyPos, 0)), uint64_t(std::max<int64_t>(tree->endPos, 0)));
     Cursor c(bytes, path);
     c.setWhere("grid " + quote(tree->name.substr(0, 80)));
     c.seek(uint64_t(tree->topologyPos), "the topology");
-    records.starts = checkTreeRecords(c, *tree);
-    records.tree = *tree;
-    return records;
+    checkTreeRecords(c, *tree);
 }
 
 } // namespace vdbc

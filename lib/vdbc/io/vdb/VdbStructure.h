@@ -67,22 +67,12 @@ struct VdbDirectory
 /// @throw InputError naming @a path and what is wrong where.
 VdbDirectory readVdbStructure(const std::string& path);
 
-/// Where one grid's leaf records start (file offsets), in the tree's leaf order (that of
-/// tree::LeafManager and of Tree::readBuffers).
-struct VdbLeafRecords
-{
-    std::vector<int64_t> starts;
-    VdbGridPlace tree; ///< the grid whose record holds them (an instance's parent)
-};
-
 /// The checks of @a place's topology and leaf buffers (for an instance: its parent's, which
 /// OpenVDB reads in its stead). @a place must come from readVdbStructure(@a path) as @a dir.
 /// Grid types other than the scalar trees vdb_compare reads (float, double, int32, int64 with
-/// OpenVDB's 5-4-3 configuration) are refused. Returns the leaf records of the tree @a place
-/// holds (for an instance, its parent's; none if the parent is missing or an instance itself,
-/// which OpenVDB refuses or reads without a tree).
+/// OpenVDB's 5-4-3 configuration) are refused. An instance whose parent is missing or an
+/// instance itself is not checked further (OpenVDB refuses it or reads it without a tree).
 /// @throw InputError naming @a path, the grid and what is wrong where.
-VdbLeafRecords checkVdbGridData(const std::string& path, const VdbDirectory& dir,
-                                const VdbGridPlace& place);
+void checkVdbGridData(const std::string& path, const VdbDirectory& dir, const VdbGridPlace& place);
 
 } // namespace vdbc
