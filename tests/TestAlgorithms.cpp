@@ -2,6 +2,7 @@
 // algorithm as a variant of the one integrator).
 #include "support/Crossings.h"
 #include "support/Scenes.h"
+#include "support/SideChannels.h"
 
 #include <vdbc/integrate/RayIntegrator.h>
 #include <vdbc/render/Render.h>
@@ -24,14 +25,10 @@ using vdbc::test::linearTf;
 namespace {
 
 
+/// linearSettings() on two threads
 RenderSettings exactSettings(std::vector<double> taus = {0.11})
 {
-    RenderSettings s;
-    s.integrator.thresholds = std::move(taus);
-    s.integrator.stopOpacity = 1.0;
-    s.integrator.opacityUnit = 1.0;
-    s.rangeLo = 0.0f;
-    s.rangeHi = 1.0f;
+    RenderSettings s = vdbc::test::linearSettings(std::move(taus));
     s.threads = 2;
     return s;
 }
