@@ -10,8 +10,15 @@
 #include <vdbc/pipeline/TileRun.h>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
+#include <sys/stat.h>
+
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <functional>
 #include <string>
 
 namespace {
@@ -25,6 +32,11 @@ using vdbc::test::TempDir;
 const std::string kRun = "compare volumes/hipip_ironProt_64x64x64_uint8.nhdr --a regular:step=0.5 "
                          "--b cellface --res 40x37 --view-dir 1,0.6,-0.8 --threshold 0.11,0.5 "
                          "--vector-metrics corr:data --fail 0.02 --warn-metric 'nSamples>3@5%' -q";
+
+void writeFile(const std::string& path, const std::string& bytes)
+{
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+}
 
 /// @a path's bytes but the header's UUID (bytes [21, 57), drawn anew by every write)
 std::string withoutUuid(const std::string& path)
@@ -137,6 +149,85 @@ TEST(Tiles, MergeRefusesMissingRepeatedAndForeignTiles)
     }
     r = runTool(kRun + " --tile 38/38 -o '" + dir.file("x") + "'"); // 37 rows
     EXPECT_EQ(r.exitCode, 3) << r.output;
+}
+
+// A damaged or edited tile (tile.json, tile.bin) is an input error naming the file, never an
+// internal error, a hang or a tree grown without bound. tile.bin's layout (TileRun.cpp): every
+// channel's rows as float32 (A's, B's, the vectors'), then per side its hit mask, the number of
+// hit lists, each list's count and int32 ijk triples, and the hit transform's bytes
+TEST(Tiles, MergeRefusesDamagedTileFiles)
+{
+    TempDir dir;
+    const std::string run = "compare volumes/hipip_ironProt_64x64x64_uint8.nhdr --a regular:step=0.5 "
+                            "--b cellface --res 24x20 --threshold 0.11 -q";
+    ASSERT_EQ(runTool(run + " --tile 1/2 -o '" + dir.file("t1") + "'").exitCode, 0);
+    ASSERT_EQ(runTool(run + " --tile 2/2 -o '" + dir.file("t2") + "'").exitCode, 0);
+    const std::string json = readFile(dir.file("t1/tile.json")), bin = readFile(dir.file("t1/tile.bin"));
+    const auto merge = [&] {
+        fs::remove_all(dir.file("m"));
+        // (timeout: a merge that blocks on a FIFO fails instead of hanging the suite)
+        return runTool("merge '" + dir.file("t1") + "' '" + dir.file("t2") + "' -o '" + dir.file("m") + "'",
+                       "VDBC_TEST=1 timeout 60");
+    };
+    ASSERT_EQ(merge().exitCode, 0);
+    const auto refused = [&](const std::string& what, const std::string& message) {
+        const auto r = merge();
+        EXPECT_EQ(r.exitCode, 4) << what << ": " << r.output;
+        EXPECT_NE(r.output.find(message), std::string::npos) << what << ": " << r.output;
+        EXPECT_EQ(r.output.find("internal error"), std::string::npos) << what;
+        EXPECT_FALSE(fs::exists(dir.file("m/compare.exr"))) << what;
+    };
+
+    // tile.json: a field of the wrong type, a missing field, a split of 10^9 tiles, a channel
+    // list too large to allocate
+    nlohmann::json j = nlohmann::json::parse(json);
+    const auto edited = [&](const std::function<void(nlohmann::json&)>& edit) {
+        nlohmann::json e = j;
+        edit(e);
+        writeFile(dir.file("t1/tile.json"), e.dump(2));
+    };
+    edited([](nlohmann::json& e) { e["index"] = "one"; });
+    refused("index of the wrong type", "t1/tile.json' is malformed");
+    edited([](nlohmann::json& e) { e.erase("bounds"); });
+    refused("no bounds", "t1/tile.json' is malformed");
+    edited([](nlohmann::json& e) { e["bounds"]["wsHi"][0] = -1e300; });
+    refused("bounds out of order", "are not finite and ordered");
+    edited([](nlohmann::json& e) { e["count"] = 1000000000; });
+    refused("a split of 10^9 tiles", "needs 1 <= I <= N <= 65536");
+    edited([](nlohmann::json& e) {
+        for (int k = 0; k < 5000; ++k) e["channels"]["A"].push_back("c" + std::to_string(k));
+    });
+    refused("5000 more channels", "channels of A");
+    writeFile(dir.file("t1/tile.json"), json);
+    ASSERT_EQ(merge().exitCode, 0);
+
+    // tile.bin: the transform's map name damaged (OpenVDB knows no such map), a name length
+    // beyond the file, a hit voxel moved far outside the volume
+    const size_t name = bin.rfind("UniformScaleMap");
+    ASSERT_NE(name, std::string::npos);
+    std::string b = bin;
+    b[name + 3] = '#';
+    writeFile(dir.file("t1/tile.bin"), b);
+    refused("unknown map", "tile.bin' is malformed (its transform");
+    b = bin;
+    const uint32_t huge = 0xfffffff0u;
+    std::memcpy(&b[name - 4], &huge, sizeof huge);
+    writeFile(dir.file("t1/tile.bin"), b);
+    refused("a map name of 4 GB", "a transform's name of 4294967280 bytes");
+    // Side B's last hit voxel: the 12 bytes before its transform's size (its one list is not
+    // empty: the run reaches tau = 0.11 on most rays)
+    b = bin;
+    const size_t lastIjk = name - 4 - 8 - 12;
+    int32_t far[3] = {1 << 28, -(1 << 28), 1 << 28};
+    std::memcpy(&b[lastIjk], far, sizeof far);
+    writeFile(dir.file("t1/tile.bin"), b);
+    refused("a hit voxel at 2^28", "outside the volumes");
+    fs::remove(dir.file("t1/tile.bin"));
+    ASSERT_EQ(::mkfifo(dir.file("t1/tile.bin").c_str(), 0600), 0);
+    refused("tile.bin a FIFO", "FIFO");
+    fs::remove(dir.file("t1/tile.bin"));
+    writeFile(dir.file("t1/tile.bin"), bin);
+    EXPECT_EQ(merge().exitCode, 0);
 }
 
 } // namespace

@@ -2,6 +2,8 @@
 
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/InputChecks.h"
+#include "vdbc/core/MemoryBudget.h"
 #include "vdbc/core/OutputSet.h"
 #include "vdbc/pipeline/Stages.h"
 
@@ -10,6 +12,7 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -73,8 +76,10 @@ void put(std::ostream& out, const T& v)
 class Reader
 {
 public:
-    explicit Reader(const std::string& path) : mPath(path), mIn(path, std::ios::binary)
+    explicit Reader(const std::string& path) : mPath(path)
     {
+        checkRegularFile(path, "a tile's planes");
+        mIn.open(path, std::ios::binary);
         if (!mIn) throw InputError("cannot read '" + path + "'");
         char magic[sizeof kMagic - 1];
         bytes(magic, sizeof magic);
@@ -109,6 +114,49 @@ struct Side
     SideResult* result;
     const char* key;
 };
+
+/// Most tiles of one split that merge accepts (a split has at most one tile per row)
+constexpr int kMaxTiles = 1 << 16;
+/// Most channels a tile may declare per image (every metric of 8 thresholds is about 50)
+constexpr size_t kMaxChannels = 4096;
+
+/// The parsed tile.json of @a dir (a regular file of at most kMaxTextFileBytes).
+/// @throw InputError naming it when it is missing, unreadable or not JSON
+Json readTileJson(const std::string& dir)
+{
+    const std::string p = (fs::path(dir) / "tile.json").string();
+    std::error_code ec;
+    if (!fs::exists(fs::symlink_status(p, ec))) {
+        throw InputError("'" + dir + "' holds no tile.json: not the folder of a `--tile I/N` run");
+    }
+    Json j = Json::parse(readTextFile(p, "a tile's description"), nullptr, false);
+    if (j.is_discarded() || !j.is_object()) throw InputError("'" + p + "' is not a tile.json (not a JSON object)");
+    return j;
+}
+
+/// The hit-voxel transform a tile wrote (Transform::write). @throw InputError naming @a path
+/// when the bytes are not one.
+openvdb::math::Transform::Ptr readHitTransform(const std::string& bytes, const std::string& path)
+{
+    // Transform::read starts with the map's type name, a uint32 length and its characters:
+    // bound the length by the bytes there are before OpenVDB allocates it
+    uint32_t nameLength = 0;
+    if (bytes.size() < sizeof nameLength) throw InputError("'" + path + "' is malformed (a transform of " + std::to_string(bytes.size()) + " bytes)");
+    std::memcpy(&nameLength, bytes.data(), sizeof nameLength);
+    if (nameLength > bytes.size() - sizeof nameLength) {
+        throw InputError("'" + path + "' is malformed (a transform's name of " + std::to_string(nameLength) + " bytes)");
+    }
+    try {
+        std::istringstream in(bytes);
+        openvdb::io::setCurrentVersion(in); // the format Transform::write wrote
+        auto t = openvdb::math::Transform::createLinearTransform();
+        t->read(in);
+        if (!in) throw InputError("'" + path + "' is malformed (a transform ends early)");
+        return t;
+    } catch (const openvdb::Exception& e) {
+        throw InputError("'" + path + "' is malformed (its transform: " + std::string(e.what()) + ")");
+    }
+}
 
 } // namespace
 
@@ -212,13 +260,8 @@ Report writeTile(const Job& job, const Scene& scene, const Rendered& r)
 
 TileInfo readTileInfo(const std::string& dir)
 {
-    const fs::path p = fs::path(dir) / "tile.json";
-    std::ifstream in(p);
-    if (!in) {
-        throw InputError("'" + dir + "' holds no tile.json: not the folder of a `--tile I/N` run");
-    }
+    const Json j = readTileJson(dir);
     try {
-        const Json j = Json::parse(in);
         TileInfo t;
         t.dir = dir;
         t.command = j.at("command").get<std::string>();
@@ -227,9 +270,14 @@ TileInfo readTileInfo(const std::string& dir)
         t.arguments = j.at("arguments").get<std::vector<std::string>>();
         return t;
     } catch (const nlohmann::json::exception& e) {
-        throw InputError("'" + p.string() + "' is not a tile.json: " + e.what());
+        throw InputError("'" + (fs::path(dir) / "tile.json").string() + "' is malformed: " + e.what());
     }
 }
+
+namespace {
+/// mergeTiles() once the output folder is checked; @a current: the tile.json being read
+Report mergeChecked(const Job& job, const std::vector<std::string>& dirs, std::string& current);
+} // namespace
 
 Report mergeTiles(const Job& job, const std::vector<std::string>& dirs)
 {
@@ -241,19 +289,36 @@ Report mergeTiles(const Job& job, const std::vector<std::string>& dirs)
     }
     if (dirs.empty()) throw UsageError("merge needs the tile folders: vdb_compare merge DIR... -o OUT");
     checkOutputFolder(job); // created (with its parents) and writable, and no input in its way
-    // Every tile of one split, each once, from the same settings
+    // Every tile of one split, each once, from the same settings. A tile.json is the tool's
+    // own file but may be damaged or edited: every field is checked before it sizes anything
+    std::string current; // the tile.json being read, for the messages
+    try {
+        return mergeChecked(job, dirs, current);
+    } catch (const nlohmann::json::exception& e) {
+        throw InputError("'" + current + "' is malformed: " + e.what());
+    }
+}
+
+namespace {
+
+Report mergeChecked(const Job& job, const std::vector<std::string>& dirs, std::string& current)
+{
+    using namespace pipeline;
     std::map<int, std::pair<std::string, Json>> tiles;
     int count = 0;
     std::string first;
     for (const std::string& d : dirs) {
-        readTileInfo(d); // the message for a folder without tile.json
-        std::ifstream in(fs::path(d) / "tile.json");
-        Json j = Json::parse(in, nullptr, false);
-        if (j.is_discarded() || !j.contains("tileFormat") || j["tileFormat"] != kTileFormat) {
+        current = (fs::path(d) / "tile.json").string();
+        Json j = readTileJson(d);
+        if (!j.contains("tileFormat") || j["tileFormat"] != kTileFormat) {
             throw InputError("'" + d + "/tile.json' is not a tile.json of this version (tileFormat " +
                              std::to_string(kTileFormat) + ")");
         }
-        const int i = j["index"].get<int>(), n = j["count"].get<int>();
+        const int i = j.at("index").get<int>(), n = j.at("count").get<int>();
+        if (n < 1 || n > kMaxTiles || i < 1 || i > n) {
+            throw InputError("'" + current + "' is malformed: tile " + std::to_string(i) + "/" + std::to_string(n) +
+                             " (needs 1 <= I <= N <= " + std::to_string(kMaxTiles) + ")");
+        }
         if (first.empty()) {
             first = d;
             count = n;
@@ -277,58 +342,86 @@ Report mergeTiles(const Job& job, const std::vector<std::string>& dirs)
     }
     if (!missing.empty()) {
         std::string list;
-        for (int i : missing) list += (list.empty() ? "" : ", ") + std::to_string(i);
+        for (size_t k = 0; k < missing.size() && k < 20; ++k) list += (k ? ", " : "") + std::to_string(missing[k]);
+        if (missing.size() > 20) list += ", ...";
         throw InputError(std::to_string(missing.size()) + " of " + std::to_string(count) +
                          " tiles missing: " + list + " (give every folder of the split)");
     }
     const Json& info = tiles.begin()->second.second;
-    if (info["settings"].get<std::string>() != settingsSignature(job)) {
+    current = (fs::path(first) / "tile.json").string();
+    if (info.at("settings").get<std::string>() != settingsSignature(job)) {
         throw InputError("the tiles' settings ('" + first + "/run.ini') differ from the merged run's");
     }
 
     // The scene and the empty whole images
-    const Json& b = info["bounds"];
+    const Json& b = info.at("bounds");
     SceneBounds bounds;
-    bounds.rangeLo = b["rangeLo"].get<float>();
-    bounds.rangeHi = b["rangeHi"].get<float>();
-    bounds.opacityUnit = b["opacityUnit"].get<double>();
+    bounds.rangeLo = b.at("rangeLo").get<float>();
+    bounds.rangeHi = b.at("rangeHi").get<float>();
+    bounds.opacityUnit = b.at("opacityUnit").get<double>();
+    bool finite = std::isfinite(bounds.rangeLo) && std::isfinite(bounds.rangeHi) && bounds.rangeLo <= bounds.rangeHi &&
+                  std::isfinite(bounds.opacityUnit) && bounds.opacityUnit > 0.0;
     for (int k = 0; k < 3; ++k) {
-        bounds.wsLo[k] = b["wsLo"][k].get<double>();
-        bounds.wsHi[k] = b["wsHi"][k].get<double>();
+        bounds.wsLo[k] = b.at("wsLo").at(k).get<double>();
+        bounds.wsHi[k] = b.at("wsHi").at(k).get<double>();
+        finite = finite && std::isfinite(bounds.wsLo[k]) && std::isfinite(bounds.wsHi[k]) && bounds.wsLo[k] <= bounds.wsHi[k];
     }
+    if (!finite) throw InputError("'" + current + "' is malformed: its bounds " + b.dump() + " are not finite and ordered");
     const bool compare = job.mode == JobMode::Compare;
     const Scene scene = sceneFromBounds(job, bounds, compare);
     const int w = scene.camera.width(), h = scene.camera.height();
-    if (info["resolution"] != Json::array({w, h})) {
+    if (info.at("resolution") != Json::array({w, h})) {
         throw InputError("'" + first + "' holds a " + info["resolution"].dump() + " image, the run " +
                          std::to_string(w) + "x" + std::to_string(h));
     }
     Rendered r;
     std::vector<Side> sides{{&r.a, "A"}};
     if (compare) sides.push_back({&r.b, "B"});
-    for (auto [img, key] : {std::pair<Image*, const char*>{&r.a.image, "A"}, std::pair<Image*, const char*>{&r.b.image, "B"},
-                            std::pair<Image*, const char*>{&r.vectors, "vectors"}}) {
+    const std::pair<Image*, const char*> images[] = {{&r.a.image, "A"}, {&r.b.image, "B"}, {&r.vectors, "vectors"}};
+    {
+        // Memory of the whole images before allocating them
+        uint64_t planes = 0;
+        for (auto [img, key] : images) {
+            const size_t n = info.at("channels").at(key).size();
+            if (n > kMaxChannels) {
+                throw InputError("'" + current + "' is malformed: " + std::to_string(n) + " channels of " + key);
+            }
+            planes += n;
+        }
+        const uint64_t pixels = uint64_t(w) * uint64_t(h);
+        MemoryEstimate memory;
+        memory.add(std::to_string(planes) + " image planes", pixels * planes, sizeof(float));
+        memory.add("hit masks", pixels * sides.size(), 1);
+        memory.check("merging " + std::to_string(w) + "x" + std::to_string(h),
+                     job.render.maxMemory ? job.render.maxMemory : defaultMaxMemoryBytes(), false);
+    }
+    for (auto [img, key] : images) {
         if (img == &r.b.image && !compare) continue;
         img->width = w;
         img->height = h;
-        for (const std::string& n : info["channels"][key].get<std::vector<std::string>>()) img->addChannel(n);
+        for (const std::string& n : info["channels"][key].get<std::vector<std::string>>()) {
+            if (img->find(n)) throw InputError("'" + current + "' is malformed: channel '" + escapeForMessage(n) + "' twice");
+            img->addChannel(n);
+        }
     }
     for (const Side& s : sides) s.result->hitMask.assign(size_t(w) * size_t(h), 0);
-    r.volumeA = info["volumeA"];
-    r.volumeB = info["volumeB"];
-    r.pathA = info["pathA"].get<std::string>();
-    r.pathB = info["pathB"].get<std::string>();
-    r.minValue = info["minValue"].get<float>();
-    r.accelA = accelFromJson(info["accelA"]);
-    r.accelB = accelFromJson(info["accelB"]);
+    r.volumeA = info.at("volumeA");
+    r.volumeB = info.at("volumeB");
+    r.pathA = info.at("pathA").get<std::string>();
+    r.pathB = info.at("pathB").get<std::string>();
+    r.minValue = info.at("minValue").get<float>();
+    r.accelA = accelFromJson(info.at("accelA"));
+    r.accelB = accelFromJson(info.at("accelB"));
 
     // Each band's rows, its hit voxels appended (metrics.vdb counts them in any order)
     for (const auto& [index, tile] : tiles) {
+        current = (fs::path(tile.first) / "tile.json").string();
         const auto [r0, r1] = tileRows(index, count, h);
-        if (tile.second["rows"] != Json::array({r0, r1}) || tile.second["channels"] != info["channels"]) {
+        if (tile.second.at("rows") != Json::array({r0, r1}) || tile.second.at("channels") != info["channels"]) {
             throw InputError("'" + tile.first + "/tile.json' does not match its split");
         }
-        Reader in((fs::path(tile.first) / "tile.bin").string());
+        const std::string bin = (fs::path(tile.first) / "tile.bin").string();
+        Reader in(bin);
         const size_t begin = size_t(r0) * size_t(w), n = size_t(r1 - r0) * size_t(w);
         for (Image* img : {&r.a.image, &r.b.image, &r.vectors}) {
             for (Channel& c : img->channels) in.bytes(c.data.data() + begin, n * sizeof(float));
@@ -336,30 +429,46 @@ Report mergeTiles(const Job& job, const std::vector<std::string>& dirs)
         for (const Side& s : sides) {
             in.bytes(s.result->hitMask.data() + begin, n);
             const uint64_t lists = in.count(64);
-            s.result->hitVoxels.resize(size_t(lists));
+            s.result->hitVoxels.resize(std::max(s.result->hitVoxels.size(), size_t(lists)));
+            std::vector<std::vector<openvdb::Coord>> band(static_cast<size_t>(lists));
             for (uint64_t l = 0; l < lists; ++l) {
                 const uint64_t m = in.count(uint64_t(n) + 1);
-                std::vector<openvdb::Coord>& list = s.result->hitVoxels[size_t(l)];
-                list.reserve(list.size() + size_t(m));
+                band[size_t(l)].reserve(size_t(m));
                 for (uint64_t k = 0; k < m; ++k) {
                     int32_t c[3];
                     in.bytes(c, sizeof c);
-                    list.emplace_back(c[0], c[1], c[2]);
+                    band[size_t(l)].emplace_back(c[0], c[1], c[2]);
                 }
             }
             std::string xf(size_t(in.count(1 << 20)), '\0');
             in.bytes(xf.data(), xf.size());
-            if (!s.result->hitTransform && !xf.empty()) {
-                std::istringstream xin(xf);
-                openvdb::io::setCurrentVersion(xin); // the format Transform::write wrote
-                auto t = openvdb::math::Transform::createLinearTransform();
-                t->read(xin);
-                s.result->hitTransform = t;
+            if (!s.result->hitTransform && !xf.empty()) s.result->hitTransform = readHitTransform(xf, bin);
+            // A hit voxel lies in its volume, inside the scene's world bounds: a voxel outside
+            // them (a damaged file) would grow metrics.vdb's tree without bound
+            const bool anyHit = std::any_of(band.begin(), band.end(), [](const auto& l) { return !l.empty(); });
+            if (anyHit && !s.result->hitTransform) throw InputError("'" + bin + "' is malformed: hit voxels without a transform");
+            if (anyHit) {
+                openvdb::BBoxd is = s.result->hitTransform->worldToIndex(openvdb::BBoxd(bounds.wsLo, bounds.wsHi));
+                is.expand(2.0);
+                for (const auto& list : band) {
+                    for (const openvdb::Coord& c : list) {
+                        if (!is.isInside(c.asVec3d())) {
+                            throw InputError("'" + bin + "' is malformed: a hit voxel (" + std::to_string(c[0]) + ", " +
+                                             std::to_string(c[1]) + ", " + std::to_string(c[2]) + ") outside the volumes");
+                        }
+                    }
+                }
+            }
+            for (uint64_t l = 0; l < lists; ++l) {
+                auto& list = s.result->hitVoxels[size_t(l)];
+                list.insert(list.end(), band[size_t(l)].begin(), band[size_t(l)].end());
             }
         }
     }
     StageTimes times;
     return finishRun(job, scene, r, times);
 }
+
+} // namespace
 
 } // namespace vdbc
