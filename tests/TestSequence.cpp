@@ -18,6 +18,8 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
@@ -456,6 +458,39 @@ TEST(Sequence, ResumeSkipsFramesWithTheSameRunIni)
     EXPECT_EQ(r.exitCode, 0) << r.output;
     EXPECT_NE(readFile(dir.file("out/frames/0001/compare.exr")), "kept");
     EXPECT_EQ(readJson(dir.file("out/frames/0001/summary.json"))["effective"]["stopOpacity"], 0.95);
+}
+
+// A frame's summary.json is read back by `merge` and `--resume`: a damaged one (a field of
+// another type, a FIFO) is an input error naming it for merge, and a frame that runs again for
+// --resume; never an internal error or a hang
+TEST(Sequence, DamagedFrameSummariesAreInputErrorsOrRunAgain)
+{
+    TempDir dir;
+    writeRawFrames(dir);
+    ASSERT_EQ(runTool(seqArgs(dir, "out") + " --frames 1-2 -q").exitCode, 1);
+    const std::string summary = dir.file("out/frames/0002/summary.json");
+    const std::string good = readFile(summary);
+    Json s = Json::parse(good);
+    s["gates"]["result"] = 7; // a string in the schema
+    writeFile(summary, s.dump());
+    auto r = runTool("merge '" + dir.file("out") + "' -o '" + dir.file("m") + "'");
+    EXPECT_EQ(r.exitCode, 4) << r.output;
+    EXPECT_NE(r.output.find("frames/0002/summary.json' is malformed"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("internal error"), std::string::npos) << r.output;
+    // --resume runs the damaged frame again and keeps the other
+    writeFile(dir.file("out/frames/0001/compare.exr"), "kept");
+    r = runTool(seqArgs(dir, "out") + " --frames 1-2 --resume --progress lines");
+    EXPECT_EQ(r.exitCode, 1) << r.output;
+    EXPECT_NE(r.output.find("frame 1 resumed"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("frame 2 resumed"), std::string::npos) << r.output;
+    EXPECT_EQ(readFile(dir.file("out/frames/0001/compare.exr")), "kept");
+    EXPECT_EQ(readJson(summary)["gates"]["result"], "WARNING");
+    // A FIFO in a summary's place: refused at once (timeout: a read that blocks fails the test)
+    fs::remove(summary);
+    ASSERT_EQ(::mkfifo(summary.c_str(), 0600), 0);
+    r = runTool("merge '" + dir.file("out") + "' -o '" + dir.file("m") + "'", "VDBC_TEST=1 timeout 60");
+    EXPECT_EQ(r.exitCode, 4) << r.output;
+    EXPECT_NE(r.output.find("FIFO"), std::string::npos) << r.output;
 }
 
 } // namespace

@@ -2,6 +2,7 @@
 
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/InputChecks.h"
 #include "vdbc/core/Text.h"
 #include "vdbc/io/Figure.h"
 
@@ -15,6 +16,7 @@
 #include <iomanip>
 #include <limits>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -37,13 +39,13 @@ struct FrameRecord
     std::vector<std::pair<std::string, Json>> columns; ///< "image.rms" -> 0.01, ...
 };
 
+/// The text of a frame's file @a p, empty when there is none; a FIFO, a device or a file over
+/// kMaxTextFileBytes is an InputError (readTextFile)
 std::string readFile(const fs::path& p)
 {
-    std::ifstream f(p, std::ios::binary);
-    if (!f) return {};
-    std::ostringstream s;
-    s << f.rdbuf();
-    return s.str();
+    std::error_code ec;
+    if (!fs::exists(fs::symlink_status(p, ec))) return {};
+    return readTextFile(p.string(), "a frame's results");
 }
 
 void addStats(FrameRecord& r, const std::string& prefix, const Json& metrics)
@@ -56,8 +58,20 @@ void addStats(FrameRecord& r, const std::string& prefix, const Json& metrics)
     }
 }
 
-/// The record of frame @a frame from its summary.json content
-FrameRecord recordFromSummary(int frame, const std::string& status, const Json& s)
+FrameRecord recordFromSummaryUnchecked(int frame, const std::string& status, const Json& s);
+
+/// The record of frame @a frame from its summary.json content @a s, read from @a where.
+/// @throw InputError naming @a where when a field has another type than the schema's
+FrameRecord recordFromSummary(int frame, const std::string& status, const Json& s, const std::string& where)
+{
+    try {
+        return recordFromSummaryUnchecked(frame, status, s);
+    } catch (const nlohmann::json::exception& e) {
+        throw InputError("'" + where + "' is malformed: " + e.what());
+    }
+}
+
+FrameRecord recordFromSummaryUnchecked(int frame, const std::string& status, const Json& s)
 {
     FrameRecord r;
     r.frame = frame;
@@ -413,11 +427,19 @@ SequenceReport runSequence(const SequenceJob& job)
         Job fj = job.frameJob(f, pathOf(pa, job.volumeA, f), job.volumeB.empty() ? "" : pathOf(pb, job.volumeB, f), dir);
         meter.beginFrame(index++, f);
         if (job.resume) {
-            const std::string before = readFile(fs::path(dir) / "run.ini");
-            const std::string summaryText = readFile(fs::path(dir) / "summary.json");
-            if (!before.empty() && before == runIniOf(fj) && !summaryText.empty()) {
-                summary.records.push_back(recordFromSummary(
-                    f, "done", parseSummary(summaryText, dir + "/summary.json")));
+            // A frame whose earlier results cannot be read (damaged, not regular files) runs again
+            std::optional<FrameRecord> done;
+            try {
+                const std::string before = readFile(fs::path(dir) / "run.ini");
+                const std::string summaryText = readFile(fs::path(dir) / "summary.json");
+                if (!before.empty() && before == runIniOf(fj) && !summaryText.empty()) {
+                    done = recordFromSummary(f, "done", parseSummary(summaryText, dir + "/summary.json"),
+                                             dir + "/summary.json");
+                }
+            } catch (const InputError&) {
+            }
+            if (done) {
+                summary.records.push_back(std::move(*done));
                 report.framesResumed.push_back(f);
                 meter.endFrame("resumed");
                 continue;
@@ -444,7 +466,8 @@ SequenceReport runSequence(const SequenceJob& job)
         } catch (const OutputError& e) {
             rethrowForFrame(e, f);
         }
-        summary.records.push_back(recordFromSummary(f, "done", parseSummary(r.summaryJson, dir + "/summary.json")));
+        summary.records.push_back(recordFromSummary(f, "done", parseSummary(r.summaryJson, dir + "/summary.json"),
+                                                    dir + "/summary.json"));
         if (report.framesRun.empty()) checkPlotColumns(job.plot, summary.records.back()); // early
         report.framesRun.push_back(f);
         meter.endFrame(r.verdict.substr(0, r.verdict.find_first_of(": "))); // PASS, WARNING, FAILURE
@@ -478,8 +501,8 @@ SequenceReport summariseSequenceFolder(const std::string& outDir, const std::vec
     for (int f : frames) {
         const fs::path p = fs::path(outDir) / frameFolder(f) / "summary.json";
         const Json s = parseSummary(readFile(p), p.string());
-        command = s.value("command", command);
-        summary.records.push_back(recordFromSummary(f, "done", s));
+        if (s.contains("command") && s["command"].is_string()) command = s["command"].get<std::string>();
+        summary.records.push_back(recordFromSummary(f, "done", s, p.string()));
     }
     SequenceReport report = finishReport(outDir, summary, plot, command, 0, true);
     report.framesRun = frames;
@@ -512,6 +535,11 @@ SequenceReport mergeSequenceFolders(const std::vector<std::string>& dirs, const 
                                  "': give each frame once");
             }
             if (isOut) continue;
+            // Only folders and regular files are copied: a FIFO or a device in a frame's folder
+            // is refused as the input it is (checkRegularFile says which)
+            for (fs::recursive_directory_iterator f(it->path(), ec), fend; !ec && f != fend; f.increment(ec)) {
+                if (!f->is_directory()) checkRegularFile(f->path().string(), "a frame's results");
+            }
             const fs::path target = fs::path(outDir) / "frames" / name;
             std::error_code cec;
             fs::remove_all(target, cec);
