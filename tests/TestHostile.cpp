@@ -35,6 +35,7 @@
 #include <filesystem>
 #include <functional>
 #include <random>
+#include <set>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -607,6 +608,54 @@ TEST(Hostile, OutputSetReplacesTheWholeSetOrNothing)
     EXPECT_EQ(after.at("render.exr"), "new:render.exr");
     EXPECT_EQ(after.at("preview/A.png"), "new:preview/A.png");
     EXPECT_FALSE(fs::exists(target + "/.render.exr.tmp99999_abcdef"));
+}
+
+// The tool itself killed (SIGKILL) at moments spread over a run that replaces an earlier one:
+// after each kill the output folder holds the earlier set, whole and unchanged, or the new set,
+// whole (every file the run writes, the EXR byte for byte the uninterrupted run's); never a mix,
+// and the next run removes what the killed ones left beside it
+TEST(Hostile, KilledRunsLeaveTheEarlierOrTheNewSetWhole)
+{
+    TempDir dir;
+    const std::string run = "compare volumes/hipip_ironProt_64x64x64_uint8.nhdr --a regular:step=0.5 "
+                            "--b cellface --res 160x160 --view-dir 1,0.6,-0.8 --threads 2 -q";
+    const std::string target = dir.file("out"), reference = dir.file("ref");
+    // The uninterrupted new run, and how long it takes
+    const auto t0 = std::chrono::steady_clock::now();
+    ASSERT_LE(vdbc::test::runTool(run + " -o '" + reference + "'").exitCode, 2);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::set<std::string> newFiles;
+    for (const auto& kv : snapshot(reference)) newFiles.insert(kv.first);
+    const std::string newExr = vdbc::test::readFile(reference + "/compare.exr");
+    // The earlier set: other settings, so that every file differs
+    ASSERT_LE(vdbc::test::runTool(run + " --stop-opacity 0.9 -o '" + target + "'").exitCode, 2);
+    int oldSets = 0, newSets = 0;
+    for (int k = 1; k <= 12; ++k) {
+        const auto before = snapshot(target);
+        char delay[32];
+        std::snprintf(delay, sizeof delay, "%.3f", seconds * k / 12.0);
+        vdbc::test::runTool(run + " -o '" + target + "'", std::string("VDBC_TEST=1 timeout -s KILL ") + delay);
+        const auto after = snapshot(target);
+        if (after == before) {
+            ++oldSets;
+            continue;
+        }
+        std::set<std::string> names;
+        for (const auto& kv : after) names.insert(kv.first);
+        EXPECT_EQ(names, newFiles) << "killed after " << delay << " s: a mix of two sets";
+        EXPECT_EQ(after.count("compare.exr") ? after.at("compare.exr") : "", newExr) << delay;
+        ++newSets;
+        // The next kill replaces a new set by an old one: restore the earlier set
+        ASSERT_LE(vdbc::test::runTool(run + " --stop-opacity 0.9 -o '" + target + "'").exitCode, 2);
+    }
+    // (Which of the two each kill left depends on the machine's speed; both must be whole)
+    RecordProperty("oldSets", oldSets);
+    RecordProperty("newSets", newSets);
+    ASSERT_LE(vdbc::test::runTool(run + " -o '" + target + "'").exitCode, 2);
+    for (const auto& e : fs::directory_iterator(dir.path())) {
+        const std::string name = e.path().filename().string();
+        EXPECT_TRUE(name == "out" || name == "ref") << name << " left beside the output folder";
+    }
 }
 
 TEST(Hostile, OutputSetRemovesStaleStagingOfKilledRuns)
