@@ -38,6 +38,7 @@
 #include <set>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/time.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -669,12 +670,27 @@ TEST(Hostile, OutputSetRemovesStaleStagingOfKilledRuns)
     const std::string stale = target + ".vdbc-tmp-" + std::to_string(child) + "-abcdef";
     fs::create_directories(stale + "/preview");
     writeFile(stale + "/render.exr", "half");
+    // A killed run that is a zombie (its parent has not reaped it yet)
+    const pid_t zombie = ::fork();
+    if (zombie == 0) ::_exit(0);
+    for (int i = 0; i < 200 && !fs::exists("/proc/" + std::to_string(zombie) + "/stat"); ++i) ::usleep(1000);
+    ::usleep(50000); // (it has exited: a zombie until the waitpid below)
+    const std::string ofZombie = target + ".vdbc-tmp-" + std::to_string(zombie) + "-zzzzzz";
+    fs::create_directories(ofZombie);
+    // A folder last changed before this process started: its number was another process's
+    const std::string reused = target + ".vdbc-tmp-" + std::to_string(::getpid()) + "-rrrrrr";
+    fs::create_directories(reused);
+    const struct timeval past[2] = {{1000000000, 0}, {1000000000, 0}}; // 2001
+    ASSERT_EQ(::utimes(reused.c_str(), past), 0);
     // A live run's (this process's) staging is kept
     const std::string live = target + ".vdbc-tmp-" + std::to_string(::getpid()) + "-ghijkl";
     fs::create_directories(live);
     { OutputSet set(target); }
     EXPECT_FALSE(fs::exists(stale));
+    EXPECT_FALSE(fs::exists(ofZombie));
+    EXPECT_FALSE(fs::exists(reused));
     EXPECT_TRUE(fs::exists(live));
+    ::waitpid(zombie, nullptr, 0);
     fs::remove_all(live);
 }
 

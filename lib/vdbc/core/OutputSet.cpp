@@ -15,6 +15,9 @@
 #include <cstring>
 #include <fcntl.h>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
 #include <sys/stat.h>
 #include <unistd.h>
 #ifdef __linux__
@@ -58,6 +61,50 @@ bool isInside(const fs::path& p, const fs::path& dir)
     return true;
 }
 
+/// Whether process @a pid may still be the live owner of the staging folder @a staging: it
+/// exists, is not a zombie (a killed run whose parent has not reaped it yet writes nothing),
+/// and (Linux) started before the folder was last changed (else its number was reused by
+/// another process after the owner died)
+bool mayStillWrite(pid_t pid, const fs::path& staging)
+{
+    if (::kill(pid, 0) != 0 && errno != EPERM) return false;
+#ifdef __linux__
+    std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+    std::string line;
+    if (!std::getline(in, line)) return true;
+    // pid (comm) state ppid ... field 22 starttime (clock ticks after boot); comm may hold spaces
+    const size_t close = line.rfind(')');
+    if (close == std::string::npos) return true;
+    std::istringstream fields(line.substr(close + 1));
+    std::string state, skip;
+    unsigned long long start = 0;
+    fields >> state;
+    if (state == "Z" || state == "X") return false;
+    for (int f = 4; f < 22 && fields >> skip; ++f) {
+    }
+    if (!(fields >> start)) return true;
+    // Boot time (seconds since the epoch) from /proc/stat's btime
+    std::ifstream stat("/proc/stat");
+    long long boot = -1;
+    for (std::string key; stat >> key;) {
+        if (key == "btime") {
+            stat >> boot;
+            break;
+        }
+        std::getline(stat, key);
+    }
+    const long ticks = ::sysconf(_SC_CLK_TCK);
+    struct stat st{};
+    if (boot < 0 || ticks <= 0 || ::stat(staging.c_str(), &st) != 0) return true;
+    const double started = double(boot) + double(start) / double(ticks);
+    // (one second of slack: btime is whole seconds)
+    return started <= double(st.st_mtime) + 1.0;
+#else
+    (void)staging;
+    return true;
+#endif
+}
+
 } // namespace
 
 int removeStaleStaging(const std::string& targetIn)
@@ -70,9 +117,9 @@ int removeStaleStaging(const std::string& targetIn)
     for (fs::directory_iterator it(parent, ec), end; !ec && it != end; it.increment(ec)) {
         const std::string name = it->path().filename().string();
         if (name.compare(0, prefix.size(), prefix) != 0) continue;
-        // DIR.vdbc-tmp-PID-XXXXXX: stale when process PID no longer exists
+        // DIR.vdbc-tmp-PID-XXXXXX: stale when process PID can no longer write to it
         const long pid = std::strtol(name.c_str() + prefix.size(), nullptr, 10);
-        if (pid > 0 && (::kill(pid_t(pid), 0) == 0 || errno == EPERM)) continue;
+        if (pid > 0 && mayStillWrite(pid_t(pid), it->path())) continue;
         std::error_code rm;
         fs::remove_all(it->path(), rm);
         if (!rm) ++removed;

@@ -61,7 +61,8 @@ private:
 };
 
 /// Remove the staging folders DIR.vdbc-tmp-* beside @a target whose owner process (the
-/// number after the prefix) is gone. @return how many were removed.
+/// number after the prefix) is gone: no such process, a zombie, or (Linux) a process that
+/// started after the folder last changed (the number reused). @return how many were removed.
 int removeStaleStaging(const std::string& target);
 
 /// One file a run reads, and why ("volume A", "--tf", "the data file named by 'x.nhdr'").
