@@ -652,6 +652,20 @@ TEST(Hostile, KilledRunsLeaveTheEarlierOrTheNewSetWhole)
     // (Which of the two each kill left depends on the machine's speed; both must be whole)
     RecordProperty("oldSets", oldSets);
     RecordProperty("newSets", newSets);
+    // A killed process may still be exiting when its parent returns: wait (bounded) until the
+    // owners of the staging folders left beside the target are gone or zombies
+    for (int i = 0; i < 50; ++i) {
+        bool exiting = false;
+        for (const auto& e : fs::directory_iterator(dir.path())) {
+            const std::string name = e.path().filename().string(), tag = "out.vdbc-tmp-";
+            if (name.rfind(tag, 0) != 0) continue;
+            std::ifstream stat("/proc/" + std::to_string(std::atol(name.c_str() + tag.size())) + "/stat");
+            std::string line;
+            if (std::getline(stat, line) && line.find(") Z") == std::string::npos) exiting = true;
+        }
+        if (!exiting) break;
+        ::usleep(100000);
+    }
     ASSERT_LE(vdbc::test::runTool(run + " -o '" + target + "'").exitCode, 2);
     for (const auto& e : fs::directory_iterator(dir.path())) {
         const std::string name = e.path().filename().string();
