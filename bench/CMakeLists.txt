@@ -8,6 +8,7 @@
 #                algorithm, no metrics, no skipping), checked against vdb_compare's render.exr
 #   output_writers times the compare.exr and metrics.vdb writers on one run's outputs
 #   diff_bench   the grid diff against a per-voxel accessor loop (issue 34's speed targets)
+#   diff_fingerprint every field of the grid diff's results on 72 cases, to compare two builds bit for bit
 #   make_blobs   deterministic sparse scene of Gaussian blobs in a 1024^3 box (skipping target),
 #                and --dense: a dense 256^3 u8 raw volume where every voxel is non-zero
 #   make_sequence two sequences A, B of moving Gaussian blobs in a 1024^3 box (bench/sequence_bench.sh)
@@ -17,7 +18,7 @@
 #                NanoVDB's headers are found (Debian libnanovdb-dev, header-only)
 #
 # Same compiler flags as vdb_compare (the build type's), so the comparisons are like for like.
-foreach(tool raw_to_vdb dense_loop make_blobs make_sequence output_writers diff_bench)
+foreach(tool raw_to_vdb dense_loop make_blobs make_sequence output_writers diff_bench diff_fingerprint)
   add_executable(${tool} ${tool}.cpp)
   target_link_libraries(${tool} PRIVATE vdbc::vdbc vdbc_warnings)
   target_precompile_headers(${tool} REUSE_FROM vdbc)

@@ -434,21 +434,122 @@ TEST(GridDiff, HistogramBinsAsDefined)
     EXPECT_EQ(r.histogram, expected);
 }
 
+TEST(GridDiff, HistogramOfFloatsWhoseDifferenceRoundsOntoABinEdge)
+{
+    // Float grids: d = b - a in double lies a hair below, at, or a hair above each bin start k/64
+    // (b = k/64, a = +-2^-40 or 0), so float(d) is the bin start in all three cases and only
+    // the double decides the bin. Expected bins by brute force from the definition
+    // min(int(|d| / max * bins), bins - 1), max = 1 (a voxel with a = 0, b = 1).
+    const int bins = 64;
+    auto a = openvdb::FloatGrid::create(0.0f);
+    auto b = openvdb::FloatGrid::create(0.0f);
+    std::vector<std::pair<float, float>> ab = {{0.0f, 1.0f}};
+    const float tiny = std::ldexp(1.0f, -40);
+    for (int k = 1; k < bins; ++k) {
+        for (float x : {tiny, 0.0f, -tiny}) ab.emplace_back(x, float(k) / float(bins));
+    }
+    std::vector<uint64_t> expected(size_t(bins), 0);
+    for (size_t i = 0; i < ab.size(); ++i) {
+        const Coord c(int(i % 16), int(i / 16), 0);
+        a->tree().setValueOn(c, ab[i].first);
+        b->tree().setValueOn(c, ab[i].second);
+        const double ad = std::abs(double(ab[i].second) - double(ab[i].first));
+        expected[size_t(std::min(int(ad / 1.0 * bins), bins - 1))] += 1;
+    }
+    EXPECT_EQ(expected[0], 1u);        // 1/64 - 2^-40 (no voxel has d = 0)
+    EXPECT_EQ(expected[bins - 1], 3u); // 63/64, 63/64 + 2^-40 and 1
+    GridDiffOptions opt;
+    opt.histogramBins = bins;
+    for (bool grids : {true, false}) {
+        vdbc::GridDiffGrids out;
+        const GridDiffResult r = diffGrids(a, b, opt, grids ? &out : nullptr);
+        EXPECT_EQ(r.histogramMax, 1.0);
+        EXPECT_EQ(r.histogram, expected) << (grids ? "with grids" : "without grids");
+    }
+}
+
+/// A compared grid's gate counts: @a total union voxels, @a failing over --fail, @a warning over
+/// --warn, the largest |d|
+GridDiffResult gateCounts(uint64_t total, uint64_t failing, uint64_t warning, double maxAbs)
+{
+    GridDiffResult r;
+    r.compared = true;
+    r.d.count = total;
+    r.d.maxAbs = maxAbs;
+    r.countAbove = {failing, warning};
+    return r;
+}
+
 TEST(DiffGate, IdiffRules)
 {
-    vdbc::DiffGate g;
+    vdbc::DiffGateOptions g;
     g.fail = 0.1;
     g.warn = 0.01;
     g.failPercent = 5;
     g.warnPercent = 0;
-    using vdbc::DiffLevel;
-    EXPECT_EQ(vdbc::evaluateGate(g, 100, 5, 5, 0.5).level, DiffLevel::Warn); // 5 > 5 % of 100: no
-    EXPECT_EQ(vdbc::evaluateGate(g, 100, 6, 6, 0.5).level, DiffLevel::Fail);
-    EXPECT_EQ(vdbc::evaluateGate(g, 100, 0, 0, 0.0).level, DiffLevel::Pass);
+    using vdbc::GateLevel;
+    using vdbc::gateGrid;
+    EXPECT_EQ(gateGrid(g.gates(), gateCounts(100, 5, 5, 0.5)).level, GateLevel::Warning); // 5 > 5 % of 100: no
+    EXPECT_EQ(gateGrid(g.gates(), gateCounts(100, 6, 6, 0.5)).level, GateLevel::Failure);
+    EXPECT_EQ(gateGrid(g.gates(), gateCounts(100, 0, 0, 0.0)).level, GateLevel::Pass);
+    EXPECT_EQ(gateGrid(g.gates(), gateCounts(100, 0, 0, 0.0)).reason, "");
     g.hardFail = 0.4;
-    EXPECT_EQ(vdbc::evaluateGate(g, 100, 1, 1, 0.5).level, DiffLevel::Fail);
+    EXPECT_EQ(gateGrid(g.gates(), gateCounts(100, 1, 1, 0.5)).level, GateLevel::Failure);
     g.failPercent = 150;
-    EXPECT_THROW(g.validate(), vdbc::UsageError);
+    EXPECT_THROW(g.gates(), vdbc::UsageError);
+}
+
+TEST(DiffGate, ReasonsNameTheOptionThatTripped)
+{
+    vdbc::DiffGateOptions g;
+    g.fail = 0.1;
+    g.warn = 0.01;
+    g.failPercent = 5;
+    g.hardFail = 0.4;
+    // the hard limit first, then the failure count, then the warning count
+    EXPECT_EQ(vdbc::gateGrid(g.gates(), gateCounts(100, 6, 6, 0.5)).reason, "max |d| 0.5 > --hardfail 0.4");
+    EXPECT_EQ(vdbc::gateGrid(g.gates(), gateCounts(100, 6, 6, 0.25)).reason,
+              "6 of 100 voxels have |d| > --fail 0.1 (allowed: 5 %)");
+    EXPECT_EQ(vdbc::gateGrid(g.gates(), gateCounts(100, 5, 7, 0.25)).reason,
+              "7 of 100 voxels have |d| > --warn 0.01 (allowed: 0 %)");
+}
+
+TEST(DiffGate, ExactlyThePercentageDoesNotTrip)
+{
+    // "more than P %": 29 of 100 voxels is 29 %, not more (29 / 100 * 100 rounds below 29 in
+    // doubles; the rule compares 100 * count with P * total)
+    vdbc::DiffGateOptions g;
+    g.fail = 0.1;
+    g.warn = 0.1;
+    g.failPercent = 29;
+    g.warnPercent = 29;
+    EXPECT_EQ(vdbc::gateGrid(g.gates(), gateCounts(100, 29, 29, 0.5)).level, vdbc::GateLevel::Pass);
+    EXPECT_EQ(vdbc::gateGrid(g.gates(), gateCounts(100, 30, 30, 0.5)).level, vdbc::GateLevel::Failure);
+    g.failPercent = 58;
+    g.warnPercent = 0;
+    EXPECT_EQ(vdbc::gateGrid(g.gates(), gateCounts(50, 29, 29, 0.5)).level, vdbc::GateLevel::Warning);
+}
+
+TEST(DiffGate, InvalidOptionsNameTheOptionAndTheRange)
+{
+    auto message = [](auto edit) {
+        vdbc::DiffGateOptions g;
+        edit(g);
+        try {
+            g.gates();
+        } catch (const vdbc::UsageError& e) {
+            return std::string(e.what());
+        }
+        return std::string("no error");
+    };
+    EXPECT_EQ(message([](auto& g) { g.fail = -1; }), "--fail -1 is invalid: it must be a number in [0, inf]");
+    EXPECT_EQ(message([](auto& g) { g.warn = std::nan(""); }), "--warn nan is invalid: it must be a number in [0, inf]");
+    EXPECT_EQ(message([](auto& g) { g.hardFail = -2; }), "--hardfail -2 is invalid: it must be a number in [0, inf]");
+    EXPECT_EQ(message([](auto& g) { g.failPercent = 101; }),
+              "--failpercent 101 is invalid: it must be a number in [0, 100]");
+    EXPECT_EQ(message([](auto& g) { g.warnPercent = -0.5; }),
+              "--warnpercent -0.5 is invalid: it must be a number in [0, 100]");
+    EXPECT_EQ(message([](auto&) {}), "no error");
 }
 
 // ---- files ---------------------------------------------------------------------------------
@@ -584,7 +685,7 @@ TEST(DiffJob, GridMissingOnOneSideIsReportedAndFails)
     ASSERT_EQ(rep.grids.size(), 3u);
     EXPECT_EQ(rep.grids[0].name, "density");
     EXPECT_TRUE(rep.grids[0].compared);
-    EXPECT_EQ(rep.gates[0].level, vdbc::DiffLevel::Pass);
+    EXPECT_EQ(rep.gates[0].level, vdbc::GateLevel::Pass);
     EXPECT_EQ(rep.grids[1].name, "temperature");
     EXPECT_TRUE(rep.grids[1].inA);
     EXPECT_FALSE(rep.grids[1].inB);
@@ -673,6 +774,23 @@ TEST(DiffCli, ExitCodesPerSideOptionsAndARenderOfTheDifference)
     EXPECT_EQ(r.exitCode, 1) << r.output;
     r = runTool("diff " + A + " " + B + " -o " + dir.file("warn") + " --fail 10 --warn 0.3 --warnpercent 0.5");
     EXPECT_EQ(r.exitCode, 0) << r.output; // 9 of 4098 is 0.22 %
+    // max |d| 3.25 (the change at (3,4,5)) over --hardfail 3, though no voxel is over --fail 10
+    r = runTool("diff " + A + " " + B + " -o " + dir.file("hard") + " --fail 10 --warn 10 --hardfail 3");
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    {
+        const auto h = nlohmann::json::parse(std::ifstream(dir.file("hard/summary.json")));
+        EXPECT_EQ(h["grids"][0]["gate"]["reason"], "max |d| 3.25 > --hardfail 3");
+        EXPECT_EQ(h["gate"]["hardFail"], 3.0);
+    }
+    // 4 of the 4098 union voxels have |d| > 1.2 (1.5, -2, 2.5, 3.25): 0.098 %, more than 0.09 %
+    r = runTool("diff " + A + " " + B + " -o " + dir.file("pct") + " --fail 1.2 --warn 10 --failpercent 0.09");
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    r = runTool("diff " + A + " " + B + " -o " + dir.file("pct") + " --fail 1.2 --warn 10 --failpercent 0.1");
+    EXPECT_EQ(r.exitCode, 0) << r.output;
+    r = runTool("diff " + A + " " + B + " -o " + dir.file("bad") + " --failpercent 101");
+    EXPECT_EQ(r.exitCode, 3) << r.output;
+    EXPECT_NE(r.output.find("--failpercent 101 is invalid: it must be a number in [0, 100]"), std::string::npos)
+        << r.output;
     r = runTool("diff " + A + " " + B + " -o " + dir.file("bad") + " --rel-tol -1");
     EXPECT_EQ(r.exitCode, 3) << r.output;
     EXPECT_NE(r.output.find("usage error"), std::string::npos) << r.output;

@@ -149,7 +149,7 @@ po::options_description inputOptions(bool twoSides = false)
 po::options_description diffOptions()
 {
     const GridDiffOptions d;
-    const DiffGate gate;
+    const DiffGateOptions gate;
     po::options_description g("Diff and gates (on |d| = |B - A| per voxel)");
     g.add_options()
         ("abs-tol", number(d.absTol), "a value differs when |d| > abs-tol + rel-tol * max(|a|, |b|)")

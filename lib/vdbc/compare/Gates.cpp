@@ -32,6 +32,13 @@ void checkThreshold(double t, const std::string& what)
     }
 }
 
+/// The count rule: over > P % of count (in integers times 100, so that exactly P % does not
+/// trip) and over > allowed
+bool countTrips(const Gate& gate, uint64_t over, uint64_t count)
+{
+    return double(over) * 100.0 > gate.percent * double(count) && over > gate.allowed;
+}
+
 } // namespace
 
 const char* gateLevelWord(GateLevel level)
@@ -127,8 +134,22 @@ GateResult evaluateGate(const Gate& gate, const GateField& field)
         r.worstY = int(size_t(r.worstIndex) / size_t(field.width));
     }
     r.percent = r.count ? 100.0 * double(r.over) / double(r.count) : 0.0;
-    // over > P % of count, in integers times 100 so that exactly P % does not trip
-    r.countTripped = double(r.over) * 100.0 > gate.percent * double(r.count) && r.over > gate.allowed;
+    r.countTripped = countTrips(gate, r.over, r.count);
+    r.result = (r.countTripped || r.hardTripped) ? gate.level : GateLevel::Pass;
+    return r;
+}
+
+GateResult evaluateGateCounts(const Gate& gate, uint64_t count, uint64_t over, double worst)
+{
+    GateResult r;
+    r.gate = gate;
+    r.count = r.defined = count;
+    r.over = over;
+    r.percent = count ? 100.0 * double(over) / double(count) : 0.0;
+    r.worst = worst;
+    r.max = worst;
+    r.countTripped = countTrips(gate, over, count);
+    r.hardTripped = gate.op == GateOp::Above && worst > gate.hard;
     r.result = (r.countTripped || r.hardTripped) ? gate.level : GateLevel::Pass;
     return r;
 }

@@ -96,6 +96,12 @@ struct GateResult
 /// (no channel, a null array, a relative threshold or GateOp::Below on a two-sided channel).
 GateResult evaluateGate(const Gate& gate, const GateField& field);
 
+/// Evaluate @a gate from counts taken elsewhere, for element sets too large to pass as arrays (a
+/// grid's voxels): @a count elements, @a over of them over the gate's threshold, @a worst the
+/// largest value (NaN: none). The same count and hard rules as evaluateGate's; in the result,
+/// defined = count, worst = max = @a worst, and finite, min, mean and the worst's index unset.
+GateResult evaluateGateCounts(const Gate& gate, uint64_t count, uint64_t over, double worst);
+
 /// The highest level of the tripped gates (Pass for none).
 GateLevel overallLevel(const std::vector<GateResult>& results);
 

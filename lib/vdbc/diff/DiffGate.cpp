@@ -7,7 +7,7 @@
 
 namespace vdbc {
 
-void DiffGate::validate() const
+std::vector<Gate> DiffGateOptions::gates() const
 {
     auto check = [](const char* option, double v, double hi) {
         if (std::isnan(v) || v < 0.0 || v > hi) {
@@ -23,39 +23,52 @@ void DiffGate::validate() const
     check("--hardfail", hardFail, inf);
     check("--failpercent", failPercent, 100.0);
     check("--warnpercent", warnPercent, 100.0);
+    auto gate = [](GateLevel level, const char* option, double threshold, double percent, double hard) {
+        Gate g;
+        g.name = "|d|";
+        g.text = option;
+        g.level = level;
+        g.threshold = threshold;
+        g.percent = percent;
+        g.hard = hard;
+        return g;
+    };
+    return {gate(GateLevel::Failure, "--fail", fail, failPercent, hardFail),
+            gate(GateLevel::Warning, "--warn", warn, warnPercent, inf)};
 }
 
-const char* diffLevelName(DiffLevel level)
+GridGateOutcome gateGrid(const std::vector<Gate>& gates, const GridDiffResult& r)
+{
+    std::vector<GateResult> results;
+    for (size_t i = 0; i < gates.size(); ++i) {
+        results.push_back(evaluateGateCounts(gates[i], r.d.count, r.countAbove.at(i), r.d.maxAbs));
+    }
+    GridGateOutcome out;
+    out.level = overallLevel(results);
+    for (const GateResult& g : results) {
+        if (g.result != out.level || out.level == GateLevel::Pass) continue;
+        std::ostringstream s;
+        s.precision(6);
+        if (g.hardTripped) {
+            s << "max |d| " << g.worst << " > --hardfail " << g.gate.hard;
+        } else {
+            s << g.over << " of " << g.count << " voxels have |d| > " << g.gate.text << " " << g.gate.threshold
+              << " (allowed: " << g.gate.percent << " %)";
+        }
+        out.reason = s.str();
+        break;
+    }
+    return out;
+}
+
+const char* diffLevelName(GateLevel level)
 {
     switch (level) {
-    case DiffLevel::Pass: return "pass";
-    case DiffLevel::Warn: return "warn";
-    case DiffLevel::Fail: return "fail";
+    case GateLevel::Pass: return "pass";
+    case GateLevel::Warning: return "warn";
+    case GateLevel::Failure: return "fail";
     }
     return "?";
-}
-
-GateOutcome evaluateGate(const DiffGate& gate, uint64_t total, uint64_t failing, uint64_t warning,
-                         double maxAbs)
-{
-    GateOutcome out;
-    std::ostringstream s;
-    s.precision(6);
-    const double n = double(total);
-    if (maxAbs > gate.hardFail) {
-        out.level = DiffLevel::Fail;
-        s << "max |d| " << maxAbs << " > --hardfail " << gate.hardFail;
-    } else if (double(failing) > gate.failPercent / 100.0 * n) {
-        out.level = DiffLevel::Fail;
-        s << failing << " of " << total << " voxels have |d| > --fail " << gate.fail
-          << " (allowed: " << gate.failPercent << " %)";
-    } else if (double(warning) > gate.warnPercent / 100.0 * n) {
-        out.level = DiffLevel::Warn;
-        s << warning << " of " << total << " voxels have |d| > --warn " << gate.warn
-          << " (allowed: " << gate.warnPercent << " %)";
-    }
-    out.reason = s.str();
-    return out;
 }
 
 } // namespace vdbc

@@ -252,7 +252,7 @@ DiffReport runDiff(const DiffJob& job)
     auto log = [&](const std::string& m) {
         if (job.log) job.log(m);
     };
-    job.gate.validate();
+    const std::vector<Gate> gates = job.gate.gates(); // validates the options
     if (!(job.diff.absTol >= 0.0) || !(job.diff.relTol >= 0.0)) {
         throw UsageError("--abs-tol " + fmt(job.diff.absTol) + " / --rel-tol " + fmt(job.diff.relTol) +
                          ": tolerances must be numbers >= 0");
@@ -291,25 +291,26 @@ DiffReport runDiff(const DiffJob& job)
     const Input& a = *inA;
     const Input& b = *inB;
     GridDiffOptions opt = job.diff;
-    opt.thresholds = {job.gate.fail, job.gate.warn};
+    opt.thresholds.clear();
+    for (const Gate& g : gates) opt.thresholds.push_back(g.threshold); // countAbove[i]: gates[i]
     opt.buildGrids = job.writeVdbFile;
 
     DiffReport report;
     openvdb::GridPtrVec diffGridsOut, maskGridsOut;
     std::vector<std::pair<std::string, Rgb8Image>> plots;
-    DiffLevel worst = DiffLevel::Pass;
+    GateLevel worst = GateLevel::Pass;
     for (const auto& pr : pairs(job, a, b)) {
         openvdb::GridBase::ConstPtr ga, gb;
         bothAtOnce([&] { ga = pr.first.empty() ? nullptr : a.read(pr.first); },
                    [&] { gb = pr.second.empty() ? nullptr : b.read(pr.second); });
         GridDiffGrids grids;
         GridDiffResult r = diffGrids(ga, gb, opt, job.writeVdbFile ? &grids : nullptr);
-        GateOutcome gate;
+        GridGateOutcome gate;
         if (!r.compared) {
-            gate.level = DiffLevel::Fail;
+            gate.level = GateLevel::Failure;
             gate.reason = r.note;
         } else {
-            gate = evaluateGate(job.gate, r.d.count, r.countAbove[0], r.countAbove[1], r.d.maxAbs);
+            gate = gateGrid(gates, r);
         }
         worst = std::max(worst, gate.level);
         log("grid '" + r.name + "': " + (r.compared ? std::to_string(r.valueDiffers) + " values differ, " +

@@ -38,8 +38,8 @@ struct DiffJob
     std::string gridA;                 ///< empty: every grid, matched by name
     std::string gridB;                 ///< empty: gridA
     LoadOptions loadA, loadB;          ///< non-.vdb inputs (raw layout, NaN policy)
-    GridDiffOptions diff;              ///< thresholds are set from the gate
-    DiffGate gate;
+    GridDiffOptions diff;              ///< thresholds are set from the gates
+    DiffGateOptions gate;
     std::string outDir;
     bool writeVdbFile = true;          ///< diff.vdb
     bool writePlots = true;            ///< histogram_*.png
@@ -51,7 +51,7 @@ struct DiffReport
 {
     int exitCode = 0;                  ///< 0 pass, 1 warning, 2 failure (DiffGate.h)
     std::vector<GridDiffResult> grids;
-    std::vector<GateOutcome> gates;    ///< one per grid
+    std::vector<GridGateOutcome> gates; ///< one per grid
     std::string summaryJson;
     std::string table;                 ///< human-readable, for stdout
     std::vector<std::string> files;    ///< names inside outDir

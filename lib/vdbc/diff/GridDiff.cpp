@@ -464,6 +464,8 @@ public:
             mStart[size_t(k)] = fromBits(hi);
         }
         mStart[size_t(bins)] = std::numeric_limits<double>::infinity();
+        mStartF.resize(mStart.size());
+        for (size_t k = 0; k < mStart.size(); ++k) mStartF[k] = float(mStart[k]);
     }
 
     /// the definition (also the bin of a NaN max or ad: 0)
@@ -486,6 +488,26 @@ public:
         return k;
     }
 
+    /// The bin of |d| from f = float(|d|) alone (rounded to nearest, as float(d) is): rounding is
+    /// monotone, so f > float(start[k]) implies |d| >= start[k] and f < float(start[k]) implies
+    /// |d| < start[k]. @return false when that does not decide the bin (f equals the float of a
+    /// bin start, or no fast binning: max |d| 0, infinite or NaN); @a k is then unset.
+    /// @a f >= 0, not NaN.
+    __attribute__((always_inline)) bool fromFloat(float f, int& k) const
+    {
+        if (mBins == 1) {
+            k = 0;
+            return true;
+        }
+        if (!mFast) return false;
+        const double x = double(f) * mScale;
+        k = x < double(mBins) ? int(x) : mBins - 1;
+        const float* start = mStartF.data();
+        while (k > 0 && f < start[k]) --k;
+        while (k + 1 < mBins && f > start[k + 1]) ++k;
+        return !((k > 0 && f == start[k]) || (k + 1 < mBins && f == start[k + 1]));
+    }
+
 private:
     static uint64_t bitsOf(double x)
     {
@@ -505,6 +527,7 @@ private:
     bool mFast = false;
     double mScale = 0.0;
     std::vector<double> mStart; ///< mStart[k]: least |d| of bin k (k = 1 .. bins - 1)
+    std::vector<float> mStartF; ///< float(mStart[k])
 };
 
 // ---- the walk ------------------------------------------------------------------------------
@@ -534,8 +557,7 @@ public:
         walkRoots();
         clock.lap(&DiffPhaseTimes::walk);
         const size_t nItems = mItems.size();
-        mOut.assign(mGrids ? nItems : 0, Out{});
-        mNonZero.assign(nItems, 0);
+        mOut.assign(nItems, Out{});
 
         // Pass 1: counts, moments, value range, the output leaves
         Acc acc = tbb::parallel_deterministic_reduce(
@@ -557,7 +579,9 @@ public:
         total.join(acc);
         clock.lap(&DiffPhaseTimes::leaves);
 
-        // Pass 2: the histogram of |d| over [0, max]; zeros are not revisited
+        // Pass 2: the histogram of |d| over [0, max] from pass 1's difference leaves (float(d) where
+        // d != 0; zeros are not revisited); the grids are read again only at the rare voxels whose
+        // float difference leaves the bin open (Binner::fromFloat)
         const int bins = std::max(1, mOpt.histogramBins);
         const double maxAbs = total.d.maxAbs;
         const Binner bin(maxAbs, bins);
@@ -565,7 +589,7 @@ public:
             tbb::blocked_range<size_t>(0, nItems, 16), std::vector<uint64_t>(size_t(bins), 0),
             [&](const tbb::blocked_range<size_t>& range, std::vector<uint64_t> h) {
                 for (size_t i = range.begin(); i != range.end(); ++i) {
-                    if (mNonZero[i]) binItem(mItems[i], bin, h);
+                    if (mOut[i].diff) binLeaf(i, bin, h);
                 }
                 return h;
             },
@@ -578,6 +602,9 @@ public:
         }
         // the voxels of the union with d == 0 (never revisited); NaN differences are not binned
         hist[0] += total.d.n - total.nonZero;
+        if (!mGrids) {
+            for (Out& o : mOut) delete o.diff; // only the histogram wanted them
+        }
         clock.lap(&DiffPhaseTimes::histogram);
 
         if (mGrids) {
@@ -871,26 +898,24 @@ private:
             identical(*it.a.leaf, acc);
             return;
         }
-        Out* out = mGrids ? &mOut[i] : nullptr;
+        Out* out = &mOut[i];
         if (!it.a.leaf != !it.b.leaf && !(it.a.leaf ? it.b.on : it.a.on)) {
-            mNonZero[i] = oneSided(it, acc, out);
+            oneSided(it, acc, out);
             return;
         }
         if constexpr (kPlainScalar) {
             if (sameMask(it)) {
-                mNonZero[i] = sameTopology(it, acc, out);
+                sameTopology(it, acc, out);
                 return;
             }
         }
-        const uint64_t nonZeroBefore = acc.nonZero;
         for (Index n = 0; n < LeafT::SIZE; ++n) voxel(it, n, acc, out);
-        mNonZero[i] = acc.nonZero != nonZeroBefore;
     }
 
     /// A leaf facing an inactive tile (or nothing: the background) on the other side: its active
     /// voxels are onlyA (onlyB) by popcount, its mask is the output mask leaf; d, in offset
-    /// order, as voxel() gives it. @return whether some d != 0.
-    bool oneSided(const Item& it, Acc& acc, Out* out) const
+    /// order, as voxel() gives it.
+    void oneSided(const Item& it, Acc& acc, Out* out) const
     {
         const bool inA = it.a.leaf != nullptr;
         const LeafT& leaf = inA ? *it.a.leaf : *it.b.leaf;
@@ -899,7 +924,6 @@ private:
         const uint64_t count = mask.countOn();
         (inA ? acc.onlyA : acc.onlyB) += count;
         forEachOn(!mask, [&](Index n) { acc.inactiveDiffers += !sameValue(T(leaf.getValue(n)), tile); });
-        const uint64_t nonZeroBefore = acc.nonZero;
         forEachOn(mask, [&](Index n) {
             const T v = T(leaf.getValue(n));
             const D dv = inA ? D(toDiff(tile) - toDiff(v)) : D(toDiff(v) - toDiff(tile));
@@ -908,15 +932,14 @@ private:
             acc.value(valueOf(v));
             if (ad != 0.0) {
                 ++acc.nonZero;
-                if (out) leafFor(out->diff, it.origin)->setValueOn(n, diffValue(dv));
+                leafFor(out->diff, it.origin)->setValueOn(n, diffValue(dv));
             }
         });
-        if (out && count > 0) {
+        if (mGrids && count > 0) {
             MaskLeaf* m = new MaskLeaf(it.origin, false, false);
             m->setValueMask(mask);
             (inA ? out->onlyA : out->onlyB) = m;
         }
-        return acc.nonZero != nonZeroBefore;
     }
 
     /// A leaf pair equal in mask and values: every active voxel is in `both` with d = 0
@@ -977,8 +1000,8 @@ private:
 
     /// A leaf pair with equal value masks and scalar values: the per-voxel numbers in lanes
     /// (leafNums), then the sums in offset order. The same numbers as voxel() for every voxel
-    /// but for the order of the sums within the leaf. @return whether some d != 0.
-    bool sameTopology(const Item& it, Acc& acc, Out* out) const
+    /// but for the order of the sums within the leaf.
+    void sameTopology(const Item& it, Acc& acc, Out* out) const
     {
         constexpr Index N = LeafT::SIZE;
         const T* pa = it.a.leaf->buffer().data();
@@ -988,7 +1011,7 @@ private:
         leafNums(pa, pb, mask, mOpt.absTol, mOpt.relTol, mLevelSet ? mVoxel : -1.0, nums);
         acc.inactiveDiffers += nums.inactiveDiffers;
         const uint64_t count = mask.countOn();
-        if (count == 0) return false;
+        if (count == 0) return;
         acc.value(nums.lo);
         acc.value(nums.hi);
         acc.both += count;
@@ -1018,7 +1041,7 @@ private:
         acc.nonZero += nonZero;
         for (size_t t = 0; t < mOpt.thresholds.size(); ++t) {
             const double thr = mOpt.thresholds[t];
-            uint64_t above = 0; // ad is 0 where inactive (a threshold is >= 0: DiffGate checks it)
+            uint64_t above = 0; // ad is 0 where inactive (a threshold is >= 0: DiffGateOptions::gates checks it)
             for (Index n = 0; n < N; ++n) above += ad[n] > thr;
             acc.above[t] += above;
         }
@@ -1046,7 +1069,7 @@ private:
                 acc.surface.join(surface);
             }
         }
-        if (out && nonZero > 0) {
+        if (nonZero > 0) {
             FloatLeaf* leaf = new FloatLeaf(it.origin, 0.0f, false);
             float* o = leaf->buffer().data();
             if (nonZero == N) {
@@ -1057,12 +1080,11 @@ private:
             leaf->setValueMask(nums.nonZero);
             out->diff = leaf;
         }
-        if (out && !nums.differs.isOff()) {
+        if (mGrids && !nums.differs.isOff()) {
             MaskLeaf* leaf = new MaskLeaf(it.origin, false, false);
             leaf->setValueMask(nums.differs);
             out->differs = leaf;
         }
-        return nonZero > 0;
     }
 
     template<typename LeafOut>
@@ -1090,46 +1112,45 @@ private:
             ++acc.both;
             if (beyondTolerance(ad, va, vb)) {
                 ++acc.valueDiffers;
-                if (out) leafFor(out->differs, it.origin)->setValueOn(n);
+                if (mGrids) leafFor(out->differs, it.origin)->setValueOn(n);
             }
             bothExtras(acc, va, vb, dv, ad, 1, ijk);
         } else if (oa) {
             ++acc.onlyA;
-            if (out) leafFor(out->onlyA, it.origin)->setValueOn(n);
+            if (mGrids) leafFor(out->onlyA, it.origin)->setValueOn(n);
         } else {
             ++acc.onlyB;
-            if (out) leafFor(out->onlyB, it.origin)->setValueOn(n);
+            if (mGrids) leafFor(out->onlyB, it.origin)->setValueOn(n);
         }
         if (ad != 0.0) {
             ++acc.nonZero;
-            if (out) leafFor(out->diff, it.origin)->setValueOn(n, diffValue(dv));
+            leafFor(out->diff, it.origin)->setValueOn(n, diffValue(dv));
         }
     }
 
-    void binItem(const Item& it, const Binner& bin, std::vector<uint64_t>& h) const
+    /// Adds the voxels of item @a i's difference leaf (float(d) at the voxels with d != 0) to @a h:
+    /// each in the bin of its float value when that decides it, else (rarely) in the bin of |d|
+    /// recomputed from both sides; NaN differences are not binned
+    void binLeaf(size_t i, const Binner& bin, std::vector<uint64_t>& h) const
     {
-        if constexpr (kPlainScalar) {
-            if (sameMask(it)) {
-                const T* pa = it.a.leaf->buffer().data();
-                const T* pb = it.b.leaf->buffer().data();
-                const LeafMask& mask = it.a.leaf->getValueMask();
-                uint64_t* counts = h.data();
-                auto one = [&](Index n) {
-                    const double ad = std::abs(double(pb[n]) - double(pa[n]));
-                    if (ad > 0.0) ++counts[bin(ad)]; // neither 0 nor NaN
-                };
-                if (mask.isOn()) {
-                    for (Index n = 0; n < LeafT::SIZE; ++n) one(n);
-                } else {
-                    forEachOn(mask, one);
-                }
-                return;
+        const FloatLeaf& leaf = *mOut[i].diff;
+        const float* v = leaf.buffer().data();
+        uint64_t* counts = h.data();
+        auto one = [&](Index n) {
+            const float f = std::abs(v[n]);
+            if (std::isnan(f)) return;
+            int k;
+            if (!bin.fromFloat(f, k)) {
+                const Item& it = mItems[i];
+                k = bin(magnitude(toDiff(it.b.value(n)) - toDiff(it.a.value(n))));
             }
-        }
-        for (Index n = 0; n < LeafT::SIZE; ++n) {
-            if (!it.a.isOn(n) && !it.b.isOn(n)) continue;
-            const double ad = magnitude(toDiff(it.b.value(n)) - toDiff(it.a.value(n)));
-            if (ad != 0.0 && !std::isnan(ad)) ++h[size_t(bin(ad))];
+            ++counts[k];
+        };
+        const LeafMask& mask = leaf.getValueMask();
+        if (mask.isOn()) {
+            for (Index n = 0; n < LeafT::SIZE; ++n) one(n);
+        } else {
+            forEachOn(mask, one);
         }
     }
 
@@ -1142,7 +1163,6 @@ private:
     Acc mSerial;
     std::vector<Item> mItems;
     std::vector<Out> mOut;
-    std::vector<char> mNonZero;
     std::vector<std::pair<double, uint64_t>> mTileHist;
 };
 

@@ -24,7 +24,10 @@
 /// are compared as tiles; only the other leaves are compared voxel by voxel, by offset within
 /// the leaf (no accessor; float leaves with equal masks in SIMD lanes, the sums in offset order).
 /// The leaves run in parallel (TBB, deterministic reduction: the same inputs give the same
-/// numbers, bit for bit, whatever the thread count). Value range: NaN values never enter it; a
+/// numbers, bit for bit, whatever the thread count). Both grids are read once: the histogram's
+/// bins (which need the global max |d|) are found afterwards from the difference leaves' float
+/// values, and from both sides again only for a voxel whose float(|d|) equals the float of a bin
+/// start (rounding is monotone, so any other float decides the bin of the double |d|). Value range: NaN values never enter it; a
 /// zero minimum or maximum has the sign of the first such zero in walk order.
 #pragma once
 
@@ -43,7 +46,9 @@ struct DiffPhaseTimes
     double setup = 0.0;     ///< counts of active voxels and leaves, metadata, output grids created
     double walk = 0.0;      ///< the serial node walk (tiles compared, leaf pairs collected)
     double leaves = 0.0;    ///< pass 1: the leaf pairs in parallel (counts, moments, output leaves)
-    double histogram = 0.0; ///< pass 2: the histogram of |d| over the leaves with some d != 0
+    /// pass 2: the histogram of |d| from pass 1's difference leaves (the grids are not read again
+    /// but at voxels whose float difference does not decide the bin)
+    double histogram = 0.0;
     double assembly = 0.0;  ///< output leaves put into the mask and difference grids
     double total = 0.0;
 };
@@ -56,7 +61,9 @@ struct GridDiffOptions
     /// Voxels of the union with |d| > t are counted for each t (GridDiffResult::countAbove):
     /// the gates' fail and warn thresholds.
     std::vector<double> thresholds;
-    bool buildGrids = true;            ///< fill GridDiffGrids (mask and difference grids)
+    /// fill GridDiffGrids (mask and difference grids); without, the difference leaves are still
+    /// made (the histogram reads them) and freed before diffGrids returns
+    bool buildGrids = true;
     DiffPhaseTimes* phases = nullptr;  ///< when set, receives the phases' times (benchmarks)
 };
 
