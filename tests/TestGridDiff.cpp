@@ -480,13 +480,21 @@ GridDiffResult gateCounts(uint64_t total, uint64_t failing, uint64_t warning, do
     return r;
 }
 
-TEST(DiffGate, IdiffRules)
+vdbc::DiffGateOptions gateOptions(double fail, double warn, double failPercent, double warnPercent,
+                                  double hardFail = std::numeric_limits<double>::infinity())
 {
     vdbc::DiffGateOptions g;
-    g.fail = 0.1;
-    g.warn = 0.01;
-    g.failPercent = 5;
-    g.warnPercent = 0;
+    g.fail = fail;
+    g.warn = warn;
+    g.failPercent = failPercent;
+    g.warnPercent = warnPercent;
+    g.hardFail = hardFail;
+    return g;
+}
+
+TEST(DiffGate, IdiffRules)
+{
+    vdbc::DiffGateOptions g = gateOptions(0.1, 0.01, 5, 0);
     using vdbc::GateLevel;
     using vdbc::gateGrid;
     EXPECT_EQ(gateGrid(g.gates(), gateCounts(100, 5, 5, 0.5)).level, GateLevel::Warning); // 5 > 5 % of 100: no
@@ -501,11 +509,7 @@ TEST(DiffGate, IdiffRules)
 
 TEST(DiffGate, ReasonsNameTheOptionThatTripped)
 {
-    vdbc::DiffGateOptions g;
-    g.fail = 0.1;
-    g.warn = 0.01;
-    g.failPercent = 5;
-    g.hardFail = 0.4;
+    const vdbc::DiffGateOptions g = gateOptions(0.1, 0.01, 5, 0, 0.4);
     // the hard limit first, then the failure count, then the warning count
     EXPECT_EQ(vdbc::gateGrid(g.gates(), gateCounts(100, 6, 6, 0.5)).reason, "max |d| 0.5 > --hardfail 0.4");
     EXPECT_EQ(vdbc::gateGrid(g.gates(), gateCounts(100, 6, 6, 0.25)).reason,
@@ -518,11 +522,7 @@ TEST(DiffGate, ExactlyThePercentageDoesNotTrip)
 {
     // "more than P %": 29 of 100 voxels is 29 %, not more (29 / 100 * 100 rounds below 29 in
     // doubles; the rule compares 100 * count with P * total)
-    vdbc::DiffGateOptions g;
-    g.fail = 0.1;
-    g.warn = 0.1;
-    g.failPercent = 29;
-    g.warnPercent = 29;
+    vdbc::DiffGateOptions g = gateOptions(0.1, 0.1, 29, 29);
     EXPECT_EQ(vdbc::gateGrid(g.gates(), gateCounts(100, 29, 29, 0.5)).level, vdbc::GateLevel::Pass);
     EXPECT_EQ(vdbc::gateGrid(g.gates(), gateCounts(100, 30, 30, 0.5)).level, vdbc::GateLevel::Failure);
     g.failPercent = 58;

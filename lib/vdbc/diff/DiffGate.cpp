@@ -24,14 +24,8 @@ std::vector<Gate> DiffGateOptions::gates() const
     check("--failpercent", failPercent, 100.0);
     check("--warnpercent", warnPercent, 100.0);
     auto gate = [](GateLevel level, const char* option, double threshold, double percent, double hard) {
-        Gate g;
-        g.name = "|d|";
-        g.text = option;
-        g.level = level;
-        g.threshold = threshold;
-        g.percent = percent;
-        g.hard = hard;
-        return g;
+        // name, text, level, op, threshold, relative, percent, allowed, hard
+        return Gate{"|d|", option, level, GateOp::Above, threshold, 0.0, percent, 0, hard};
     };
     return {gate(GateLevel::Failure, "--fail", fail, failPercent, hardFail),
             gate(GateLevel::Warning, "--warn", warn, warnPercent, inf)};
@@ -63,12 +57,9 @@ GridGateOutcome gateGrid(const std::vector<Gate>& gates, const GridDiffResult& r
 
 const char* diffLevelName(GateLevel level)
 {
-    switch (level) {
-    case GateLevel::Pass: return "pass";
-    case GateLevel::Warning: return "warn";
-    case GateLevel::Failure: return "fail";
-    }
-    return "?";
+    static const char* const kNames[] = {"pass", "warn", "fail"}; // GateLevel's order
+    const int i = int(level);
+    return i >= 0 && i < 3 ? kNames[i] : "?";
 }
 
 } // namespace vdbc
