@@ -257,9 +257,6 @@ struct TransparentSpec
 {
     std::string spec;
     bool tfSkipped; ///< regular sampling with nearest/trilinear data or colour interpolation
-    /// also with the range metrics on: nearest/trilinear data interpolation
-    /// (SkipRequest::rangeOk)
-    bool rangeSkipped = false;
 };
 
 /// TF-transparent skipping (IntegratorSettings::valueRange false) changes nothing: every
@@ -325,38 +322,20 @@ void checkTransparentScene(const Scene& scene, const std::vector<TransparentSpec
                             EXPECT_EQ(on[0].image.channels.size() + 2, ref[0].image.channels.size()) << w;
                         }
                     }
-                    {
-                        // Every metric with skipping on (transparent values skipped where the
-                        // integrator keeps the range exact, SkipRequest::rangeOk): every
-                        // channel, the range too, equals the reference's
-                        RenderSettings m = s;
-                        m.skipEmpty = true;
-                        const auto aOn = makeSideIntegrator(vol, spec, cam, tf, m);
-                        EXPECT_EQ(aOn->acceleration().skipsTransparent, ts.rangeSkipped) << what;
-                        const auto on = renderSides({aOn.get()}, {"A"}, cam, m, nullptr);
-                        expectIdentical(on[0].image, ref[0].image, what + " (every metric, skipping)");
-                    }
                     if (proj != Projection::Orthographic || dir != Direction::FrontToBack || stop != 1.0) {
                         continue;
                     }
-                    // Does skipping engage? With the range on (zeros only, or transparent
-                    // values where rangeSkipped) against TF-transparent skipping (valueRange
-                    // off), and no skipping at all
+                    // Does skipping engage? Zero-skipping only (valueRange on) against
+                    // TF-transparent skipping (valueRange off), and no skipping at all
                     RenderSettings m = s;
                     m.skipEmpty = true;
-                    const GapUse withRange = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
+                    const GapUse zerosOnly = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
                     m.metrics = noRange;
                     const GapUse transparent = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
                     m.skipEmpty = false;
                     const GapUse none = gapUse(*makeSideIntegrator(vol, spec, cam, tf, m), cam);
                     EXPECT_EQ(none.gapFraction, 0.0) << what;
-                    if (ts.rangeSkipped) {
-                        EXPECT_GT(withRange.transparentRays, 0) << what;
-                        EXPECT_EQ(withRange.gapFraction, transparent.gapFraction) << what;
-                        continue;
-                    }
-                    EXPECT_EQ(withRange.transparentRays, 0) << what;
-                    const GapUse& zerosOnly = withRange;
+                    EXPECT_EQ(zerosOnly.transparentRays, 0) << what;
                     if (ts.tfSkipped) {
                         EXPECT_GT(transparent.transparentRays, 0) << what;
                         EXPECT_EQ(transparent.zeroRays, 0) << what;
@@ -374,9 +353,9 @@ void checkTransparentScene(const Scene& scene, const std::vector<TransparentSpec
 }
 
 const std::vector<TransparentSpec> kTransparentSpecs = {
-    {"regular", true, true},
-    {"regular:step=1", true, true},
-    {"regular:step=0.3,recon=nearest", true, true},
+    {"regular", true},
+    {"regular:step=1", true},
+    {"regular:step=0.3,recon=nearest", true},
     {"regular:value=color", true},
     {"regular:recon=cubic,value=color", true},
     // Data interpolation that can overshoot the voxels' range: not TF-skipped, still identical
@@ -469,7 +448,7 @@ TEST(Skipping, TransparentValuesOnAnisotropicCtHeadAreBitIdentical)
     // Non-uniform voxels (index-space skipping, as for uniform ones): the same output, and
     // the transparent values are skipped
     checkTransparentScene({"volumes/headsq_quarter_64x64x93_uint16le.nhdr", Vec3d(0.2, 1.0, -0.3)},
-                          {{"regular", true, true}, {"regular:value=color", true}, {"regular:recon=quadratic", false}},
+                          {{"regular", true}, {"regular:value=color", true}, {"regular:recon=quadratic", false}},
                           false);
 }
 
@@ -532,16 +511,6 @@ TEST(Skipping, TransparentValuesNextToHugeInactiveValuesAreBitIdentical)
         // The reference sees the opaque overshoot
         EXPECT_GT(a[0].image.find("A.A")->data[0], 0.0f) << spec;
         expectIdentical(b[0].image, a[0].image, std::string("huge inactive values ") + spec);
-        // Every metric (the range too, whose skipped samples are bounded by -1e7 and 0.8)
-        RenderSettings all = s;
-        all.metrics = MetricSelection::all();
-        all.skipEmpty = false;
-        const auto allOff = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, all);
-        const auto c = renderSides({allOff.get()}, {"A"}, cam, all, nullptr);
-        all.skipEmpty = true;
-        const auto allOn = makeSideIntegrator(vol, parseAlgorithmSpec(spec), cam, tf, all);
-        const auto d = renderSides({allOn.get()}, {"A"}, cam, all, nullptr);
-        expectIdentical(d[0].image, c[0].image, std::string("huge inactive values, every metric ") + spec);
     }
 }
 

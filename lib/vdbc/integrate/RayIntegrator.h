@@ -38,7 +38,6 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <optional>
 #include <type_traits>
 #include <vector>
 
@@ -406,93 +405,17 @@ private:
     bool mInLeaves = true; ///< the last batch read one by one ended in a leaf of the tree
 };
 
-/// The transparent samples of a ray skipped in gaps of transparent values (marchRegular)
-/// with the range metrics on: runs of samples k = kFirst .. kLast at ray times base + k dt,
-/// whose values lie in [GapList::sampleLo, sampleHi]. A run is dropped when the ray's value
-/// range already holds those bounds (its values cannot change it); the others are read, their
-/// data values only, at the end of the ray (finish()), until the range holds the bounds.
-/// Where such gaps exist every sample value is finite and none is -0 (IntegratorImpl.h,
-/// transparentValues(true)), so the order in which values enter the range cannot change it:
-/// it is exactly the range of every sample taken.
-template<class EvaluatorT, class AccT>
-class SkippedRuns
-{
-public:
-    SkippedRuns(const SampleSource<EvaluatorT, AccT>& src, ValueRange& range)
-        : mSrc(src), mRange(range), mLo(src.gaps->sampleLo()), mHi(src.gaps->sampleHi())
-    {
-    }
-    VDBC_ALWAYS_INLINE void add(uint64_t kFirst, uint64_t kLast, double base, double dt)
-    {
-        if (holds()) return;
-        const Run run{kFirst, kLast, base, dt};
-        if (mCount == kMaxRuns) {
-            read(run); // (a full list: this run now)
-            return;
-        }
-        mRuns[mCount++] = run;
-    }
-    void finish()
-    {
-        for (int i = 0; i < mCount && !holds(); ++i) read(mRuns[i]);
-        mCount = 0;
-    }
-
-private:
-    struct Run
-    {
-        uint64_t kFirst, kLast;
-        double base, dt;
-    };
-    static constexpr int kMaxRuns = 16;
-    bool holds() { return mRange.lo() <= mLo && mRange.hi() >= mHi; }
-    /// The values of run @a r into the range, eight at a time (in SIMD where the
-    /// reconstruction's sample8 runs, else one by one: the same values), until it holds the
-    /// bounds
-    void read(const Run& r)
-    {
-        using Recon = typename EvaluatorT::Recon;
-        double ts[8];
-        float vs[8];
-        for (uint64_t k = r.kFirst; k <= r.kLast; k += 8) {
-            const int n = int(std::min(uint64_t(8), r.kLast - k + 1));
-            bool simd = false;
-            if constexpr (Recon::kBatch8) {
-                simd = Recon::sample8(mSrc.acc, mSrc.ray.eye, mSrc.ray.dir, r.base, k, r.dt, n,
-                                      r.kLast, ts, vs);
-            }
-            if (!simd) {
-                for (int j = 0; j < n; ++j) {
-                    vs[j] = Recon::sample(mSrc.acc, mSrc.ray.pos(r.base + double(k + uint64_t(j)) * r.dt));
-                }
-            }
-            mRange.add(vs, n);
-            if (holds()) return;
-        }
-    }
-    const SampleSource<EvaluatorT, AccT>& mSrc;
-    ValueRange& mRange;
-    float mLo, mHi;
-    int mCount = 0;
-    Run mRuns[kMaxRuns];
-};
-
 /// Front to back, regular sampling (SamplingT::kRegular): the runs of marchSpans. A tree run
 /// goes through RegularBatches. A gap run's first sample closes the previous segment; if it
 /// is transparent, the rest add nothing but their count (RayAccumulator::addTransparentRun)
-/// and only the last is evaluated (its colour enters the next segment); with the range
-/// metrics, in a gap of transparent values, the others' values go to SkippedRuns. The exit
-/// sample is evaluated where it lies (tree, or zeros in a gap of zeros).
+/// and only the last is evaluated (its colour enters the next segment). The exit sample is
+/// evaluated where it lies (tree, or zeros in a gap of zeros).
 template<class SamplingT, class EvaluatorT, class AccT>
 VDBC_ALWAYS_INLINE void marchRegular(const SampleSource<EvaluatorT, AccT>& src, double t0,
                                      double t1, const SamplingT& sampling,
                                      const IntegratorSettings& s, FrontToBackSink& sink)
 {
     RegularBatches<EvaluatorT, AccT> batches(src.ray, src.acc, src.classify, s.simd);
-    // (Only kConvex data reconstructions skip transparent values with the range on:
-    // IntegratorImpl.h, kRangeOk)
-    std::optional<SkippedRuns<EvaluatorT, AccT>> skipped;
-    if (s.valueRange && src.gaps && !src.gaps->zeros()) skipped.emplace(src, sink.range);
     auto treeRun = [&](uint64_t kFirst, uint64_t kLast, double base, double dt) {
         return batches.run(kFirst, kLast, base, dt, sink);
     };
@@ -506,10 +429,6 @@ VDBC_ALWAYS_INLINE void marchRegular(const SampleSource<EvaluatorT, AccT>& src, 
         if (c.a == 0.0f && !sink.record) {
             const double tLast = base + double(kLast) * dt;
             src.evaluateInGap(tLast, v, c);
-            if (skipped) {
-                sink.range.add(v);
-                if (kLast > kFirst + 1) skipped->add(kFirst + 1, kLast - 1, base, dt);
-            }
             sink.accum.addTransparentRun(uint32_t(kLast - kFirst), tLast, c);
             return true;
         }
@@ -527,7 +446,6 @@ VDBC_ALWAYS_INLINE void marchRegular(const SampleSource<EvaluatorT, AccT>& src, 
         return sink.take(t, v, c);
     };
     sampling.marchSpans(src.ray, t0, t1, src.gaps, src.gapTol, treeRun, gapRun, visitExit);
-    if (skipped) skipped->finish();
 }
 
 /// Back to front: the whole ray [t0, t1] is sampled into @a buffer first; the image is still

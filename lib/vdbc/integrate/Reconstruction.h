@@ -393,13 +393,6 @@ struct ReconstructionTraits
     /// sample whose voxels are all transparent is transparent, and regular sampling may skip
     /// values the transfer function makes transparent.
     static constexpr bool kConvex = false;
-    /// Keeps the sign: where every voxel the stencil reads is >= 0 the value is >= 0, and
-    /// where no voxel is -0 the value is not -0 (nearest: a voxel; trilinear: each lerp
-    /// a + float((b - a) w), w in [0, 1], lies between 0 and max(a, b) when a, b >= 0, since
-    /// |float(b - a)| <= a where b < a, and an exact cancellation rounds to +0). With kConvex,
-    /// the value range of a ray may then skip samples whose values are bounded
-    /// (IntegratorImpl.h, transparentValues).
-    static constexpr bool kKeepsSign = false;
     /// Reads only voxels of the cell floor(p) + {0, 1}^3, computed from p as given (no
     /// snapping): skipping without the margin may then be exact (SkipStructure::marginFreeExact).
     static constexpr bool kReadsCellOnly = false;
@@ -430,7 +423,6 @@ struct NearestRecon : ReconstructionTraits
     static const char* name() { return "nearest"; }
     static constexpr int kReach = 1; ///< round(p) is floor(p) or floor(p) + 1
     static constexpr bool kConvex = true;
-    static constexpr bool kKeepsSign = true;
     static constexpr bool kReadsCellOnly = true;
     /// tools::PointSampler::sample: the voxel nearest @a isPos, halves rounded away from zero
     template<class AccT>
@@ -455,7 +447,6 @@ struct TrilinearRecon : ReconstructionTraits
     static const char* name() { return "trilinear"; }
     static constexpr int kReach = 1;
     static constexpr bool kConvex = true;
-    static constexpr bool kKeepsSign = true;
     static constexpr bool kReadsCellOnly = true;
     static constexpr bool kCellStencil = true;
     static constexpr bool kBatch8 = true;

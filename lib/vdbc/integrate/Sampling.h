@@ -101,15 +101,6 @@ public:
     /// transparent, which must still be read where a sample's value or colour is needed).
     void setZeros(bool zeros) { mZeros = zeros; }
     bool zeros() const { return mZeros; }
-    /// Gaps of transparent values: every sample value read in them lies in [lo, hi]
-    /// (-inf, inf: unknown)
-    void setSampleBounds(float lo, float hi)
-    {
-        mSampleLo = lo;
-        mSampleHi = hi;
-    }
-    float sampleLo() const { return mSampleLo; }
-    float sampleHi() const { return mSampleHi; }
     /// Add the next span [a, b] (increasing); overlapping or touching spans merge.
     void addSpan(double a, double b)
     {
@@ -140,8 +131,6 @@ private:
     std::vector<std::pair<double, double>> mSpans;
     size_t mNext = 0;
     bool mZeros = true;
-    float mSampleLo = -std::numeric_limits<float>::infinity();
-    float mSampleHi = std::numeric_limits<float>::infinity();
 };
 
 /// Samples at t0 + k * dt for k = 0, 1, ... while inside [t0, t1], plus t1 itself; a regular

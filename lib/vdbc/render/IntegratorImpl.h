@@ -65,11 +65,6 @@ struct SkipValues
 {
     bool zeros = true;   ///< the set {0}; otherwise [lo, hi]
     float lo = 0.0f, hi = 0.0f;
-    /// [lo, hi] only: bounds of the value of any sample read in a gap (GapList::sampleLo,
-    /// sampleHi), for the value range of rays that skip such samples (RayIntegrator.h,
-    /// detail::SkippedRuns)
-    float sampleLo = -std::numeric_limits<float>::infinity();
-    float sampleHi = std::numeric_limits<float>::infinity();
     bool contains(float v) const { return zeros ? v == 0.0f : (lo <= v && v <= hi); }
 };
 
@@ -300,10 +295,6 @@ public:
         /// (SamplingTraits kRegular) with a reconstruction of kReadsCellOnly
         /// (SkipStructure::marginFreeExact)
         bool marginFreeOk = false;
-        /// it keeps the per-ray value range exact over the transparent samples it skips
-        /// (regular sampling of data values with a kKeepsSign reconstruction: RayIntegrator.h,
-        /// detail::SkippedRuns), so it may skip them with the range metrics on
-        bool rangeOk = false;
     };
 
     /// Builds the voxel copy (or takes @a shared) and, with @a skip, the skipping structure.
@@ -398,11 +389,9 @@ public:
         // uniform voxels; BlockOccupancy works in index space, whatever the voxels' shape
         if (!mVolume.grid->hasUniformVoxels() && !BlockOccupancy::fits(mVolume.isBBox)) return;
         std::optional<SkipValues> skip;
-        // Transparent values: when no metric needs the values themselves, or when the
-        // integrator keeps the per-ray minimum and maximum exact over the samples it skips
-        // (SkipRequest::rangeOk; transparentValues(true) then also bounds their values)
-        const bool range = settings.integrator.valueRange;
-        if (request.transparentOk && (!range || request.rangeOk)) skip = transparentValues(range);
+        // Transparent values: only when no metric needs the values themselves (the per-ray
+        // minimum and maximum are over every sample, and skipped samples are not read)
+        if (request.transparentOk && !settings.integrator.valueRange) skip = transparentValues();
         // The skippable set must hold the background (the value of everything outside the
         // tree's leaves and tiles); when the transparent interval, shrunk by its margin, does
         // not (a TF transparent only at the background's value itself), skip the zeros
@@ -437,85 +426,49 @@ public:
         if (mSkip->coversAll(mVolume.isBBox)) mSkip.reset();
     }
 
-    /// What every value a stencil can read holds (every leaf value, active or not, every tile
-    /// and the background; Volume::minValue/maxValue see only the active voxels of the
-    /// domain): the largest magnitude (infinite if any value is not finite), the smallest and
-    /// largest value, and whether any is -0.
-    struct ValueScan
+    /// The largest magnitude of any value a stencil can read: every leaf value, active or
+    /// not, every tile and the background (Volume::minValue/maxValue see only the active
+    /// voxels of the domain). Infinite if any value is not finite.
+    float largestMagnitude() const
     {
-        float magnitude = 0.0f;
-        float lo = std::numeric_limits<float>::infinity();
-        float hi = -std::numeric_limits<float>::infinity();
-        bool negativeZero = false;
-        void fold(const ValueScan& o)
-        {
-            magnitude = o.magnitude > magnitude || o.magnitude != o.magnitude
-                            ? (o.magnitude == o.magnitude ? o.magnitude
-                                                          : std::numeric_limits<float>::infinity())
-                            : magnitude;
-            lo = std::min(lo, o.lo);
-            hi = std::max(hi, o.hi);
-            negativeZero = negativeZero || o.negativeZero;
-        }
-        void add(float v)
-        {
+        // (tools::minMax sees active values only.) A NaN counts as infinite. Each leaf's
+        // largest magnitude is found on every core, into its own slot, then the slots are
+        // folded in order (the same result whatever the schedule)
+        auto fold = [](float m, float v) {
             const float a = std::abs(v);
-            magnitude = a > magnitude ? a : (a == a ? magnitude : std::numeric_limits<float>::infinity());
-            lo = std::min(lo, v);
-            hi = std::max(hi, v);
-            negativeZero = negativeZero || (v == 0.0f && std::signbit(v));
-        }
-    };
-    ValueScan valueScan() const
-    {
-        // (tools::minMax sees active values only.) Each leaf is scanned on every core, into
-        // its own slot, then the slots are folded in order (the same result whatever the
-        // schedule)
+            return a > m ? a : (a == a ? m : std::numeric_limits<float>::infinity());
+        };
         const openvdb::FloatTree& tree = mVolume.grid->tree();
-        ValueScan m;
-        m.add(tree.background());
+        float m = fold(0.0f, tree.background());
         std::vector<const openvdb::FloatTree::LeafNodeType*> leaves;
         leaves.reserve(tree.leafCount());
         tree.getNodes(leaves);
-        std::vector<ValueScan> perLeaf(leaves.size());
+        std::vector<float> perLeaf(leaves.size());
         tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64),
                           [&](const tbb::blocked_range<size_t>& r) {
             for (size_t n = r.begin(); n != r.end(); ++n) {
-                // In loops the compiler vectorises
+                // In a loop the compiler vectorises
                 const float* v = leaves[n]->buffer().data();
-                float mx = 0.0f, lo = v[0], hi = v[0];
-                int nan = 0, negZero = 0;
+                float mx = 0.0f;
+                int nan = 0;
                 for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
                     const float a = std::fabs(v[i]);
                     mx = a > mx ? a : mx;
                     nan |= int(a != a);
-                    lo = v[i] < lo ? v[i] : lo;
-                    hi = v[i] > hi ? v[i] : hi;
-                    negZero |= int(v[i] == 0.0f) & int(std::signbit(v[i]));
                 }
-                ValueScan& s = perLeaf[n];
-                s.magnitude = nan ? std::numeric_limits<float>::quiet_NaN() : mx;
-                s.lo = lo;
-                s.hi = hi;
-                s.negativeZero = negZero != 0;
+                perLeaf[n] = nan ? std::numeric_limits<float>::quiet_NaN() : mx;
             }
         });
-        for (const ValueScan& v : perLeaf) m.fold(v);
+        for (const float v : perLeaf) m = fold(m, v);
         // Tiles of the background's value are folded with it
-        forEachNonBackgroundTile(tree, [&](const openvdb::CoordBBox&, float v) { m.add(v); });
+        forEachNonBackgroundTile(tree, [&](const openvdb::CoordBBox&, float v) { m = fold(m, v); });
         return m;
     }
 
     /// The data values around the background that the transfer function makes transparent,
     /// [lo, hi] in value space, shrunk by a margin for the rounding of trilinear
-    /// interpolation; nullopt if there are none beyond 0 itself. With @a forRange, also the
-    /// bounds of any sample value read in a gap (SkipValues::sampleLo, sampleHi): a sample of
-    /// a kConvex reconstruction lies within [lo, hi] and the values the volume holds, widened
-    /// by 64 eps of the largest magnitude; of a kKeepsSign one, at or above +0 when no value
-    /// is below 0. Nullopt with @a forRange when a value is -0 or of a magnitude above a
-    /// quarter of the largest float (then a sample could be -0 or NaN, and the order in which
-    /// values enter a ray's minimum and maximum would matter).
-    std::optional<SkipValues> transparentValues(bool forRange = false) const
+    /// interpolation; nullopt if there are none beyond 0 itself.
+    std::optional<SkipValues> transparentValues() const
     {
         const float bg = mVolume.grid->background();
         const auto run = mClassify.tf->transparentRun(mClassify.normalise(bg));
@@ -525,15 +478,8 @@ public:
         // times, by at most half an ulp of a value no larger than the largest magnitude M the
         // cell holds: the sample lies within ~10 eps M of its voxels' range. The margin is
         // 16 eps (1 + (M + |lo|) / range), in u, with M over every value the tree holds.
-        const ValueScan scan = valueScan();
-        const float scale = std::max(std::abs(mClassify.lo), scan.magnitude);
+        const float scale = std::max(std::abs(mClassify.lo), largestMagnitude());
         if (!std::isfinite(scale)) return std::nullopt;
-        // (Below a quarter of the largest float, no difference b - a of a lerp overflows: no
-        // sample is NaN)
-        if (forRange && (scan.negativeZero ||
-                         !(scan.magnitude <= 0.25f * std::numeric_limits<float>::max()))) {
-            return std::nullopt;
-        }
         const float margin =
             16.0f * std::numeric_limits<float>::epsilon() * (1.0f + scale * mClassify.invRange);
         const float uA = run->first + margin, uB = run->second - margin;
@@ -547,14 +493,7 @@ public:
         while (std::isfinite(lo) && mClassify.normalise(lo) < uA) lo = std::nextafter(lo, hi);
         while (std::isfinite(hi) && mClassify.normalise(hi) > uB) hi = std::nextafter(hi, lo);
         if (!(lo < hi)) return std::nullopt;
-        SkipValues values{false, lo, hi};
-        if (forRange) {
-            const float widen = 64.0f * std::numeric_limits<float>::epsilon() * scan.magnitude;
-            values.sampleLo = std::max(lo, scan.lo) - widen;
-            if (scan.lo >= 0.0f) values.sampleLo = std::max(values.sampleLo, 0.0f);
-            values.sampleHi = std::min(hi, scan.hi) + widen;
-        }
-        return values;
+        return SkipValues{false, lo, hi};
     }
 
     /// The ray's gaps in [t0, t1], or null without skipping.
@@ -593,7 +532,6 @@ public:
         }
         gaps->clear();
         gaps->setZeros(mSkip->values.zeros);
-        gaps->setSampleBounds(mSkip->values.sampleLo, mSkip->values.sampleHi);
         mSkip->findSpans(ray, t0, t1, task.intersector.get(), *gaps);
         return gaps;
     }
@@ -666,7 +604,7 @@ public:
                     const RenderSettings& settings, const SharedBricks& shared,
                     const SamplingT& sampling)
         : IntegratorBase(volume, camera, tf, settings, shared,
-                         SkipRequest{Recon::kReach, kTransparentOk, kMarginFreeOk, kRangeOk})
+                         SkipRequest{Recon::kReach, kTransparentOk, kMarginFreeOk})
         , mSampling(sampling)
     {
     }
@@ -717,12 +655,6 @@ private:
     /// sampling (positions eye + dir t, RegularSampling::marchSpans) with a reconstruction
     /// that reads only the cell floor(p) + {0, 1}^3
     static constexpr bool kMarginFreeOk = SamplingT::kRegular && Recon::kReadsCellOnly;
-
-    /// Transparent values can be skipped with the range metrics on (SkipRequest::rangeOk):
-    /// regular sampling of data values with a reconstruction whose sample values are bounded
-    /// as transparentValues(true) states (kConvex and kKeepsSign)
-    static constexpr bool kRangeOk = kTransparentOk && EvaluatorT::kMode == ValueMode::Data &&
-                                     Recon::kConvex && Recon::kKeepsSign;
 
     SamplingT mSampling;
 };
