@@ -707,6 +707,46 @@ TEST(Cli, ThreadsBoundEveryStageOfTheJob)
     EXPECT_EQ(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism), before);
 }
 
+TEST(Cli, WritersAtOnceWriteTheFilesOfWritingThemInTurn)
+{
+    // writeOutputs writes compare.exr, metrics.vdb and the pictures at once on two threads
+    // (the EXR on OpenEXR's workers); on one thread its tasks run in turn, the EXR's blocks
+    // compressed one after the other. Every file has the same bytes (metrics.vdb but for its
+    // random UUID in the first 64 bytes), and the files are listed in the same order
+    auto run = [&](const std::string& out, int threads) {
+        vdbc::Job job;
+        job.mode = vdbc::JobMode::Compare;
+        job.pathA = std::string(VDBC_SOURCE_DIR) + "/" + kHipip;
+        job.specA = vdbc::parseAlgorithmSpec("regular:step=0.5");
+        job.specB = vdbc::parseAlgorithmSpec("cellface");
+        job.camera.width = 40;
+        job.camera.height = 32;
+        job.camera.viewDir = openvdb::Vec3d(1.0, 0.6, -0.8);
+        job.outputs.commandLine = "vdb_compare compare (the same text for both runs)";
+        job.outDir = out;
+        job.render.threads = threads;
+        return vdbc::runJob(job);
+    };
+    TempDir dir;
+    const vdbc::Report one = run(dir.file("one"), 1), two = run(dir.file("two"), 2);
+    EXPECT_EQ(one.files, two.files);
+    size_t compared = 0;
+    for (const std::string& f : one.files) {
+        // (the summary and the report, which embeds it, name the thread count)
+        if (f == "summary.json" || f == "report.html") continue;
+        const std::string a = readFile(dir.file("one") + "/" + f), b = readFile(dir.file("two") + "/" + f);
+        ASSERT_EQ(a.size(), b.size()) << f;
+        ASSERT_GT(a.size(), 64u) << f;
+        const size_t from = f == "metrics.vdb" ? 64 : 0;
+        EXPECT_TRUE(a.compare(from, std::string::npos, b, from, std::string::npos) == 0) << f;
+        ++compared;
+    }
+    // compare.exr, metrics.vdb and the pictures (two colour images, at least one panel each)
+    EXPECT_GT(compared, 10u);
+    EXPECT_NE(std::find(one.files.begin(), one.files.end(), "compare.exr"), one.files.end());
+    EXPECT_NE(std::find(one.files.begin(), one.files.end(), "metrics.vdb"), one.files.end());
+}
+
 // --no-exr, --no-vdb, --no-previews leave their files out (summary.json lists what was
 // written) without changing any other file; --exr-compression none stores the same floats
 TEST(Cli, OutputFilesCanBeLeftOutAndUncompressedExrHoldsTheSamePixels)

@@ -17,6 +17,7 @@
 #include <OpenEXR/ImfMatrixAttribute.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStringAttribute.h>
+#include <OpenEXR/ImfThreading.h>
 #include <Imath/half.h>
 
 
@@ -109,6 +110,11 @@ void writeExrFile(const std::string& path, const Image& image, const ExrOptions&
     try {
         const int threads = options.threads > 0 ? options.threads
                                                 : int(std::max(1u, std::thread::hardware_concurrency()));
+        // The file's blocks of scanlines are compressed on the workers of OpenEXR's global
+        // thread pool, which has none until the process gives it some: it is grown to
+        // `threads` (never shrunk, so that a file another thread writes keeps its workers).
+        // The bytes written do not depend on the number of workers.
+        if (threads > 1 && Imf::globalThreadCount() < threads) Imf::setGlobalThreadCount(threads);
         Imf::OutputFile file(tmp.path().c_str(), header, threads > 1 ? threads : 0);
         file.setFrameBuffer(frameBuffer);
         file.writePixels(image.height);

@@ -9,6 +9,8 @@
 #include "vdbc/io/Preview.h"
 #include "vdbc/pipeline/ResultFiles.h"
 
+#include <tbb/task_group.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -154,9 +156,10 @@ void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statis
         for (Channel& c : img->channels) all.channels.push_back(std::move(c));
         img->channels.clear();
     }
-    // The EXR, then metrics.vdb, each on the TBB workers (the EXR's blocks of scanlines
-    // compressed in parallel, the grids serialised a few at a time), one after the other: the
-    // peak memory of one writer at a time
+    // The EXR, metrics.vdb and the pictures are independent files, written at once: the EXR's
+    // blocks of scanlines compressed on OpenEXR's workers, the grids and the pictures on the
+    // TBB workers. Each file's bytes are those of writing them one after the other (as with
+    // --threads 1, where the tasks run in turn); report.files lists them in that order
     const fs::path exrPath = out / (compare ? "compare.exr" : "render.exr");
     const fs::path vdbPath = out / "metrics.vdb";
     openvdb::GridPtrVec grids;
@@ -167,21 +170,30 @@ void writeOutputs(const Job& job, const Scene& scene, Rendered& rendered, Statis
         for (const auto& kv : attrs) meta.insertMeta(kv.first, openvdb::StringMetadata(kv.second));
     }
     const Logger log{job};
+    tbb::task_group writers;
     if (job.writeExrFile) {
         log.stage("writing " + exrPath.filename().string());
-        writeResultExr(exrPath.string(), all, compare, scene.camera, attrs, job.outputs,
-                       scene.settings.threads, job.exrCompression);
-        record(exrPath);
+        writers.run([&] {
+            writeResultExr(exrPath.string(), all, compare, scene.camera, attrs, job.outputs,
+                           scene.settings.threads, job.exrCompression);
+        });
     }
     if (job.writeVdbFile) {
         log.stage("writing metrics.vdb");
-        writeVdb(vdbPath.string(), grids, meta);
-        record(vdbPath);
+        writers.run([&] { writeVdb(vdbPath.string(), grids, meta); });
     }
+    std::vector<fs::path> pictures;
     if (job.writePreviews) {
         log.stage("writing previews");
-        writePreviews(job, scene, rendered, stats, all, record);
+        writers.run([&] {
+            writePreviews(job, scene, rendered, stats, all,
+                          [&](const fs::path& p) { pictures.push_back(p); });
+        });
     }
+    writers.wait();
+    if (job.writeExrFile) record(exrPath);
+    if (job.writeVdbFile) record(vdbPath);
+    for (const fs::path& p : pictures) record(p);
 
     // Extra files (the tool's run.ini)
     for (const auto& kv : job.extraFiles) {
