@@ -33,6 +33,18 @@ seed fuzz_raw fuzz/seeds/raw/*
 seed fuzz_tf fuzz/seeds/tf/*
 seed fuzz_specs fuzz/seeds/specs/*
 seed fuzz_config fuzz/seeds/config/*
+# fuzz_specs also from the documentation: every algorithm spec written in `...` in README.md and
+# docs/*.md, each with a metric list and a vector-metric list of the docs (in turn), one file each
+algos='regular|cellface|texture|shearwarp|projection|splat|ref|preint|adaptive'
+mapfile -t specs < <(grep -ohE '`[^` ]+`' README.md docs/*.md | tr -d '`' | tr ';' '\n' |
+                     grep -E "^($algos)(:[a-z]+=[^ ]*)*$" | sort -u)
+mapfile -t groups < <(grep -ohE -- '--metrics [a-z,]+' README.md docs/*.md | cut -c11- | sort -u)
+mapfile -t vectors < <(grep -ohE '`(dot|corr):[^` ]+`' README.md docs/*.md | tr -d '`' | sort -u)
+groups+=(all image samples,range,span,tau)
+for i in "${!specs[@]}"; do
+    printf '%s\n%s\n%s' "${specs[$i]}" "${groups[$((i % ${#groups[@]}))]}" \
+        "${vectors[$((i % ${#vectors[@]}))]}" > "$build/corpus/fuzz_specs/docs_$i.txt"
+done
 seed fuzz_vdb volumes/cube_4x4x4.vdb volumes/marschner_lobb_41.vdb
 
 mkdir -p "$build/crashes"

@@ -85,6 +85,7 @@ set(VDBC_RENDER_SOURCES
   vdbc/render/DispatchSlices.cpp
   vdbc/render/IntegratorImpl.h
   vdbc/render/Render.cpp
+  vdbc/render/MetricSelection.cpp
   vdbc/render/WorkLimits.cpp
   vdbc/render/WorkLimits.h
   vdbc/render/Render.h
