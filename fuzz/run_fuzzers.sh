@@ -54,11 +54,13 @@ status=0
 for t in "${targets[@]}"; do
     maxlen=65536
     [ "$t" = fuzz_vdb ] && maxlen=262144
+    dict=()
+    [ -f "fuzz/$t.dict" ] && dict=(-dict="fuzz/$t.dict") # the grammar's words, when the target has them
     limit=(-max_total_time="$secs")
     [ -n "${FUZZ_RUNS:-}" ] && limit=(-runs="$FUZZ_RUNS" -max_total_time="$secs")
     log="$build/$t.log"
     start=$(date +%s)
-    if "$build/fuzz/$t" "$build/corpus/$t" "${limit[@]}" -max_len=$maxlen -timeout=20 \
+    if "$build/fuzz/$t" "$build/corpus/$t" "${limit[@]}" "${dict[@]}" -max_len=$maxlen -timeout=20 \
         -rss_limit_mb=2048 -artifact_prefix="$build/crashes/$t-" -print_final_stats=1 > "$log" 2>&1; then
         result=clean
     else
