@@ -402,6 +402,36 @@ TEST(Hostile, OnlyRegularFilesAreRead)
 // ------------------------------------------------------------------------------------------------
 // 8. Messages that name the real problem
 
+// A value holding one of boost.program_options' message placeholders (%value%, %option%)
+// made the message of its parse error loop for ever (fuzz_config's finding,
+// fuzz/findings/): refused at once on the command line and in a --config file; frame
+// patterns and percentages are not placeholders. (timeout: a hang fails instead of stalling)
+TEST(Hostile, OptionValuesHoldingMessagePlaceholdersAreRefusedAtOnce)
+{
+    TempDir dir;
+    const std::string vol = "volumes/hipip_ironProt_64x64x64_uint8.nhdr";
+    const std::string limit = "VDBC_TEST=1 timeout 30";
+    auto r = vdbc::test::runTool("render " + vol + " --threads '%value%' -o '" + dir.file("o") + "'", limit);
+    EXPECT_EQ(r.exitCode, 3) << r.output;
+    EXPECT_NE(r.output.find("holds '%value%'"), std::string::npos) << r.output;
+    r = vdbc::test::runTool("render " + vol + " --config fuzz/findings/config_threads_percent_value.ini -o '" +
+                            dir.file("o") + "'", limit);
+    EXPECT_EQ(r.exitCode, 3) << r.output;
+    EXPECT_NE(r.output.find("config_threads_percent_value.ini:1: '%value%' holds '%value%'"), std::string::npos) << r.output;
+    r = vdbc::test::runTool("render " + vol + " --config fuzz/findings/fuzz_config-timeout-673ec651 -o '" +
+                            dir.file("o") + "'", limit);
+    EXPECT_EQ(r.exitCode, 3) << r.output;
+    r = vdbc::test::runTool("render " + vol + " --tf '%option%x' -o '" + dir.file("o") + "'", limit);
+    EXPECT_EQ(r.exitCode, 3) << r.output;
+    // Not placeholders: a printf frame pattern, a gate's percentage
+    r = vdbc::test::runTool("compare '" + dir.file("v.%04d.nhdr") + "' --b cellface --frames 1 -o '" +
+                            dir.file("o") + "'", limit);
+    EXPECT_EQ(r.exitCode, 4) << r.output; // no such frame: an input error, not a usage one
+    r = vdbc::test::runTool("compare " + vol + " --b cellface --res 8x8 --warn-metric 'nSamples>3@5%' -q -o '" +
+                            dir.file("o") + "'", limit);
+    EXPECT_LE(r.exitCode, 2) << r.output;
+}
+
 TEST(Hostile, MessagesNameTheRealProblem)
 {
     TempDir dir;

@@ -2,6 +2,7 @@
 #include "vdbc/cli/GateOptions.h"
 
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/core/InputChecks.h"
 #include "vdbc/core/MemoryBudget.h"
 #include "vdbc/core/Text.h"
 #include "vdbc/cli/OutputOptions.h"
@@ -13,6 +14,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstdlib>
 #include <cmath>
@@ -432,6 +434,23 @@ po::parsed_options parseTokens(const std::vector<std::string>& tokens,
     }
 }
 
+/// Boost.Program_options formats its error messages by replacing %NAME% placeholders
+/// (%value%, %option%, ...) with the option's name and value until none is left, so a value
+/// that itself holds one never finishes formatting. @throw UsageError naming @a token (after
+/// @a where) when it holds a %NAME% (letters and underscores between two '%'); frame patterns
+/// (%04d) and percentages (@1%) do not.
+void refuseMessagePlaceholders(const std::string& token, const std::string& where)
+{
+    for (size_t a = token.find('%'); a != std::string::npos; a = token.find('%', a + 1)) {
+        size_t b = a + 1;
+        while (b < token.size() && (std::isalpha(static_cast<unsigned char>(token[b])) || token[b] == '_')) ++b;
+        if (b > a + 1 && b < token.size() && token[b] == '%') {
+            throw UsageError(where + "'" + escapeForMessage(token) + "' holds '" + escapeForMessage(token.substr(a, b - a + 1), 40) +
+                             "': an option or a value may not hold %NAME% (a '%', letters, a '%')");
+        }
+    }
+}
+
 /// po::store, whose value errors ("the argument ('lots') for option '--brick-mb' is invalid")
 /// become UsageErrors prefixed by @a where
 void storeOptions(const po::parsed_options& parsed, po::variables_map& vm, const char* cmdName,
@@ -511,6 +530,7 @@ po::parsed_options configOptions(const std::string& path, const po::variables_ma
                                  l.value + "'");
             }
         } else {
+            refuseMessagePlaceholders(l.value, where);
             tokens.push_back(l.value);
         }
         po::parsed_options one = parseTokens(tokens, desc, false, command, cmdName, where);
@@ -960,6 +980,7 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         pc.helpIsError = true;
         return pc;
     }
+    for (int i = 1; i < argc; ++i) refuseMessagePlaceholders(argv[i], "");
     const std::string cmd = argv[1];
     if (cmd == "--version" || cmd == "version") {
         pc.command = Command::Version;
