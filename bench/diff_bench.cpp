@@ -20,6 +20,7 @@
 /// from .vdb files written there: reading and writing included).
 #include <vdbc/diff/DiffJob.h>
 #include <vdbc/diff/GridDiff.h>
+#include <vdbc/io/GridIO.h>
 
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
@@ -37,6 +38,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <ctime>
 #include <fstream>
 #include <limits>
@@ -515,6 +517,22 @@ int main(int argc, char** argv)
             job.pathB = pb;
             job.outDir = filesDir + "/out";
             job.writePlots = true;
+            // diff.vdb's four grids written by io::File alone, then with their leaves encoded on
+            // every worker (io/LeafBufferWriter.h): the same bytes but for the header's UUID
+            const openvdb::GridPtrVec outGrids = {grids.difference, grids.onlyA, grids.onlyB, grids.valueDiffers};
+            for (size_t k = 0; k < outGrids.size(); ++k) outGrids[k]->setName("g" + std::to_string(k));
+            const std::string outVdb = filesDir + "/write_bench.vdb";
+            const Times tSerial = best(repeats, [&] {
+                vdbc::writeVdb(outVdb, outGrids, openvdb::MetaMap(), vdbc::LeafBuffers::Serial);
+            });
+            const Times tParallel = best(repeats, [&] {
+                vdbc::writeVdb(outVdb, outGrids, openvdb::MetaMap(), vdbc::LeafBuffers::Parallel);
+            });
+            std::printf("  writing diff.vdb's grids (%.0f MB): io::File alone %.3f s wall / %.3f s CPU, leaves "
+                        "encoded in parallel %.3f s / %.3f s (%.2fx wall)\n",
+                        std::filesystem::file_size(outVdb) / 1e6, tSerial.wall, tSerial.cpu, tParallel.wall,
+                        tParallel.cpu, tSerial.wall / tParallel.wall);
+            std::filesystem::remove(outVdb);
             const Times tJob = best(1, [&] { vdbc::runDiff(job); });
             std::printf("  runDiff from files (read both, diff, write diff.vdb, summary, plot): %.3f s wall, "
                         "%.3f s CPU\n",

@@ -38,6 +38,7 @@ set(VDBC_IO_SOURCES
   vdbc/io/Figure.h
   vdbc/io/GridIO.cpp
   vdbc/io/GridIO.h
+  vdbc/io/LeafBufferWriter.h
   vdbc/io/Preview.cpp
   vdbc/io/Preview.h
   vdbc/io/DenseLoader.cpp

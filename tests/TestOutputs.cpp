@@ -31,6 +31,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <memory>
 #include <string>
@@ -440,6 +442,98 @@ TEST(Outputs, OiiotoolReadsTheTopLevelImageAndTheAttributes)
 
 // --------------------------------------------------------------------------------------------
 // metrics.vdb
+
+// The bytes of a .vdb file but for its header's random UUID (bytes 21..56: after the magic
+// number, the three version numbers and the grid-offsets flag)
+std::string vdbBytesButUuid(const std::string& path)
+{
+    std::ifstream in(path, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_GT(bytes.size(), 57u) << path;
+    if (bytes.size() > 57) bytes.erase(21, 36);
+    return bytes;
+}
+
+TEST(Outputs, VdbWriteEncodingLeavesInParallelGivesIoFilesBytes)
+{
+    openvdb::initialize();
+    TempDir dir;
+    using openvdb::Coord;
+    // 12,000 leaves (more than one chunk of LeafBufferWriter.h) of every kind io::File's mask
+    // compression tells apart: all active, part active with inactive values at the background,
+    // at one other value, at two others; inactive leaves; a tile; a half-float copy; a fog
+    // volume; a mask grid; an empty grid; two grids sharing one tree (an instance); a lazy grid
+    auto sparse = openvdb::FloatGrid::create(0.5f);
+    sparse->setName("sparse");
+    sparse->setTransform(openvdb::math::Transform::createLinearTransform(0.25));
+    auto acc = sparse->getAccessor();
+    for (int n = 0; n < 12000; ++n) {
+        const Coord o(8 * (n % 40), 8 * ((n / 40) % 30), 8 * (n / 1200));
+        switch (n % 5) {
+        case 0: // all active, values vary
+            for (int i = 0; i < 512; ++i) acc.setValueOn(o + Coord(i & 7, (i >> 3) & 7, i >> 6), float(n + i) * 1e-3f);
+            break;
+        case 1: // one active voxel, the rest at the background
+            acc.setValueOn(o + Coord(1, 2, 3), float(n));
+            break;
+        case 2: // one active voxel, the rest inactive at -0.5
+            for (int i = 0; i < 512; ++i) acc.setValueOff(o + Coord(i & 7, (i >> 3) & 7, i >> 6), -0.5f);
+            acc.setValueOn(o + Coord(7, 7, 7), 2.0f);
+            break;
+        case 3: // inactive values at two values
+            for (int i = 0; i < 512; ++i) acc.setValueOff(o + Coord(i & 7, (i >> 3) & 7, i >> 6), i % 2 ? 3.0f : 4.0f);
+            acc.setValueOn(o, 1.0f);
+            break;
+        default: // inactive values of many values
+            for (int i = 0; i < 512; ++i) acc.setValueOff(o + Coord(i & 7, (i >> 3) & 7, i >> 6), float(i));
+        }
+    }
+    sparse->tree().addTile(2, Coord(4096, 0, 0), 7.0f, true);
+    sparse->insertMeta("note", openvdb::StringMetadata("hand-made"));
+    auto half = openvdb::gridPtrCast<openvdb::FloatGrid>(sparse->deepCopyGrid());
+    half->setName("half");
+    half->setSaveFloatAsHalf(true);
+    auto fog = openvdb::gridPtrCast<openvdb::FloatGrid>(sparse->deepCopyGrid());
+    fog->setName("fog");
+    fog->setGridClass(openvdb::GRID_FOG_VOLUME);
+    auto instance = openvdb::gridPtrCast<openvdb::FloatGrid>(sparse->copyGrid());
+    instance->setName("instance");
+    auto mask = openvdb::MaskGrid::create();
+    mask->setName("mask");
+    mask->topologyUnion(*sparse);
+    auto empty = openvdb::FloatGrid::create(1.0f);
+    empty->setName("empty");
+    vdbc::Channel ch;
+    ch.name = "A.tau0.volDist";
+    ch.data.resize(300 * 200);
+    for (size_t i = 0; i < ch.data.size(); ++i) ch.data[i] = float(i % 977) * 0.25f;
+    std::vector<uint8_t> m(ch.data.size());
+    for (size_t i = 0; i < m.size(); ++i) m[i] = uint8_t(i % 7 != 0);
+    const openvdb::GridPtrVec grids = {sparse, half, fog, instance, mask, empty,
+                                       vdbc::lazyImageGrid(ch, 300, 200, std::make_shared<const std::vector<uint8_t>>(m))};
+    openvdb::MetaMap fileMeta;
+    fileMeta.insertMeta("vdbc_command", openvdb::StringMetadata("test"));
+
+    const std::string parallel = dir.path() + "/parallel.vdb", serial = dir.path() + "/serial.vdb";
+    vdbc::writeVdb(parallel, grids, fileMeta, vdbc::LeafBuffers::Parallel);
+    vdbc::writeVdb(serial, grids, fileMeta, vdbc::LeafBuffers::Serial);
+    const std::string p = vdbBytesButUuid(parallel), s = vdbBytesButUuid(serial);
+    EXPECT_GT(s.size(), size_t(12000) * 64);
+    EXPECT_TRUE(p == s) << "the files differ (" << p.size() << " and " << s.size() << " bytes)";
+
+    // And what was written is the grids: values and the instance read back
+    openvdb::io::File file(parallel);
+    file.open();
+    auto back = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid("sparse"));
+    auto inst = openvdb::gridPtrCast<openvdb::FloatGrid>(file.readGrid("instance"));
+    ASSERT_TRUE(back && inst);
+    EXPECT_EQ(back->activeVoxelCount(), sparse->activeVoxelCount());
+    EXPECT_EQ(back->tree().leafCount(), sparse->tree().leafCount());
+    EXPECT_EQ(back->tree().getValue(Coord(8 * 2, 0, 0) + Coord(7, 7, 7)), 2.0f);
+    EXPECT_EQ(back->tree().getValue(Coord(8 * 4, 0, 0) + Coord(3, 0, 0)), 3.0f);
+    EXPECT_EQ(inst->activeVoxelCount(), sparse->activeVoxelCount());
+    file.close();
+}
 
 TEST(Outputs, HitGridsSayWhatTheyAre)
 {

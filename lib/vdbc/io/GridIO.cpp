@@ -5,6 +5,7 @@
 
 #include "vdbc/core/AtomicFile.h"
 #include "vdbc/core/Exceptions.h"
+#include "vdbc/io/LeafBufferWriter.h"
 
 #include <openvdb/io/File.h>
 
@@ -19,6 +20,7 @@
 #include <memory>
 #include <stdexcept>
 #include <system_error>
+#include <typeinfo>
 
 namespace vdbc {
 
@@ -154,9 +156,14 @@ public:
     void writeBuffers(std::ostream& os) const override
     {
         build();
-        openvdb::FloatGrid::writeBuffers(os);
+        if (mParallelBuffers) {
+            writeLeafBuffersInParallel(constTree(), os, saveFloatAsHalf());
+        } else {
+            openvdb::FloatGrid::writeBuffers(os);
+        }
         release();
     }
+    void setParallelBuffers(bool parallel) const { mParallelBuffers = parallel; }
 
     void build() const
     {
@@ -173,6 +180,7 @@ public:
 private:
     std::function<void(openvdb::FloatTree&)> mFill;
     mutable bool mBuilt = false;
+    mutable bool mParallelBuffers = true;
 };
 
 } // namespace
@@ -309,13 +317,26 @@ openvdb::GridBase::Ptr lazyHitCountGrid(const std::vector<openvdb::Coord>& voxel
 
 
 void writeVdb(const std::string& path, const openvdb::GridPtrVec& grids,
-              const openvdb::MetaMap& fileMetadata)
+              const openvdb::MetaMap& fileMetadata, LeafBuffers leafBuffers)
 {
     openvdb::initialize();
+    const bool parallel = leafBuffers == LeafBuffers::Parallel;
+    openvdb::GridPtrVec written;
+    for (const openvdb::GridBase::Ptr& g : grids) {
+        if (const auto* lazy = dynamic_cast<const LazyGrid*>(g.get())) {
+            lazy->setParallelBuffers(parallel);
+            written.push_back(g);
+        } else if (parallel && g && typeid(*g) == typeid(openvdb::FloatGrid)) {
+            written.push_back(std::make_shared<ParallelBuffersGrid<openvdb::FloatGrid>>(
+                static_cast<const openvdb::FloatGrid&>(*g)));
+        } else {
+            written.push_back(g);
+        }
+    }
     TempFile tmp(path);
     try {
         openvdb::io::File file(tmp.path());
-        file.write(grids, fileMetadata);
+        file.write(written, fileMetadata);
         file.close();
     } catch (const std::exception& e) {
         throw OutputError("cannot write '" + path + "': " + e.what());

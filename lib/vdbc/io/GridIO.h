@@ -77,10 +77,15 @@ openvdb::GridBase::Ptr lazyHitDiffGrid(const std::vector<openvdb::Coord>& voxels
                                        const openvdb::math::Transform& transformB,
                                        int thresholdIndex, double threshold);
 
+/// How writeVdb() encodes FloatGrids' leaf buffers: Parallel, on every TBB worker
+/// (io/LeafBufferWriter.h), or Serial, by io::File alone. The files' bytes are the same (but
+/// for the random UUID of every .vdb header).
+enum class LeafBuffers { Parallel, Serial };
+
 /// Write @a grids with @a fileMetadata atomically (TempFile), with OpenVDB's io::File::write
 /// (lazy grids build their trees while written). The grids must not change meanwhile.
 /// @throw OutputError naming the file (nothing is left behind; an earlier file is kept).
 void writeVdb(const std::string& path, const openvdb::GridPtrVec& grids,
-              const openvdb::MetaMap& fileMetadata);
+              const openvdb::MetaMap& fileMetadata, LeafBuffers leafBuffers = LeafBuffers::Parallel);
 
 } // namespace vdbc
