@@ -1,6 +1,6 @@
 /// @file TestSequence.cpp
 /// @brief Frame sequences (issue 33): patterns and frame lists, the progress meter's redraw
-/// limit, and whole `vdb_compare compare` sequences of tiny raw and .vdb volumes written here:
+/// limit, and whole `vdb_compare compare` (and `diff`) sequences of tiny raw and .vdb volumes written here:
 /// each frame's outputs against a single run of that frame, the exit code against the frames'
 /// gates, missing frames, --resume, sequence.json/csv/png.
 
@@ -22,6 +22,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <sstream>
 #include <string>
@@ -494,3 +496,133 @@ TEST(Sequence, DamagedFrameSummariesAreInputErrorsOrRunAgain)
 }
 
 } // namespace
+
+// ------------------------------------------------------------------------------------------------
+// `diff` over frames (issue 34): the same sequence machinery, one runDiff per frame
+
+/// Frames 1..3 of two caches, grid "density": 20 active voxels (i,0,0), i < 20, of value 1 in
+/// A; in B frame 1 is A, frame 2 has voxel (3,0,0) at 1.5, frame 3 voxels i < 10 at 3. So,
+/// by hand: values differing 0, 1, 10 of the 20; max |d| 0, 0.5, 2; mean d 0, 0.5/20, 20/20;
+/// RMS 0, sqrt(0.25/20), sqrt(40/20)
+void writeDiffFrames(const TempDir& dir)
+{
+    openvdb::initialize();
+    for (int k = 1; k <= 3; ++k) {
+        for (const char* side : {"a", "b"}) {
+            auto g = openvdb::FloatGrid::create(0.0f);
+            g->setName("density");
+            for (int i = 0; i < 20; ++i) g->tree().setValue(openvdb::Coord(i, 0, 0), 1.0f);
+            if (side[0] == 'b' && k == 2) g->tree().setValue(openvdb::Coord(3, 0, 0), 1.5f);
+            if (side[0] == 'b' && k == 3) {
+                for (int i = 0; i < 10; ++i) g->tree().setValue(openvdb::Coord(i, 0, 0), 3.0f);
+            }
+            char name[32];
+            std::snprintf(name, sizeof name, "%s.%04d.vdb", side, k);
+            openvdb::io::File(dir.file(name)).write({g});
+        }
+    }
+}
+
+std::string diffSeqArgs(const TempDir& dir, const std::string& out)
+{
+    return "diff '" + dir.file("a.####.vdb") + "' '" + dir.file("b.%04d.vdb") + "' --warn 0.1 --fail 1 -o '" +
+           dir.file(out) + "'";
+}
+
+TEST(Sequence, DiffComparesCachesFrameByFrame)
+{
+    TempDir dir;
+    writeDiffFrames(dir);
+    const auto r = runTool(diffSeqArgs(dir, "seq"));
+    EXPECT_EQ(r.exitCode, 2) << r.output; // frame 3 fails: 10 voxels have |d| = 2 > 1
+    EXPECT_NE(r.output.find("FAILURE: frame 3 (1 of 3 frames failed): grid 'density': 10 of 20 voxels"),
+              std::string::npos) << r.output;
+    const Json s = readJson(dir.file("seq/sequence.json"));
+    EXPECT_EQ(s["command"], "diff");
+    ASSERT_EQ(s["frames"].size(), 3u);
+    EXPECT_EQ(s["worstFrame"], 3);
+    EXPECT_EQ(s["exitCode"], 2);
+    const int exitCodes[3] = {0, 1, 2}, differ[3] = {0, 1, 10};
+    const double maxAbs[3] = {0.0, 0.5, 2.0}, mean[3] = {0.0, 0.5 / 20, 1.0};
+    const double rms[3] = {0.0, std::sqrt(0.25 / 20), std::sqrt(2.0)};
+    for (int i = 0; i < 3; ++i) {
+        const Json& st = s["frames"][i]["statistics"];
+        EXPECT_EQ(s["frames"][i]["exitCode"], exitCodes[i]) << i;
+        EXPECT_EQ(st["density.valueDiffers"], differ[i]) << i;
+        EXPECT_EQ(st["density.union"], 20) << i;
+        EXPECT_EQ(st["density.onlyA"], 0) << i;
+        EXPECT_DOUBLE_EQ(st["density.d.maxAbs"].get<double>(), maxAbs[i]) << i;
+        EXPECT_NEAR(st["density.d.mean"].get<double>(), mean[i], 1e-15) << i;
+        EXPECT_NEAR(st["density.d.rms"].get<double>(), rms[i], 1e-15) << i;
+    }
+    EXPECT_TRUE(s["frames"][0]["worstPixel"].is_null()); // no |d| > 0
+    EXPECT_EQ(s["frames"][1]["worstPixel"]["ijk"], Json::array({3, 0, 0}));
+    EXPECT_EQ(s["frames"][1]["result"], "WARNING");
+    EXPECT_EQ(s["plot"], Json::array({"density.d.maxAbs", "density.d.rms"}));
+    EXPECT_TRUE(fs::exists(dir.file("seq/sequence.png")));
+    std::istringstream csv(readFile(dir.file("seq/sequence.csv")));
+    std::vector<std::string> rows;
+    for (std::string l; std::getline(csv, l);) rows.push_back(l);
+    ASSERT_EQ(rows.size(), 4u);
+    EXPECT_EQ(rows[0].rfind("frame,status,exitCode,result,density.valueDiffers,", 0), 0u) << rows[0];
+    EXPECT_EQ(rows[2].rfind("2,done,1,WARNING,1,", 0), 0u) << rows[2];
+
+    // Each frame's folder holds what a single diff of that frame's files writes there: its
+    // summary.json byte for byte, diff.vdb of the same size (its header's UUID is random)
+    const std::string frameSummary = readFile(dir.file("seq/frames/0002/summary.json"));
+    const auto frameVdbSize = fs::file_size(dir.file("seq/frames/0002/diff.vdb"));
+    const auto one = runTool("diff '" + dir.file("a.0002.vdb") + "' '" + dir.file("b.0002.vdb") +
+                             "' --warn 0.1 --fail 1 -o '" + dir.file("seq/frames/0002") + "' -q");
+    EXPECT_EQ(one.exitCode, 1) << one.output;
+    EXPECT_EQ(readFile(dir.file("seq/frames/0002/summary.json")), frameSummary);
+    EXPECT_EQ(fs::file_size(dir.file("seq/frames/0002/diff.vdb")), frameVdbSize);
+
+    // Farm chunks, then merge: the same sequence summary
+    EXPECT_EQ(runTool(diffSeqArgs(dir, "c") + " --frames 1-2 --no-sequence-summary -q").exitCode, 1);
+    EXPECT_EQ(runTool(diffSeqArgs(dir, "c") + " --frames 3 --no-sequence-summary -q").exitCode, 2);
+    EXPECT_FALSE(fs::exists(dir.file("c/sequence.json")));
+    EXPECT_EQ(runTool("merge '" + dir.file("c") + "' -o '" + dir.file("c") + "' -q").exitCode, 2);
+    const Json m = readJson(dir.file("c/sequence.json"));
+    EXPECT_EQ(m["command"], "diff");
+    EXPECT_EQ(m["worstFrame"], 3);
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(m["frames"][i]["statistics"], s["frames"][i]["statistics"]) << i;
+}
+
+TEST(Sequence, DiffResumesFramesOfTheSameJobOnly)
+{
+    TempDir dir;
+    writeDiffFrames(dir);
+    ASSERT_EQ(runTool(diffSeqArgs(dir, "out") + " --frames 1-2 -q").exitCode, 1);
+    writeFile(dir.file("out/frames/0001/diff.vdb"), "kept"); // a resumed frame is not written again
+    auto r = runTool(diffSeqArgs(dir, "out") + " --resume --progress lines");
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_EQ(readFile(dir.file("out/frames/0001/diff.vdb")), "kept");
+    EXPECT_NE(r.output.find("frame 1 resumed (1/3"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("frame 2 resumed (2/3"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("frame 3 FAILURE (3/3"), std::string::npos) << r.output;
+    // Another tolerance: every frame runs again
+    r = runTool(diffSeqArgs(dir, "out") + " --resume --abs-tol 0.01 --progress lines");
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_EQ(r.output.find("resumed"), std::string::npos) << r.output;
+    EXPECT_NE(readFile(dir.file("out/frames/0001/diff.vdb")), "kept");
+}
+
+TEST(Sequence, DiffMissingFramesAndTilesAreRefused)
+{
+    TempDir dir;
+    writeDiffFrames(dir);
+    fs::remove(dir.file("b.0002.vdb"));
+    auto r = runTool(diffSeqArgs(dir, "out"));
+    EXPECT_EQ(r.exitCode, 4) << r.output; // an input error naming the frame
+    EXPECT_NE(r.output.find("frames 2"), std::string::npos) << r.output;
+    r = runTool(diffSeqArgs(dir, "out") + " --missing skip -q");
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_EQ(readJson(dir.file("out/sequence.json"))["framesMissing"], Json::array({2}));
+    r = runTool("diff '" + dir.file("a.0001.vdb") + "' '" + dir.file("b.0001.vdb") + "' --tile 1/2 -o '" +
+                dir.file("t") + "'");
+    EXPECT_EQ(r.exitCode, 3) << r.output;
+    EXPECT_NE(r.output.find("--tile"), std::string::npos) << r.output;
+    r = runTool("diff '" + dir.file("a.0001.vdb") + "' '" + dir.file("b.0001.vdb") + "' --frames 1 -o '" +
+                dir.file("t") + "'");
+    EXPECT_EQ(r.exitCode, 3) << r.output; // --frames needs a pattern
+}

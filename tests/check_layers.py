@@ -4,7 +4,7 @@ from the folders before it in ORDER (and from itself). Exit 1, naming each inclu
 import os, re, sys
 
 ORDER = ['core', 'scene', 'io', 'integrate', 'access', 'skip', 'render', 'compare', 'report', 'pipeline',
-         'sequence', 'bench', 'diff', 'cli']
+         'diff', 'sequence', 'bench', 'cli']
 root = os.path.join(sys.argv[1] if len(sys.argv) > 1 else '.', 'lib', 'vdbc')
 include = re.compile(r'#include\s+[<"]vdbc/([a-z_]+)/')
 bad = []

@@ -135,7 +135,7 @@ int main(int argc, char** argv)
             return kOk;
         }
 
-        if (pc.command == vdbc::cli::Command::Diff) {
+        if (pc.command == vdbc::cli::Command::Diff && !pc.sequence) {
             if (!pc.quiet) pc.diff.log = [](const std::string& m) { std::cerr << m << "\n"; };
             const vdbc::DiffReport report = vdbc::runDiff(pc.diff);
             if (!pc.quiet) std::cout << report.table;

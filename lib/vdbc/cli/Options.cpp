@@ -358,7 +358,7 @@ po::options_description commandOptions(Command command)
         return all;
     }
     if (command == Command::Diff) {
-        all.add(inputOptions(true)).add(diffOptions()).add(outputOptions(false));
+        all.add(inputOptions(true)).add(diffOptions()).add(outputOptions(false)).add(sequenceOptions());
         return all;
     }
     const bool compare = command == Command::Compare || command == Command::Probe;
@@ -722,7 +722,8 @@ void applyDiff(const po::variables_map& vm, DiffJob& d)
     if (!vm.count("output")) throw UsageError("diff needs an output folder: -o DIR");
     d.outDir = text(vm, "output");
     for (const auto& o : vm) {
-        if (o.first == "volume" || o.second.defaulted()) continue;
+        // (what is printed, not what is compared, stays out: -q, --progress)
+        if (o.first == "volume" || o.first == "quiet" || o.first == "progress" || o.second.defaulted()) continue;
         const boost::any& v = o.second.value();
         if (const auto* str = boost::any_cast<std::string>(&v)) d.settingsEcho.emplace_back(o.first, *str);
         else if (const auto* x = boost::any_cast<double>(&v)) d.settingsEcho.emplace_back(o.first, shortest(*x));
@@ -1044,6 +1045,13 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         return pc;
     }
     if (pc.command == Command::Diff) {
+        if (vm.count("tile")) {
+            throw UsageError("--tile splits the image of compare or render; diff renders none (a diff "
+                             "sequence splits by frames: give each job its --frames)");
+        }
+        if (vm.count("progress")) pc.progress = text(vm, "progress");
+        pc.sequence = sequenceFromOptions(vm, info->name, tokens); // a frame pattern: one diff per frame
+        if (pc.sequence) return pc;
         applyDiff(vm, pc.diff);
         return pc;
     }

@@ -227,8 +227,8 @@ std::optional<SequenceJob> sequenceFromOptions(const po::variables_map& vm, cons
     // Each frame: the command line again, with the frame's volumes and folder
     const std::vector<std::string> base = withoutSequenceOptions(tokens);
     const std::string patA = s.volumeA, patB = s.volumeB;
-    s.frameJob = [base, command, patA, patB](int, const std::string& a, const std::string& b,
-                                             const std::string& outDir) {
+    const auto frameCommand = [base, command, patA, patB](const std::string& a, const std::string& b,
+                                                          const std::string& outDir) {
         std::vector<std::string> argv{"vdb_compare", command};
         bool volumeGiven = false;
         const auto volume = [&](const std::string& v) {
@@ -260,8 +260,17 @@ std::optional<SequenceJob> sequenceFromOptions(const po::variables_map& vm, cons
         }
         std::vector<const char*> ptrs;
         for (const std::string& x : argv) ptrs.push_back(x.c_str());
-        return parseCommandLine(int(ptrs.size()), ptrs.data()).job;
+        return parseCommandLine(int(ptrs.size()), ptrs.data());
     };
+    if (command == "diff") {
+        s.frameDiffJob = [frameCommand](int, const std::string& a, const std::string& b, const std::string& outDir) {
+            return frameCommand(a, b, outDir).diff;
+        };
+    } else {
+        s.frameJob = [frameCommand](int, const std::string& a, const std::string& b, const std::string& outDir) {
+            return frameCommand(a, b, outDir).job;
+        };
+    }
     return s;
 }
 

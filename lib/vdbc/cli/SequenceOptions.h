@@ -16,10 +16,10 @@
 namespace vdbc {
 namespace cli {
 
-/// The group, for compare and render
+/// The group, for compare, render and diff
 boost::program_options::options_description sequenceOptions();
 
-/// The sequence of a compare (@a compare) or render command line, or nullopt when no volume
+/// The sequence of a compare, render or diff (@a command) command line, or nullopt when no volume
 /// holds a frame token and no --frames is given. @a tokens: the arguments after the command
 /// name. @throw UsageError.
 std::optional<SequenceJob> sequenceFromOptions(const boost::program_options::variables_map& vm,

@@ -236,7 +236,50 @@ void setMeta(openvdb::GridBase& g, const std::string& name, const std::string& g
     g.insertMeta("vdbc_meaning", openvdb::StringMetadata(meaning));
 }
 
+/// What a summary.json records of the job itself: its inputs, options, settings and gates'
+/// thresholds (the fields "inputs", "options", "settings" and five of "gate")
+Json jobRecord(const DiffJob& job)
+{
+    Json settings = Json::object();
+    for (const auto& kv : job.settingsEcho) settings[kv.first] = kv.second;
+    return {{"inputs", {{"A", job.pathA}, {"B", job.pathB}}},
+            {"options", {{"grid", job.gridA},
+                         {"gridB", job.gridB.empty() ? job.gridA : job.gridB},
+                         {"absTol", job.diff.absTol},
+                         {"relTol", job.diff.relTol},
+                         {"histogramBins", job.diff.histogramBins}}},
+            {"settings", settings},
+            {"gate", {{"fail", num(job.gate.fail)},
+                      {"warn", num(job.gate.warn)},
+                      {"failPercent", job.gate.failPercent},
+                      {"warnPercent", job.gate.warnPercent},
+                      {"hardFail", num(job.gate.hardFail)}}}};
+}
+
 } // namespace
+
+std::string diffJobRecord(const DiffJob& job)
+{
+    return jobRecord(job).dump();
+}
+
+std::string diffJobRecordOfSummary(const std::string& summaryJson)
+{
+    try {
+        const Json s = Json::parse(summaryJson);
+        if (!s.is_object() || s.value("command", std::string()) != "diff") return {};
+        Json r = Json::object();
+        for (const char* key : {"inputs", "options", "settings"}) r[key] = s.at(key);
+        Json gate = Json::object();
+        for (const char* key : {"fail", "warn", "failPercent", "warnPercent", "hardFail"}) {
+            gate[key] = s.at("gate").at(key);
+        }
+        r["gate"] = gate;
+        return r.dump();
+    } catch (const std::exception&) {
+        return {};
+    }
+}
 
 std::string fileSafeName(const std::string& name)
 {
@@ -394,26 +437,18 @@ DiffReport runDiff(const DiffJob& job)
                              "or compare one grid with --grid");
         }
     }
-    Json settings = Json::object();
-    for (const auto& kv : job.settingsEcho) settings[kv.first] = kv.second;
+    const Json record = jobRecord(job);
+    Json gateJson = record["gate"];
+    gateJson["level"] = diffLevelName(worst);
+    gateJson["exitCode"] = report.exitCode;
     Json summary = {{"schemaVersion", 1},
                     {"tool", "vdb_compare"},
                     {"version", VDBC_VERSION},
                     {"command", "diff"},
-                    {"inputs", {{"A", job.pathA}, {"B", job.pathB}}},
-                    {"options", {{"grid", job.gridA},
-                                 {"gridB", job.gridB.empty() ? job.gridA : job.gridB},
-                                 {"absTol", job.diff.absTol},
-                                 {"relTol", job.diff.relTol},
-                                 {"histogramBins", job.diff.histogramBins}}},
-                    {"settings", settings},
-                    {"gate", {{"fail", num(job.gate.fail)},
-                              {"warn", num(job.gate.warn)},
-                              {"failPercent", job.gate.failPercent},
-                              {"warnPercent", job.gate.warnPercent},
-                              {"hardFail", num(job.gate.hardFail)},
-                              {"level", diffLevelName(worst)},
-                              {"exitCode", report.exitCode}}},
+                    {"inputs", record["inputs"]},
+                    {"options", record["options"]},
+                    {"settings", record["settings"]},
+                    {"gate", gateJson},
                     {"grids", grids},
                     {"files", files}};
     report.summaryJson = summary.dump(2) + "\n";

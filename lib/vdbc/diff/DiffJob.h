@@ -62,6 +62,13 @@ struct DiffReport
 /// output would overwrite an input).
 DiffReport runDiff(const DiffJob& job);
 
+/// What @a job's summary.json will record of the job itself (its inputs, options, settings and
+/// gates' thresholds), as text; diffJobRecordOfSummary() reads the same text back from a
+/// summary.json's content (empty when it is no diff's summary). Equal texts: the same run
+/// (a sequence's --resume).
+std::string diffJobRecord(const DiffJob& job);
+std::string diffJobRecordOfSummary(const std::string& summaryJson);
+
 /// A name made safe for a file name: characters other than [A-Za-z0-9._-] become '_'.
 std::string fileSafeName(const std::string& name);
 

@@ -37,6 +37,7 @@ struct FrameRecord
     Json worstPixel;              ///< the image's largest |B - A| (compare), or null
     Json gate;                    ///< the first gate at the frame's level, or null
     std::vector<std::pair<std::string, Json>> columns; ///< "image.rms" -> 0.01, ...
+    std::vector<std::string> defaultPlot; ///< sequence.png's columns when --plot is not given
 };
 
 /// The text of a frame's file @a p, empty when there is none; a FIFO, a device or a file over
@@ -71,8 +72,54 @@ FrameRecord recordFromSummary(int frame, const std::string& status, const Json& 
     }
 }
 
+/// The record of a `diff` frame: per grid NAME the columns NAME.valueDiffers, NAME.onlyA,
+/// NAME.onlyB, NAME.union (voxel counts), NAME.d.maxAbs, NAME.d.mean, NAME.d.rms, NAME.psnr and
+/// NAME.gate (pass, warn, fail); the worst voxel is the largest |d| of any compared grid
+FrameRecord diffRecord(int frame, const std::string& status, const Json& s)
+{
+    FrameRecord r;
+    r.frame = frame;
+    r.status = status;
+    const Json& gate = s.at("gate");
+    r.exitCode = gate.at("exitCode").get<int>();
+    const std::string level = gate.at("level").get<std::string>();
+    r.result = level == "fail" ? "FAILURE" : level == "warn" ? "WARNING" : "PASS";
+    r.gate = nullptr;
+    double worstAbs = 0.0; // a frame without any |d| > 0 has no worst voxel
+    for (const Json& g : s.at("grids")) {
+        const std::string name = g.at("name").get<std::string>();
+        const std::string p = name + ".";
+        const Json& v = g.at("voxels");
+        for (const char* k : {"valueDiffers", "onlyA", "onlyB", "union"}) r.columns.emplace_back(p + k, v.at(k));
+        const Json& d = g.at("d");
+        for (const char* k : {"maxAbs", "mean", "rms"}) r.columns.emplace_back(p + "d." + k, d.at(k));
+        r.columns.emplace_back(p + "psnr", g.at("psnr"));
+        const Json& gg = g.at("gate");
+        r.columns.emplace_back(p + "gate", gg.at("level"));
+        const bool compared = g.at("compared").get<bool>();
+        if (compared && r.defaultPlot.empty()) r.defaultPlot = {p + "d.maxAbs", p + "d.rms"};
+        if (compared && d.at("maxAbs").is_number() && d.at("maxAbs").get<double>() > worstAbs) {
+            worstAbs = d.at("maxAbs").get<double>();
+            r.worstPixel = {{"grid", name}, {"ijk", d.at("maxIjk")}, {"world", d.at("maxWorld")},
+                            {"absDifference", d.at("maxAbs")}};
+        }
+        if (r.exitCode > 0 && r.gate.is_null() && gg.at("level").get<std::string>() == level) {
+            const std::string why = gg.at("reason").get<std::string>();
+            r.line = r.result + ": grid '" + name + "': " + why;
+            r.gate = {{"text", why}, {"grid", name}, {"worst", compared ? d.at("maxAbs") : Json(nullptr)},
+                      {"voxel", compared ? d.at("maxIjk") : Json(nullptr)}};
+        }
+    }
+    if (r.line.empty()) r.line = r.result;
+    r.columns.emplace_back("gate", r.gate.is_null() ? Json("") : r.gate["text"]);
+    r.columns.emplace_back("gate.worst", r.gate.is_null() ? Json(nullptr) : r.gate["worst"]);
+    if (r.defaultPlot.empty()) r.defaultPlot = {r.columns.front().first}; // no grid compared
+    return r;
+}
+
 FrameRecord recordFromSummaryUnchecked(int frame, const std::string& status, const Json& s)
 {
+    if (s.is_object() && s.contains("command") && s["command"] == "diff") return diffRecord(frame, status, s);
     FrameRecord r;
     r.frame = frame;
     r.status = status;
@@ -111,6 +158,8 @@ FrameRecord recordFromSummaryUnchecked(int frame, const std::string& status, con
     }
     if (s.contains("difference")) addStats(r, "diff.", s["difference"]["metrics"]);
     if (s.contains("vectorMetrics")) addStats(r, "", s["vectorMetrics"]["metrics"]);
+    r.defaultPlot = s.contains("difference") ? std::vector<std::string>{"image.rms", "image.maxAbs"}
+                                             : std::vector<std::string>{"A.A.mean"};
     return r;
 }
 
@@ -191,7 +240,7 @@ std::vector<std::string> plotColumns(const std::vector<std::string>& plot, const
     }
     if (!plot.empty()) return plot;
     for (const FrameRecord& r : s.records) {
-        if (column(r, "image.rms")) return {"image.rms", "image.maxAbs"};
+        if (r.status != "missing" && !r.defaultPlot.empty()) return r.defaultPlot;
     }
     return {"A.A.mean"};
 }
@@ -294,7 +343,9 @@ std::string tableOf(const Summary& s, const std::vector<std::string>& plot)
     std::ostringstream t;
     t << std::left << std::setw(8) << "frame" << std::setw(10) << "result";
     for (const std::string& p : plot) t << std::right << std::setw(16) << p;
-    t << "  worst pixel\n";
+    bool voxels = false; // a diff's worst voxel, else a compare's worst pixel
+    for (const FrameRecord& r : s.records) voxels = voxels || (r.worstPixel.is_object() && r.worstPixel.contains("ijk"));
+    t << (voxels ? "  worst voxel\n" : "  worst pixel\n");
     for (const FrameRecord& r : s.records) {
         t << std::left << std::setw(8) << r.frame << std::setw(10) << (r.status == "missing" ? "missing" : r.result);
         for (const std::string& p : plot) {
@@ -304,7 +355,12 @@ std::string tableOf(const Summary& s, const std::vector<std::string>& plot)
             else c << std::setprecision(6) << v;
             t << std::right << std::setw(16) << c.str();
         }
-        if (r.worstPixel.is_object() && r.worstPixel["x"].is_number() && r.worstPixel["x"].get<int>() >= 0) {
+        if (r.worstPixel.is_object() && r.worstPixel.contains("ijk") && r.worstPixel["ijk"].is_array()) {
+            const Json& ijk = r.worstPixel["ijk"];
+            t << "  (" << ijk[0].dump() << "," << ijk[1].dump() << "," << ijk[2].dump() << ") "
+              << r.worstPixel["grid"].get<std::string>();
+        } else if (r.worstPixel.is_object() && r.worstPixel.contains("x") && r.worstPixel["x"].is_number() &&
+                   r.worstPixel["x"].get<int>() >= 0) {
             t << "  (" << r.worstPixel["x"].dump() << "," << r.worstPixel["y"].dump() << ") "
               << r.worstPixel["channel"].get<std::string>();
         }
@@ -424,7 +480,54 @@ SequenceReport runSequence(const SequenceJob& job)
             continue;
         }
         const std::string dir = (fs::path(job.outDir) / frameFolder(f)).string();
-        Job fj = job.frameJob(f, pathOf(pa, job.volumeA, f), job.volumeB.empty() ? "" : pathOf(pb, job.volumeB, f), dir);
+        const std::string fa = pathOf(pa, job.volumeA, f), fb = job.volumeB.empty() ? "" : pathOf(pb, job.volumeB, f);
+        if (job.frameDiffJob) {
+            DiffJob dj = job.frameDiffJob(f, fa, fb, dir);
+            meter.beginFrame(index++, f);
+            std::optional<FrameRecord> done;
+            if (job.resume) {
+                // the same job (diffJobRecord) and a readable summary, else the frame runs again
+                try {
+                    const std::string summaryText = readFile(fs::path(dir) / "summary.json");
+                    const std::string record = diffJobRecordOfSummary(summaryText);
+                    if (!record.empty() && record == diffJobRecord(dj)) {
+                        done = recordFromSummary(f, "done", parseSummary(summaryText, dir + "/summary.json"),
+                                                 dir + "/summary.json");
+                    }
+                } catch (const InputError&) {
+                }
+            }
+            if (done) {
+                summary.records.push_back(std::move(*done));
+                report.framesResumed.push_back(f);
+                meter.endFrame("resumed");
+                continue;
+            }
+            if (job.progress == ProgressMode::Bar) {
+                dj.log = [&meter](const std::string& m) { meter.note(m); };
+            } else if (job.progress == ProgressMode::Lines && job.log) {
+                dj.log = [&job, f](const std::string& m) { job.log("frame " + std::to_string(f) + ": " + m); };
+            } else {
+                dj.log = nullptr;
+            }
+            DiffReport r;
+            try {
+                r = runDiff(dj);
+            } catch (const UsageError& e) {
+                rethrowForFrame(e, f);
+            } catch (const InputError& e) {
+                rethrowForFrame(e, f);
+            } catch (const OutputError& e) {
+                rethrowForFrame(e, f);
+            }
+            summary.records.push_back(recordFromSummary(f, "done", parseSummary(r.summaryJson, dir + "/summary.json"),
+                                                        dir + "/summary.json"));
+            if (report.framesRun.empty()) checkPlotColumns(job.plot, summary.records.back()); // early
+            report.framesRun.push_back(f);
+            meter.endFrame(summary.records.back().result);
+            continue;
+        }
+        Job fj = job.frameJob(f, fa, fb, dir);
         meter.beginFrame(index++, f);
         if (job.resume) {
             // A frame whose earlier results cannot be read (damaged, not regular files) runs again
@@ -473,7 +576,8 @@ SequenceReport runSequence(const SequenceJob& job)
         meter.endFrame(r.verdict.substr(0, r.verdict.find_first_of(": "))); // PASS, WARNING, FAILURE
     }
     meter.finish();
-    SequenceReport done = finishReport(job.outDir, summary, job.plot, job.compare ? "compare" : "render",
+    SequenceReport done = finishReport(job.outDir, summary, job.plot,
+                                       job.frameDiffJob ? "diff" : job.compare ? "compare" : "render",
                                        missing.size(), job.writeSummary);
     done.framesRun = report.framesRun;
     done.framesResumed = report.framesResumed;

@@ -1,6 +1,6 @@
 /// @file Sequence.h
-/// @brief A comparison (or render) over a frame sequence: one runJob per frame, one frame in
-/// memory at a time, into DIR/frames/NNNN/ (each frame's files exactly as a single run with
+/// @brief A comparison, render or grid diff over a frame sequence: one runJob (runDiff) per
+/// frame, one frame in memory at a time, into DIR/frames/NNNN/ (each frame's files exactly as a single run with
 /// that frame's volumes and -o DIR/frames/NNNN writes them), then the sequence summary
 /// DIR/sequence.json, sequence.csv and sequence.png (docs/SEQUENCES.md).
 ///
@@ -10,6 +10,7 @@
 /// this run would write is not run again: its summary is read back.
 #pragma once
 
+#include "vdbc/diff/DiffJob.h"
 #include "vdbc/pipeline/Pipeline.h"
 #include "vdbc/sequence/FramePattern.h"
 #include "vdbc/sequence/Progress.h"
@@ -44,6 +45,10 @@ struct SequenceJob
     /// as the command line would make it (run.ini, the EXR's command line included)
     std::function<Job(int frame, const std::string& a, const std::string& b, const std::string& outDir)>
         frameJob;
+    /// A `diff` sequence: set instead of frameJob, the DiffJob of one frame as the command line
+    /// would make it (resume: a frame whose summary.json records the same job, diffJobRecord())
+    std::function<DiffJob(int frame, const std::string& a, const std::string& b, const std::string& outDir)>
+        frameDiffJob;
 };
 
 struct SequenceReport
