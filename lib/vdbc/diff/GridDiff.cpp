@@ -466,6 +466,9 @@ public:
         mStart[size_t(bins)] = std::numeric_limits<double>::infinity();
         mStartF.resize(mStart.size());
         for (size_t k = 0; k < mStart.size(); ++k) mStartF[k] = float(mStart[k]);
+        mLowF = mStartF;
+        mLowF[0] = -1.0f; // below every f >= 0: bin 0 has no lower edge to decide
+        mScaleF = float(mScale);
     }
 
     /// the definition (also the bin of a NaN max or ad: 0)
@@ -508,6 +511,18 @@ public:
         return !((k > 0 && f == start[k]) || (k + 1 < mBins && f == start[k + 1]));
     }
 
+    /// A quicker fromFloat() for the common case: the bin k guessed from f * float(bins / max)
+    /// is returned when f lies strictly between the floats of bin k's start and the next bin's
+    /// (so the guess is right and f decides it); false otherwise (a wrong guess, f on a bin
+    /// start's float, NaN, no fast binning), and fromFloat() decides. @a f >= 0 or NaN.
+    __attribute__((always_inline)) bool quick(float f, int& k) const
+    {
+        if (!mFast) return false;
+        const float x = f * mScaleF;
+        k = x < float(mBins - 1) ? int(x) : mBins - 1; // (NaN and inf: the last bin, then refused)
+        return mLowF[size_t(k)] < f && f < mStartF[size_t(k) + 1];
+    }
+
 private:
     static uint64_t bitsOf(double x)
     {
@@ -528,6 +543,8 @@ private:
     double mScale = 0.0;
     std::vector<double> mStart; ///< mStart[k]: least |d| of bin k (k = 1 .. bins - 1)
     std::vector<float> mStartF; ///< float(mStart[k])
+    std::vector<float> mLowF;   ///< mStartF, but -1 for bin 0
+    float mScaleF = 0.0f;       ///< float(bins / max)
 };
 
 // ---- the walk ------------------------------------------------------------------------------
@@ -1138,8 +1155,12 @@ private:
         uint64_t* counts = h.data();
         auto one = [&](Index n) {
             const float f = std::abs(v[n]);
-            if (std::isnan(f)) return;
             int k;
+            if (bin.quick(f, k)) {
+                ++counts[k];
+                return;
+            }
+            if (std::isnan(f)) return;
             if (!bin.fromFloat(f, k)) {
                 const Item& it = mItems[i];
                 k = bin(magnitude(toDiff(it.b.value(n)) - toDiff(it.a.value(n))));
