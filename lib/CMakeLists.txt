@@ -185,6 +185,15 @@ target_link_libraries(vdbc
 target_link_libraries(vdbc PUBLIC vdbc_sanitize)
 # OpenVDB's headers cost 5-30 s per translation unit: parse them once.
 target_precompile_headers(vdbc PRIVATE <openvdb/openvdb.h>)
+if(VDBC_FUZZ)
+  # In the fuzz build only fuzz_config links the whole library, and no option it parses
+  # reaches the render dispatch: the dispatch's sources, most of a sanitizer build's time, are
+  # built there unoptimised and without the sanitizers' and the fuzzer's instrumentation
+  # (docs/FUZZING.md, "Build time")
+  set_source_files_properties(vdbc/render/Dispatch.cpp vdbc/render/DispatchExact.cpp
+    vdbc/render/DispatchRayCast.cpp vdbc/render/DispatchSlices.cpp
+    PROPERTIES COMPILE_OPTIONS "-fno-sanitize=all;-O0;-g0" SKIP_PRECOMPILE_HEADERS ON)
+endif()
 
 # cli: the option layer of every subcommand, shared by the tool and the Python module
 add_library(vdbc_cli STATIC vdbc/cli/GateOptions.cpp vdbc/cli/GateOptions.h vdbc/cli/Options.cpp
