@@ -442,17 +442,28 @@ TEST(Sequence, ChunksMergedEqualOneProcess)
     EXPECT_NE(p.output.find("did you mean 'image.rms'"), std::string::npos) << p.output;
 }
 
+/// @a args (a sequence of frames 1-3 into DIR) run for frames 1-2 (exit 1), then with --resume
+/// for frames 1-3 (exit 2): frames 1 and 2 are resumed (frame 1's @a file in DIR/frames/0001,
+/// replaced meanwhile, is not written again), frame 3 runs and fails. @return the second run
+vdbc::test::RunResult resumeAfterTwoFrames(const std::string& args, const std::string& dir, const std::string& file)
+{
+    EXPECT_EQ(runTool(args + " --frames 1-2 -q").exitCode, 1);
+    const std::string kept = dir + "/frames/0001/" + file;
+    writeFile(kept, "kept");
+    const auto r = runTool(args + " --frames 1-3 --resume --progress lines");
+    EXPECT_EQ(r.exitCode, 2) << r.output;
+    EXPECT_EQ(readFile(kept), "kept");
+    for (const char* line : {"frame 1 resumed (1/3", "frame 2 resumed (2/3", "frame 3 FAILURE (3/3"}) {
+        EXPECT_NE(r.output.find(line), std::string::npos) << line << "\n" << r.output;
+    }
+    return r;
+}
+
 TEST(Sequence, ResumeSkipsFramesWithTheSameRunIni)
 {
     TempDir dir;
     writeRawFrames(dir);
-    ASSERT_EQ(runTool(seqArgs(dir, "out") + " --frames 1-2 -q").exitCode, 1);
-    writeFile(dir.file("out/frames/0001/compare.exr"), "kept"); // a resumed frame is not written again
-    auto r = runTool(seqArgs(dir, "out") + " --frames 1-3 --resume --progress lines");
-    EXPECT_EQ(r.exitCode, 2) << r.output;
-    EXPECT_EQ(readFile(dir.file("out/frames/0001/compare.exr")), "kept");
-    EXPECT_NE(r.output.find("frame 1 resumed (1/3"), std::string::npos) << r.output;
-    EXPECT_NE(r.output.find("frame 3 FAILURE (3/3"), std::string::npos) << r.output;
+    auto r = resumeAfterTwoFrames(seqArgs(dir, "out"), dir.file("out"), "compare.exr");
     const Json s = readJson(dir.file("out/sequence.json"));
     EXPECT_EQ(s["frames"][1]["exitCode"], 1); // frame 2's record read back
     // Other settings: every frame runs again
@@ -592,14 +603,7 @@ TEST(Sequence, DiffResumesFramesOfTheSameJobOnly)
 {
     TempDir dir;
     writeDiffFrames(dir);
-    ASSERT_EQ(runTool(diffSeqArgs(dir, "out") + " --frames 1-2 -q").exitCode, 1);
-    writeFile(dir.file("out/frames/0001/diff.vdb"), "kept"); // a resumed frame is not written again
-    auto r = runTool(diffSeqArgs(dir, "out") + " --resume --progress lines");
-    EXPECT_EQ(r.exitCode, 2) << r.output;
-    EXPECT_EQ(readFile(dir.file("out/frames/0001/diff.vdb")), "kept");
-    EXPECT_NE(r.output.find("frame 1 resumed (1/3"), std::string::npos) << r.output;
-    EXPECT_NE(r.output.find("frame 2 resumed (2/3"), std::string::npos) << r.output;
-    EXPECT_NE(r.output.find("frame 3 FAILURE (3/3"), std::string::npos) << r.output;
+    auto r = resumeAfterTwoFrames(diffSeqArgs(dir, "out"), dir.file("out"), "diff.vdb");
     // Another tolerance: every frame runs again
     r = runTool(diffSeqArgs(dir, "out") + " --resume --abs-tol 0.01 --progress lines");
     EXPECT_EQ(r.exitCode, 2) << r.output;

@@ -481,61 +481,27 @@ SequenceReport runSequence(const SequenceJob& job)
         }
         const std::string dir = (fs::path(job.outDir) / frameFolder(f)).string();
         const std::string fa = pathOf(pa, job.volumeA, f), fb = job.volumeB.empty() ? "" : pathOf(pb, job.volumeB, f);
-        if (job.frameDiffJob) {
-            DiffJob dj = job.frameDiffJob(f, fa, fb, dir);
-            meter.beginFrame(index++, f);
-            std::optional<FrameRecord> done;
-            if (job.resume) {
-                // the same job (diffJobRecord) and a readable summary, else the frame runs again
-                try {
-                    const std::string summaryText = readFile(fs::path(dir) / "summary.json");
-                    const std::string record = diffJobRecordOfSummary(summaryText);
-                    if (!record.empty() && record == diffJobRecord(dj)) {
-                        done = recordFromSummary(f, "done", parseSummary(summaryText, dir + "/summary.json"),
-                                                 dir + "/summary.json");
-                    }
-                } catch (const InputError&) {
-                }
-            }
-            if (done) {
-                summary.records.push_back(std::move(*done));
-                report.framesResumed.push_back(f);
-                meter.endFrame("resumed");
-                continue;
-            }
-            if (job.progress == ProgressMode::Bar) {
-                dj.log = [&meter](const std::string& m) { meter.note(m); };
-            } else if (job.progress == ProgressMode::Lines && job.log) {
-                dj.log = [&job, f](const std::string& m) { job.log("frame " + std::to_string(f) + ": " + m); };
-            } else {
-                dj.log = nullptr;
-            }
-            DiffReport r;
-            try {
-                r = runDiff(dj);
-            } catch (const UsageError& e) {
-                rethrowForFrame(e, f);
-            } catch (const InputError& e) {
-                rethrowForFrame(e, f);
-            } catch (const OutputError& e) {
-                rethrowForFrame(e, f);
-            }
-            summary.records.push_back(recordFromSummary(f, "done", parseSummary(r.summaryJson, dir + "/summary.json"),
-                                                        dir + "/summary.json"));
-            if (report.framesRun.empty()) checkPlotColumns(job.plot, summary.records.back()); // early
-            report.framesRun.push_back(f);
-            meter.endFrame(summary.records.back().result);
-            continue;
-        }
-        Job fj = job.frameJob(f, fa, fb, dir);
+        // The frame's job: a compare or render (Job), or a diff (DiffJob)
+        std::optional<Job> fj;
+        std::optional<DiffJob> dj;
+        if (job.frameDiffJob) dj = job.frameDiffJob(f, fa, fb, dir);
+        else fj = job.frameJob(f, fa, fb, dir);
         meter.beginFrame(index++, f);
         if (job.resume) {
-            // A frame whose earlier results cannot be read (damaged, not regular files) runs again
+            // The same run (run.ini, or a diff's record of its job) and a readable summary, else
+            // the frame runs again (also when its earlier results are damaged or not regular files)
             std::optional<FrameRecord> done;
             try {
-                const std::string before = readFile(fs::path(dir) / "run.ini");
                 const std::string summaryText = readFile(fs::path(dir) / "summary.json");
-                if (!before.empty() && before == runIniOf(fj) && !summaryText.empty()) {
+                bool same = false;
+                if (dj) {
+                    const std::string record = diffJobRecordOfSummary(summaryText);
+                    same = !record.empty() && record == diffJobRecord(*dj);
+                } else {
+                    const std::string before = readFile(fs::path(dir) / "run.ini");
+                    same = !before.empty() && before == runIniOf(*fj) && !summaryText.empty();
+                }
+                if (same) {
                     done = recordFromSummary(f, "done", parseSummary(summaryText, dir + "/summary.json"),
                                              dir + "/summary.json");
                 }
@@ -548,20 +514,28 @@ SequenceReport runSequence(const SequenceJob& job)
                 continue;
             }
         }
+        std::function<void(const std::string&)> log;
         if (job.progress == ProgressMode::Bar) {
-            fj.log = [&meter](const std::string& m) { meter.note(m); };
+            log = [&meter](const std::string& m) { meter.note(m); };
         } else if (job.progress == ProgressMode::Lines && job.log) {
-            fj.log = [&job, f](const std::string& m) { job.log("frame " + std::to_string(f) + ": " + m); };
-        } else {
-            fj.log = nullptr;
+            log = [&job, f](const std::string& m) { job.log("frame " + std::to_string(f) + ": " + m); };
         }
-        if (job.progress != ProgressMode::None) {
-            fj.render.progress = [&meter](size_t done, size_t total) { meter.renderProgress(done, total); };
-            fj.stage = [&meter](const std::string& s) { meter.stage(s); };
-        }
-        Report r;
+        std::string summaryJson, word; // word: PASS, WARNING, FAILURE
         try {
-            r = runJob(fj);
+            if (dj) {
+                dj->log = log;
+                const DiffReport r = runDiff(*dj);
+                summaryJson = r.summaryJson;
+            } else {
+                fj->log = log;
+                if (job.progress != ProgressMode::None) {
+                    fj->render.progress = [&meter](size_t done, size_t total) { meter.renderProgress(done, total); };
+                    fj->stage = [&meter](const std::string& s) { meter.stage(s); };
+                }
+                const Report r = runJob(*fj);
+                summaryJson = r.summaryJson;
+                word = r.verdict.substr(0, r.verdict.find_first_of(": "));
+            }
         } catch (const UsageError& e) {
             rethrowForFrame(e, f);
         } catch (const InputError& e) {
@@ -569,11 +543,11 @@ SequenceReport runSequence(const SequenceJob& job)
         } catch (const OutputError& e) {
             rethrowForFrame(e, f);
         }
-        summary.records.push_back(recordFromSummary(f, "done", parseSummary(r.summaryJson, dir + "/summary.json"),
+        summary.records.push_back(recordFromSummary(f, "done", parseSummary(summaryJson, dir + "/summary.json"),
                                                     dir + "/summary.json"));
         if (report.framesRun.empty()) checkPlotColumns(job.plot, summary.records.back()); // early
         report.framesRun.push_back(f);
-        meter.endFrame(r.verdict.substr(0, r.verdict.find_first_of(": "))); // PASS, WARNING, FAILURE
+        meter.endFrame(dj ? summary.records.back().result : word);
     }
     meter.finish();
     SequenceReport done = finishReport(job.outDir, summary, job.plot,
