@@ -132,7 +132,8 @@ TEST(OutputsCli, CompareExrLayoutTypesAndAttributes)
     ASSERT_EQ(runTool(kArgs + " --exr-float -o " + f.path()).exitCode, 0);
     Imf::InputFile inF((f.path() + "/compare.exr").c_str());
     EXPECT_EQ(inF.header().channels().findChannel("R")->type, Imf::FLOAT);
-    const auto& fv = vdbc::readExr(f.path() + "/compare.exr").find("A.tau0.volDist")->data;
+    const vdbc::Image imgF = vdbc::readExr(f.path() + "/compare.exr"); // (kept: fv refers into it)
+    const auto& fv = imgF.find("A.tau0.volDist")->data;
     const auto& hv = img.find("A.tau0.volDist")->data;
     ASSERT_EQ(fv.size(), hv.size());
     EXPECT_EQ(std::memcmp(fv.data(), hv.data(), fv.size() * sizeof(float)), 0);

@@ -100,10 +100,12 @@ void applyTile(const po::variables_map& vm, Job& job, const std::vector<std::str
     int i = 0, n = 0;
     char* end = nullptr;
     if (slash != std::string::npos) {
-        i = int(std::strtol(t.substr(0, slash).c_str(), &end, 10));
+        // (named: strtol's end points into the text, which must outlive the check of *end)
+        const std::string first = t.substr(0, slash), second = t.substr(slash + 1);
+        i = int(std::strtol(first.c_str(), &end, 10));
         const bool okI = *end == '\0' && slash > 0;
-        n = int(std::strtol(t.substr(slash + 1).c_str(), &end, 10));
-        if (!okI || *end != '\0' || slash + 1 == t.size()) i = n = 0;
+        n = int(std::strtol(second.c_str(), &end, 10));
+        if (!okI || *end != '\0' || second.empty()) i = n = 0;
     }
     if (i < 1 || n < 1 || i > n || n > 1000000) {
         throw UsageError("--tile '" + t + "' is invalid: give I/N, band I of N bands of rows, 1 <= I <= N (e.g. 2/4)");
