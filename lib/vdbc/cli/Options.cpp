@@ -358,7 +358,7 @@ po::options_description commandOptions(Command command)
         return all;
     }
     if (command == Command::Diff) {
-        all.add(inputOptions(true)).add(diffOptions()).add(outputOptions(false)).add(sequenceOptions());
+        all.add(inputOptions(true)).add(diffOptions()).add(outputOptions(false)).add(sequenceOptions(false));
         return all;
     }
     const bool compare = command == Command::Compare || command == Command::Probe;
@@ -1045,10 +1045,6 @@ ParsedCommand parseCommandLine(int argc, const char* const* argv)
         return pc;
     }
     if (pc.command == Command::Diff) {
-        if (vm.count("tile")) {
-            throw UsageError("--tile splits the image of compare or render; diff renders none (a diff "
-                             "sequence splits by frames: give each job its --frames)");
-        }
         if (vm.count("progress")) pc.progress = text(vm, "progress");
         pc.sequence = sequenceFromOptions(vm, info->name, tokens); // a frame pattern: one diff per frame
         if (pc.sequence) return pc;

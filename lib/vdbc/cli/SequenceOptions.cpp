@@ -35,7 +35,7 @@ std::vector<std::string> splitList(const std::string& text)
 
 } // namespace
 
-po::options_description sequenceOptions()
+po::options_description sequenceOptions(bool tiles)
 {
     po::options_description g("Sequences (docs/SEQUENCES.md)");
     g.add_options()
@@ -50,13 +50,16 @@ po::options_description sequenceOptions()
          "skip the frames whose folder holds the outputs of a run with the same run.ini")
         ("plot", po::value<std::string>(),
          "sequence.png: columns of sequence.csv against frame number, comma-separated "
-         "(default image.rms,image.maxAbs; render: A.A.mean)")
+         "(default image.rms,image.maxAbs; render: A.A.mean; diff: the first grid's "
+         "NAME.d.maxAbs,NAME.d.rms)")
         ("no-sequence-summary", po::bool_switch(),
          "write the frames only, not sequence.json/csv/png (farm chunks: `vdb_compare merge "
          "DIR -o DIR` writes them once every chunk is done)")
         ("progress", po::value<std::string>()->default_value("auto"),
          "progress on stderr: auto (bar on a terminal, else lines) | bar | lines (farm logs: "
-         "one line per frame and per 10 % of a render) | none")
+         "one line per frame and per 10 % of a render) | none");
+    if (!tiles) return g;
+    g.add_options()
         ("tile", po::value<std::string>(),
          "I/N: render only band I (1..N) of N bands of rows and write the partial outputs "
          "(tile.json, tile.bin) that `vdb_compare merge DIR... -o OUT` assembles into the "

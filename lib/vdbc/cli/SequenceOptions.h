@@ -16,8 +16,8 @@
 namespace vdbc {
 namespace cli {
 
-/// The group, for compare, render and diff
-boost::program_options::options_description sequenceOptions();
+/// The group, for compare and render; diff's (@a tiles false) has no --tile (it renders no image)
+boost::program_options::options_description sequenceOptions(bool tiles = true);
 
 /// The sequence of a compare, render or diff (@a command) command line, or nullopt when no volume
 /// holds a frame token and no --frames is given. @a tokens: the arguments after the command
