@@ -258,26 +258,25 @@ Json jobRecord(const DiffJob& job)
 
 } // namespace
 
-std::string diffJobRecord(const DiffJob& job)
-{
-    return jobRecord(job).dump();
-}
-
-std::string diffJobRecordOfSummary(const std::string& summaryJson)
+bool summaryRecordsJob(const std::string& summaryJson, const DiffJob& job)
 {
     try {
         const Json s = Json::parse(summaryJson);
-        if (!s.is_object() || s.value("command", std::string()) != "diff") return {};
-        Json r = Json::object();
-        for (const char* key : {"inputs", "options", "settings"}) r[key] = s.at(key);
-        Json gate = Json::object();
-        for (const char* key : {"fail", "warn", "failPercent", "warnPercent", "hardFail"}) {
-            gate[key] = s.at("gate").at(key);
+        if (!s.is_object() || s.value("command", std::string()) != "diff") return false;
+        // every field jobRecord() writes, as the summary holds it ("gate" holds more: its level)
+        const Json record = jobRecord(job);
+        for (const auto& [key, value] : record.items()) {
+            if (key != "gate") {
+                if (s.at(key) != value) return false;
+                continue;
+            }
+            for (const auto& [k, v] : value.items()) {
+                if (s.at("gate").at(k) != v) return false;
+            }
         }
-        r["gate"] = gate;
-        return r.dump();
+        return true;
     } catch (const std::exception&) {
-        return {};
+        return false;
     }
 }
 

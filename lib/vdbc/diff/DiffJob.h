@@ -62,12 +62,10 @@ struct DiffReport
 /// output would overwrite an input).
 DiffReport runDiff(const DiffJob& job);
 
-/// What @a job's summary.json will record of the job itself (its inputs, options, settings and
-/// gates' thresholds), as text; diffJobRecordOfSummary() reads the same text back from a
-/// summary.json's content (empty when it is no diff's summary). Equal texts: the same run
-/// (a sequence's --resume).
-std::string diffJobRecord(const DiffJob& job);
-std::string diffJobRecordOfSummary(const std::string& summaryJson);
+/// Whether @a summaryJson (a summary.json's content) is a diff's that records @a job: the same
+/// inputs, options, settings and gate thresholds as runDiff(@a job) writes (a sequence's
+/// --resume); false for any other or unreadable text.
+bool summaryRecordsJob(const std::string& summaryJson, const DiffJob& job);
 
 /// A name made safe for a file name: characters other than [A-Za-z0-9._-] become '_'.
 std::string fileSafeName(const std::string& name);

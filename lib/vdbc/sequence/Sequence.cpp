@@ -495,8 +495,7 @@ SequenceReport runSequence(const SequenceJob& job)
                 const std::string summaryText = readFile(fs::path(dir) / "summary.json");
                 bool same = false;
                 if (dj) {
-                    const std::string record = diffJobRecordOfSummary(summaryText);
-                    same = !record.empty() && record == diffJobRecord(*dj);
+                    same = summaryRecordsJob(summaryText, *dj);
                 } else {
                     const std::string before = readFile(fs::path(dir) / "run.ini");
                     same = !before.empty() && before == runIniOf(*fj) && !summaryText.empty();

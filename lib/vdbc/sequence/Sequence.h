@@ -46,7 +46,7 @@ struct SequenceJob
     std::function<Job(int frame, const std::string& a, const std::string& b, const std::string& outDir)>
         frameJob;
     /// A `diff` sequence: set instead of frameJob, the DiffJob of one frame as the command line
-    /// would make it (resume: a frame whose summary.json records the same job, diffJobRecord())
+    /// would make it (resume: a frame whose summary.json records the same job, summaryRecordsJob())
     std::function<DiffJob(int frame, const std::string& a, const std::string& b, const std::string& outDir)>
         frameDiffJob;
 };
