@@ -11,7 +11,8 @@
 # DATA_DIR: where bench/make_sequence writes A/ and B/ (kept between runs; ~45 MB a frame and
 # side) and the runs their outputs (DATA_DIR/runs, replaced). FRAMES: 100 by default.
 # THREADS (default 2): the one process's --threads; each of the two parallel processes gets
-# THREADS/2 (a merge of tiles runs with the tiles' --threads). Every process runs under
+# THREADS/2; a frame's merge of tiles, which runs after them, gets THREADS and --timings (its
+# summary.json splits it into reading the tiles, the statistics, the writing). Every process runs under
 # `nice -n ${NICE:-15}` and `/usr/bin/time -v`: wall and CPU (user + sys) seconds, peak RSS.
 # Prints a Markdown table (also DATA_DIR/runs/results.md).
 set -euo pipefail
@@ -95,6 +96,8 @@ T2=$(now)
 # then the sequence summary
 TILEWALL=0
 MERGEWALL=0
+OWN=0 # the merges' wall time but their statistics and writing stages (summed over the frames)
+READ=0 # their "read" stages: the tiles' files into whole images
 TILERUNS=()
 MERGERUNS=()
 mkdir -p "$RUNS/tiles/frames"
@@ -110,8 +113,13 @@ for (( f = 1; f <= FRAMES; ++f )); do
     wait $P1
     wait $P2
     tb=$(now)
-    run "m_$n" "$VC" merge "$RUNS/tiles.parts/$n.1" "$RUNS/tiles.parts/$n.2" -o "$RUNS/tiles/frames/$n" -q
+    run "m_$n" "$VC" merge "$RUNS/tiles.parts/$n.1" "$RUNS/tiles.parts/$n.2" -o "$RUNS/tiles/frames/$n" \
+        --threads "$THREADS" --timings -q
     tc=$(now)
+    read -r rd mw < <(/usr/bin/python3 -c 'import json, sys; t = json.load(open(sys.argv[1]))["timings"]; print(t["read"], t["metrics"] + t["write"])' \
+        "$RUNS/tiles/frames/$n/summary.json")
+    OWN=$(awk -v s="$OWN" -v a="$tb" -v b="$tc" -v w="$mw" 'BEGIN { printf "%.3f", s + b - a - w }')
+    READ=$(awk -v s="$READ" -v r="$rd" 'BEGIN { printf "%.3f", s + r }')
     TILEWALL=$(awk -v s="$TILEWALL" -v a="$ta" -v b="$tb" 'BEGIN { printf "%.3f", s + b - a }')
     MERGEWALL=$(awk -v s="$MERGEWALL" -v a="$tb" -v b="$tc" 'BEGIN { printf "%.3f", s + b - a }')
     TILERUNS+=("t1_$n" "t2_$n")
@@ -147,5 +155,6 @@ ratio() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.2fx", a / b }'; }
     echo "| two tiles per frame | 2 × --threads $HALF in parallel per frame, then merge | $W3 | $(per "$W3") | $(ratio "$W1" "$W3") | $C3 | $(per "$C3") | $(rss "${TILERUNS[@]}") (merge $(rss "${MERGERUNS[@]}")) | $(( $(rss "${TILERUNS[@]}") * 2 )) | $M3 ($(share "$M3" "$W3")) | $CM3 ($(share "$CM3" "$C3")) | $(same tiles) |"
     echo
     echo "Tiles: the two tile processes $(per "$TILEWALL") s per frame (wall, both in parallel), the merge $(per "$MERGEWALL") s per frame (wall; CPU $(per "$(cpu "${MERGERUNS[@]}")") s); the sequence summaries: chunks $M2 s, tiles $(secs "$T3a" "$T3") s (wall)."
+    echo "The merges' own part (their wall time but their statistics and writing stages, which one process has too: starting, reading the tiles, summary.json, report.html, exit): $(per "$OWN") s per frame ($(share "$OWN" "$C3") of the tiled run's CPU, $(share "$OWN" "$C1") of one process's); of it reading the tiles $(per "$READ") s per frame."
     echo "Load average (1, 5, 15 min) before: $LOAD0; after: $LOAD1. $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')), $(free -g | awk '/Mem:/ {print $2}') GB."
 } | tee "$RUNS/results.md"

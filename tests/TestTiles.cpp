@@ -117,6 +117,43 @@ TEST(Tiles, MergeThreadsChangeNoByteAndOutputParentsAreCreated)
     EXPECT_NE(bad.output.find("merge --threads -1: must be 0 (all) or positive"), std::string::npos) << bad.output;
 }
 
+TEST(Tiles, MergeTimingsSplitTheMergeIntoReadingStatisticsAndWriting)
+{
+    // --timings adds the merge's stages to summary.json (the files stay the tiles' run's:
+    // run.ini and the EXR are unchanged); the stages are consecutive parts of the total
+    TempDir dir;
+    const std::string run = "compare volumes/hipip_ironProt_64x64x64_uint8.nhdr --a regular:step=0.5 "
+                            "--b cellface --res 24x21 -q";
+    for (int i = 1; i <= 2; ++i) {
+        ASSERT_EQ(runTool(run + " --tile " + std::to_string(i) + "/2 -o '" + dir.file("t" + std::to_string(i)) + "'").exitCode, 0);
+    }
+    const std::string tiles = "merge '" + dir.file("t1") + "' '" + dir.file("t2") + "'";
+    // Both into OUT (the files name their folder), the first moved aside
+    ASSERT_LE(runTool(tiles + " -o '" + dir.file("out") + "'").exitCode, 2);
+    fs::rename(dir.file("out"), dir.file("plain"));
+    const auto m = runTool(tiles + " --timings -o '" + dir.file("out") + "'");
+    ASSERT_LE(m.exitCode, 2) << m.output;
+    const auto j = nlohmann::json::parse(readFile(dir.file("out/summary.json")));
+    ASSERT_TRUE(j.contains("timings")) << j.dump();
+    const auto& t = j["timings"];
+    double parts = 0;
+    for (const char* k : {"read", "metrics", "write"}) {
+        ASSERT_TRUE(t.contains(k)) << t.dump();
+        EXPECT_GE(t[k].get<double>(), 0.0) << k;
+        parts += t[k].get<double>();
+    }
+    EXPECT_LE(parts, t.at("total").get<double>());
+    EXPECT_FALSE(nlohmann::json::parse(readFile(dir.file("plain/summary.json"))).contains("timings"));
+    for (const char* f : {"compare.exr", "run.ini"}) {
+        EXPECT_EQ(readFile(dir.file("out/") + f), readFile(dir.file("plain/") + f)) << f;
+    }
+    // A merge of sequence folders writes no run: --timings is refused there
+    fs::create_directories(dir.file("seq/frames"));
+    const auto bad = runTool("merge '" + dir.file("seq") + "' --timings -o '" + dir.file("seqout") + "'");
+    EXPECT_EQ(bad.exitCode, 3) << bad.output;
+    EXPECT_NE(bad.output.find("merge --timings applies to tiles"), std::string::npos) << bad.output;
+}
+
 TEST(Tiles, MergeRefusesMissingRepeatedAndForeignTiles)
 {
     TempDir dir;

@@ -127,6 +127,8 @@ ParsedCommand parseMerge(const std::vector<std::string>& tokens)
         ("plot", po::value<std::string>(), "sequence.png's columns (sequences)")
         ("threads", po::value<int>(), "threads of a merge of tiles (default: the tiles' --threads); "
          "the outputs are the same for every value")
+        ("timings", po::bool_switch(), "a merge of tiles: stage times in summary.json and the table "
+         "(reading the tiles, the statistics, the writing)")
         ("json", po::bool_switch(), "the summary on stdout")
         ("quiet,q", po::bool_switch(), "no table");
     po::positional_options_description pos;
@@ -137,7 +139,7 @@ ParsedCommand parseMerge(const std::vector<std::string>& tokens)
                       .style(po::command_line_style::unix_style ^ po::command_line_style::allow_guessing).run(), vm);
         po::notify(vm);
     } catch (const po::error& e) {
-        throw UsageError(std::string(e.what()) + " (merge DIR... -o OUT [--threads N] [--plot LIST] [--json] [-q])");
+        throw UsageError(std::string(e.what()) + " (merge DIR... -o OUT [--threads N] [--timings] [--plot LIST] [--json] [-q])");
     }
     ParsedCommand pc;
     pc.command = Command::Merge;
@@ -158,7 +160,8 @@ ParsedCommand parseMerge(const std::vector<std::string>& tokens)
         std::vector<const char*> ptrs;
         for (const std::string& x : argv) ptrs.push_back(x.c_str());
         pc.job = parseCommandLine(int(ptrs.size()), ptrs.data()).job;
-        // Only the parallelism: run.ini and the files' command line stay the tiles' (parsed above)
+        // Only the parallelism and the stage times: run.ini and the files' command line stay the
+        // tiles' (parsed above)
         if (vm.count("threads")) {
             const int threads = vm["threads"].as<int>();
             if (threads < 0) {
@@ -166,8 +169,10 @@ ParsedCommand parseMerge(const std::vector<std::string>& tokens)
             }
             pc.job.render.threads = threads;
         }
-    } else if (vm.count("threads")) {
-        throw UsageError("merge --threads applies to tiles; '" + pc.mergeDirs[0] +
+        if (vm["timings"].as<bool>()) pc.job.timings = true;
+    } else if (vm.count("threads") || vm["timings"].as<bool>()) {
+        throw UsageError(std::string("merge ") + (vm.count("threads") ? "--threads" : "--timings") +
+                         " applies to tiles; '" + pc.mergeDirs[0] +
                          "' is a sequence folder (its merge writes only the sequence summary)");
     }
     return pc;

@@ -304,6 +304,7 @@ namespace {
 Report mergeChecked(const Job& job, const std::vector<std::string>& dirs, std::string& current)
 {
     using namespace pipeline;
+    StageTimes times; // "read": the tiles' files, up to the whole images (the merge's own part)
     std::map<int, std::pair<std::string, Json>> tiles;
     int count = 0;
     std::string first;
@@ -465,7 +466,7 @@ Report mergeChecked(const Job& job, const std::vector<std::string>& dirs, std::s
             }
         }
     }
-    StageTimes times;
+    times.stop("read");
     return finishRun(job, scene, r, times);
 }
 
