@@ -12,6 +12,7 @@ set(VDBC_CORE_SOURCES
   vdbc/core/OutputSet.cpp
   vdbc/core/OutputSet.h
   vdbc/core/Exceptions.h
+  vdbc/core/Image.cpp
   vdbc/core/Image.h
   vdbc/core/Inline.h
   vdbc/core/Process.cpp

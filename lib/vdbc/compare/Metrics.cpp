@@ -47,15 +47,16 @@ CompareResult compareSides(const Image& a, const Image& b, const std::vector<std
 
     // B - A per channel, a channel per task
     std::vector<const Channel*> as, bs;
-    std::vector<float*> ds;
+    std::vector<std::string> diffNames;
     for (const std::string& name : names) {
         const Channel* ca = a.find("A." + name);
         const Channel* cb = b.find("B." + name);
         if (!ca || !cb) throw Error("internal: channel '" + name + "' missing on one side");
         as.push_back(ca);
         bs.push_back(cb);
-        ds.push_back(r.diff.addChannel("diff." + name));
+        diffNames.push_back("diff." + name);
     }
+    const std::vector<float*> ds = r.diff.addChannels(diffNames);
     tbb::parallel_for(size_t(0), ds.size(), [&](size_t i) {
         const float *pa = as[i]->data.data(), *pb = bs[i]->data.data();
         float* d = ds[i];

@@ -33,6 +33,12 @@ struct Image
         return channels.back().data.data();
     }
 
+    /// Append a channel per name, each filled with @a fill, and return pointers to their data in
+    /// the order of @a names. The planes are allocated and filled on the TBB workers, a plane
+    /// per task, so their pages are first touched by several threads (for a large image, most
+    /// of the allocation's cost); the values are those of addChannel.
+    std::vector<float*> addChannels(const std::vector<std::string>& names, float fill = 0.0f);
+
     /// The channel called @a name, or nullptr.
     const Channel* find(const std::string& name) const
     {

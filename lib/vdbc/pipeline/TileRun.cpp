@@ -400,10 +400,13 @@ Report mergeChecked(const Job& job, const std::vector<std::string>& dirs, std::s
         if (img == &r.b.image && !compare) continue;
         img->width = w;
         img->height = h;
-        for (const std::string& n : info["channels"][key].get<std::vector<std::string>>()) {
-            if (img->find(n)) throw InputError("'" + current + "' is malformed: channel '" + escapeForMessage(n) + "' twice");
-            img->addChannel(n);
+        const std::vector<std::string> names = info["channels"][key].get<std::vector<std::string>>();
+        for (size_t k = 0; k < names.size(); ++k) {
+            if (std::find(names.begin(), names.begin() + std::ptrdiff_t(k), names[k]) != names.begin() + std::ptrdiff_t(k)) {
+                throw InputError("'" + current + "' is malformed: channel '" + escapeForMessage(names[k]) + "' twice");
+            }
         }
+        img->addChannels(names);
     }
     for (const Side& s : sides) s.result->hitMask.assign(size_t(w) * size_t(h), 0);
     r.volumeA = info.at("volumeA");

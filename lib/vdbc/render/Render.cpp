@@ -243,17 +243,20 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
         r.image.width = width;
         r.image.height = height;
         const std::string prefix = prefixes[size_t(s)] + ".";
+        std::vector<std::string> names;
         for (int c = 0; c < kNumFixed; ++c) {
-            planes[size_t(s)].push_back(selected(c, metrics)
-                                            ? r.image.addChannel(prefix + kFixedNames[c])
-                                            : nullptr);
+            if (selected(c, metrics)) names.push_back(prefix + kFixedNames[c]);
         }
         for (int i = 0; i < numTau; ++i) {
             const std::string t = prefix + "tau" + std::to_string(i) + ".";
-            for (const char* n : {"samples", "eyeDist", "volDist", "reached"}) {
-                planes[size_t(s)].push_back(r.image.addChannel(t + n));
-            }
+            for (const char* n : {"samples", "eyeDist", "volDist", "reached"}) names.push_back(t + n);
         }
+        const std::vector<float*> allocated = r.image.addChannels(names);
+        size_t next = 0;
+        for (int c = 0; c < kNumFixed; ++c) {
+            planes[size_t(s)].push_back(selected(c, metrics) ? allocated[next++] : nullptr);
+        }
+        while (next < allocated.size()) planes[size_t(s)].push_back(allocated[next++]);
         r.hitMask.assign(r.image.pixelCount(), 0);
     }
     // The ray loop's clock starts once the film exists (SideResult::seconds)
