@@ -18,6 +18,7 @@
 #include <functional>
 #include <memory>
 #include <sstream>
+#include <type_traits>
 
 namespace vdbc {
 namespace loader {
@@ -57,13 +58,26 @@ Volume denseToVolume(T* values, bool writable, const std::array<int64_t, 3>& dim
     const size_t count = size_t(dims[0]) * size_t(dims[1]) * size_t(dims[2]);
 
     // One parallel pass: non-finite count, range of the finite values, any non-zero value.
+    // Integer samples are all finite and are compared in their own type (loops the compiler
+    // vectorises); the conversion to float is monotonic, so float(min) is the min of the
+    // floats, and it maps only 0 to 0.
     ValueScan scan = tbb::parallel_reduce(
         tbb::blocked_range<size_t>(0, count, size_t(1) << 16), ValueScan(),
         [&](const tbb::blocked_range<size_t>& r, ValueScan s) {
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                const float v = static_cast<float>(values[i]);
-                if (std::isfinite(v)) s.add(v, 0.0f);
-                else ++s.nonFinite;
+            if constexpr (std::is_integral_v<T>) {
+                T lo = values[r.begin()], hi = lo;
+                for (size_t i = r.begin(); i != r.end(); ++i) {
+                    lo = values[i] < lo ? values[i] : lo;
+                    hi = values[i] > hi ? values[i] : hi;
+                }
+                s.add(static_cast<float>(lo), 0.0f);
+                s.add(static_cast<float>(hi), 0.0f);
+            } else {
+                for (size_t i = r.begin(); i != r.end(); ++i) {
+                    const float v = static_cast<float>(values[i]);
+                    if (std::isfinite(v)) s.add(v, 0.0f);
+                    else ++s.nonFinite;
+                }
             }
             return s;
         },
