@@ -41,29 +41,37 @@ struct ValueScan
     float lo = std::numeric_limits<float>::infinity();
     float hi = -std::numeric_limits<float>::infinity();
 
-    /// A leaf's values, in loops the compiler vectorises (no early exit).
+    /// A leaf's values, in loops the compiler vectorises (no early exit within a loop). lo and
+    /// hi are kept only while every value is an integer (the only case that reads them).
     void addLeaf(const float* v)
     {
-        float l = lo, h = hi;
-        int bad = 0;
+        // Every value an integer can be: |x| <= 2^24 (which excludes NaN and Inf) and not
+        // -0.0, tested on the bits (the positive floats are ordered as their bit patterns)
+        uint32_t bits[FloatLeaf::SIZE];
+        std::memcpy(bits, v, sizeof bits);
+        uint32_t bad = 0;
         for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
-            const float x = v[i];
-            uint32_t b;
-            std::memcpy(&b, &x, 4);
-            // NaN or |x| > 2^24, or -0.0
-            bad |= int(!(std::fabs(x) <= 16777216.0f)) | int(b == 0x80000000u);
-            l = x < l ? x : l;
-            h = x > h ? x : h;
+            bad |= uint32_t((bits[i] & 0x7fffffffu) > 0x4b800000u) | uint32_t(bits[i] == 0x80000000u);
         }
-        if (!bad) {
-            // Every |v| <= 2^24: the conversions are defined
-            for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
-                bad |= int(float(int32_t(v[i])) != v[i]);
-            }
+        if (bad) {
+            integers = false;
+            return;
         }
-        integers = integers && !bad;
-        lo = l;
-        hi = h;
+        // Every |v| <= 2^24: the conversions are defined, and an integer keeps its value
+        // through int32 (so the integers' range is the floats')
+        int32_t l = std::numeric_limits<int32_t>::max(), h = std::numeric_limits<int32_t>::min();
+        for (openvdb::Index i = 0; i < FloatLeaf::SIZE; ++i) {
+            const int32_t k = int32_t(v[i]);
+            bad |= uint32_t(float(k) != v[i]);
+            l = k < l ? k : l;
+            h = k > h ? k : h;
+        }
+        if (bad) {
+            integers = false;
+            return;
+        }
+        lo = std::min(lo, float(l));
+        hi = std::max(hi, float(h));
     }
 
     void add(float v)
