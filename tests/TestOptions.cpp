@@ -212,6 +212,14 @@ TEST(Options, HelpIsPerCommandWithShortestDefaultsAndNoArgumentsIsAnError)
     const std::string bench = vdbc::cli::usageText("bench");
     EXPECT_NE(bench.find("--stop-opacity arg (=1)"), std::string::npos) << "bench's own default";
     EXPECT_NE(usageError({"help", "comapre"}).find("did you mean 'compare'"), std::string::npos);
+    // merge's own options (parseMerge's), in `help merge` and `help all`
+    for (const char* topic : {"merge", "all"}) {
+        const std::string merge = vdbc::cli::usageText(topic);
+        for (const char* o : {"--threads", "--timings", "--plot", "--json", "--quiet"}) {
+            EXPECT_NE(merge.find(std::string("merge DIR... -o OUT: ")), std::string::npos) << topic;
+            EXPECT_NE(merge.find(o, merge.find("merge DIR... -o OUT: ")), std::string::npos) << topic << " " << o;
+        }
+    }
 }
 
 TEST(Options, UnknownAlgorithmsKeysPresetsAndCommandsNameTheClosestValidOne)

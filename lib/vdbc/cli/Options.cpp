@@ -947,10 +947,13 @@ std::string usageText(const std::string& topic)
          "  --fail-above T is kept as an alias of --fail T that also sets --warn T.\n";
     if (one) {
         s << "\n" << commandOptions(one->command);
+    } else if (topic == "merge") {
+        s << "\n" << mergeOptionsText();
     } else if (topic == "all") {
         for (const CommandInfo& c : kCommands) {
             s << "\n" << c.name << " options:\n" << commandOptions(c.command);
         }
+        s << "\n" << mergeOptionsText();
     } else {
         s << "\n`vdb_compare help COMMAND` (or `vdb_compare COMMAND -h`) lists a command's "
              "options, `vdb_compare help all` every command's.\n";

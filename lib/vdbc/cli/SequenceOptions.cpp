@@ -7,10 +7,9 @@
 
 #include <cstdlib>
 #include <filesystem>
-
 #include <set>
-#include <typeinfo>
 #include <sstream>
+#include <typeinfo>
 
 namespace po = boost::program_options;
 
@@ -118,7 +117,9 @@ void applyTile(const po::variables_map& vm, Job& job, const std::vector<std::str
     job.arguments = tokens;
 }
 
-ParsedCommand parseMerge(const std::vector<std::string>& tokens)
+namespace {
+
+po::options_description mergeOptions()
 {
     po::options_description desc("merge");
     desc.add_options()
@@ -131,6 +132,21 @@ ParsedCommand parseMerge(const std::vector<std::string>& tokens)
          "(reading the tiles, the statistics, the writing)")
         ("json", po::bool_switch(), "the summary on stdout")
         ("quiet,q", po::bool_switch(), "no table");
+    return desc;
+}
+
+} // namespace
+
+std::string mergeOptionsText()
+{
+    std::ostringstream s;
+    s << "merge DIR... -o OUT: DIR... the --tile folders of one run, or sequence folders\n" << mergeOptions();
+    return s.str();
+}
+
+ParsedCommand parseMerge(const std::vector<std::string>& tokens)
+{
+    const po::options_description desc = mergeOptions();
     po::positional_options_description pos;
     pos.add("dir", -1);
     po::variables_map vm;

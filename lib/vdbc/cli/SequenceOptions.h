@@ -33,10 +33,14 @@ struct ParsedCommand;
 void applyTile(const boost::program_options::variables_map& vm, Job& job,
                const std::vector<std::string>& tokens);
 
-/// `vdb_compare merge DIR... -o OUT [--plot LIST] [--json] [-q]` (@a tokens after "merge"):
-/// tile folders (tile.json) give ParsedCommand::job, the whole run made from the first tile's
-/// arguments without --tile and with -o OUT; otherwise the folders are sequence folders.
+/// `vdb_compare merge DIR... -o OUT [--threads N] [--timings] [--plot LIST] [--json] [-q]`
+/// (@a tokens after "merge"): tile folders (tile.json) give ParsedCommand::job, the whole run
+/// made from the first tile's arguments without --tile and with -o OUT; otherwise the folders
+/// are sequence folders.
 ParsedCommand parseMerge(const std::vector<std::string>& tokens);
+
+/// `vdb_compare help merge`: merge's options, as parseMerge reads them
+std::string mergeOptionsText();
 
 /// @a tokens with the output folder @a outDir (-o replaced, or added when not given)
 std::vector<std::string> withOutput(const std::vector<std::string>& tokens, const std::string& outDir);
