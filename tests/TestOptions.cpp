@@ -215,9 +215,10 @@ TEST(Options, HelpIsPerCommandWithShortestDefaultsAndNoArgumentsIsAnError)
     // merge's own options (parseMerge's), in `help merge` and `help all`
     for (const char* topic : {"merge", "all"}) {
         const std::string merge = vdbc::cli::usageText(topic);
+        const size_t at = merge.find("merge DIR... -o OUT: ");
+        EXPECT_NE(at, std::string::npos) << topic;
         for (const char* o : {"--threads", "--timings", "--plot", "--json", "--quiet"}) {
-            EXPECT_NE(merge.find(std::string("merge DIR... -o OUT: ")), std::string::npos) << topic;
-            EXPECT_NE(merge.find(o, merge.find("merge DIR... -o OUT: ")), std::string::npos) << topic << " " << o;
+            EXPECT_NE(merge.find(o, at), std::string::npos) << topic << " " << o;
         }
     }
 }

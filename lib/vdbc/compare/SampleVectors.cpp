@@ -42,10 +42,13 @@ VectorMetricsObserver::VectorMetricsObserver(std::vector<VectorMetricSpec> metri
                                              double vectorStop, Image& image)
     : mMetrics(std::move(metrics)), mStop(vectorStop), mWidth(image.width)
 {
+    std::vector<std::string> values, masks;
     for (const VectorMetricSpec& m : mMetrics) {
-        mValues.push_back(image.addChannel(m.name(), std::numeric_limits<float>::quiet_NaN()));
+        values.push_back(m.name());
+        masks.push_back(maskName(m));
     }
-    for (const VectorMetricSpec& m : mMetrics) mMasks.push_back(image.addChannel(maskName(m), 0.0f));
+    mValues = image.addChannels(values, std::numeric_limits<float>::quiet_NaN());
+    mMasks = image.addChannels(masks, 0.0f);
 }
 
 bool VectorMetricsObserver::wantsContinuation() const

@@ -12,6 +12,7 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <set>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -401,10 +402,9 @@ Report mergeChecked(const Job& job, const std::vector<std::string>& dirs, std::s
         img->width = w;
         img->height = h;
         const std::vector<std::string> names = info["channels"][key].get<std::vector<std::string>>();
-        for (size_t k = 0; k < names.size(); ++k) {
-            if (std::find(names.begin(), names.begin() + std::ptrdiff_t(k), names[k]) != names.begin() + std::ptrdiff_t(k)) {
-                throw InputError("'" + current + "' is malformed: channel '" + escapeForMessage(names[k]) + "' twice");
-            }
+        std::set<std::string> seen;
+        for (const std::string& n : names) {
+            if (!seen.insert(n).second) throw InputError("'" + current + "' is malformed: channel '" + escapeForMessage(n) + "' twice");
         }
         img->addChannels(names);
     }

@@ -252,11 +252,9 @@ std::vector<SideResult> renderSides(const std::vector<const SideIntegrator*>& si
             for (const char* n : {"samples", "eyeDist", "volDist", "reached"}) names.push_back(t + n);
         }
         const std::vector<float*> allocated = r.image.addChannels(names);
-        size_t next = 0;
-        for (int c = 0; c < kNumFixed; ++c) {
-            planes[size_t(s)].push_back(selected(c, metrics) ? allocated[next++] : nullptr);
-        }
-        while (next < allocated.size()) planes[size_t(s)].push_back(allocated[next++]);
+        auto next = allocated.begin();
+        for (int c = 0; c < kNumFixed; ++c) planes[size_t(s)].push_back(selected(c, metrics) ? *next++ : nullptr);
+        planes[size_t(s)].insert(planes[size_t(s)].end(), next, allocated.end());
         r.hitMask.assign(r.image.pixelCount(), 0);
     }
     // The ray loop's clock starts once the film exists (SideResult::seconds)

@@ -519,21 +519,18 @@ SequenceReport runSequence(const SequenceJob& job)
         } else if (job.progress == ProgressMode::Lines && job.log) {
             log = [&job, f](const std::string& m) { job.log("frame " + std::to_string(f) + ": " + m); };
         }
-        std::string summaryJson, word; // word: PASS, WARNING, FAILURE
+        std::string summaryJson;
         try {
             if (dj) {
                 dj->log = log;
-                const DiffReport r = runDiff(*dj);
-                summaryJson = r.summaryJson;
+                summaryJson = runDiff(*dj).summaryJson;
             } else {
                 fj->log = log;
                 if (job.progress != ProgressMode::None) {
                     fj->render.progress = [&meter](size_t done, size_t total) { meter.renderProgress(done, total); };
                     fj->stage = [&meter](const std::string& s) { meter.stage(s); };
                 }
-                const Report r = runJob(*fj);
-                summaryJson = r.summaryJson;
-                word = r.verdict.substr(0, r.verdict.find_first_of(": "));
+                summaryJson = runJob(*fj).summaryJson;
             }
         } catch (const UsageError& e) {
             rethrowForFrame(e, f);
@@ -546,7 +543,7 @@ SequenceReport runSequence(const SequenceJob& job)
                                                     dir + "/summary.json"));
         if (report.framesRun.empty()) checkPlotColumns(job.plot, summary.records.back()); // early
         report.framesRun.push_back(f);
-        meter.endFrame(dj ? summary.records.back().result : word);
+        meter.endFrame(summary.records.back().result); // PASS, WARNING, FAILURE
     }
     meter.finish();
     SequenceReport done = finishReport(job.outDir, summary, job.plot,
