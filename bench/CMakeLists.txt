@@ -2,7 +2,8 @@
 # bench/run_benchmarks.sh. Built only with -DVDBC_BUILD_BENCH=ON (top-level CMakeLists.txt).
 #
 #   raw_to_vdb   any volume vdb_compare reads (raw, NRRD, MHD, .vdb) -> a .vdb of one float grid,
-#                optionally normalised to 0..1, for vdb_render; prints the grid's memUsage
+#                optionally normalised to 0..1, for vdb_render; prints the grid's memUsage;
+#                --dense: the domain as a dense f32 raw array, for VTK (bench/vtk_real.py)
 #   dense_loop   the limit: a hand-written dense-array ray caster (same rays, samples,
 #                reconstruction, transfer function and compositing as vdb_compare's regular
 #                algorithm, no metrics, no skipping), checked against vdb_compare's render.exr

@@ -4,6 +4,7 @@
 ///     raw_to_vdb IN OUT.vdb [--raw-dims X,Y,Z --raw-type T] [--raw-spacing SX,SY,SZ]
 ///                [--normalize] [--name density]
 ///     raw_to_vdb IN --info [--raw-dims ... --raw-type ...]     (memory report only, no output)
+///     raw_to_vdb IN --dense OUT.raw [raw options]   (the domain as a dense f32 array, for VTK)
 ///
 /// The volume is loaded with vdbc::loadVolume, exactly as `vdb_compare` loads it (same topology:
 /// zero voxels of a raw array are inactive background), so the grid memory printed here is the
@@ -11,6 +12,10 @@
 /// that the value range [min(min, background), max(max, background)] becomes [0, 1]: vdb_render
 /// has no transfer function and uses the value as density, so a density in 0..1 makes its
 /// absorption/scattering coefficients per-voxel extinctions (see docs/BENCHMARKS.md).
+///
+/// --dense writes the voxels of the volume's domain (isBBox) as little-endian f32, x fastest, then
+/// y, then z, and prints denseDims, denseOrigin (the world position of the box's first voxel) and
+/// denseSpacing (the voxel size; the transform must be scales and a translation).
 ///
 /// Prints key=value lines: activeVoxels, leafCount, memUsage (bytes), indexBBox, valueMin,
 /// valueMax, background.
@@ -21,9 +26,11 @@
 
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
+#include <openvdb/tools/Dense.h>
 #include <openvdb/tools/ValueTransformer.h>
 
 #include <cstdlib>
+#include <fstream>
 #include <iostream>
 #include <sstream>
 #include <string>
@@ -37,7 +44,8 @@ int usage()
 {
     std::cerr << "usage: raw_to_vdb IN OUT.vdb [--raw-dims X,Y,Z --raw-type u8|u16|f32|...]\n"
                  "                  [--raw-spacing SX,SY,SZ] [--normalize] [--name NAME]\n"
-                 "       raw_to_vdb IN --info [raw options]\n";
+                 "       raw_to_vdb IN --info [raw options]\n"
+                 "       raw_to_vdb IN --dense OUT.raw [raw options]\n";
     return 2;
 }
 
@@ -50,7 +58,7 @@ int main(int argc, char** argv)
         vdbc::LoadOptions load;
         vdbc::RawLayout raw;
         bool haveDims = false, normalize = false, info = false;
-        std::string name = "density";
+        std::string name = "density", dense;
         for (int i = 1; i < argc; ++i) {
             const std::string a = argv[i];
             auto next = [&]() -> std::string {
@@ -67,6 +75,9 @@ int main(int argc, char** argv)
             } else if (a == "--normalize") {
                 normalize = true;
             } else if (a == "--info") {
+                info = true;
+            } else if (a == "--dense") {
+                dense = next();
                 info = true;
             } else if (a == "--name") {
                 name = next();
@@ -91,6 +102,35 @@ int main(int argc, char** argv)
                   << "valueMin=" << vol.minValue << "\n"
                   << "valueMax=" << vol.maxValue << "\n"
                   << "background=" << grid->background() << "\n";
+        if (!dense.empty()) {
+            const openvdb::math::Transform& xf = grid->transform();
+            const openvdb::Vec3d o0 = xf.indexToWorld(openvdb::Vec3d(0.0));
+            for (int i = 0; i < 3; ++i) {
+                openvdb::Vec3d e(0.0);
+                e[i] = 1.0;
+                const openvdb::Vec3d w = xf.indexToWorld(e) - o0;
+                if (!xf.isLinear() || w[(i + 1) % 3] != 0.0 || w[(i + 2) % 3] != 0.0)
+                    throw vdbc::InputError("--dense needs a transform of scales and a translation");
+            }
+            openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> box(vol.isBBox);
+            openvdb::tools::copyToDense(*grid, box);
+            const openvdb::Coord d = vol.isBBox.dim();
+            // LayoutXYZ keeps z fastest; the file is x fastest (C order [z][y][x])
+            std::vector<float> out(size_t(d.x()) * d.y() * d.z());
+            for (int z = 0; z < d.z(); ++z)
+                for (int y = 0; y < d.y(); ++y)
+                    for (int x = 0; x < d.x(); ++x)
+                        out[(size_t(z) * d.y() + y) * d.x() + x] =
+                            box.getValue(lo + openvdb::Coord(x, y, z));
+            std::ofstream f(dense, std::ios::binary);
+            f.write(reinterpret_cast<const char*>(out.data()), std::streamsize(out.size() * sizeof(float)));
+            if (!f) throw vdbc::OutputError("cannot write " + dense);
+            const openvdb::Vec3d o = xf.indexToWorld(lo), s3 = xf.voxelSize();
+            std::cout.precision(17);
+            std::cout << "denseDims=" << d.x() << "," << d.y() << "," << d.z() << "\n"
+                      << "denseOrigin=" << o.x() << "," << o.y() << "," << o.z() << "\n"
+                      << "denseSpacing=" << s3.x() << "," << s3.y() << "," << s3.z() << "\n";
+        }
         if (info) return 0;
 
         if (normalize) {

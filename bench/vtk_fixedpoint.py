@@ -1,18 +1,20 @@
 #!/usr/bin/env python3
 """Issue 5, target 2: time VTK's CPU ray caster, vtkFixedPointVolumeRayCastMapper, on a raw volume.
 
-    xvfb-run -a python3 bench/vtk_fixedpoint.py VOLUME.raw --dims X,Y,Z --type u8|u16|f32
+    xvfb-run -a python3 bench/vtk_fixedpoint.py VOLUME.raw --dims X,Y,Z --type u8|u16|i16|f32
         --range LO,HI --tf TF.txt --eye X,Y,Z --lookat X,Y,Z --half-width W
+        [--spacing SX,SY,SZ] [--origin X,Y,Z] [--unit D]
         [--res 512] [--step 1] [--threads N] [--frames 3] [--png OUT.png]
 
 The scene is set up to match `vdb_compare render VOLUME --algo regular:step=S` as closely as VTK
 allows: the mapper is created directly (not the smart mapper); parallel projection with the camera
 vdb_compare resolved (eye, point looked at, up 0,1,0, parallel scale = half the image height); the
 same transfer function points mapped through the same value range (colour by
-vtkColorTransferFunction, opacity by vtkPiecewiseFunction, ScalarOpacityUnitDistance = 1 voxel,
-vdb_compare's opacity unit); linear interpolation; no shading; fixed sample distance
-(SetSampleDistance(step), AutoAdjustSampleDistancesOff, SetImageSampleDistance(1): one ray per
-pixel); thread count by vtkMultiThreader.SetGlobalMaximumNumberOfThreads and the mapper's own
+vtkColorTransferFunction, opacity by vtkPiecewiseFunction, ScalarOpacityUnitDistance = --unit,
+vdb_compare's opacity unit in world units, default 1); the voxels at --origin + (i, j, k) *
+--spacing (default 0 and 1: voxel (i, j, k) at world (i, j, k)); linear interpolation; no
+shading; fixed sample distance (SetSampleDistance(step), in world units,
+AutoAdjustSampleDistancesOff, SetImageSampleDistance(1): one ray per pixel); thread count by vtkMultiThreader.SetGlobalMaximumNumberOfThreads and the mapper's own
 SetNumberOfThreads.
 
 Output, key=value lines: frame_seconds_<i> for every frame, frame_seconds_median and _min over
@@ -38,12 +40,15 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("volume")
     p.add_argument("--dims", required=True)
-    p.add_argument("--type", default="u8", choices=["u8", "u16", "f32"])
+    p.add_argument("--type", default="u8", choices=["u8", "u16", "i16", "f32"])
     p.add_argument("--range", required=True, help="LO,HI: data values mapped to the TF's 0..1")
     p.add_argument("--tf", required=True, help="vdb_compare transfer function file (u r g b a)")
     p.add_argument("--eye", required=True)
     p.add_argument("--lookat", required=True)
     p.add_argument("--half-width", type=float, required=True)
+    p.add_argument("--spacing", default="1,1,1")
+    p.add_argument("--origin", default="0,0,0")
+    p.add_argument("--unit", type=float, default=1.0, help="opacity unit distance (world)")
     p.add_argument("--res", type=int, default=512)
     p.add_argument("--step", type=float, default=1.0)
     p.add_argument("--threads", type=int, default=0, help="0: all")
@@ -61,12 +66,13 @@ def main():
     reader.SetFileName(a.volume)
     {"u8": reader.SetDataScalarTypeToUnsignedChar,
      "u16": reader.SetDataScalarTypeToUnsignedShort,
+     "i16": reader.SetDataScalarTypeToShort,
      "f32": reader.SetDataScalarTypeToFloat}[a.type]()
     reader.SetNumberOfScalarComponents(1)
     reader.SetFileDimensionality(3)
     reader.SetDataExtent(0, nx - 1, 0, ny - 1, 0, nz - 1)
-    reader.SetDataSpacing(1.0, 1.0, 1.0)
-    reader.SetDataOrigin(0.0, 0.0, 0.0)  # voxel (i,j,k) at world (i,j,k), as vdb_compare
+    reader.SetDataSpacing(*floats(a.spacing, 3))
+    reader.SetDataOrigin(*floats(a.origin, 3))  # voxel (i,j,k) where vdb_compare puts it
     reader.SetDataByteOrderToLittleEndian()
     reader.SetFileLowerLeft(True)  # x fastest, then y, then z, no row flip
     reader.Update()
@@ -86,7 +92,7 @@ def main():
     prop = vtk.vtkVolumeProperty()
     prop.SetColor(color)
     prop.SetScalarOpacity(opacity)
-    prop.SetScalarOpacityUnitDistance(1.0)
+    prop.SetScalarOpacityUnitDistance(a.unit)
     prop.SetInterpolationTypeToLinear()
     prop.ShadeOff()
 
