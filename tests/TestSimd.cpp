@@ -489,6 +489,105 @@ TEST(Simd, BatchedCompositingIsAddPointBitForBit)
     EXPECT_GT(zeroRuns, 400);
 }
 
+// detail::FrontToBackSink::takeBatch (the ray loop's batches) against take() sample by sample:
+// a batch of transparent samples after a transparent sample adds only its count and its last
+// sample (RayAccumulator::addTransparentRun), so the record, the value range and the count
+// must be those of taking the samples one by one, to the bit: rays with runs of transparent
+// samples of every length (shorter and longer than a batch, at the ray's start and between
+// visible ones), opacity and luminance thresholds, stops inside a batch, batches classified
+// in SIMD (as[] the opacities, lanes past n repeating the last sample) or not.
+TEST(Simd, TransparentBatchesAreTakeOneByOneBitForBit)
+{
+    auto bits64 = [](double v) {
+        uint64_t b;
+        std::memcpy(&b, &v, sizeof b);
+        return b;
+    };
+    std::mt19937 rng(41);
+    std::uniform_real_distribution<float> u01(0.0f, 1.0f);
+    int transparentBatches = 0, stoppedInside = 0;
+    for (double stop : {0.9, 0.999}) {
+        for (bool luminance : {false, true}) {
+            for (int trial = 0; trial < 600; ++trial) {
+                IntegratorSettings s;
+                s.opacityUnit = 1.0;
+                s.stopOpacity = stop;
+                s.thresholds = {0.05, 0.4, 0.8};
+                if (luminance) {
+                    s.thresholdQuantities = {ThresholdQuantity::Opacity, ThresholdQuantity::Luminance,
+                                             ThresholdQuantity::Opacity};
+                }
+                const double dt = trial % 2 ? 1.0 : 0.5, t0 = 3.0 * u01(rng);
+                const int n = 1 + int(rng() % 90);
+                // Alternating runs: transparent ones of 1..24 samples, visible ones of 1..6
+                const size_t count = static_cast<size_t>(n);
+                std::vector<double> ts(count);
+                std::vector<float> vs(count);
+                std::vector<Rgba> cs(count);
+                bool clear = rng() % 2 == 0;
+                int left = 1 + int(rng() % 24);
+                for (int k = 0; k < n; ++k) {
+                    if (left-- == 0) {
+                        clear = !clear;
+                        left = clear ? int(rng() % 24) : int(rng() % 6);
+                    }
+                    ts[size_t(k)] = t0 + double(k) * dt;
+                    vs[size_t(k)] = rng() % 16 == 0 ? -0.0f : 10.0f * u01(rng) - 5.0f;
+                    const float a = clear ? 0.0f : 0.3f * u01(rng);
+                    cs[size_t(k)] = Rgba{u01(rng), u01(rng), u01(rng), a};
+                }
+                RayRecord one, batched;
+                ValueRange rangeOne, rangeBatched;
+                detail::FrontToBackSink a(s, one, t0, rangeOne, nullptr), b(s, batched, t0, rangeBatched, nullptr);
+                for (int k = 0; k < n && a.take(ts[size_t(k)], vs[size_t(k)], cs[size_t(k)]); ++k) {
+                }
+                const bool simd = trial % 3 != 0;
+                for (int k = 0; k < n; k += 8) {
+                    const int m = std::min(8, n - k);
+                    double bt[8];
+                    float bv[8], ba[8];
+                    Rgba bc[8];
+                    for (int j = 0; j < 8; ++j) {
+                        const size_t i = size_t(k + std::min(j, m - 1));
+                        bt[j] = ts[i];
+                        bv[j] = vs[i];
+                        bc[j] = cs[i];
+                        ba[j] = cs[i].a;
+                    }
+                    bool allClear = b.accum.lastTransparent();
+                    for (int j = 0; j < m; ++j) allClear = allClear && bc[j].a == 0.0f;
+                    transparentBatches += allClear;
+                    const uint32_t before = b.accum.count();
+                    if (!b.takeBatch(bt, bv, bc, ba, m, simd)) {
+                        stoppedInside += b.accum.count() - before < uint32_t(m);
+                        break;
+                    }
+                }
+                const std::string what = "stop " + std::to_string(stop) + " luminance " +
+                                         std::to_string(luminance) + " trial " + std::to_string(trial);
+                ASSERT_EQ(a.accum.count(), b.accum.count()) << what;
+                const std::array<double, 5> sa = a.accum.sums(), sb = b.accum.sums();
+                for (int k = 0; k < 5; ++k) ASSERT_EQ(bits64(sa[size_t(k)]), bits64(sb[size_t(k)])) << what << " sum " << k;
+                a.accum.finishImage();
+                b.accum.finishImage();
+                for (int k = 0; k < 4; ++k) {
+                    ASSERT_EQ(bits((&one.color.r)[k]), bits((&batched.color.r)[k])) << what << " channel " << k;
+                }
+                for (int i = 0; i < 3; ++i) {
+                    ASSERT_EQ(one.tau[i].reached, batched.tau[i].reached) << what << " tau " << i;
+                    ASSERT_EQ(one.tau[i].samples, batched.tau[i].samples) << what << " tau " << i;
+                    ASSERT_EQ(bits64(one.tau[i].eyeDist), bits64(batched.tau[i].eyeDist)) << what << " tau " << i;
+                    ASSERT_EQ(bits64(one.tau[i].volDist), bits64(batched.tau[i].volDist)) << what << " tau " << i;
+                }
+                ASSERT_EQ(bits(rangeOne.lo()), bits(rangeBatched.lo())) << what;
+                ASSERT_EQ(bits(rangeOne.hi()), bits(rangeBatched.hi())) << what;
+            }
+        }
+    }
+    EXPECT_GT(transparentBatches, 1000);
+    EXPECT_GT(stoppedInside, 20);
+}
+
 TEST(Simd, ValueRangeIsTheSequentialMinimumAndMaximum)
 {
     // ValueRange (RayIntegrator.h) takes full batches in per-lane accumulators: the result

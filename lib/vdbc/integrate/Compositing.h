@@ -323,6 +323,9 @@ public:
     }
 
     uint32_t count() const { return mCount; }
+    /// A sample has been added and had opacity 0: further samples of opacity 0 may come
+    /// through addTransparentRun().
+    bool lastTransparent() const { return mCount > 0 && mPrev.a == 0.0f; }
     /// The opacity accumulated so far.
     float opacity() const { return float(std::min(mSums.a, 1.0)); }
     /// The running sums in double: premultiplied r, g, b, opacity A and transmittance T (in

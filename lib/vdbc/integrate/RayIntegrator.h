@@ -277,13 +277,21 @@ struct FrontToBackSink
         if (record) record->push_back(RaySample{t, v, c, 0.0, accum.opacity()});
         return more;
     }
-    /// Samples ts[0 .. n - 1] in order (eight of each array readable; as[] the opacities when
-    /// @a simdColours): their segments' opacities in SIMD and composited at once
-    /// (RayAccumulator::nextSegments8, addPoints) where that runs and no record is kept, else
-    /// one by one through take(); the same result either way.
+    /// Samples ts[0 .. n - 1] in order (eight of each array readable, lanes past n repeating
+    /// sample n - 1; as[] the opacities when @a simdColours), no record kept: all transparent
+    /// after a transparent sample, only counted (RayAccumulator::addTransparentRun); else
+    /// their segments' opacities in SIMD and composited at once (RayAccumulator::nextSegments8,
+    /// addPoints) where that runs; else one by one through take(). The same result every way.
     VDBC_ALWAYS_INLINE bool takeBatch(const double* ts, const float* vs, const Rgba* cs,
                                       const float* as, int n, bool simdColours)
     {
+        // Transparent samples after a transparent one add nothing but their count and the
+        // last sample (RayAccumulator::addTransparentRun; their values still enter the range)
+        if (!record && accum.lastTransparent() && transparent(cs, as, n, simdColours)) {
+            if (s.valueRange) range.add(vs, n);
+            accum.addTransparentRun(uint32_t(n), ts[n - 1], cs[n - 1]);
+            return true;
+        }
         SegmentOpacity pre[8];
         if (simdColours && !record && accum.nextSegments8(ts, as, n, pre)) {
             bool more;
@@ -293,6 +301,25 @@ struct FrontToBackSink
         }
         for (int j = 0; j < n; ++j) {
             if (!take(ts[j], vs[j], cs[j])) return false;
+        }
+        return true;
+    }
+
+private:
+    /// Every sample of the batch has opacity 0 (as[] holds eight opacities when @a simd)
+    static VDBC_ALWAYS_INLINE bool transparent(const Rgba* cs, const float* as, int n, bool simd)
+    {
+#ifdef __SSE2__
+        if (simd) {
+            const __m128 zero = _mm_setzero_ps();
+            const __m128 any = _mm_or_ps(_mm_cmpneq_ps(_mm_loadu_ps(as), zero),
+                                         _mm_cmpneq_ps(_mm_loadu_ps(as + 4), zero));
+            // lanes past n repeat the last sample (RegularBatches)
+            return _mm_movemask_ps(any) == 0;
+        }
+#endif
+        for (int j = 0; j < n; ++j) {
+            if (cs[j].a != 0.0f) return false;
         }
         return true;
     }
