@@ -34,6 +34,7 @@
 
 using namespace vdbc;
 using vdbc::test::bits;
+using vdbc::test::bits64;
 
 namespace {
 
@@ -405,11 +406,6 @@ TEST(Simd, SegmentOpacitiesAreTheScalarOnesAtStepsOfOneAndHalfAUnit)
 // crossed inside batches and stop opacities that end a ray inside one. The double sums too.
 TEST(Simd, BatchedCompositingIsAddPointBitForBit)
 {
-    auto bits64 = [](double v) {
-        uint64_t b;
-        std::memcpy(&b, &v, sizeof b);
-        return b;
-    };
     std::mt19937 rng(29);
     std::uniform_real_distribution<float> u01(0.0f, 1.0f);
     int batches = 0, stoppedInside = 0, opaque = 0, zeroRuns = 0;
@@ -498,11 +494,6 @@ TEST(Simd, BatchedCompositingIsAddPointBitForBit)
 // in SIMD (as[] the opacities, lanes past n repeating the last sample) or not.
 TEST(Simd, TransparentBatchesAreTakeOneByOneBitForBit)
 {
-    auto bits64 = [](double v) {
-        uint64_t b;
-        std::memcpy(&b, &v, sizeof b);
-        return b;
-    };
     std::mt19937 rng(41);
     std::uniform_real_distribution<float> u01(0.0f, 1.0f);
     int transparentBatches = 0, stoppedInside = 0;

@@ -1,5 +1,5 @@
 /// @file Bits.h
-/// @brief A float's bit pattern and back, for the tests that compare values bit for bit (NaN
+/// @brief A float's (or a double's) bit pattern and back, for the tests that compare values bit for bit (NaN
 /// payloads and the sign of zero included).
 #pragma once
 
@@ -12,6 +12,13 @@ namespace test {
 inline uint32_t bits(float v)
 {
     uint32_t b;
+    std::memcpy(&b, &v, sizeof b);
+    return b;
+}
+
+inline uint64_t bits64(double v)
+{
+    uint64_t b;
     std::memcpy(&b, &v, sizeof b);
     return b;
 }
