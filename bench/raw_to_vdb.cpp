@@ -104,26 +104,14 @@ int main(int argc, char** argv)
                   << "background=" << grid->background() << "\n";
         if (!dense.empty()) {
             const openvdb::math::Transform& xf = grid->transform();
-            const openvdb::Vec3d o0 = xf.indexToWorld(openvdb::Vec3d(0.0));
-            for (int i = 0; i < 3; ++i) {
-                openvdb::Vec3d e(0.0);
-                e[i] = 1.0;
-                const openvdb::Vec3d w = xf.indexToWorld(e) - o0;
-                if (!xf.isLinear() || w[(i + 1) % 3] != 0.0 || w[(i + 2) % 3] != 0.0)
-                    throw vdbc::InputError("--dense needs a transform of scales and a translation");
-            }
+            if (!xf.isLinear() || !xf.baseMap()->getAffineMap()->isScaleTranslate())
+                throw vdbc::InputError("--dense needs a transform of scales and a translation");
+            // LayoutXYZ: x fastest, then y, then z, as the raw file
             openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> box(vol.isBBox);
             openvdb::tools::copyToDense(*grid, box);
             const openvdb::Coord d = vol.isBBox.dim();
-            // LayoutXYZ keeps z fastest; the file is x fastest (C order [z][y][x])
-            std::vector<float> out(size_t(d.x()) * d.y() * d.z());
-            for (int z = 0; z < d.z(); ++z)
-                for (int y = 0; y < d.y(); ++y)
-                    for (int x = 0; x < d.x(); ++x)
-                        out[(size_t(z) * d.y() + y) * d.x() + x] =
-                            box.getValue(lo + openvdb::Coord(x, y, z));
             std::ofstream f(dense, std::ios::binary);
-            f.write(reinterpret_cast<const char*>(out.data()), std::streamsize(out.size() * sizeof(float)));
+            f.write(reinterpret_cast<const char*>(box.data()), std::streamsize(box.valueCount() * sizeof(float)));
             if (!f) throw vdbc::OutputError("cannot write " + dense);
             const openvdb::Vec3d o = xf.indexToWorld(lo), s3 = xf.voxelSize();
             std::cout.precision(17);

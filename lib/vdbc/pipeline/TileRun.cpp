@@ -12,13 +12,13 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
-#include <set>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <optional>
+#include <set>
 #include <sstream>
 
 namespace vdbc {
