@@ -3,9 +3,10 @@
 # and perspective views, the voxel copy on and off, skipping on and off, vector metrics) whose
 # outputs must stay byte-identical through any change that is meant to keep them.
 #   bash bench/identity_runs.sh run BINARY OUT_DIR     run every case with BINARY into OUT_DIR
-#   bash bench/identity_runs.sh diff DIR_A DIR_B       compare two runs' EXR files byte for byte
-#                                                      and their metrics.vdb files but for the
-#                                                      file's UUID; exit 1 on any difference
+#   bash bench/identity_runs.sh diff DIR_A DIR_B       compare two runs' EXR and PNG files byte
+#                                                      for byte and their metrics.vdb files but
+#                                                      for the file's UUID; exit 1 on any
+#                                                      difference
 # Typical use: run the build of the base commit and of the change, then diff.
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -65,7 +66,8 @@ diff)
   a=$2; b=$3; bad=0
   for c in "${cases[@]}"; do
     name=${c%%|*}
-    for f in render.exr compare.exr; do
+    pngs=$(for d in "$a/$name" "$b/$name"; do [ -d "$d" ] && (cd "$d" && find . -name '*.png'); done | sort -u)
+    for f in render.exr compare.exr $pngs; do
       if [ -f "$a/$name/$f" ] || [ -f "$b/$name/$f" ]; then
         if ! cmp -s "$a/$name/$f" "$b/$name/$f"; then echo "DIFFERS: $name/$f"; bad=1; fi
       fi

@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <limits>
@@ -85,6 +86,43 @@ TEST(Preview, LookupClampsAndNaNIsBlack)
     expectLookup(ColorMap::Diverging, kInf, 180, 4, 38, 0);
     expectLookup(ColorMap::Sequential, kNaN, 0, 0, 0, 0);
     expectLookup(ColorMap::Diverging, kNaN, 0, 0, 0, 0);
+}
+
+// The rainbow map's green channel on u in [3/4, 1] is the hexcone's first sector, f = 4 (1 - u):
+// every float there gives lround(f * 255), the nearest byte with halves up.
+TEST(Preview, ColoursRoundToTheNearestByte)
+{
+    int checked = 0;
+    for (float u = 0.75f; u <= 1.0f; u = std::nextafter(u, 2.0f), ++checked) {
+        const float f = 4.0f * (1.0f - u);
+        uint8_t c[3];
+        vdbc::colorMapLookup(vdbc::ColorMap::Rainbow, u, c);
+        ASSERT_EQ(int(c[0]), 255) << u;
+        ASSERT_EQ(long(c[1]), std::lround(std::clamp(f, 0.0f, 1.0f) * 255.0f)) << u;
+        ASSERT_EQ(int(c[2]), 0) << u;
+    }
+    EXPECT_GT(checked, 4000000);
+}
+
+// A colour map is piecewise linear: neighbouring floats give colours at most one level apart
+// everywhere, at and beside its control points too (a lookup that took another segment than
+// the one holding u gives that segment's nearer end, a jump away from u's colour).
+TEST(Preview, LookupIsContinuousAcrossControlPoints)
+{
+    for (vdbc::ColorMap map : {vdbc::ColorMap::Sequential, vdbc::ColorMap::Diverging,
+                               vdbc::ColorMap::Magma}) {
+        uint8_t prev[3];
+        vdbc::colorMapLookup(map, 0.0f, prev);
+        for (int k = 0; k <= 255 * 32 * 4; ++k) {
+            const float centre = float(k) / float(255 * 32 * 4);
+            for (float u : {std::nextafter(centre, -1.0f), centre, std::nextafter(centre, 2.0f)}) {
+                uint8_t c[3];
+                vdbc::colorMapLookup(map, u, c);
+                for (int q = 0; q < 3; ++q) ASSERT_LE(std::abs(int(c[q]) - int(prev[q])), 1) << u;
+                std::copy(c, c + 3, prev);
+            }
+        }
+    }
 }
 
 TEST(Preview, ScalarPreviewMapsClampsAndBlackensNaN)

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <iomanip>
 #include <mutex>
 #include <sstream>
@@ -120,13 +121,24 @@ int layoutText(Rgb8Image* img, int x, int y, const std::string& text, int px, co
     return pen;
 }
 
+/// Pixels [p, p + n) set to @a rgb: the first one, then copies of what is set, doubling.
+void fillPixels(uint8_t* p, size_t n, const uint8_t rgb[3])
+{
+    if (n == 0) return;
+    std::copy(rgb, rgb + 3, p);
+    const size_t bytes = 3 * n;
+    for (size_t done = 3; done < bytes; done *= 2) {
+        std::memcpy(p + done, p, std::min(done, bytes - done));
+    }
+}
+
 Rgb8Image blank(int w, int h, const uint8_t rgb[3] = kWhite)
 {
     Rgb8Image img;
     img.width = w;
     img.height = h;
-    img.rgb.resize(size_t(w) * size_t(h) * 3);
-    for (size_t i = 0; i < img.rgb.size(); i += 3) std::copy(rgb, rgb + 3, &img.rgb[i]);
+    img.rgb.resize(size_t(w) * size_t(h) * 3); // zeros: black
+    if (rgb[0] || rgb[1] || rgb[2]) fillPixels(img.rgb.data(), size_t(w) * size_t(h), rgb);
     return img;
 }
 
@@ -138,8 +150,13 @@ void setPixel(Rgb8Image& img, int x, int y, const uint8_t rgb[3])
 
 void fillRect(Rgb8Image& img, int x0, int y0, int w, int h, const uint8_t rgb[3])
 {
-    for (int y = y0; y < y0 + h; ++y)
-        for (int x = x0; x < x0 + w; ++x) setPixel(img, x, y, rgb);
+    // Clipped to the image, then a row at a time
+    const int xa = std::max(x0, 0), xb = std::min(x0 + w, img.width);
+    const int ya = std::max(y0, 0), yb = std::min(y0 + h, img.height);
+    if (xa >= xb) return;
+    for (int y = ya; y < yb; ++y) {
+        fillPixels(&img.rgb[(size_t(y) * size_t(img.width) + size_t(xa)) * 3], size_t(xb - xa), rgb);
+    }
 }
 
 void frame(Rgb8Image& img, int x0, int y0, int w, int h, const uint8_t rgb[3])
@@ -152,12 +169,14 @@ void frame(Rgb8Image& img, int x0, int y0, int w, int h, const uint8_t rgb[3])
 
 void blit(Rgb8Image& dst, const Rgb8Image& src, int x0, int y0)
 {
+    // The source columns that land inside dst, a row at a time
+    const int xa = std::max(0, -x0), xb = std::min(src.width, dst.width - x0);
+    if (xa >= xb) return;
     for (int y = 0; y < src.height; ++y) {
         const int dy = y0 + y;
         if (dy < 0 || dy >= dst.height) continue;
-        for (int x = 0; x < src.width; ++x) {
-            setPixel(dst, x0 + x, dy, &src.rgb[(size_t(y) * size_t(src.width) + size_t(x)) * 3]);
-        }
+        std::memcpy(&dst.rgb[(size_t(dy) * size_t(dst.width) + size_t(x0 + xa)) * 3],
+                    &src.rgb[(size_t(y) * size_t(src.width) + size_t(xa)) * 3], size_t(xb - xa) * 3);
     }
 }
 

@@ -130,10 +130,14 @@ constexpr ControlPoint kCoolWarm[] = {
     cw(30, 203, 62, 56),   cw(31, 192, 40, 47),   cw(32, 180, 4, 38),
 };
 
-/// [0,1] -> 0..255, rounding to nearest.
+/// [0,1] -> 0..255, rounding to nearest, halves up: lround(clamp(v, 0, 1) * 255) without the
+/// library call (x - trunc(x) is exact for x in [0, 255]); NaN -> 0.
 inline uint8_t toByte(float v)
 {
-    return uint8_t(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f));
+    const float x = std::clamp(v, 0.0f, 1.0f) * 255.0f;
+    if (!(x >= 0.5f)) return 0;
+    const int i = int(x);
+    return uint8_t(i + int(x - float(i) >= 0.5f));
 }
 
 /// Piecewise-linear lookup in a table of control points with increasing u, u[0]=0, u[n-1]=1.
@@ -144,8 +148,10 @@ void lookup(const ControlPoint (&table)[N], float u, uint8_t out[3])
     if (u < 0.0f) u = 0.0f;
     if (u > 1.0f) u = 1.0f;
 
-    // The first control point whose position is >= u ends the segment
-    size_t hi = 1;
+    // The first control point (from the second) whose position is >= u ends the segment, or
+    // the last: found from a guess at evenly spaced points, then moved to it
+    size_t hi = std::min(std::max(size_t(u * float(N - 1)), size_t(1)), N - 1);
+    while (hi > 1 && table[hi - 1].u >= u) --hi;
     while (hi < N - 1 && table[hi].u < u) ++hi;
     const ControlPoint& a = table[hi - 1];
     const ControlPoint& b = table[hi];
