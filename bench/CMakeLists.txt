@@ -8,6 +8,7 @@
 #                reconstruction, transfer function and compositing as vdb_compare's regular
 #                algorithm, no metrics, no skipping), checked against vdb_compare's render.exr
 #   output_writers times the compare.exr and metrics.vdb writers on one run's outputs
+#   dense_to_grid the dense loaders' conversion: copyDenseToGrid's leaves against copyFromDense
 #   diff_bench   the grid diff against a per-voxel accessor loop (issue 34's speed targets)
 #   diff_fingerprint every field of the grid diff's results on 72 cases, to compare two builds bit for bit
 #   make_blobs   deterministic sparse scene of Gaussian blobs in a 1024^3 box (skipping target),
@@ -19,7 +20,7 @@
 #                NanoVDB's headers are found (Debian libnanovdb-dev, header-only)
 #
 # Same compiler flags as vdb_compare (the build type's), so the comparisons are like for like.
-foreach(tool raw_to_vdb dense_loop make_blobs make_sequence output_writers diff_bench diff_fingerprint)
+foreach(tool raw_to_vdb dense_loop make_blobs make_sequence output_writers dense_to_grid diff_bench diff_fingerprint)
   add_executable(${tool} ${tool}.cpp)
   target_link_libraries(${tool} PRIVATE vdbc::vdbc vdbc_warnings)
   target_precompile_headers(${tool} REUSE_FROM vdbc)

@@ -43,6 +43,8 @@ set(VDBC_IO_SOURCES
   vdbc/io/Preview.cpp
   vdbc/io/Preview.h
   vdbc/io/DenseLoader.cpp
+  vdbc/io/DenseToGrid.cpp
+  vdbc/io/DenseToGrid.h
   vdbc/io/LoaderSupport.cpp
   vdbc/io/LoaderSupport.h
   vdbc/io/MetaImageLoader.cpp

@@ -20,6 +20,7 @@ set(VDBC_TEST_SOURCES
   TestGridIO.cpp
   TestHostile.cpp
   TestOptions.cpp
+  TestDenseToGrid.cpp
   TestPreview.cpp
   TestProbe.cpp
   TestProbeCli.cpp

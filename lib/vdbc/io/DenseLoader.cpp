@@ -6,7 +6,7 @@
 
 #include "vdbc/core/MemoryBudget.h"
 
-#include <openvdb/tools/Dense.h>
+#include "vdbc/io/DenseToGrid.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -100,14 +100,12 @@ Volume denseToVolume(T* values, bool writable, const std::array<int64_t, 3>& dim
         throw InputError(quote(path) + " has no non-background voxels (every voxel is 0)");
     }
 
-    // Dense x-fastest array -> sparse float grid. In tools/Dense.h LayoutXYZ's offset is
-    // x + y*dimX + z*dimX*dimY, i.e. x fastest as in our C-order array[z][y][x] (LayoutZYX is
-    // z fastest). Tolerance 0: exactly the zero voxels stay inactive background.
+    // Dense x-fastest array -> sparse float grid (copyFromDense's tree, tolerance 0: exactly
+    // the zero voxels stay inactive background)
     const openvdb::CoordBBox bbox(openvdb::Coord(0, 0, 0),
                                   openvdb::Coord(int(dims[0] - 1), int(dims[1] - 1), int(dims[2] - 1)));
     openvdb::FloatGrid::Ptr grid = openvdb::FloatGrid::create(0.0f);
-    openvdb::tools::Dense<T, openvdb::tools::LayoutXYZ> dense(bbox, values);
-    openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+    copyDenseToGrid(values, dims, *grid);
 
     // index -> world: scale by the spacing, then move voxel (0,0,0) to the origin.
     openvdb::math::Transform::Ptr xform = openvdb::math::Transform::createLinearTransform(1.0);
