@@ -18,7 +18,7 @@ add_library(vdbc_fuzz_parsers STATIC
   ${p}/core/AtomicFile.cpp ${p}/core/InputChecks.cpp ${p}/core/MemoryBudget.cpp
   ${p}/core/OutputSet.cpp ${p}/core/Process.cpp
   ${p}/scene/Camera.cpp ${p}/scene/TransferFunction.cpp
-  ${p}/io/VolumeLoader.cpp ${p}/io/LoaderSupport.cpp ${p}/io/DenseLoader.cpp ${p}/io/NrrdLoader.cpp
+  ${p}/io/VolumeLoader.cpp ${p}/io/LoaderSupport.cpp ${p}/io/DenseLoader.cpp ${p}/io/DenseToGrid.cpp ${p}/io/NrrdLoader.cpp
   ${p}/io/MetaImageLoader.cpp ${p}/io/RawLoader.cpp ${p}/io/VdbLoader.cpp
   ${p}/io/vdb/VdbStructure.cpp)
 target_link_libraries(vdbc_fuzz_parsers
