@@ -41,6 +41,12 @@ set(VDBC_TEST_SOURCES
   TestVolumeLoader.cpp
 )
 add_executable(vdbc_tests ${VDBC_TEST_SOURCES})
+# TestGlyphs.cpp alone includes FreeType's headers (as lib/'s Figure.cpp): compiled on its own
+add_library(vdbc_test_glyphs OBJECT TestGlyphs.cpp)
+target_include_directories(vdbc_test_glyphs PRIVATE ${FREETYPE_INCLUDE_DIRS})
+target_link_libraries(vdbc_test_glyphs PRIVATE vdbc::vdbc GTest::gtest vdbc_warnings)
+target_sources(vdbc_tests PRIVATE $<TARGET_OBJECTS:vdbc_test_glyphs>)
+target_link_libraries(vdbc_tests PRIVATE ${FREETYPE_LIBRARIES})
 target_include_directories(vdbc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(vdbc_tests PRIVATE vdbc::vdbc vdbc::cli GTest::gtest_main nlohmann_json::nlohmann_json ZLIB::ZLIB vdbc_warnings)
 target_precompile_headers(vdbc_tests REUSE_FROM vdbc)

@@ -14,9 +14,12 @@
 #include <cstdlib>
 #include <cstring>
 #include <iomanip>
+#include <map>
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
+#include <vector>
 
 namespace vdbc {
 
@@ -26,7 +29,8 @@ constexpr uint8_t kWhite[3] = {255, 255, 255};
 constexpr uint8_t kBlack[3] = {0, 0, 0};
 constexpr uint8_t kGrey[3] = {90, 90, 90};
 
-/// One FreeType face, loaded once; FreeType faces are not thread-safe, so every use locks.
+/// One FreeType face, loaded once, and the glyphs it rendered; FreeType faces are not
+/// thread-safe, so every use locks.
 class Font
 {
 public:
@@ -37,8 +41,39 @@ public:
         return font;
     }
 
-    std::mutex mutex;
-    FT_Face face() const { return mFace; }
+    /// A rendered glyph: its coverage (rows x width bytes, row by row), offsets and advance;
+    /// ok false where FreeType has none for the code point (it is skipped, with no advance).
+    struct Glyph
+    {
+        bool ok = false;
+        int left = 0, top = 0, advance = 0;
+        unsigned rows = 0, width = 0;
+        std::vector<unsigned char> coverage;
+    };
+
+    /// The glyph of code point @a cp at @a px pixels, rendered on first use and kept (the
+    /// same bitmap FreeType renders each time). Thread-safe; the reference stays valid.
+    const Glyph& glyph(int px, uint32_t cp)
+    {
+        std::lock_guard<std::mutex> lock(mMutex);
+        auto [it, fresh] = mGlyphs.try_emplace(std::make_pair(px, cp));
+        Glyph& g = it->second;
+        if (!fresh) return g;
+        FT_Set_Pixel_Sizes(mFace, 0, FT_UInt(px));
+        if (FT_Load_Char(mFace, cp, FT_LOAD_RENDER) != 0) return g;
+        const FT_GlyphSlot slot = mFace->glyph;
+        const FT_Bitmap& bm = slot->bitmap;
+        g.ok = true;
+        g.left = slot->bitmap_left;
+        g.top = slot->bitmap_top;
+        g.advance = int(slot->advance.x >> 6);
+        g.rows = bm.rows;
+        g.width = bm.width;
+        g.coverage.resize(size_t(bm.rows) * size_t(bm.width));
+        for (unsigned r = 0; r < bm.rows; ++r)
+            for (unsigned c = 0; c < bm.width; ++c) g.coverage[size_t(r) * bm.width + c] = bm.buffer[r * unsigned(bm.pitch) + c];
+        return g;
+    }
 
 private:
     Font()
@@ -68,6 +103,8 @@ private:
     FT_Library mLibrary = nullptr;
     FT_Face mFace = nullptr;
     std::string mError;
+    std::mutex mMutex;
+    std::map<std::pair<int, uint32_t>, Glyph> mGlyphs; ///< by pixel size and code point
 };
 
 /// UTF-8 -> code points (invalid bytes become U+FFFD).
@@ -94,29 +131,25 @@ std::vector<uint32_t> decodeUtf8(const std::string& s)
 int layoutText(Rgb8Image* img, int x, int y, const std::string& text, int px, const uint8_t rgb[3])
 {
     Font& font = Font::get();
-    std::lock_guard<std::mutex> lock(font.mutex);
-    FT_Face face = font.face();
-    FT_Set_Pixel_Sizes(face, 0, FT_UInt(px));
     int pen = 0;
     for (uint32_t cp : decodeUtf8(text)) {
-        if (FT_Load_Char(face, cp, FT_LOAD_RENDER) != 0) continue;
-        const FT_GlyphSlot g = face->glyph;
+        const Font::Glyph& g = font.glyph(px, cp);
+        if (!g.ok) continue;
         if (img) {
-            const FT_Bitmap& bm = g->bitmap;
-            for (unsigned r = 0; r < bm.rows; ++r) {
-                const int py = y - g->bitmap_top + int(r);
+            for (unsigned r = 0; r < g.rows; ++r) {
+                const int py = y - g.top + int(r);
                 if (py < 0 || py >= img->height) continue;
-                for (unsigned c = 0; c < bm.width; ++c) {
-                    const int qx = x + pen + g->bitmap_left + int(c);
+                for (unsigned c = 0; c < g.width; ++c) {
+                    const int qx = x + pen + g.left + int(c);
                     if (qx < 0 || qx >= img->width) continue;
-                    const unsigned a = bm.buffer[r * unsigned(bm.pitch) + c];
+                    const unsigned a = g.coverage[size_t(r) * g.width + c];
                     if (a == 0) continue;
                     uint8_t* p = &img->rgb[(size_t(py) * size_t(img->width) + size_t(qx)) * 3];
                     for (int k = 0; k < 3; ++k) p[k] = uint8_t((p[k] * (255 - a) + rgb[k] * a + 127) / 255);
                 }
             }
         }
-        pen += int(g->advance.x >> 6);
+        pen += g.advance;
     }
     return pen;
 }
