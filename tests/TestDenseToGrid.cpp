@@ -38,19 +38,18 @@ void expectSameTree(const openvdb::FloatGrid& a, const openvdb::FloatGrid& b, co
             << what << " at " << la->origin();
     }
     EXPECT_FALSE(la || lb) << what;
-    std::vector<std::string> tilesA, tilesB;
-    for (auto it = ta.cbeginValueAll(); it; ++it) {
-        if (!it.isTileValue()) continue;
-        tilesA.push_back(std::to_string(it.getLevel()) + " " + std::to_string(it.getCoord().x()) + "," +
-                         std::to_string(it.getCoord().y()) + "," + std::to_string(it.getCoord().z()) + " " +
-                         std::to_string(*it) + (it.isValueOn() ? " on" : " off"));
-    }
-    for (auto it = tb.cbeginValueAll(); it; ++it) {
-        if (!it.isTileValue()) continue;
-        tilesB.push_back(std::to_string(it.getLevel()) + " " + std::to_string(it.getCoord().x()) + "," +
-                         std::to_string(it.getCoord().y()) + "," + std::to_string(it.getCoord().z()) + " " +
-                         std::to_string(*it) + (it.isValueOn() ? " on" : " off"));
-    }
+    auto tiles = [](const openvdb::FloatTree& t) {
+        std::vector<std::string> out;
+        for (auto it = t.cbeginValueAll(); it; ++it) {
+            if (!it.isTileValue()) continue;
+            const openvdb::Coord c = it.getCoord();
+            out.push_back(std::to_string(it.getLevel()) + " " + std::to_string(c.x()) + "," +
+                          std::to_string(c.y()) + "," + std::to_string(c.z()) + " " +
+                          std::to_string(*it) + (it.isValueOn() ? " on" : " off"));
+        }
+        return out;
+    };
+    const std::vector<std::string> tilesA = tiles(ta), tilesB = tiles(tb);
     EXPECT_EQ(tilesA, tilesB) << what;
 }
 

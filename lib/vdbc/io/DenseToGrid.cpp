@@ -85,14 +85,17 @@ void copyDenseToGrid(T* values, const std::array<int64_t, 3>& dims, openvdb::Flo
         bool activeTile = false;
     };
     std::vector<Block> blocks(size_t(nb[0] * nb[1] * nb[2]));
+    auto originOf = [&](size_t b) {
+        const int64_t i = int64_t(b);
+        return Coord(int(8 * (i / (nb[1] * nb[2]))), int(8 * ((i / nb[2]) % nb[1])), int(8 * (i % nb[2])));
+    };
     const size_t rowStride = size_t(dims[0]), sliceStride = size_t(dims[0]) * size_t(dims[1]);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, blocks.size()), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t b = r.begin(); b != r.end(); ++b) {
-            const int64_t bz = int64_t(b) % nb[2], by = (int64_t(b) / nb[2]) % nb[1], bx = int64_t(b) / (nb[1] * nb[2]);
-            const Coord origin(int(8 * bx), int(8 * by), int(8 * bz));
-            const int ex = int(std::min<int64_t>(8, dims[0] - 8 * bx));
-            const int ey = int(std::min<int64_t>(8, dims[1] - 8 * by));
-            const int ez = int(std::min<int64_t>(8, dims[2] - 8 * bz));
+            const Coord origin = originOf(b);
+            const int ex = int(std::min<int64_t>(8, dims[0] - origin.x()));
+            const int ey = int(std::min<int64_t>(8, dims[1] - origin.y()));
+            const int ez = int(std::min<int64_t>(8, dims[2] - origin.z()));
             // The block's rows as they lie (x fastest), zeros beyond the array: the voxels
             // of a leaf outside the bounding box stay background and off, as copyFromDense
             // leaves them
@@ -102,11 +105,7 @@ void copyDenseToGrid(T* values, const std::array<int64_t, 3>& dims, openvdb::Flo
                 for (int y = 0; y < ey; ++y) {
                     const T* row = values + size_t(origin.z() + z) * sliceStride +
                                    size_t(origin.y() + y) * rowStride + size_t(origin.x());
-                    if (ex == 8) {
-                        for (int x = 0; x < 8; ++x) tmp[z][y][x] = float(row[x]);
-                    } else {
-                        for (int x = 0; x < ex; ++x) tmp[z][y][x] = float(row[x]);
-                    }
+                    for (int x = 0; x < ex; ++x) tmp[z][y][x] = float(row[x]);
                 }
             }
             auto leaf = std::make_unique<Leaf>(origin, 0.0f, false);
@@ -137,8 +136,7 @@ void copyDenseToGrid(T* values, const std::array<int64_t, 3>& dims, openvdb::Flo
         if (block.leaf) {
             acc.addLeaf(block.leaf.release());
         } else if (block.activeTile) {
-            const int64_t bz = int64_t(b) % nb[2], by = (int64_t(b) / nb[2]) % nb[1], bx = int64_t(b) / (nb[1] * nb[2]);
-            acc.addTile(1, Coord(int(8 * bx), int(8 * by), int(8 * bz)), block.value, true);
+            acc.addTile(1, originOf(b), block.value, true);
         }
     }
     openvdb::tools::pruneTiles(grid.tree(), 0.0f);
